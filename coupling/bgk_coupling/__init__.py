@@ -1,0 +1,82 @@
+"""Coupler between LIGGGHTS (DEM) and OpenFOAM (CFD): protocol codec, ZeroMQ
+and file transports, and the per-channel protocol logic.
+
+The wire format is specified in ``coupling/PROTOCOL.md`` and implemented
+byte-identically by the C++ headers in ``coupling/cpp/include/bgkcoupling``.
+
+Examples
+--------
+>>> from bgk_coupling import Message, MessageType, encode, decode
+>>> m = decode(encode(Message(MessageType.BYE, step=5, time=0.1, sender_rank=0, channel=0)))
+>>> m.msg_type.name, m.step
+('BYE', 5)
+"""
+
+from ._channel import Channel, tag_changes
+from ._codec import (
+    HEADER_SIZE,
+    SCHEMA_VERSION,
+    FieldSpec,
+    Header,
+    Message,
+    MessageType,
+    Schema,
+    crc32,
+    decode,
+    default_schema,
+    encode,
+    peek_header,
+)
+from ._errors import (
+    ChecksumError,
+    CouplingError,
+    FieldMismatchError,
+    HandshakeError,
+    PeerAbortError,
+    PeerTimeoutError,
+    ProtocolError,
+    ReplayError,
+    SchemaVersionError,
+)
+from ._transport import (
+    RecordingTransport,
+    ReplayTransport,
+    Transport,
+    ZmqTransport,
+    channel_endpoint,
+    message_path,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "HEADER_SIZE",
+    "SCHEMA_VERSION",
+    "Channel",
+    "ChecksumError",
+    "CouplingError",
+    "FieldMismatchError",
+    "FieldSpec",
+    "HandshakeError",
+    "Header",
+    "Message",
+    "MessageType",
+    "PeerAbortError",
+    "PeerTimeoutError",
+    "ProtocolError",
+    "RecordingTransport",
+    "ReplayError",
+    "ReplayTransport",
+    "Schema",
+    "SchemaVersionError",
+    "Transport",
+    "ZmqTransport",
+    "channel_endpoint",
+    "crc32",
+    "decode",
+    "default_schema",
+    "encode",
+    "message_path",
+    "peek_header",
+    "tag_changes",
+]

@@ -1,0 +1,320 @@
+// bgkcoupling/channel.hpp - protocol logic of one channel (one DEM rank and its CFD owner).
+// Mirrors bgk_coupling.Channel (Python): handshake, lock-step exchange, tag matching,
+// ABORT/BYE, timeouts with messages naming step and channel.
+#pragma once
+
+#include <algorithm>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "transport.hpp"
+
+namespace bgkcoupling {
+
+/// Configuration of a Channel; all values are echoed in the handshake.
+struct ChannelConfig {
+  Role role = Role::Dem;              ///< local side
+  int channel = 0;                    ///< channel = DEM rank
+  int dem_ranks = 1;                  ///< number of DEM ranks (= channels)
+  int cfd_ranks = 1;                  ///< CFD side: number of CFD ranks (DEM side: learnt at handshake)
+  int cfd_rank = 0;                   ///< CFD side: own rank; owner of channel c is c % cfd_ranks
+  int coupling_interval = 1;          ///< DEM steps between exchanges
+  double timeout_s = 30.0;            ///< wait for any message after the handshake
+  double handshake_timeout_s = -1.0;  ///< wait for the handshake; < 0: timeout_s
+  Schema schema = default_schema();   ///< field lists of both directions
+  std::string software = "bgkcoupling-cpp";  ///< free text for the handshake
+};
+
+class Channel {
+ public:
+  Channel(std::unique_ptr<Transport> transport, ChannelConfig cfg) : t_(std::move(transport)), c_(std::move(cfg)) {
+    c_.schema.validate();
+    if (c_.channel < 0 || c_.channel >= c_.dem_ranks)
+      throw std::invalid_argument("channel " + std::to_string(c_.channel) + ": expected 0 <= channel < dem_ranks=" +
+                                  std::to_string(c_.dem_ranks));
+    if (c_.coupling_interval < 1) throw std::invalid_argument("coupling_interval must be >= 1");
+    if (c_.timeout_s <= 0) throw std::invalid_argument("timeout must be > 0");
+    if (c_.handshake_timeout_s < 0) c_.handshake_timeout_s = c_.timeout_s;
+    if (c_.role == Role::Cfd && (c_.cfd_ranks < 1 || c_.channel % c_.cfd_ranks != c_.cfd_rank))
+      throw std::invalid_argument("channel " + std::to_string(c_.channel) + " is owned by CFD rank " +
+                                  std::to_string(c_.channel % std::max(c_.cfd_ranks, 1)) + ", not " +
+                                  std::to_string(c_.cfd_rank));
+    rank_ = c_.role == Role::Dem ? c_.channel : c_.cfd_rank;
+  }
+  ~Channel() {
+    try { close(); } catch (...) {}
+  }
+  Channel(const Channel&) = delete;
+  Channel& operator=(const Channel&) = delete;
+
+  const ChannelConfig& config() const { return c_; }
+  const Schema& schema() const { return c_.schema; }
+  const std::map<std::string, std::string>& peer_entries() const { return peer_; }
+
+  /// HELLO (DEM) / WELCOME (CFD); throws SchemaVersionError, FieldMismatchError, HandshakeError, PeerTimeoutError.
+  void handshake() {
+    if (handshaken_) throw ProtocolError("handshake already done");
+    const std::string text = format_entries(entries());
+    const double t = c_.handshake_timeout_s;
+    Message m;
+    if (c_.role == Role::Dem) {
+      send_(simple(MessageType::Hello, 0, text), t);
+      m = recv_("WELCOME", "0 (handshake)", t);
+      if (m.type != MessageType::Welcome) fail<ProtocolError>(std::string("handshake: expected WELCOME, got ") + type_name(m.type));
+      check_peer(parse_entries(m.text));
+    } else {
+      m = recv_("HELLO", "0 (handshake)", t);
+      if (m.type != MessageType::Hello) fail<ProtocolError>(std::string("handshake: expected HELLO, got ") + type_name(m.type));
+      check_peer(parse_entries(m.text));
+      send_(simple(MessageType::Welcome, 0, text), t);
+    }
+    peer_ = parse_entries(m.text);
+    handshaken_ = true;
+  }
+
+  /// Empty parcel message of this side's direction for n parcels (fill, then send_parcels).
+  Message make_parcels(std::size_t n) const {
+    return Message::parcels(c_.role == Role::Dem ? MessageType::DemToCfd : MessageType::CfdToDem, c_.schema, n);
+  }
+
+  /// DEM: full snapshot of the rank's parcels at `step`.  CFD: answer for the pending step, same tag set.
+  void send_parcels(Message m) {
+    if (!handshaken_ || closed_) throw ProtocolError("send_parcels before handshake or after close");
+    const auto& tags = m.i64("tag");
+    check_unique(tags, "send at step " + std::to_string(m.step));
+    if (c_.role == Role::Dem) {
+      if (pending_) throw ProtocolError("send_parcels at step " + std::to_string(m.step) + ": reply to step " +
+                                        std::to_string(step_) + " not received yet");
+      if (m.step <= step_) throw ProtocolError("send_parcels: step " + std::to_string(m.step) + " not after previous step " +
+                                               std::to_string(step_));
+      m.type = MessageType::DemToCfd;
+    } else {
+      if (!pending_ || m.step != step_)
+        throw ProtocolError("send_parcels at step " + std::to_string(m.step) + ": no request for that step is pending");
+      std::unordered_set<std::int64_t> req(pending_tags_.begin(), pending_tags_.end());
+      bool same = tags.size() == pending_tags_.size();
+      for (auto tg : tags) same = same && req.count(tg);
+      if (!same) throw ProtocolError("reply at step " + std::to_string(m.step) + " must carry exactly the request's tags");
+      m.type = MessageType::CfdToDem;
+    }
+    m.sender_rank = rank_;
+    m.channel = c_.channel;
+    send_(m, c_.timeout_s);
+    if (c_.role == Role::Dem) {
+      step_ = m.step;
+      pending_tags_ = tags;
+      pending_ = true;
+    } else {
+      pending_ = false;
+    }
+  }
+
+  /// Next parcel message, or std::nullopt if the peer said BYE.  DEM side: rows reordered to the tags sent.
+  std::optional<Message> recv_parcels() {
+    if (!handshaken_ || closed_) throw ProtocolError("recv_parcels before handshake or after close");
+    if (c_.role == Role::Dem) {
+      if (!pending_) throw ProtocolError("recv_parcels: nothing sent since the last reply");
+      Message m = recv_("CFD->DEM parcels", std::to_string(step_), c_.timeout_s);
+      if (m.type == MessageType::Bye) { closed_ = true; return std::nullopt; }
+      if (m.type != MessageType::CfdToDem || m.step != step_)
+        fail<ProtocolError>("expected CFD_TO_DEM at step " + std::to_string(step_) + ", got " + type_name(m.type) +
+                            " at step " + std::to_string(m.step));
+      reorder(m);
+      pending_ = false;
+      return m;
+    }
+    if (pending_) throw ProtocolError("recv_parcels: reply to step " + std::to_string(step_) + " not sent yet");
+    const std::string label = step_ == kNoStep ? "(first exchange)" : "> " + std::to_string(step_);
+    Message m = recv_("DEM->CFD parcels", label, c_.timeout_s);
+    if (m.type == MessageType::Bye) { closed_ = true; return std::nullopt; }
+    if (m.type != MessageType::DemToCfd)
+      fail<ProtocolError>("expected DEM_TO_CFD after step " + std::to_string(step_) + ", got " + type_name(m.type) +
+                          " at step " + std::to_string(m.step));
+    if (m.step <= step_)
+      fail<ProtocolError>("DEM_TO_CFD step " + std::to_string(m.step) + " not after previous step " + std::to_string(step_));
+    try {
+      check_unique(m.i64("tag"), "DEM_TO_CFD at step " + std::to_string(m.step));
+    } catch (const ProtocolError& e) {
+      fail<ProtocolError>(e.what());
+    }
+    step_ = m.step;
+    pending_tags_ = m.i64("tag");
+    pending_ = true;
+    return m;
+  }
+
+  /// Tell the peer this side gives up (best effort, at most 1 s).
+  void abort(const std::string& reason) noexcept {
+    if (closed_) return;
+    closed_ = true;
+    try {
+      send_(simple(MessageType::Abort, step_ == kNoStep ? 0 : step_, reason.substr(0, 4000)), std::min(c_.timeout_s, 1.0));
+    } catch (...) {
+    }
+  }
+  /// Send BYE (best effort, once) and close the transport.
+  void close() {
+    if (!closed_ && handshaken_) {
+      closed_ = true;
+      try {
+        send_(simple(MessageType::Bye, step_ == kNoStep ? 0 : step_), std::min(c_.timeout_s, 1.0));
+      } catch (const CouplingError&) {
+      }
+    }
+    closed_ = true;
+    if (t_) t_->close();
+  }
+
+ private:
+  static constexpr std::int64_t kNoStep = std::numeric_limits<std::int64_t>::min();
+
+  Message simple(MessageType t, std::int64_t step, const std::string& text = "") const {
+    Message m;
+    m.type = t; m.step = step; m.sender_rank = rank_; m.channel = c_.channel; m.text = text;
+    return m;
+  }
+  void send_(Message m, double timeout) {
+    m.seq = seq_;
+    t_->send(encode(m, &c_.schema), timeout);
+    ++seq_;
+  }
+  template <class E>
+  [[noreturn]] void fail(const std::string& text) {
+    abort(text);
+    throw E(text);
+  }
+  Message recv_(const std::string& waiting_for, const std::string& step_label, double timeout) {
+    auto data = t_->recv(timeout);
+    if (!data)
+      throw PeerTimeoutError("peer timeout after " + format_g(timeout) + " s at step " + step_label + " (channel " +
+                             std::to_string(c_.channel) + ", " + role_name(c_.role) + " side waiting for " + waiting_for + ")");
+    Message m;
+    try {
+      m = decode(*data, &c_.schema);
+    } catch (const ProtocolError& e) {
+      abort(e.what());
+      throw;
+    }
+    if (m.type == MessageType::Abort) {
+      closed_ = true;
+      throw PeerAbortError("peer aborted at step " + std::to_string(m.step) + " (channel " + std::to_string(m.channel) +
+                               ", peer rank " + std::to_string(m.sender_rank) + "): " + m.text, m.text);
+    }
+    if (m.channel != c_.channel)
+      fail<ProtocolError>("message for channel " + std::to_string(m.channel) + " arrived on channel " + std::to_string(c_.channel));
+    return m;
+  }
+  Entries entries() const {
+    Entries e{{"schema_version", std::to_string(kSchemaVersion)},
+              {"role", role_name(c_.role)},
+              {"channel", std::to_string(c_.channel)},
+              {"dem_ranks", std::to_string(c_.dem_ranks)},
+              {"coupling_interval", std::to_string(c_.coupling_interval)},
+              {"timeout", format_g(c_.timeout_s)}};
+    if (c_.role == Role::Cfd) {
+      e.emplace_back("cfd_ranks", std::to_string(c_.cfd_ranks));
+      e.emplace_back("cfd_rank", std::to_string(rank_));
+    }
+    e.emplace_back("fields.dem_to_cfd", fields_text(c_.schema.dem_to_cfd));
+    e.emplace_back("fields.cfd_to_dem", fields_text(c_.schema.cfd_to_dem));
+    e.emplace_back("software", c_.software);
+    return e;
+  }
+  static long long int_entry(const std::map<std::string, std::string>& e, const std::string& key) {
+    const auto it = e.find(key);
+    if (it == e.end()) throw HandshakeError("handshake lacks entry '" + key + "'");
+    try {
+      std::size_t pos = 0;
+      const long long v = std::stoll(it->second, &pos);
+      if (pos != it->second.size()) throw std::invalid_argument(key);
+      return v;
+    } catch (const std::exception&) {
+      throw HandshakeError("handshake entry " + key + "='" + it->second + "': expected an integer");
+    }
+  }
+  void check_peer(const std::map<std::string, std::string>& p) {
+    try {
+      const std::string want = role_name(peer_of(c_.role));
+      const auto r = p.find("role");
+      if (r == p.end() || r->second != want)
+        throw HandshakeError("handshake: peer role '" + (r == p.end() ? std::string() : r->second) + "', expected '" + want + "'");
+      if (int_entry(p, "schema_version") != kSchemaVersion)
+        throw HandshakeError("schema version mismatch: peer announces " + p.at("schema_version") + ", this side speaks " +
+                             std::to_string(kSchemaVersion));
+      const std::pair<const char*, long long> mine[] = {
+          {"channel", c_.channel}, {"dem_ranks", c_.dem_ranks}, {"coupling_interval", c_.coupling_interval}};
+      for (const auto& kv : mine) {
+        const long long theirs = int_entry(p, kv.first);
+        if (theirs != kv.second)
+          throw HandshakeError(std::string("handshake mismatch: ") + kv.first + " is " + std::to_string(kv.second) +
+                               " here, " + std::to_string(theirs) + " on the peer");
+      }
+      if (c_.role == Role::Dem) {
+        const long long n = int_entry(p, "cfd_ranks"), owner = int_entry(p, "cfd_rank");
+        if (n < 1 || owner != c_.channel % n)
+          throw HandshakeError("handshake: channel " + std::to_string(c_.channel) + " answered by CFD rank " +
+                               std::to_string(owner) + " of " + std::to_string(n) + ", expected rank " +
+                               std::to_string(c_.channel % std::max(n, 1LL)));
+        c_.cfd_ranks = static_cast<int>(n);
+      }
+      const auto a = p.find("fields.dem_to_cfd"), b = p.find("fields.cfd_to_dem");
+      if (a == p.end() || b == p.end()) throw ProtocolError("handshake lacks the field lists");
+      Schema peer{parse_fields(a->second), parse_fields(b->second)};
+      c_.schema.check_same(peer);
+    } catch (const ProtocolError& e) {
+      abort(e.what());
+      throw;
+    }
+  }
+  static void check_unique(const std::vector<std::int64_t>& tags, const std::string& what) {
+    std::unordered_set<std::int64_t> seen;
+    seen.reserve(tags.size());
+    for (auto t : tags)
+      if (!seen.insert(t).second) throw ProtocolError(what + ": duplicate tag " + std::to_string(t));
+  }
+  void reorder(Message& m) {
+    const auto& rep = m.i64("tag");
+    std::unordered_map<std::int64_t, std::size_t> row;
+    row.reserve(rep.size());
+    for (std::size_t i = 0; i < rep.size(); ++i) row.emplace(rep[i], i);
+    std::vector<std::size_t> perm;
+    perm.reserve(pending_tags_.size());
+    std::size_t missing = 0;
+    for (auto t : pending_tags_) {
+      const auto it = row.find(t);
+      if (it == row.end()) ++missing;
+      else perm.push_back(it->second);
+    }
+    if (missing || rep.size() != pending_tags_.size() || row.size() != rep.size())
+      fail<ProtocolError>("CFD_TO_DEM at step " + std::to_string(m.step) + " does not answer the tags sent: " +
+                          std::to_string(missing) + " missing, " + std::to_string(rep.size()) + " rows for " +
+                          std::to_string(pending_tags_.size()) + " parcels");
+    for (Column& c : m.columns) {
+      const std::size_t k = static_cast<std::size_t>(c.spec.components);
+      auto permute = [&](auto& v) {
+        auto out = v;
+        for (std::size_t i = 0; i < perm.size(); ++i)
+          std::copy_n(v.begin() + perm[i] * k, k, out.begin() + i * k);
+        v.swap(out);
+      };
+      if (c.spec.dtype == DType::F64) permute(c.f64);
+      else permute(c.i64);
+    }
+  }
+
+  std::unique_ptr<Transport> t_;                 ///< transport of this channel
+  ChannelConfig c_;                              ///< configuration (cfd_ranks updated at handshake on DEM)
+  std::int32_t rank_ = 0;                        ///< sender rank written into headers
+  std::map<std::string, std::string> peer_;      ///< peer's handshake entries
+  std::uint64_t seq_ = 0;                        ///< next sequence number
+  std::int64_t step_ = kNoStep;                  ///< last step sent (DEM) or received (CFD)
+  bool pending_ = false;                         ///< a request awaits its reply
+  std::vector<std::int64_t> pending_tags_;       ///< tags of that request
+  bool handshaken_ = false;                      ///< handshake completed
+  bool closed_ = false;                          ///< ABORT/BYE sent or received
+};
+
+}  // namespace bgkcoupling

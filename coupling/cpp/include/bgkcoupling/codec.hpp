@@ -1,0 +1,382 @@
+// bgkcoupling/codec.hpp - message layout, CRC-32, schema (see coupling/PROTOCOL.md).
+// Byte-identical with bgk_coupling._codec (Python).  Little-endian hosts only.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <cstring>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "errors.hpp"
+
+#if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "bgkcoupling: the wire format is little-endian and this implementation needs a little-endian host"
+#endif
+
+namespace bgkcoupling {
+
+using Bytes = std::vector<std::uint8_t>;
+
+constexpr std::uint16_t kSchemaVersion = 1;      ///< schema version spoken here
+constexpr std::size_t kHeaderSize = 64;          ///< fixed header size in bytes
+constexpr std::size_t kCrcOffset = 60;           ///< offset of the CRC-32 field
+constexpr char kMagic[4] = {'B', 'G', 'K', 'C'};  ///< first four bytes of a message
+
+enum class MessageType : std::uint16_t {
+  Hello = 1, Welcome = 2, DemToCfd = 3, CfdToDem = 4, Abort = 5, Bye = 6
+};
+
+inline const char* type_name(MessageType t) {
+  switch (t) {
+    case MessageType::Hello: return "HELLO";
+    case MessageType::Welcome: return "WELCOME";
+    case MessageType::DemToCfd: return "DEM_TO_CFD";
+    case MessageType::CfdToDem: return "CFD_TO_DEM";
+    case MessageType::Abort: return "ABORT";
+    case MessageType::Bye: return "BYE";
+  }
+  return "UNKNOWN";
+}
+
+/// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), same as zlib.crc32.
+/// crc32(b, crc32(a)) == crc32(a + b); crc32("123456789") == 0xCBF43926.
+inline std::uint32_t crc32(const std::uint8_t* data, std::size_t n, std::uint32_t value = 0) {
+  static const std::array<std::uint32_t, 256> table = [] {
+    std::array<std::uint32_t, 256> t{};
+    for (std::uint32_t i = 0; i < 256; ++i) {
+      std::uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1U) ? 0xEDB88320U ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  std::uint32_t c = value ^ 0xFFFFFFFFU;
+  for (std::size_t i = 0; i < n; ++i) c = table[(c ^ data[i]) & 0xFFU] ^ (c >> 8);
+  return c ^ 0xFFFFFFFFU;
+}
+
+enum class DType { F64, I64 };
+
+/// One exchanged per-parcel quantity: name, dtype, components.
+struct FieldSpec {
+  std::string name;    ///< identifier [a-z0-9_]+
+  DType dtype;         ///< f64 or i64
+  int components = 1;  ///< values per parcel
+
+  std::string text() const {
+    return name + (dtype == DType::F64 ? ":f64:" : ":i64:") + std::to_string(components);
+  }
+  bool operator==(const FieldSpec& o) const {
+    return name == o.name && dtype == o.dtype && components == o.components;
+  }
+  bool operator!=(const FieldSpec& o) const { return !(*this == o); }
+
+  static FieldSpec parse(const std::string& t) {
+    const auto a = t.find(':');
+    const auto b = a == std::string::npos ? a : t.find(':', a + 1);
+    if (b == std::string::npos) throw ProtocolError("field spec '" + t + "': expected name:dtype:components");
+    FieldSpec f;
+    f.name = t.substr(0, a);
+    const std::string d = t.substr(a + 1, b - a - 1), c = t.substr(b + 1);
+    if (d == "f64") f.dtype = DType::F64;
+    else if (d == "i64") f.dtype = DType::I64;
+    else throw FieldMismatchError("field spec '" + t + "': dtype '" + d + "', expected f64 or i64");
+    if (c.empty() || c.find_first_not_of("0123456789") != std::string::npos || c.size() > 2)
+      throw FieldMismatchError("field spec '" + t + "': components '" + c + "', expected 1..64");
+    f.components = std::stoi(c);
+    if (f.name.empty() || f.name.find_first_not_of("abcdefghijklmnopqrstuvwxyz0123456789_") != std::string::npos ||
+        f.components < 1 || f.components > 64)
+      throw FieldMismatchError("field spec '" + t + "': expected name [a-z0-9_]+ and 1..64 components");
+    return f;
+  }
+};
+
+using FieldList = std::vector<FieldSpec>;
+
+inline std::string fields_text(const FieldList& fl) {
+  std::string s;
+  for (std::size_t i = 0; i < fl.size(); ++i) s += (i ? "," : "") + fl[i].text();
+  return s;
+}
+
+inline FieldList parse_fields(const std::string& text) {
+  FieldList out;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ','))
+    if (!item.empty()) out.push_back(FieldSpec::parse(item));
+  return out;
+}
+
+/// Field lists of both directions, agreed at the handshake; first field is tag:i64:1.
+struct Schema {
+  FieldList dem_to_cfd;  ///< DEM -> CFD fields, in wire order
+  FieldList cfd_to_dem;  ///< CFD -> DEM fields, in wire order
+
+  const FieldList& fields(MessageType t) const {
+    if (t == MessageType::DemToCfd) return dem_to_cfd;
+    if (t == MessageType::CfdToDem) return cfd_to_dem;
+    throw ProtocolError(std::string(type_name(t)) + " carries no parcel fields");
+  }
+  void validate() const {
+    for (const FieldList* fl : {&dem_to_cfd, &cfd_to_dem}) {
+      const char* label = fl == &dem_to_cfd ? "dem_to_cfd" : "cfd_to_dem";
+      if (fl->empty() || (*fl)[0] != FieldSpec{"tag", DType::I64, 1})
+        throw FieldMismatchError(std::string("schema ") + label + ": first field must be tag:i64:1");
+      for (std::size_t i = 0; i < fl->size(); ++i)
+        for (std::size_t j = i + 1; j < fl->size(); ++j)
+          if ((*fl)[i].name == (*fl)[j].name)
+            throw FieldMismatchError(std::string("schema ") + label + ": duplicate field '" + (*fl)[i].name + "'");
+    }
+  }
+  /// Throw FieldMismatchError naming the first difference to the peer's schema.
+  void check_same(const Schema& peer) const {
+    const std::pair<const char*, std::pair<const FieldList*, const FieldList*>> dirs[] = {
+        {"dem_to_cfd", {&dem_to_cfd, &peer.dem_to_cfd}}, {"cfd_to_dem", {&cfd_to_dem, &peer.cfd_to_dem}}};
+    for (const auto& d : dirs) {
+      const FieldList& a = *d.second.first;
+      const FieldList& b = *d.second.second;
+      for (std::size_t i = 0; i < std::max(a.size(), b.size()); ++i) {
+        const std::string x = i < a.size() ? a[i].text() : "(none)";
+        const std::string y = i < b.size() ? b[i].text() : "(none)";
+        if (x != y)
+          throw FieldMismatchError(std::string("field mismatch in ") + d.first + " at index " + std::to_string(i) +
+                                   ": this side has " + x + ", peer has " + y + " (this side: " + fields_text(a) +
+                                   "; peer: " + fields_text(b) + ")");
+      }
+    }
+  }
+};
+
+/// The schema of the BGK CFD-DEM coupling (PROTOCOL.md, section Fields).
+inline Schema default_schema() {
+  const DType f = DType::F64, i = DType::I64;
+  return Schema{{{"tag", i, 1}, {"position", f, 3}, {"velocity", f, 3}, {"radius", f, 1}, {"n_p", f, 1},
+                 {"density", f, 1}},
+                {{"tag", i, 1}, {"ksl", f, 1}, {"gas_velocity", f, 3}, {"explicit_force", f, 3},
+                 {"cell_id", i, 1}, {"cell_volume", f, 1}}};
+}
+
+/// One column of a parcel message: n*components values, parcel-major.
+struct Column {
+  FieldSpec spec;                 ///< what the column holds
+  std::vector<double> f64;        ///< values if spec.dtype == F64
+  std::vector<std::int64_t> i64;  ///< values if spec.dtype == I64
+};
+
+/// A decoded (or to-be-encoded) message.
+struct Message {
+  MessageType type = MessageType::Bye;  ///< header msg_type
+  std::int64_t step = 0;                ///< DEM time step
+  double time = 0.0;                    ///< simulated time [s]
+  std::int32_t sender_rank = 0;         ///< MPI rank of the sender in its own code
+  std::int32_t channel = 0;             ///< channel = DEM rank
+  std::uint64_t seq = 0;                ///< per-sender message counter on this channel
+  std::string text;                     ///< payload of HELLO/WELCOME/ABORT
+  std::vector<Column> columns;          ///< parcel fields in schema order
+
+  /// Parcel message with zero-filled columns for n parcels.
+  static Message parcels(MessageType t, const Schema& s, std::size_t n) {
+    Message m;
+    m.type = t;
+    for (const auto& f : s.fields(t)) {
+      Column c{f, {}, {}};
+      if (f.dtype == DType::F64) c.f64.assign(n * f.components, 0.0);
+      else c.i64.assign(n * f.components, 0);
+      m.columns.push_back(std::move(c));
+    }
+    return m;
+  }
+  std::size_t parcel_count() const { return columns.empty() ? 0 : columns[0].i64.size(); }
+  Column& column(const std::string& name) {
+    for (auto& c : columns)
+      if (c.spec.name == name) return c;
+    throw FieldMismatchError("message has no field '" + name + "'");
+  }
+  const Column& column(const std::string& name) const { return const_cast<Message*>(this)->column(name); }
+  std::vector<double>& f64(const std::string& name) {
+    Column& c = column(name);
+    if (c.spec.dtype != DType::F64) throw FieldMismatchError("field '" + name + "' is not f64");
+    return c.f64;
+  }
+  std::vector<std::int64_t>& i64(const std::string& name) {
+    Column& c = column(name);
+    if (c.spec.dtype != DType::I64) throw FieldMismatchError("field '" + name + "' is not i64");
+    return c.i64;
+  }
+  const std::vector<double>& f64(const std::string& n) const { return const_cast<Message*>(this)->f64(n); }
+  const std::vector<std::int64_t>& i64(const std::string& n) const { return const_cast<Message*>(this)->i64(n); }
+};
+
+namespace detail {
+template <class T>
+void put(Bytes& b, std::size_t off, T v) { std::memcpy(b.data() + off, &v, sizeof(T)); }
+template <class T>
+T get(const std::uint8_t* p, std::size_t off) {
+  T v;
+  std::memcpy(&v, p + off, sizeof(T));
+  return v;
+}
+inline std::string hex32(std::uint32_t v) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "0x%08x", v);
+  return buf;
+}
+}  // namespace detail
+
+/// Decoded fixed header.
+struct Header {
+  std::uint16_t version;       ///< schema version
+  MessageType type;            ///< message type
+  std::int64_t step;           ///< DEM step
+  double time;                 ///< simulated time
+  std::int32_t sender_rank;    ///< sender's rank
+  std::int32_t channel;        ///< channel
+  std::int64_t parcel_count;   ///< parcels in payload
+  std::uint64_t payload_bytes; ///< payload length
+  std::uint64_t seq;           ///< sequence number
+  std::uint32_t crc;           ///< stored CRC-32
+};
+
+/// Encode with header and CRC-32.  Parcel messages are checked against the schema.
+inline Bytes encode(const Message& m, const Schema* schema = nullptr) {
+  std::size_t n = 0, payload = 0;
+  const bool parcel = m.type == MessageType::DemToCfd || m.type == MessageType::CfdToDem;
+  if (parcel) {
+    if (!schema) throw std::invalid_argument("encode: a schema is needed for parcel messages");
+    const FieldList& fl = schema->fields(m.type);
+    if (m.columns.size() != fl.size())
+      throw FieldMismatchError(std::string("encode ") + type_name(m.type) + ": " + std::to_string(m.columns.size()) +
+                               " columns, schema has " + std::to_string(fl.size()) + " fields (" + fields_text(fl) + ")");
+    n = m.columns[0].i64.size();
+    for (std::size_t i = 0; i < fl.size(); ++i) {
+      const Column& c = m.columns[i];
+      if (c.spec != fl[i])
+        throw FieldMismatchError("encode: column " + std::to_string(i) + " is " + c.spec.text() + ", schema has " +
+                                 fl[i].text());
+      const std::size_t len = c.spec.dtype == DType::F64 ? c.f64.size() : c.i64.size();
+      if (len != n * static_cast<std::size_t>(c.spec.components))
+        throw FieldMismatchError("encode: field '" + c.spec.name + "' has " + std::to_string(len) + " values, expected " +
+                                 std::to_string(n * c.spec.components) + " for " + std::to_string(n) + " parcels");
+      payload += len * 8;
+    }
+  } else if (m.type != MessageType::Bye) {
+    payload = m.text.size();
+  }
+  Bytes b(kHeaderSize + payload, 0);
+  std::memcpy(b.data(), kMagic, 4);
+  detail::put<std::uint16_t>(b, 4, kSchemaVersion);
+  detail::put<std::uint16_t>(b, 6, static_cast<std::uint16_t>(m.type));
+  detail::put<std::int64_t>(b, 8, m.step);
+  detail::put<double>(b, 16, m.time);
+  detail::put<std::int32_t>(b, 24, m.sender_rank);
+  detail::put<std::int32_t>(b, 28, m.channel);
+  detail::put<std::int64_t>(b, 32, static_cast<std::int64_t>(n));
+  detail::put<std::uint64_t>(b, 40, payload);
+  detail::put<std::uint64_t>(b, 48, m.seq);
+  detail::put<std::uint32_t>(b, 56, 0);
+  std::size_t off = kHeaderSize;
+  if (parcel) {
+    for (const Column& c : m.columns) {
+      const std::size_t bytes = 8 * (c.spec.dtype == DType::F64 ? c.f64.size() : c.i64.size());
+      if (bytes) std::memcpy(b.data() + off, c.spec.dtype == DType::F64 ? static_cast<const void*>(c.f64.data())
+                                                                        : static_cast<const void*>(c.i64.data()), bytes);
+      off += bytes;
+    }
+  } else if (payload) {
+    std::memcpy(b.data() + off, m.text.data(), payload);
+  }
+  std::uint32_t crc = crc32(b.data(), kCrcOffset);
+  crc = crc32(b.data() + kHeaderSize, payload, crc);
+  detail::put<std::uint32_t>(b, kCrcOffset, crc);
+  return b;
+}
+
+/// Check magic, version, length, type and CRC-32; the payload is not interpreted.
+inline Header peek_header(const std::uint8_t* p, std::size_t size) {
+  if (size < 8) throw ProtocolError("truncated message: " + std::to_string(size) + " bytes, header needs 64");
+  if (std::memcmp(p, kMagic, 4) != 0) throw ProtocolError("bad magic, expected 'BGKC'");
+  Header h{};
+  h.version = detail::get<std::uint16_t>(p, 4);
+  if (h.version != kSchemaVersion)
+    throw SchemaVersionError("schema version mismatch: message has version " + std::to_string(h.version) +
+                             ", this side speaks " + std::to_string(kSchemaVersion));
+  if (size < kHeaderSize) throw ProtocolError("truncated message: " + std::to_string(size) + " bytes, header needs 64");
+  const auto t = detail::get<std::uint16_t>(p, 6);
+  h.step = detail::get<std::int64_t>(p, 8);
+  if (t < 1 || t > 6) throw ProtocolError("unknown message type " + std::to_string(t) + " at step " + std::to_string(h.step));
+  h.type = static_cast<MessageType>(t);
+  h.time = detail::get<double>(p, 16);
+  h.sender_rank = detail::get<std::int32_t>(p, 24);
+  h.channel = detail::get<std::int32_t>(p, 28);
+  h.parcel_count = detail::get<std::int64_t>(p, 32);
+  h.payload_bytes = detail::get<std::uint64_t>(p, 40);
+  h.seq = detail::get<std::uint64_t>(p, 48);
+  h.crc = detail::get<std::uint32_t>(p, kCrcOffset);
+  if (h.payload_bytes != size - kHeaderSize)
+    throw ProtocolError(std::string("length mismatch in ") + type_name(h.type) + " message at step " +
+                        std::to_string(h.step) + ": header says " + std::to_string(h.payload_bytes) +
+                        " payload bytes, received " + std::to_string(size - kHeaderSize));
+  const std::uint32_t computed = crc32(p + kHeaderSize, size - kHeaderSize, crc32(p, kCrcOffset));
+  if (computed != h.crc)
+    throw ChecksumError(std::string("checksum mismatch in ") + type_name(h.type) + " message at step " +
+                        std::to_string(h.step) + " (channel " + std::to_string(h.channel) + "): header CRC-32 " +
+                        detail::hex32(h.crc) + ", computed " + detail::hex32(computed));
+  return h;
+}
+inline Header peek_header(const Bytes& b) { return peek_header(b.data(), b.size()); }
+
+/// Decode and validate bytes produced by encode() (C++ or Python).
+inline Message decode(const Bytes& b, const Schema* schema = nullptr) {
+  const Header h = peek_header(b);
+  Message m;
+  m.type = h.type; m.step = h.step; m.time = h.time; m.sender_rank = h.sender_rank; m.channel = h.channel; m.seq = h.seq;
+  const std::uint8_t* p = b.data() + kHeaderSize;
+  if (h.type == MessageType::DemToCfd || h.type == MessageType::CfdToDem) {
+    if (!schema) throw std::invalid_argument("decode: a schema is needed for parcel messages");
+    const FieldList& fl = schema->fields(h.type);
+    std::uint64_t per = 0;
+    for (const auto& f : fl) per += 8 * static_cast<std::uint64_t>(f.components);
+    if (h.parcel_count < 0 || static_cast<std::uint64_t>(h.parcel_count) * per != h.payload_bytes)
+      throw FieldMismatchError(std::string(type_name(h.type)) + " message at step " + std::to_string(h.step) + ": " +
+                               std::to_string(h.payload_bytes) + " payload bytes do not fit " +
+                               std::to_string(h.parcel_count) + " parcels of fields " + fields_text(fl));
+    m = Message::parcels(h.type, *schema, static_cast<std::size_t>(h.parcel_count));
+    m.step = h.step; m.time = h.time; m.sender_rank = h.sender_rank; m.channel = h.channel; m.seq = h.seq;
+    for (Column& c : m.columns) {
+      const std::size_t bytes = 8 * (c.spec.dtype == DType::F64 ? c.f64.size() : c.i64.size());
+      if (bytes) std::memcpy(c.spec.dtype == DType::F64 ? static_cast<void*>(c.f64.data())
+                                                        : static_cast<void*>(c.i64.data()), p, bytes);
+      p += bytes;
+    }
+  } else if (h.type != MessageType::Bye) {
+    m.text.assign(reinterpret_cast<const char*>(p), h.payload_bytes);
+  }
+  return m;
+}
+
+/// Handshake payload: key=value lines ended by '\n', in insertion order.
+using Entries = std::vector<std::pair<std::string, std::string>>;
+
+inline std::string format_entries(const Entries& e) {
+  std::string s;
+  for (const auto& kv : e) s += kv.first + "=" + kv.second + "\n";
+  return s;
+}
+inline std::map<std::string, std::string> parse_entries(const std::string& text) {
+  std::map<std::string, std::string> out;
+  std::stringstream ss(text);
+  std::string line;
+  while (std::getline(ss, line)) {
+    if (line.empty()) continue;
+    const auto eq = line.find('=');
+    if (eq == std::string::npos) throw ProtocolError("handshake line '" + line + "': expected key=value");
+    out[line.substr(0, eq)] = line.substr(eq + 1);
+  }
+  return out;
+}
+
+}  // namespace bgkcoupling

@@ -1,0 +1,58 @@
+/* ----------------------------------------------------------------------
+   Completes per-cell sums across MPI ranks without global arrays.
+
+   Each rank accumulates partial sums for the cells its atoms are in. A
+   cell's owner (RegularCellGrid::owner) receives the partial sums of every
+   other rank that has atoms in the cell, adds them to its own, and returns
+   the totals to those ranks. Traffic is proportional to the number of cells
+   shared across sub-domain boundaries, not to the total number of cells.
+------------------------------------------------------------------------- */
+
+#ifndef BGK_CELL_EXCHANGE_H
+#define BGK_CELL_EXCHANGE_H
+
+#include "cell_grid.h"
+
+#include <functional>
+#include <mpi.h>
+#include <vector>
+
+namespace BGK {
+
+class CellExchange {
+ public:
+  explicit CellExchange(MPI_Comm world);
+
+  // Builds the communication pattern for this step. `active` lists the
+  // local slots holding partial sums, `slot_cell` their global cell ids and
+  // `slot_owner` their owner ranks. `slot_for_cell` maps a received cell id
+  // to a local slot (the window always contains the owned cells); slots it
+  // returns that are not yet active are appended to `active` by the caller's
+  // function, which therefore must be idempotent.
+  void plan(const std::vector<int> &active, const std::vector<CellId> &slot_cell,
+            const std::vector<int> &slot_owner, const std::function<int(CellId)> &slot_for_cell);
+
+  // Replaces the partial sums (nvalues per slot, stride `stride`) of every
+  // planned slot by the total over all ranks.
+  void complete(double *sums, int stride, int nvalues);
+
+  // Doubles sent plus received by this rank in the last complete() calls
+  // since reset_traffic(), for benchmarks.
+  double traffic() const { return traffic_; }
+  void reset_traffic() { traffic_ = 0.0; }
+
+ private:
+  MPI_Comm world_;
+  int nprocs_, me_;
+  // cells this rank sends to owners, grouped by destination rank
+  std::vector<int> send_slots_, send_counts_, send_displs_;
+  // cells this rank owns and receives contributions for, grouped by source
+  std::vector<int> recv_slots_, recv_counts_, recv_displs_;
+  std::vector<double> send_buf_, recv_buf_;
+  std::vector<int> counts_scaled_a_, displs_scaled_a_, counts_scaled_b_, displs_scaled_b_;
+  double traffic_ = 0.0;
+};
+
+}  // namespace BGK
+
+#endif

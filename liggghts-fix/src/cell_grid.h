@@ -1,0 +1,89 @@
+/* ----------------------------------------------------------------------
+   A regular grid of collision cells over the simulation box.
+
+   The grid is global and fixed: cell (i,j,k) depends only on the box and on
+   nx, ny, nz, never on the number of MPI ranks. Each cell is owned by the
+   rank whose sub-domain contains the cell centre; owners combine the partial
+   sums of all ranks (see cell_exchange.h).
+------------------------------------------------------------------------- */
+
+#ifndef BGK_CELL_GRID_H
+#define BGK_CELL_GRID_H
+
+#include <cstdint>
+#include <vector>
+
+namespace LAMMPS_NS { class Domain; class Comm; }
+
+namespace BGK {
+
+using CellId = int64_t;
+
+class RegularCellGrid {
+ public:
+  RegularCellGrid(int nx, int ny, int nz);
+
+  // Re-reads box bounds, periodicity and the processor decomposition.
+  void update(const LAMMPS_NS::Domain *domain, const LAMMPS_NS::Comm *comm);
+
+  // Cell indices of position x. Periodic directions wrap (atoms may sit
+  // slightly outside the box between re-neighborings), others clamp.
+  void locate(const double *x, int ijk[3]) const;
+
+  CellId id(const int ijk[3]) const { return ijk[0] + n_[0] * (CellId(ijk[1]) + CellId(n_[1]) * ijk[2]); }
+  void indices(CellId id, int ijk[3]) const;
+  int owner(const int ijk[3]) const;
+  // Inclusive range of cell indices along dim d owned by this rank (hi < lo if none).
+  int owned_lo(int d) const { return owned_lo_[d]; }
+  int owned_hi(int d) const { return owned_hi_[d]; }
+
+  int n(int d) const { return n_[d]; }
+  CellId ncells() const { return CellId(n_[0]) * n_[1] * n_[2]; }
+  double cell_volume() const { return h_[0] * h_[1] * h_[2]; }
+  double origin(int d) const { return lo_[d]; }
+  double spacing(int d) const { return h_[d]; }
+
+ private:
+  int n_[3];
+  double lo_[3] = {0, 0, 0}, h_[3] = {1, 1, 1}, inv_h_[3] = {1, 1, 1};
+  bool periodic_[3] = {false, false, false};
+  std::vector<int> proc_coord_[3];   // processor-grid coordinate owning each cell index
+  int owned_lo_[3] = {0, 0, 0}, owned_hi_[3] = {-1, -1, -1};
+  int ***grid2proc_ = nullptr;       // LIGGGHTS' processor map (not owned)
+};
+
+// A box of cells [lo, hi] (inclusive) that this rank stores densely.
+class CellWindow {
+ public:
+  bool contains(const int ijk[3]) const
+  {
+    return ijk[0] >= lo[0] && ijk[0] <= hi[0] && ijk[1] >= lo[1] && ijk[1] <= hi[1] && ijk[2] >= lo[2] &&
+        ijk[2] <= hi[2];
+  }
+  int slot(const int ijk[3]) const
+  {
+    return (ijk[0] - lo[0]) + size[0] * ((ijk[1] - lo[1]) + size[1] * (ijk[2] - lo[2]));
+  }
+  void indices(int slot, int ijk[3]) const
+  {
+    ijk[0] = lo[0] + slot % size[0];
+    slot /= size[0];
+    ijk[1] = lo[1] + slot % size[1];
+    ijk[2] = lo[2] + slot / size[1];
+  }
+  void set(const int new_lo[3], const int new_hi[3])
+  {
+    for (int d = 0; d < 3; d++) {
+      lo[d] = new_lo[d];
+      hi[d] = new_hi[d];
+      size[d] = hi[d] - lo[d] + 1;
+    }
+  }
+  long nslots() const { return long(size[0]) * size[1] * size[2]; }
+
+  int lo[3] = {0, 0, 0}, hi[3] = {-1, -1, -1}, size[3] = {0, 0, 0};
+};
+
+}  // namespace BGK
+
+#endif

@@ -1,0 +1,104 @@
+/* ----------------------------------------------------------------------
+   Checked parsing of command arguments (LIGGGHTS 3.8 has no utils::).
+
+   Every failure is an error->all() that names the command, the argument,
+   the offending text and what was expected, e.g.
+     fix bgk/collision: rate K_S = 'abc': expected a real number > 0
+------------------------------------------------------------------------- */
+
+#ifndef BGK_CHECKED_ARGS_H
+#define BGK_CHECKED_ARGS_H
+
+#include "error.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <sstream>
+#include <string>
+
+namespace BGK {
+
+// Bounds of an accepted real interval; use -inf/+inf for "unbounded".
+struct RealRange {
+  double lo, hi;
+  bool lo_open, hi_open;
+  std::string describe() const
+  {
+    std::ostringstream s;
+    s.precision(17);
+    if (std::isinf(lo) && std::isinf(hi)) return "a finite real number";
+    if (std::isinf(hi)) s << "a real number " << (lo_open ? "> " : ">= ") << lo;
+    else if (std::isinf(lo)) s << "a real number " << (hi_open ? "< " : "<= ") << hi;
+    else s << "a real number in " << (lo_open ? "(" : "[") << lo << ", " << hi << (hi_open ? ")" : "]");
+    return s.str();
+  }
+  bool contains(double v) const
+  {
+    return (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+  }
+};
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+const RealRange kPositive{0.0, kInf, true, true};
+const RealRange kNonNegative{0.0, kInf, false, true};
+const RealRange kAnyFinite{-kInf, kInf, true, true};
+
+class ArgParser {
+ public:
+  ArgParser(LAMMPS_NS::Error *error, std::string command) : error_(error), command_(std::move(command)) {}
+
+  [[noreturn]] void fail(const std::string &what) const
+  {
+    const std::string msg = command_ + ": " + what;
+    error_->all(__FILE__, __LINE__, msg.c_str());
+    std::abort();  // not reached: error->all() exits
+  }
+
+  // Fails unless `count` values follow `keyword` at arg[iarg+1 ...].
+  void need(int iarg, int narg, int count, const char *keyword, const char *usage) const
+  {
+    if (iarg + count >= narg) {
+      std::ostringstream s;
+      s << "keyword '" << keyword << "' needs " << count << " value" << (count == 1 ? "" : "s")
+        << " (" << usage << "), got " << (narg - iarg - 1);
+      fail(s.str());
+    }
+  }
+
+  double real(const char *what, const char *text, const RealRange &range) const
+  {
+    errno = 0;
+    char *end = nullptr;
+    const double v = std::strtod(text, &end);
+    if (end == text || *end != '\0' || (errno == ERANGE && std::fabs(v) > 1.0) || !std::isfinite(v))
+      fail(std::string(what) + " = '" + text + "': expected " + range.describe());
+    if (!range.contains(v)) fail(std::string(what) + " = '" + text + "': expected " + range.describe());
+    return v;
+  }
+
+  long integer(const char *what, const char *text, long min, long max = std::numeric_limits<long>::max()) const
+  {
+    errno = 0;
+    char *end = nullptr;
+    const long v = std::strtol(text, &end, 10);
+    if (end == text || *end != '\0' || errno == ERANGE || v < min || v > max) {
+      std::ostringstream s;
+      s << what << " = '" << text << "': expected an integer >= " << min;
+      if (max != std::numeric_limits<long>::max()) s << " and <= " << max;
+      fail(s.str());
+    }
+    return v;
+  }
+
+  const std::string &command() const { return command_; }
+
+ private:
+  LAMMPS_NS::Error *error_;
+  std::string command_;
+};
+
+}  // namespace BGK
+
+#endif

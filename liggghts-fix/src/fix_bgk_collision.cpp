@@ -1,0 +1,938 @@
+/* ----------------------------------------------------------------------
+   fix bgk/collision -- see fix_bgk_collision.h and README.md.
+   Equation numbers are those of O'Rourke, Zhao & Snider (2009).
+------------------------------------------------------------------------- */
+
+#include "fix_bgk_collision.h"
+
+#include "bgk_relaxation.h"
+#include "checked_args.h"
+#include "vtk_cell_writer.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "domain.h"
+#include "error.h"
+#include "fix_property_atom.h"
+#include "group.h"
+#include "memory.h"
+#include "modify.h"
+#include "update.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <numeric>
+#include <set>
+#include <sstream>
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kRestartVersion = 1.0;
+constexpr int kRestartValues = 7;
+
+// per-slot totals (Eqs. 4-19); the film and thermal parts follow S_FILM
+enum : int {
+  S_COUNT,      // computational parcels
+  S_NM,         // sum N M_p                     (M_tot)
+  S_NMU,        // sum N M_p u (3)              (Eq. 4)
+  S_NV = 5,     // sum N V_p                     (Eq. 15)
+  S_NVS,        // sum N M_s / rho_s             (Eq. 18)
+  S_NR2,        // sum N r^2                     (Eq. 19)
+  S_NR3,        // sum N r^3
+  S_DRY_END,    // end of the part every scene needs
+  S_NMS = S_DRY_END,  // sum N M_s over film-exchanging parcels (Eq. 8)
+  S_NMF_ALL,    // sum N M_f over all parcels (Eq. 62 denominator)
+  S_FILM        // sum N M_f,i over film-exchanging parcels, then the thermal pair
+};
+enum : int { F_NMDU2, F_SPREAD, F_N };  // per-slot fluctuation sums
+// per-slot cell state
+enum : int {
+  Q_UEQ, Q_BN = 3, Q_BT, Q_FILM, Q_TEQ, Q_TAU, Q_TAUU, Q_TAUT, Q_URMS, Q_THP, Q_THS, Q_THCP, Q_SKIP, Q_PHI
+};
+
+// tau as written to outputs: -1 stands for "no collisions" (tau = inf)
+double tau_out(double tau) { return std::isinf(tau) ? -1.0 : tau; }
+
+}  // namespace
+
+/* ---------------------------------------------------------------------- */
+
+FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
+    Fix(lmp, narg, arg), grid(1, 1, 1), closepack_solids(0.58), k_solid(0.01), k_liquid(0.1), k_ratio(4.0),
+    tau_fixed(false), tau_u_fixed(0.0), tau_t_fixed(0.0), solid_density(-1.0), nspecies(0), thermal(false),
+    collide_every(1), output_every(0), fix_count(nullptr), fix_solid(nullptr), fix_film(nullptr),
+    fix_temp(nullptr), cell_info(nullptr), diag_step(-1)
+{
+  BGK::ArgParser parse(error, "fix bgk/collision");
+
+  if (!atom->radius_flag || !atom->rmass_flag)
+    parse.fail("needs per-atom radius and rmass (atom_style sphere or granular)");
+  if (domain->dimension != 3) parse.fail("needs a 3d simulation (cells are volumes)");
+  if (domain->triclinic) parse.fail("does not support triclinic boxes");
+
+  // required: grid nx ny nz
+  int iarg = 3;
+  if (iarg >= narg || strcmp(arg[iarg], "grid") != 0)
+    parse.fail(std::string("expected 'grid nx ny nz' after the style name, got '") +
+               (iarg < narg ? arg[iarg] : "") + "'");
+  parse.need(iarg, narg, 3, "grid", "nx ny nz");
+  const int nx = parse.integer("grid nx", arg[iarg + 1], 1, 1 << 20);
+  const int ny = parse.integer("grid ny", arg[iarg + 2], 1, 1 << 20);
+  const int nz = parse.integer("grid nz", arg[iarg + 3], 1, 1 << 20);
+  if (double(nx) * ny * nz > 2e9) parse.fail("grid: nx*ny*nz is larger than 2e9 cells");
+  grid = BGK::RegularCellGrid(nx, ny, nz);
+  iarg += 4;
+
+  bool species_given = false, thermal_given = false;
+  std::vector<std::string> thermal_args;
+  while (iarg < narg) {
+    const std::string key = arg[iarg];
+    if (key == "closepack") {
+      parse.need(iarg, narg, 1, "closepack", "theta_cp,s");
+      closepack_solids = parse.real("closepack theta_cp,s", arg[iarg + 1], {0.0, 1.0, true, false});
+      iarg += 2;
+    } else if (key == "rate") {
+      parse.need(iarg, narg, 3, "rate", "K_S K_L R");
+      k_solid = parse.real("rate K_S", arg[iarg + 1], BGK::kPositive);
+      k_liquid = parse.real("rate K_L", arg[iarg + 2], BGK::kPositive);
+      k_ratio = parse.real("rate R", arg[iarg + 3], {1.0, BGK::kInf, true, true});
+      iarg += 4;
+    } else if (key == "tau") {
+      parse.need(iarg, narg, 1, "tau", "model | fixed tau_u tau_t");
+      const std::string mode = arg[iarg + 1];
+      if (mode == "model") {
+        tau_fixed = false;
+        iarg += 2;
+      } else if (mode == "fixed") {
+        parse.need(iarg, narg, 3, "tau", "fixed tau_u tau_t");
+        tau_fixed = true;
+        tau_u_fixed = parse.real("tau fixed tau_u", arg[iarg + 2], BGK::kPositive);
+        tau_t_fixed = parse.real("tau fixed tau_t", arg[iarg + 3], BGK::kPositive);
+        iarg += 4;
+      } else {
+        parse.fail("tau = '" + mode + "': expected 'model' or 'fixed'");
+      }
+    } else if (key == "solid_density") {
+      parse.need(iarg, narg, 1, "solid_density", "rho_s");
+      solid_density = parse.real("solid_density rho_s", arg[iarg + 1], BGK::kPositive);
+      iarg += 2;
+    } else if (key == "species") {
+      parse.need(iarg, narg, 1, "species", "NS name_1 rho_1 ... name_NS rho_NS");
+      nspecies = parse.integer("species NS", arg[iarg + 1], 0, 64);
+      parse.need(iarg, narg, 1 + 2 * nspecies, "species", "NS name_1 rho_1 ... name_NS rho_NS");
+      species_names.clear();
+      film_density.clear();
+      std::set<std::string> seen;
+      for (int s = 0; s < nspecies; s++) {
+        const std::string name = arg[iarg + 2 + 2 * s];
+        if (!seen.insert(name).second) parse.fail("species: name '" + name + "' is given twice");
+        if (name.empty() || !(std::isalpha(static_cast<unsigned char>(name[0])) || name[0] == '_'))
+          parse.fail("species: name '" + name + "' must start with a letter (it names output fields)");
+        species_names.push_back(name);
+        const std::string what = "species " + name + " density";
+        film_density.push_back(parse.real(what.c_str(), arg[iarg + 3 + 2 * s], BGK::kPositive));
+      }
+      species_given = true;
+      iarg += 2 + 2 * nspecies;
+    } else if (key == "thermal") {
+      // values are read once NS is known: 'species' may come later
+      parse.need(iarg, narg, 1, "thermal", "cp c_1 ... c_NS");
+      if (strcmp(arg[iarg + 1], "cp") != 0)
+        parse.fail(std::string("thermal: expected 'cp', got '") + arg[iarg + 1] + "'");
+      thermal_args.clear();
+      int j = iarg + 2;
+      while (j < narg) {
+        char *end = nullptr;
+        std::strtod(arg[j], &end);
+        if (end == arg[j]) break;  // next keyword
+        thermal_args.push_back(arg[j++]);
+      }
+      thermal_given = true;
+      iarg = j;
+    } else if (key == "every") {
+      parse.need(iarg, narg, 1, "every", "N");
+      collide_every = parse.integer("every N", arg[iarg + 1], 1, std::numeric_limits<int>::max());
+      iarg += 2;
+    } else if (key == "output") {
+      parse.need(iarg, narg, 2, "output", "FILE-PREFIX M");
+      output_prefix = arg[iarg + 1];
+      output_every = parse.integer("output M", arg[iarg + 2], 1, std::numeric_limits<int>::max());
+      iarg += 3;
+    } else {
+      parse.fail("unknown keyword '" + key + "'");
+    }
+  }
+
+  if (solid_density < 0.0) parse.fail("keyword 'solid_density rho_s' is required");
+  (void)species_given;
+  if (thermal_given) {
+    if (nspecies == 0) parse.fail("thermal needs at least one film species ('species NS ...')");
+    if (int(thermal_args.size()) != nspecies) {
+      std::ostringstream s;
+      s << "thermal cp needs one specific heat per species (" << nspecies << "), got " << thermal_args.size();
+      parse.fail(s.str());
+    }
+    for (int s = 0; s < nspecies; s++) {
+      const std::string what = "thermal cp of " + species_names[s];
+      film_cp.push_back(parse.real(what.c_str(), thermal_args[s].c_str(), BGK::kPositive));
+    }
+    thermal = true;
+  }
+
+  // layouts of the per-slot arrays: a dry scene stores and computes no film data
+  nsums = S_DRY_END + (nspecies > 0 ? 2 + nspecies : 0) + (thermal ? 2 : 0);
+  s_film = S_FILM;
+  s_cap = S_FILM + nspecies;
+  nstate = Q_PHI + nspecies;
+  q_phi = Q_PHI;
+
+  exchange.reset(new BGK::CellExchange(world));
+
+  nevery = 1;  // end_of_step decides between collision and output steps
+  restart_global = 1;
+  time_depend = 1;
+  vector_flag = 1;
+  size_vector = nspecies + 8;
+  global_freq = 1;
+  extvector = -1;
+  extlist = new int[size_vector];
+  for (int k = 0; k < size_vector; k++) extlist[k] = 1;
+  extlist[nspecies + 5] = 0;  // mean sigma-hat
+  extlist[nspecies + 6] = 0;  // occupied cells
+  peratom_flag = 1;
+  size_peratom_cols = kCellInfoCols;
+  peratom_freq = collide_every;
+  diag.assign(size_vector, 0.0);
+
+  grow_arrays(atom->nmax);
+  atom->add_callback(0);
+}
+
+/* ---------------------------------------------------------------------- */
+
+FixBGKCollision::~FixBGKCollision()
+{
+  atom->delete_callback(id, 0);
+  memory->destroy(cell_info);
+  delete[] extlist;
+}
+
+int FixBGKCollision::setmask()
+{
+  return END_OF_STEP;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixBGKCollision::fail(const std::string &msg)
+{
+  const std::string full = "fix bgk/collision: " + msg;
+  error->all(FLERR, full.c_str());
+  std::abort();  // not reached: error->all() exits
+}
+
+// Per-parcel data are fix property/atom values the user defines, so that
+// `set` and `set_property` work and restarts keep them.
+void FixBGKCollision::find_properties()
+{
+  auto find = [this](const char *name, const char *kind, int len, const std::string &example) {
+    Fix *f = modify->find_fix_property(name, "property/atom", kind, len, 0, "fix bgk/collision", false);
+    if (!f)
+      fail(std::string("needs per-atom property '") + name + "' (" + kind +
+           (len ? " of " + std::to_string(len) + " values" : "") + "), define it with e.g.\n  " + example);
+    return static_cast<FixPropertyAtom *>(f);
+  };
+  fix_count = find("parcelCount", "scalar", 0, "fix pc all property/atom parcelCount scalar yes no no 1");
+  fix_solid = find("solidMass", "scalar", 0, "fix ms all property/atom solidMass scalar yes no no 0");
+  fix_film = nullptr;
+  fix_temp = nullptr;
+  if (nspecies > 0) {
+    std::string zeros;
+    for (int s = 0; s < nspecies; s++) zeros += " 0";
+    if (nspecies == 1)
+      fix_film = find("filmMass", "scalar", 0, "fix mf all property/atom filmMass scalar yes no no 0");
+    else
+      fix_film = find("filmMass", "vector", nspecies, "fix mf all property/atom filmMass vector yes no no" + zeros);
+  }
+  if (thermal) fix_temp = find("filmTemp", "scalar", 0, "fix tf all property/atom filmTemp scalar yes no no 300");
+}
+
+BGK::FilmView FixBGKCollision::film_view() const
+{
+  if (!fix_film) return {nullptr, nullptr};
+  if (nspecies == 1) return {fix_film->vector_atom, nullptr};
+  return {nullptr, fix_film->array_atom};
+}
+
+void FixBGKCollision::init()
+{
+  find_properties();
+  if (output_every > 0 && output_every % collide_every != 0 && comm->me == 0)
+    error->warning(FLERR, "fix bgk/collision: output M is not a multiple of every N; cell files then show "
+                          "states between collision steps");
+}
+
+/* ----------------------------------------------------------------------
+   Before any step: every parcel's data must be finite and physical;
+   rmass, radius and density are then made consistent with them (Eq. 16).
+------------------------------------------------------------------------- */
+
+void FixBGKCollision::check_parcel_data()
+{
+  if (group->count(igroup) == 0) {
+    bool inserting = false;
+    for (int f = 0; f < modify->nfix; f++)
+      if (strncmp(modify->fix[f]->style, "insert", 6) == 0) inserting = true;
+    const std::string msg = std::string("group '") + group->names[igroup] + "' has no atoms";
+    if (!inserting) fail(msg + ": no parcels to collide (define the parcels before the run)");
+    if (comm->me == 0) error->warning(FLERR, ("fix bgk/collision: " + msg + " yet; parcels are inserted").c_str());
+  }
+
+  const int nlocal = atom->nlocal;
+  const int *mask = atom->mask;
+  const double *count = fix_count->vector_atom;
+  const double *solid = fix_solid->vector_atom;
+  const BGK::FilmView film = film_view();
+  const double *temp = fix_temp ? fix_temp->vector_atom : nullptr;
+  double **v = atom->v;
+
+  // the first offending atom of this rank (lowest tag), reported collectively
+  tagint bad_tag = std::numeric_limits<tagint>::max();
+  std::string bad_msg;
+  auto complain = [&](int i, const std::string &what) {
+    if (atom->tag[i] >= bad_tag) return;
+    bad_tag = atom->tag[i];
+    std::ostringstream s;
+    s.precision(17);
+    s << "atom " << atom->tag[i] << ": " << what;
+    bad_msg = s.str();
+  };
+  auto value = [](double x) {
+    std::ostringstream s;
+    s.precision(17);
+    s << x;
+    return s.str();
+  };
+
+  for (int i = 0; i < nlocal; i++) {
+    if (!(mask[i] & groupbit)) continue;
+    if (!(std::isfinite(count[i]) && count[i] > 0.0))
+      complain(i, "parcelCount = " + value(count[i]) + ": expected a finite number > 0");
+    if (!(std::isfinite(solid[i]) && solid[i] >= 0.0))
+      complain(i, "solidMass = " + value(solid[i]) + ": expected a finite number >= 0");
+    double mass = solid[i];
+    for (int s = 0; s < nspecies; s++) {
+      if (!(std::isfinite(film[i][s]) && film[i][s] >= 0.0))
+        complain(i, "filmMass[" + std::to_string(s + 1) + "] (" + species_names[s] + ") = " + value(film[i][s]) +
+                        ": expected a finite number >= 0");
+      mass += film[i][s];
+    }
+    if (!(mass > 0.0) && std::isfinite(mass))
+      complain(i, "solidMass + filmMass = 0: a parcel needs mass (give droplets a film, solids a core)");
+    if (temp && !std::isfinite(temp[i])) complain(i, "filmTemp = " + value(temp[i]) + ": expected a finite number");
+    for (int d = 0; d < 3; d++)
+      if (!std::isfinite(v[i][d])) complain(i, "velocity component " + std::to_string(d) + " = " + value(v[i][d]));
+  }
+
+  // collective error: the rank holding the lowest bad tag reports it
+  struct {
+    double tag;
+    int rank;
+  } mine{double(bad_tag), comm->me}, first;
+  MPI_Allreduce(&mine, &first, 1, MPI_DOUBLE_INT, MPI_MINLOC, world);
+  if (first.tag < double(std::numeric_limits<tagint>::max())) {
+    int len = int(bad_msg.size());
+    MPI_Bcast(&len, 1, MPI_INT, first.rank, world);
+    bad_msg.resize(len);
+    MPI_Bcast(&bad_msg[0], len, MPI_CHAR, first.rank, world);
+    fail(bad_msg);
+  }
+
+  for (int i = 0; i < nlocal; i++) {
+    if (!(mask[i] & groupbit)) continue;
+    double mass = solid[i], volume = solid[i] / solid_density;
+    for (int s = 0; s < nspecies; s++) {
+      mass += film[i][s];
+      volume += film[i][s] / film_density[s];
+    }
+    sync_parcel(i, mass, volume);
+  }
+}
+
+// rmass, radius and density of one particle of the parcel (Eqs. 5, 16)
+inline void FixBGKCollision::sync_parcel(int i, double mass, double volume)
+{
+  atom->rmass[i] = mass;
+  atom->radius[i] = std::cbrt(volume * (3.0 / (4.0 * kPi)));
+  if (atom->density_flag) atom->density[i] = mass / volume;
+}
+
+void FixBGKCollision::setup(int)
+{
+  if (!(update->dt > 0.0)) fail("the time step must be > 0");
+  check_parcel_data();
+  diag_step = -1;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixBGKCollision::end_of_step()
+{
+  const bigint step = update->ntimestep;
+  if (step % collide_every == 0) {
+    run_pass(Pass::Collide, collide_every * update->dt);
+    diag_step = -1;  // diagnostics now describe the state before the step
+  }
+  if (output_every > 0 && step % output_every == 0) {
+    std::ostringstream path;
+    path << output_prefix << "_" << step << ".vtk";
+    const std::string file = path.str();
+    run_pass(Pass::Measure, collide_every * update->dt, &file);
+  }
+}
+
+double FixBGKCollision::compute_vector(int n)
+{
+  if (diag_step != update->ntimestep) {
+    run_pass(Pass::Measure, collide_every * update->dt);
+  }
+  return diag[n];
+}
+
+/* ----------------------------------------------------------------------
+   One pass over the cells. Collide: the update of Eqs. 53-57 with the cell
+   state before the step. Measure: the same cell state, for diagnostics.
+------------------------------------------------------------------------- */
+
+void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_file)
+{
+  grid.update(domain, comm);
+  bin_atoms();
+  accumulate_totals();
+  if (comm->nprocs > 1) {
+    exchange->plan(active, slot_cell, slot_owner, [this](BGK::CellId id) {
+      int ijk[3];
+      grid.indices(id, ijk);
+      return activate(window.slot(ijk), ijk);
+    });
+    exchange->complete(sums.data(), nsums, nsums);
+  }
+  cell_equilibria();
+  accumulate_fluctuations(pass == Pass::Measure);
+  if (comm->nprocs > 1) exchange->complete(fluct.data(), F_N, F_N);
+  cell_weights(dt);
+  if (pass == Pass::Collide) {
+    relax_parcels();
+  } else {
+    measure_globals();
+    if (cell_file) write_cells(*cell_file);
+  }
+  reset_cells();
+}
+
+// Cell indices of every local parcel, and a window holding them all.
+void FixBGKCollision::bin_atoms()
+{
+  const int nlocal = atom->nlocal;
+  const int *mask = atom->mask;
+  double **x = atom->x;
+  atom_cell.resize(3 * size_t(nlocal));
+  atom_slot.resize(nlocal);
+  atom_mass.resize(nlocal);
+
+  int lo[3], hi[3];
+  for (int d = 0; d < 3; d++) {
+    lo[d] = grid.owned_lo(d);
+    hi[d] = grid.owned_hi(d);
+    if (hi[d] < lo[d]) {  // owns no cells along d
+      lo[d] = grid.n(d);
+      hi[d] = -1;
+    }
+  }
+  for (int i = 0; i < nlocal; i++) {
+    int *ijk = &atom_cell[3 * size_t(i)];
+    if (!(mask[i] & groupbit)) {
+      ijk[0] = -1;
+      continue;
+    }
+    grid.locate(x[i], ijk);
+    for (int d = 0; d < 3; d++) {
+      lo[d] = std::min(lo[d], ijk[d]);
+      hi[d] = std::max(hi[d], ijk[d]);
+    }
+  }
+  ensure_window(lo, hi);
+  for (int i = 0; i < nlocal; i++)
+    atom_slot[i] = atom_cell[3 * size_t(i)] < 0 ? -1 : window.slot(&atom_cell[3 * size_t(i)]);
+}
+
+// Keeps the dense window if it covers [lo, hi]; else re-allocates it (with a
+// margin, so that drifting parcels do not re-allocate every step).
+void FixBGKCollision::ensure_window(const int lo[3], const int hi[3])
+{
+  bool covered = true;
+  for (int d = 0; d < 3; d++)
+    if (hi[d] >= lo[d] && (lo[d] < window.lo[d] || hi[d] > window.hi[d])) covered = false;
+  if (covered && window.nslots() > 0) return;
+
+  int new_lo[3], new_hi[3];
+  for (int d = 0; d < 3; d++) {
+    if (hi[d] < lo[d]) {  // no parcels and no owned cells: a single cell
+      new_lo[d] = new_hi[d] = 0;
+      continue;
+    }
+    const int margin = 2;
+    new_lo[d] = std::max(0, lo[d] - margin);
+    new_hi[d] = std::min(grid.n(d) - 1, hi[d] + margin);
+  }
+  window.set(new_lo, new_hi);
+  const size_t n = size_t(window.nslots());
+  sums.assign(n * nsums, 0.0);
+  fluct.assign(n * F_N, 0.0);
+  state.assign(n * nstate, 0.0);
+  slot_cell.assign(n, -1);
+  slot_owner.assign(n, -1);
+  active.clear();
+}
+
+// Marks a slot as holding parcels this pass (idempotent).
+int FixBGKCollision::activate(int slot, const int ijk[3])
+{
+  if (slot_cell[slot] < 0) {
+    slot_cell[slot] = grid.id(ijk);
+    slot_owner[slot] = grid.owner(ijk);
+    active.push_back(slot);
+  }
+  return slot;
+}
+
+/* ----------------------------------------------------------------------
+   Cell totals at old time: M_tot and momentum (Eq. 4), volumes (Eqs. 15,
+   18), r^2 and r^3 (Eq. 19), film masses (Eq. 8), heat capacity and
+   enthalpy (Eq. 9).
+------------------------------------------------------------------------- */
+
+void FixBGKCollision::accumulate_totals()
+{
+  const int nlocal = atom->nlocal;
+  double **v = atom->v;
+  const double *radius = atom->radius;
+  const double *rmass = atom->rmass;
+  const double *count = fix_count->vector_atom;
+  const double *solid = fix_solid->vector_atom;
+  const BGK::FilmView film = film_view();
+  const double *temp = fix_temp ? fix_temp->vector_atom : nullptr;
+  const double inv_rho_s = 1.0 / solid_density;
+
+  for (int i = 0; i < nlocal; i++) {
+    const int slot = atom_slot[i];
+    if (slot < 0) continue;
+    if (slot_cell[slot] < 0) activate(slot, &atom_cell[3 * size_t(i)]);
+    double *s = &sums[size_t(slot) * nsums];
+    const double n = count[i];
+    double mass = solid[i], volume = solid[i] * inv_rho_s;
+    if (nspecies > 0) {
+      double film_mass = 0.0;
+      for (int k = 0; k < nspecies; k++) {
+        film_mass += film[i][k];
+        volume += film[i][k] / film_density[k];
+      }
+      mass += film_mass;
+      s[S_NMF_ALL] += n * film_mass;
+      if (solid[i] > 0.0) {  // parcels without a core keep their film (README)
+        s[S_NMS] += n * solid[i];
+        double capacity = 0.0;
+        for (int k = 0; k < nspecies; k++) {
+          s[s_film + k] += n * film[i][k];
+          if (thermal) capacity += film_cp[k] * film[i][k];
+        }
+        if (thermal) {
+          s[s_cap] += n * capacity;
+          s[s_cap + 1] += n * capacity * temp[i];
+        }
+      }
+    }
+    // parcels inserted or changed since the last step get consistent rmass/radius
+    if (rmass[i] != mass) sync_parcel(i, mass, volume);
+    atom_mass[i] = mass;
+    const double r = radius[i], nm = n * mass, nr2 = n * r * r;
+    s[S_COUNT] += 1.0;
+    s[S_NM] += nm;
+    s[S_NMU] += nm * v[i][0];
+    s[S_NMU + 1] += nm * v[i][1];
+    s[S_NMU + 2] += nm * v[i][2];
+    s[S_NV] += n * volume;
+    s[S_NVS] += n * solid[i] * inv_rho_s;
+    s[S_NR2] += nr2;
+    s[S_NR3] += nr2 * r;
+  }
+}
+
+// u_eq (Eq. 4), phi_i (Eq. 8), T_f,eq (Eq. 9) of every active cell.
+void FixBGKCollision::cell_equilibria()
+{
+  for (int slot : active) {
+    const double *s = &sums[size_t(slot) * nsums];
+    double *q = &state[size_t(slot) * nstate];
+    const double inv_m = 1.0 / s[S_NM];
+    for (int d = 0; d < 3; d++) q[Q_UEQ + d] = s[S_NMU + d] * inv_m;
+    q[Q_FILM] = (nspecies > 0 && s[S_NMS] > 0.0) ? 1.0 : 0.0;
+    for (int k = 0; k < nspecies; k++) q[q_phi + k] = q[Q_FILM] > 0.0 ? s[s_film + k] / s[S_NMS] : 0.0;
+    q[Q_TEQ] = (thermal && s[s_cap] > 0.0) ? s[s_cap + 1] / s[s_cap] : 0.0;
+  }
+}
+
+// sum N M |u - u_eq|^2 (Eq. 14) and, for diagnostics, the film spread of Eq. 62.
+void FixBGKCollision::accumulate_fluctuations(bool with_spread)
+{
+  const int nlocal = atom->nlocal;
+  double **v = atom->v;
+  const double *count = fix_count->vector_atom;
+  const double *solid = fix_solid->vector_atom;
+  const BGK::FilmView film = film_view();
+  const bool spread = with_spread && nspecies > 0;
+
+  for (int i = 0; i < nlocal; i++) {
+    const int slot = atom_slot[i];
+    if (slot < 0) continue;
+    const double *q = &state[size_t(slot) * nstate];
+    double *f = &fluct[size_t(slot) * F_N];
+    const double dx = v[i][0] - q[Q_UEQ], dy = v[i][1] - q[Q_UEQ + 1], dz = v[i][2] - q[Q_UEQ + 2];
+    f[F_NMDU2] += count[i] * atom_mass[i] * (dx * dx + dy * dy + dz * dz);
+    if (spread) {
+      double film_mass = 0.0, phi = 0.0;
+      for (int k = 0; k < nspecies; k++) {
+        film_mass += film[i][k];
+        phi += q[q_phi + k];
+      }
+      const double dev = film_mass - phi * solid[i];
+      f[F_SPREAD] += count[i] * dev * dev;
+    }
+  }
+}
+
+// u_rms (Eq. 14), volume fractions (Eqs. 15, 17, 18), r_32 (Eq. 19),
+// collision times (Eqs. 11-13, 36, 61) and the weights of Eqs. 53-54.
+void FixBGKCollision::cell_weights(double dt)
+{
+  const double inv_volume = 1.0 / grid.cell_volume();
+  for (int slot : active) {
+    const double *s = &sums[size_t(slot) * nsums];
+    double *q = &state[size_t(slot) * nstate];
+    const double u_rms = std::sqrt(fluct[size_t(slot) * F_N + F_NMDU2] / s[S_NM]);
+    const double theta_p = s[S_NV] * inv_volume, theta_s = s[S_NVS] * inv_volume;
+    const double theta_cp = BGK::close_pack(closepack_solids, theta_p, theta_s);
+    const double r32 = s[S_NR3] / s[S_NR2];
+    const double frequency = BGK::collision_frequency(u_rms, r32, theta_p, theta_cp);
+
+    double phi = std::numeric_limits<double>::infinity();  // no solid mass: pure liquid
+    if (nspecies == 0) phi = 0.0;
+    else if (s[S_NMS] > 0.0) phi = s[S_NMF_ALL] / s[S_NMS];
+    const double k_sum = BGK::efficiency_sum(k_solid, k_liquid, phi);
+    const double k_t = k_sum / k_ratio, k_u = k_sum - k_t;  // Eq. 36
+
+    q[Q_URMS] = u_rms;
+    q[Q_THP] = theta_p;
+    q[Q_THS] = theta_s;
+    q[Q_THCP] = theta_cp;
+    q[Q_TAU] = 1.0 / frequency;
+    double x, y;  // dt / tau_u, dt / tau_t
+    if (tau_fixed) {
+      q[Q_TAUU] = tau_u_fixed;
+      q[Q_TAUT] = tau_t_fixed;
+      x = dt / tau_u_fixed;
+      y = dt / tau_t_fixed;
+    } else {
+      q[Q_TAUU] = 1.0 / (frequency * k_u);
+      q[Q_TAUT] = 1.0 / (frequency * k_t);
+      const double z = dt * frequency;  // may be +inf; then x = y = +inf
+      x = z * k_u;
+      y = z * k_t;
+    }
+    // a lone parcel has nothing to collide with; without relative motion
+    // the model has no collisions (tau fixed: collisions regardless)
+    const bool skip = s[S_COUNT] < 2.0 || !(x > 0.0 || y > 0.0);
+    q[Q_SKIP] = skip ? 1.0 : 0.0;
+    const BGK::RelaxationWeights w = skip ? BGK::RelaxationWeights{1.0, 0.0, 0.0} : BGK::relaxation_weights(x, y);
+    q[Q_BN] = w.unchanged;
+    q[Q_BT] = w.full_eq;
+  }
+}
+
+/* ----------------------------------------------------------------------
+   Eqs. 55-57 for every parcel, as convex combinations of old and
+   equilibrium values (Eqs. 59-60), so nothing overshoots.
+------------------------------------------------------------------------- */
+
+void FixBGKCollision::relax_parcels()
+{
+  const int nlocal = atom->nlocal;
+  double **v = atom->v;
+  const double *solid = fix_solid->vector_atom;
+  const BGK::FilmView film = film_view();
+  double *temp = fix_temp ? fix_temp->vector_atom : nullptr;
+  const double inv_rho_s = 1.0 / solid_density;
+
+  for (int i = 0; i < nlocal; i++) {
+    const int slot = atom_slot[i];
+    double *info = cell_info[i];
+    if (slot < 0) {
+      info[0] = -1.0;
+      continue;
+    }
+    const double *q = &state[size_t(slot) * nstate];
+    info[0] = double(slot_cell[slot]);
+    info[1] = tau_out(q[Q_TAU]);
+    info[2] = q[Q_UEQ];
+    info[3] = q[Q_UEQ + 1];
+    info[4] = q[Q_UEQ + 2];
+    if (q[Q_SKIP] > 0.0) continue;
+
+    double a = q[Q_BN];  // Eq. 59-60
+    if (q[Q_FILM] > 0.0 && solid[i] > 0.0) {
+      const double beta_t = q[Q_BT], old_mass = atom_mass[i];
+      double mass = solid[i], volume = solid[i] * inv_rho_s, cap_old = 0.0, cap_new = 0.0;
+      for (int k = 0; k < nspecies; k++) {
+        const double m_old = film[i][k];
+        const double m_new = m_old + beta_t * (q[q_phi + k] * solid[i] - m_old);  // Eq. 55
+        film[i][k] = m_new;
+        mass += m_new;
+        volume += m_new / film_density[k];
+        if (thermal) {
+          cap_old += film_cp[k] * m_old;
+          cap_new += film_cp[k] * m_new;
+        }
+      }
+      a = std::fmin(1.0, a * old_mass / mass);  // Eq. 56 / 60
+      if (thermal && cap_new > 0.0) {          // Eq. 57 with h_i = c_i T
+        const double w = std::fmin(1.0, (1.0 - beta_t) * cap_old / cap_new);
+        temp[i] = q[Q_TEQ] + w * (temp[i] - q[Q_TEQ]);
+      }
+      sync_parcel(i, mass, volume);
+    }
+    for (int d = 0; d < 3; d++) v[i][d] = q[Q_UEQ + d] + a * (v[i][d] - q[Q_UEQ + d]);
+  }
+}
+
+void FixBGKCollision::reset_cells()
+{
+  for (int slot : active) {
+    std::fill_n(&sums[size_t(slot) * nsums], nsums, 0.0);
+    std::fill_n(&fluct[size_t(slot) * F_N], F_N, 0.0);
+    slot_cell[slot] = -1;
+  }
+  active.clear();
+}
+
+/* ----------------------------------------------------------------------
+   Global diagnostics (compute_vector):
+   [0, NS)    film mass of each species          sum N M_f,i
+   NS+0..2    particle momentum                  sum N M_p u
+   NS+3       film enthalpy                      sum N sum_i c_i M_f,i T_f
+   NS+4       fluctuation energy                 sum N M_p |u - u_eq|^2 / 2
+   NS+5       mean sigma-hat (Eq. 62), weighted by cell film mass
+   NS+6       occupied cells
+   NS+7       particle mass                      sum N M_p
+------------------------------------------------------------------------- */
+
+void FixBGKCollision::measure_globals()
+{
+  const int nlocal = atom->nlocal;
+  double **v = atom->v;
+  const double *count = fix_count->vector_atom;
+  const BGK::FilmView film = film_view();
+  const double *temp = fix_temp ? fix_temp->vector_atom : nullptr;
+
+  std::vector<double> local(size_vector, 0.0);
+  double *momentum = &local[nspecies];
+  for (int i = 0; i < nlocal; i++) {
+    const int slot = atom_slot[i];
+    if (slot < 0) continue;
+    const double n = count[i], nm = n * atom_mass[i];
+    double enthalpy = 0.0;
+    for (int k = 0; k < nspecies; k++) {
+      local[k] += n * film[i][k];
+      if (thermal) enthalpy += film_cp[k] * film[i][k];
+    }
+    for (int d = 0; d < 3; d++) momentum[d] += nm * v[i][d];
+    if (thermal) local[nspecies + 3] += n * enthalpy * temp[i];
+    local[nspecies + 7] += nm;
+  }
+  // cell sums once per cell: by its owner
+  double spread_sum = 0.0, film_sum = 0.0;
+  for (int slot : active) {
+    if (slot_owner[slot] != comm->me) continue;
+    const double *f = &fluct[size_t(slot) * F_N];
+    local[nspecies + 4] += 0.5 * f[F_NMDU2];
+    local[nspecies + 6] += 1.0;
+    if (nspecies > 0) {
+      spread_sum += std::sqrt(f[F_SPREAD]);
+      film_sum += sums[size_t(slot) * nsums + S_NMF_ALL];
+    }
+  }
+  local[nspecies + 5] = spread_sum;
+  std::vector<double> total(size_vector + 1);
+  local.push_back(film_sum);
+  MPI_Allreduce(local.data(), total.data(), size_vector + 1, MPI_DOUBLE, MPI_SUM, world);
+  const double film_total = total[size_vector];
+  total[nspecies + 5] = film_total > 0.0 ? total[nspecies + 5] / film_total : 0.0;
+  total.resize(size_vector);
+  diag = total;
+  diag_step = update->ntimestep;
+}
+
+/* ----------------------------------------------------------------------
+   Per-cell VTK file of the current state (written by rank 0).
+------------------------------------------------------------------------- */
+
+void FixBGKCollision::write_cells(const std::string &path)
+{
+  // field names and the number of values each cell contributes
+  std::vector<std::pair<std::string, int>> layout = {
+      {"theta_p", 1}, {"theta_s", 1}, {"theta_cp", 1}, {"u_rms", 1}, {"tau_coll", 1},
+      {"tau_u", 1},   {"tau_t", 1},   {"u_eq", 3}};
+  for (int k = 0; k < nspecies; k++) layout.push_back({"phi_" + species_names[k], 1});
+  if (thermal) layout.push_back({"T_f_eq", 1});
+  if (nspecies > 0) layout.push_back({"sigma_hat", 1});
+  layout.push_back({"parcels", 1});
+  int nvalues = 0;
+  for (const auto &f : layout) nvalues += f.second;
+
+  // owned cells of this rank: id, then the values in layout order
+  std::vector<double> mine;
+  for (int slot : active) {
+    if (slot_owner[slot] != comm->me) continue;
+    const double *s = &sums[size_t(slot) * nsums];
+    const double *q = &state[size_t(slot) * nstate];
+    mine.push_back(double(slot_cell[slot]));
+    const double values[] = {q[Q_THP], q[Q_THS], q[Q_THCP], q[Q_URMS], tau_out(q[Q_TAU]), tau_out(q[Q_TAUU]),
+                             tau_out(q[Q_TAUT]), q[Q_UEQ], q[Q_UEQ + 1], q[Q_UEQ + 2]};
+    mine.insert(mine.end(), std::begin(values), std::end(values));
+    for (int k = 0; k < nspecies; k++) mine.push_back(q[q_phi + k]);
+    if (thermal) mine.push_back(q[Q_TEQ]);
+    if (nspecies > 0) {
+      const double film_mass = s[S_NMF_ALL];
+      mine.push_back(film_mass > 0.0 ? std::sqrt(fluct[size_t(slot) * F_N + F_SPREAD]) / film_mass : 0.0);
+    }
+    mine.push_back(s[S_COUNT]);
+  }
+
+  int nmine = int(mine.size());
+  std::vector<int> counts(comm->nprocs), displs(comm->nprocs);
+  MPI_Gather(&nmine, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, world);
+  std::vector<double> all;
+  if (comm->me == 0) {
+    std::exclusive_scan(counts.begin(), counts.end(), displs.begin(), 0);
+    all.resize(size_t(displs.back()) + counts.back());
+  }
+  MPI_Gatherv(mine.data(), nmine, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE, 0, world);
+
+  int ok = 1;
+  std::string why;
+  if (comm->me == 0) {
+    const size_t ncells = size_t(grid.ncells());
+    std::vector<BGK::VtkCellField> fields;
+    for (const auto &f : layout) fields.push_back({f.first, f.second, std::vector<double>(ncells * f.second, 0.0)});
+    for (const std::string tau : {"tau_coll", "tau_u", "tau_t"})
+      for (auto &f : fields)
+        if (f.name == tau) std::fill(f.values.begin(), f.values.end(), -1.0);  // empty cells: no collisions
+    for (size_t r = 0; r < all.size(); r += 1 + nvalues) {
+      const size_t cell = size_t(all[r]);
+      const double *values = &all[r + 1];
+      for (auto &f : fields) {
+        for (int c = 0; c < f.components; c++) f.values[cell * f.components + c] = values[c];
+        values += f.components;
+      }
+    }
+    const int n[3] = {grid.n(0), grid.n(1), grid.n(2)};
+    const double origin[3] = {grid.origin(0), grid.origin(1), grid.origin(2)};
+    const double spacing[3] = {grid.spacing(0), grid.spacing(1), grid.spacing(2)};
+    std::ostringstream title;
+    title << "fix bgk/collision " << id << " cell state at step " << update->ntimestep;
+    ok = BGK::write_vtk_cells(path, title.str(), n, origin, spacing, fields, why) ? 1 : 0;
+  }
+  MPI_Bcast(&ok, 1, MPI_INT, 0, world);
+  if (!ok) fail("output: cannot write '" + path + "': " + why);
+}
+
+/* ----------------------------------------------------------------------
+   Restart: the per-parcel data live in the fix property/atom instances;
+   this fix stores its layout so that a mismatching input is reported.
+------------------------------------------------------------------------- */
+
+void FixBGKCollision::write_restart(FILE *fp)
+{
+  if (comm->me != 0) return;
+  const double list[kRestartValues] = {kRestartVersion, double(grid.n(0)), double(grid.n(1)), double(grid.n(2)),
+                                       double(nspecies), thermal ? 1.0 : 0.0, double(collide_every)};
+  int size = kRestartValues * sizeof(double);
+  fwrite(&size, sizeof(int), 1, fp);
+  fwrite(list, sizeof(double), kRestartValues, fp);
+}
+
+void FixBGKCollision::restart(char *buf)
+{
+  const double *list = reinterpret_cast<const double *>(buf);
+  if (list[0] != kRestartVersion) fail("restart file written by an incompatible version of this fix");
+  if (int(list[4]) != nspecies || (list[5] > 0.0) != thermal) {
+    std::ostringstream s;
+    s << "restart file has species " << int(list[4]) << (list[5] > 0.0 ? " with" : " without")
+      << " thermal, this input has species " << nspecies << (thermal ? " with" : " without") << " thermal";
+    fail(s.str());
+  }
+  if ((int(list[1]) != grid.n(0) || int(list[2]) != grid.n(1) || int(list[3]) != grid.n(2)) && comm->me == 0) {
+    std::ostringstream s;
+    s << "fix bgk/collision: restart file used grid " << int(list[1]) << " " << int(list[2]) << " " << int(list[3])
+      << ", continuing with the grid of this input";
+    error->warning(FLERR, s.str().c_str());
+  }
+}
+
+/* ----------------------------------------------------------------------
+   Per-atom output array, migrated with its atoms.
+------------------------------------------------------------------------- */
+
+void FixBGKCollision::grow_arrays(int nmax)
+{
+  const int old = cell_info ? nmax_old : 0;
+  memory->grow(cell_info, nmax, kCellInfoCols, "bgk/collision:cell_info");
+  for (int i = old; i < nmax; i++) {
+    cell_info[i][0] = -1.0;  // not yet in a collision step
+    cell_info[i][1] = -1.0;
+    cell_info[i][2] = cell_info[i][3] = cell_info[i][4] = 0.0;
+  }
+  nmax_old = nmax;
+  array_atom = cell_info;
+}
+
+void FixBGKCollision::copy_arrays(int i, int j, int)
+{
+  for (int c = 0; c < kCellInfoCols; c++) cell_info[j][c] = cell_info[i][c];
+}
+
+int FixBGKCollision::pack_exchange(int i, double *buf)
+{
+  for (int c = 0; c < kCellInfoCols; c++) buf[c] = cell_info[i][c];
+  return kCellInfoCols;
+}
+
+int FixBGKCollision::unpack_exchange(int nlocal, double *buf)
+{
+  for (int c = 0; c < kCellInfoCols; c++) cell_info[nlocal][c] = buf[c];
+  return kCellInfoCols;
+}
+
+double FixBGKCollision::memory_usage()
+{
+  double bytes = double(nmax_old) * kCellInfoCols * sizeof(double);
+  bytes += atom_cell.capacity() * sizeof(int) + atom_slot.capacity() * sizeof(int);
+  bytes += (atom_mass.capacity() + sums.capacity() + fluct.capacity() + state.capacity()) * sizeof(double);
+  bytes += slot_cell.capacity() * sizeof(BGK::CellId) + (slot_owner.capacity() + active.capacity()) * sizeof(int);
+  return bytes;
+}

@@ -1,0 +1,126 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   fix bgk/collision: the collisional-exchange model of O'Rourke, Zhao &
+   Snider, Chem. Eng. Sci. 64 (2009) 1784, for LIGGGHTS 3.8.
+
+   Groups the parcels of each cell of a global grid and relaxes parcel
+   velocity, liquid-film species masses and film temperature toward the
+   cell's equilibrium with the implicit update of Eqs. 53-57, conserving
+   species mass, momentum and film enthalpy. Documentation: README.md.
+------------------------------------------------------------------------- */
+
+#ifdef FIX_CLASS
+
+FixStyle(bgk/collision,FixBGKCollision)
+
+#else
+
+#ifndef LMP_FIX_BGK_COLLISION_H
+#define LMP_FIX_BGK_COLLISION_H
+
+#include "cell_exchange.h"
+#include "cell_grid.h"
+#include "fix.h"
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace BGK {
+// Film masses of one parcel: filmMass is a scalar property for one species
+// (fix property/atom allows no 1-vectors) and a vector for more.
+struct FilmView {
+  double *scalar;
+  double **rows;
+  double *operator[](int i) const { return scalar ? scalar + i : rows[i]; }
+};
+}  // namespace BGK
+
+namespace LAMMPS_NS {
+
+class FixBGKCollision : public Fix {
+ public:
+  FixBGKCollision(class LAMMPS *, int, char **);
+  ~FixBGKCollision() override;
+  int setmask() override;
+  void init() override;
+  void setup(int) override;
+  void end_of_step() override;
+  double compute_vector(int) override;
+  void write_restart(FILE *) override;
+  void restart(char *) override;
+  void grow_arrays(int) override;
+  void copy_arrays(int, int, int) override;
+  int pack_exchange(int, double *) override;
+  int unpack_exchange(int, double *) override;
+  double memory_usage() override;
+
+ private:
+  // what a pass over the cells is for
+  enum class Pass { Collide, Measure };
+
+  // ---- parameters
+  BGK::RegularCellGrid grid;          // global collision cells
+  double closepack_solids;            // theta_cp,s of Eq. 17
+  double k_solid, k_liquid, k_ratio;  // K_S, K_L (Eq. 61) and R (Eq. 36)
+  bool tau_fixed;                     // constant tau_u, tau_t instead of Eq. 13
+  double tau_u_fixed, tau_t_fixed;    // their values
+  double solid_density;               // rho_s
+  int nspecies;                       // NS; 0 = dry parcels, velocity only
+  std::vector<std::string> species_names;
+  std::vector<double> film_density;   // rho_f,i
+  bool thermal;                       // film temperature by Eq. 57
+  std::vector<double> film_cp;        // c_i, h_i = c_i T
+  int collide_every;                  // collision step every N time steps
+  std::string output_prefix;          // per-cell VTK files, empty = off
+  int output_every;
+
+  // ---- per-parcel data, owned by fix property/atom
+  class FixPropertyAtom *fix_count, *fix_solid, *fix_film, *fix_temp;
+
+  // ---- per-atom output: cell id, tau_coll, u_eq (values of the last collision step)
+  double **cell_info;
+  int nmax_old = 0;                   // rows of cell_info
+  static constexpr int kCellInfoCols = 5;
+
+  // ---- work data of one pass, sized once and reused
+  std::unique_ptr<BGK::CellExchange> exchange;
+  BGK::CellWindow window;             // cells stored densely on this rank
+  std::vector<int> atom_cell;         // 3 cell indices per local atom, -1 if not in group
+  std::vector<int> atom_slot;         // window slot per local atom
+  std::vector<double> atom_mass;      // M_p per local atom
+  std::vector<double> sums;           // per slot: totals of Eqs. 4-19 (layout S_*)
+  std::vector<double> fluct;          // per slot: sum N M |u-u_eq|^2 and film spread
+  std::vector<double> state;          // per slot: equilibrium and weights (layout Q_*)
+  std::vector<int> active;            // slots with parcels this pass
+  std::vector<BGK::CellId> slot_cell; // global cell id of each active slot
+  std::vector<int> slot_owner;        // owner rank of each active slot
+  int nsums, nstate;                  // values per slot
+  int s_film, s_cap, q_phi;           // offsets of the variable-length parts
+
+  // ---- diagnostics (compute_vector), measured on demand
+  bigint diag_step;
+  std::vector<double> diag;
+
+  BGK::FilmView film_view() const;
+  void find_properties();
+  void check_parcel_data();
+  void sync_parcel(int i, double mass, double volume);
+  void run_pass(Pass pass, double dt, const std::string *cell_file = nullptr);
+  void bin_atoms();
+  void ensure_window(const int lo[3], const int hi[3]);
+  int activate(int slot, const int ijk[3]);
+  void accumulate_totals();
+  void cell_equilibria();
+  void accumulate_fluctuations(bool with_spread);
+  void cell_weights(double dt);
+  void relax_parcels();
+  void measure_globals();
+  void write_cells(const std::string &path);
+  void reset_cells();
+  [[noreturn]] void fail(const std::string &msg);
+};
+
+}  // namespace LAMMPS_NS
+
+#endif
+#endif

@@ -1,0 +1,379 @@
+/*---------------------------------------------------------------------------*\
+    bgk-cfdem: OpenFOAM side of the CFD-DEM coupling (OpenFOAM v1912)
+\*---------------------------------------------------------------------------*/
+
+#include "parcelCoupling.H"
+#include "checkedRead.H"
+#include "fvcGrad.H"
+#include "fvmSup.H"
+
+// * * * * * * * * * * * * Private Member Functions  * * * * * * * * * * * //
+
+template<class Type>
+Type Foam::parcelCoupling::atParcel
+(
+    const label i,
+    const UList<Type>& cellField
+) const
+{
+    Type v = Zero;
+    const labelList& cells = kernelCells_[i];
+    const scalarList& w = kernelWeights_[i];
+    forAll(cells, k)
+    {
+        v += w[k]*cellField[cells[k]];
+    }
+    return v;
+}
+
+
+void Foam::parcelCoupling::openBalanceFile()
+{
+    if (!Pstream::master())
+    {
+        return;
+    }
+    const fileName dir
+    (
+        mesh_.time().globalPath()/"postProcessing"/"bgkParcelCoupling"
+       /mesh_.time().timeName()
+    );
+    mkDir(dir);
+    balanceFile_.reset(new OFstream(dir/"coupling.dat"));
+    OFstream& os = balanceFile_();
+    os.precision(12);
+    os  << "# time nParcels nOutside nLimited solidVolume[m3]"
+        << " FgasFromParticles_x _y _z[N] sumParcelDrag_x _y _z[N]"
+        << " sumParcelFexplicit_x _y _z[N]" << nl;
+}
+
+
+// * * * * * * * * * * * * * * * * Constructor  * * * * * * * * * * * * * * //
+
+Foam::parcelCoupling::parcelCoupling
+(
+    const fvMesh& mesh,
+    const dimensionedScalar& rhoc,
+    const dimensionedScalar& nuc
+)
+:
+    mesh_(mesh),
+    dict_
+    (
+        IOobject
+        (
+            "couplingProperties",
+            mesh.time().constant(),
+            mesh,
+            IOobject::MUST_READ_IF_MODIFIED,
+            IOobject::NO_WRITE
+        )
+    ),
+    rhoc_(rhoc),
+    nuc_(nuc),
+    alphaMin_(bgk::readScalarInRange(dict_, "alphaMin", 0, 1, true, true)),
+    maxKsl_(bgk::readScalarInRange(dict_, "maxKsl", 0, GREAT, true, false)),
+    source_(),
+    voidFraction_(),
+    drag_(),
+    locator_(mesh),
+    parcels_(),
+    nOutside_(0),
+    nLimited_(0),
+    theta_
+    (
+        IOobject
+        (
+            "thetaParcels",
+            mesh.time().timeName(),
+            mesh,
+            IOobject::NO_READ,
+            IOobject::AUTO_WRITE
+        ),
+        mesh,
+        dimensionedScalar(dimless, Zero),
+        zeroGradientFvPatchScalarField::typeName
+    ),
+    Ksl_
+    (
+        IOobject
+        (
+            "Ksl",
+            mesh.time().timeName(),
+            mesh,
+            IOobject::NO_READ,
+            IOobject::AUTO_WRITE
+        ),
+        mesh,
+        dimensionedScalar(dimDensity/dimTime, Zero),
+        zeroGradientFvPatchScalarField::typeName
+    ),
+    KslUp_
+    (
+        IOobject
+        (
+            "KslUp",
+            mesh.time().timeName(),
+            mesh,
+            IOobject::NO_READ,
+            IOobject::NO_WRITE
+        ),
+        mesh,
+        dimensionedVector(dimDensity*dimVelocity/dimTime, Zero),
+        zeroGradientFvPatchVectorField::typeName
+    )
+{
+    if (Pstream::parRun())
+    {
+        FatalErrorInFunction
+            << "bgkParcelCoupling supports serial runs only"
+            << exit(FatalError);
+    }
+    if (!(rhoc_.value() > 0) || !(nuc_.value() > 0))
+    {
+        FatalErrorInFunction
+            << "Gas density and viscosity must be > 0, got rho "
+            << rhoc_.value() << ", nu " << nuc_.value() << exit(FatalError);
+    }
+
+    Info<< "bgkParcelCoupling: " << dict_.objectPath() << nl
+        << "    alphaMin          " << alphaMin_ << nl
+        << "    maxKsl            " << maxKsl_ << " kg/(m^3 s)" << nl
+        << "    rho (gas)         " << rhoc_.value() << " kg/m^3" << nl
+        << "    nu (gas)          " << nuc_.value() << " m^2/s" << endl;
+
+    source_ = parcelSource::New(mesh, dict_);
+    voidFraction_ = voidFractionModel::New(dict_);
+    drag_ = dragModel::New(dict_);
+
+    Info<< "    voidFractionModel ";
+    voidFraction_->describe(Info);
+    Info<< nl << "    dragModel         ";
+    drag_->describe(Info);
+    Info<< nl << endl;
+
+    openBalanceFile();
+}
+
+
+// * * * * * * * * * * * * * * * Member Functions  * * * * * * * * * * * * * //
+
+void Foam::parcelCoupling::update()
+{
+    source_->receive(parcels_);
+
+    const label n = parcels_.size();
+    kernelCells_.setSize(n);
+    kernelWeights_.setSize(n);
+    nOutside_ = 0;
+
+    const scalarField& V = mesh_.V();
+    scalarField& theta = theta_.primitiveFieldRef();
+    theta = 0;
+
+    DynamicList<label> cells;
+    DynamicList<scalar> weights;
+
+    forAll(parcels_, i)
+    {
+        couplingParcel& p = parcels_[i];
+
+        auto iter = cache_.find(p.tag);
+        if
+        (
+            iter.found()
+         && iter().position == p.position
+         && iter().radius == p.radius
+        )
+        {
+            // Unchanged parcel: reuse location and kernel
+            p.cell = iter().cell;
+            kernelCells_[i] = iter().cells;
+            kernelWeights_[i] = iter().weights;
+        }
+        else
+        {
+            const label seed = iter.found() ? iter().cell : -1;
+            p.cell = locator_.find(p.position, seed);
+            if (p.cell >= 0)
+            {
+                voidFraction_->kernel(locator_, p, p.cell, cells, weights);
+                kernelCells_[i] = cells;
+                kernelWeights_[i] = weights;
+            }
+            else
+            {
+                kernelCells_[i].clear();
+                kernelWeights_[i].clear();
+            }
+            cache_.set
+            (
+                p.tag,
+                cacheEntry
+                {
+                    p.position, p.radius, p.cell,
+                    kernelCells_[i], kernelWeights_[i]
+                }
+            );
+        }
+
+        if (p.cell < 0)
+        {
+            ++nOutside_;
+            p.cellVolume = 0;
+            continue;
+        }
+        p.cellVolume = V[p.cell];
+
+        const scalar Vs = p.volume();
+        const labelList& kc = kernelCells_[i];
+        const scalarList& kw = kernelWeights_[i];
+        forAll(kc, k)
+        {
+            theta[kc[k]] += kw[k]*Vs;
+        }
+    }
+
+    theta /= V;
+    theta_.correctBoundaryConditions();
+
+    if (nOutside_)
+    {
+        WarningInFunction
+            << nOutside_ << " of " << n << " parcels are outside the mesh"
+            << " and are ignored" << endl;
+    }
+}
+
+
+void Foam::parcelCoupling::computeKsl
+(
+    const volVectorField& Uc,
+    const volScalarField& alphac
+)
+{
+    const scalar rho = rhoc_.value();
+    const scalar mu = rho*nuc_.value();
+    const scalarField& V = mesh_.V();
+
+    scalarField& Ksl = Ksl_.primitiveFieldRef();
+    vectorField& KslUp = KslUp_.primitiveFieldRef();
+    Ksl = 0;
+    KslUp = Zero;
+    nLimited_ = 0;
+
+    forAll(parcels_, i)
+    {
+        couplingParcel& p = parcels_[i];
+        if (p.cell < 0)
+        {
+            p.Ksl = 0;
+            continue;
+        }
+
+        // Kernel values are convex combinations of limited cell values
+        p.alphac = max(atParcel(i, alphac.primitiveField()), alphaMin_);
+        p.Ugas = atParcel(i, Uc.primitiveField());
+
+        scalar betaHat = drag_->betaHat
+        (
+            p.alphac, mag(p.Ugas - p.velocity), 2*p.radius, rho, mu
+        );
+        const scalar solid = 1 - p.alphac;
+        if (betaHat*solid > maxKsl_)
+        {
+            betaHat = maxKsl_/solid;
+            ++nLimited_;
+        }
+        p.Ksl = p.volume()*betaHat;
+
+        const labelList& kc = kernelCells_[i];
+        const scalarList& kw = kernelWeights_[i];
+        forAll(kc, k)
+        {
+            Ksl[kc[k]] += kw[k]*p.Ksl;
+            KslUp[kc[k]] += kw[k]*p.Ksl*p.velocity;
+        }
+    }
+
+    Ksl /= V;
+    KslUp /= V;
+    Ksl_.correctBoundaryConditions();
+    KslUp_.correctBoundaryConditions();
+}
+
+
+Foam::tmp<Foam::fvVectorMatrix> Foam::parcelCoupling::SU
+(
+    const volVectorField& Uc
+) const
+{
+    // Force density on the gas / rhoc:  (Ksl U_p - Ksl U)/rhoc,
+    // implicit in U
+    return KslUp_/rhoc_ - fvm::Sp(Ksl_/rhoc_, Uc);
+}
+
+
+void Foam::parcelCoupling::evaluate
+(
+    const volVectorField& Uc,
+    const volScalarField& p
+)
+{
+    const scalar rho = rhoc_.value();
+    const volVectorField gradp(fvc::grad(p));
+
+    vector sumDrag(Zero), sumExplicit(Zero);
+    scalar solidVolume = 0;
+
+    forAll(parcels_, i)
+    {
+        couplingParcel& pc = parcels_[i];
+        if (pc.cell < 0)
+        {
+            pc.Ugas = Zero;
+            pc.Fexplicit = Zero;
+            continue;
+        }
+        pc.Ugas = atParcel(i, Uc.primitiveField());
+        pc.Fexplicit = -pc.volume()*rho*atParcel(i, gradp.primitiveField());
+
+        sumDrag += pc.dragForce();
+        sumExplicit += pc.Fexplicit;
+        solidVolume += pc.volume();
+    }
+
+    // Force on the gas from the very operator used in the gas equation
+    const tmp<volVectorField> tsu(SU(Uc) & Uc);
+    const vector Fgas = rho*gSum(tsu().primitiveField()*mesh_.V());
+
+    if (balanceFile_.valid())
+    {
+        balanceFile_()
+            << mesh_.time().timeName() << ' ' << parcels_.size() << ' '
+            << nOutside_ << ' ' << nLimited_ << ' ' << solidVolume << ' '
+            << Fgas.x() << ' ' << Fgas.y() << ' ' << Fgas.z() << ' '
+            << sumDrag.x() << ' ' << sumDrag.y() << ' ' << sumDrag.z() << ' '
+            << sumExplicit.x() << ' ' << sumExplicit.y() << ' '
+            << sumExplicit.z() << endl;
+    }
+
+    Info<< "bgkParcelCoupling: force on gas " << Fgas
+        << " N, sum of parcel drag " << sumDrag << " N";
+    if (nLimited_)
+    {
+        Info<< ", " << nLimited_ << " parcels at maxKsl";
+    }
+    Info<< endl;
+
+    source_->send(parcels_);
+}
+
+
+void Foam::parcelCoupling::write() const
+{
+    if (mesh_.time().writeTime())
+    {
+        source_->write(parcels_);
+    }
+}

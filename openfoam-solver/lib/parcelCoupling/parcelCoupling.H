@@ -1,0 +1,169 @@
+/*---------------------------------------------------------------------------*\
+    bgk-cfdem: OpenFOAM side of the CFD-DEM coupling (OpenFOAM v1912)
+
+Class
+    Foam::parcelCoupling
+
+Description
+    CFD-side state of the parcel-gas coupling, configured by
+    constant/couplingProperties (all values are echoed at start):
+
+    \verbatim
+    parcelSource        staticParcelFile;   // where parcels come from
+    voidFractionModel   divided;            // centre | divided
+    dragModel           Gidaspow;           // WenYu | Gidaspow | DiFelice
+    alphaMin            0.3;                // lower limit of gas fraction
+    maxKsl              1e9;                // upper limit of beta [kg/m^3/s]
+    \endverbatim
+
+    Per CFD time step the solver calls, in this order:
+      update()              receive parcels, locate them (seeded by their
+                            previous cell), build kernels and theta
+      computeKsl(Uc,alphac) per-parcel Ksl from the current gas state;
+                            cell fields Ksl and KslUp
+      SU(Uc)                the semi-implicit momentum source for the gas
+                            (kinematic: divided by rhoc)
+      ... gas solve ...
+      evaluate(Uc, p)       per-parcel gas velocity, drag, grad(p) force;
+                            balance written; results sent to the source
+
+    Fields (written at write times): thetaParcels (solid fraction),
+    Ksl [kg/(m^3 s)] (sum over parcels of the kernel-weighted Ksl_p/V).
+
+    Diagnostics: postProcessing/bgkParcelCoupling/<startTime>/coupling.dat
+    with the force the particle source exerts on the gas (integrated from
+    the fvMatrix SU(Uc) & Uc) and the sum of per-parcel drag forces.
+
+    Serial runs only (parcels are located in the local mesh).
+
+\*---------------------------------------------------------------------------*/
+
+#ifndef bgkParcelCoupling_H
+#define bgkParcelCoupling_H
+
+#include "fvCFD.H"
+#include "IOdictionary.H"
+#include "OFstream.H"
+#include "HashTable.H"
+#include "couplingParcel.H"
+#include "parcelSource.H"
+#include "dragModel.H"
+#include "voidFractionModel.H"
+
+namespace Foam
+{
+
+class parcelCoupling
+{
+    // Private data
+
+        //- The CFD mesh
+        const fvMesh& mesh_;
+
+        //- constant/couplingProperties
+        IOdictionary dict_;
+
+        //- Gas density [kg/m^3]
+        const dimensionedScalar rhoc_;
+
+        //- Gas kinematic viscosity [m^2/s]
+        const dimensionedScalar nuc_;
+
+        //- Minimum gas volume fraction
+        const scalar alphaMin_;
+
+        //- Maximum volumetric exchange coefficient beta [kg/(m^3 s)]
+        const scalar maxKsl_;
+
+        //- Where the parcels come from
+        autoPtr<parcelSource> source_;
+
+        //- How a parcel is spread over cells
+        autoPtr<voidFractionModel> voidFraction_;
+
+        //- Drag law
+        autoPtr<dragModel> drag_;
+
+        //- Point location helper
+        cellLocator locator_;
+
+        //- Parcels of the current time step
+        DynamicList<couplingParcel> parcels_;
+
+        //- Kernel cells and weights per parcel (index as parcels_)
+        List<labelList> kernelCells_;
+        List<scalarList> kernelWeights_;
+
+        //- Per-tag cache of the last location and kernel
+        struct cacheEntry
+        {
+            point position;
+            scalar radius;
+            label cell;
+            labelList cells;
+            scalarList weights;
+        };
+        HashTable<cacheEntry, label, Hash<label>> cache_;
+
+        //- Parcels outside the mesh in the current step
+        label nOutside_;
+
+        //- Parcels whose beta hit maxKsl in the current step
+        label nLimited_;
+
+        //- Solid volume fraction from parcels
+        volScalarField theta_;
+
+        //- Cell exchange coefficient sum_p w Ksl_p / V [kg/(m^3 s)]
+        volScalarField Ksl_;
+
+        //- Cell sum_p w Ksl_p U_p / V [kg/(m^2 s^2)]
+        volVectorField KslUp_;
+
+        //- Diagnostics file
+        autoPtr<OFstream> balanceFile_;
+
+
+    // Private Member Functions
+
+        //- Kernel-weighted value of a cell field at parcel i
+        template<class Type>
+        Type atParcel(const label i, const UList<Type>& cellField) const;
+
+        //- Open the diagnostics file
+        void openBalanceFile();
+
+public:
+
+    //- Construct from mesh, gas density and kinematic viscosity
+    parcelCoupling
+    (
+        const fvMesh& mesh,
+        const dimensionedScalar& rhoc,
+        const dimensionedScalar& nuc
+    );
+
+    // Access
+
+        scalar alphaMin() const { return alphaMin_; }
+        const volScalarField& theta() const { return theta_; }
+        const volScalarField& Ksl() const { return Ksl_; }
+        const UList<couplingParcel>& parcels() const { return parcels_; }
+
+    // Steps (see class description)
+
+        void update();
+
+        void computeKsl(const volVectorField& Uc, const volScalarField& alphac);
+
+        tmp<fvVectorMatrix> SU(const volVectorField& Uc) const;
+
+        void evaluate(const volVectorField& Uc, const volScalarField& p);
+
+        //- Per-parcel output at write times (fields are AUTO_WRITE)
+        void write() const;
+};
+
+} // End namespace Foam
+
+#endif

@@ -1,0 +1,80 @@
+/*---------------------------------------------------------------------------*\
+    bgk-cfdem: OpenFOAM side of the CFD-DEM coupling (OpenFOAM v1912)
+
+Class
+    Foam::parcelSources::staticParcelFile
+
+Description
+    Parcels read once from a plain text file in the case; they never move.
+    One parcel per line, '#' starts a comment:
+
+        id  x y z  vx vy vz  radius  Np  density
+
+    (SI units).  At every write time the CFD results are written to
+    <time>/parcelCoupling, one line per parcel:
+
+        id cell cellVolume alphac Ksl Ugas(3) Fdrag(3) Fexplicit(3)
+
+Usage
+    In constant/couplingProperties:
+    \verbatim
+    parcelSource    staticParcelFile;
+    staticParcelFileCoeffs
+    {
+        file        "constant/parcels";   // relative to the case
+    }
+    \endverbatim
+
+\*---------------------------------------------------------------------------*/
+
+#ifndef staticParcelFile_H
+#define staticParcelFile_H
+
+#include "parcelSource.H"
+
+namespace Foam
+{
+namespace parcelSources
+{
+
+class staticParcelFile
+:
+    public parcelSource
+{
+        //- File name (relative to the case, or absolute)
+        fileName file_;
+
+        //- The parcels as read
+        List<couplingParcel> parcels_;
+
+        //- Last results handed back by the coupling
+        List<couplingParcel> results_;
+
+        //- Parse the file
+        void read();
+
+public:
+
+    //- Runtime type information
+    TypeName("staticParcelFile");
+
+    //- Construct from mesh and coupling dictionary
+    staticParcelFile(const fvMesh& mesh, const dictionary& dict);
+
+    //- Destructor
+    virtual ~staticParcelFile() = default;
+
+
+    // Member Functions
+
+        virtual void receive(DynamicList<couplingParcel>& parcels) override;
+
+        virtual void send(const UList<couplingParcel>& parcels) override;
+
+        virtual void write(const UList<couplingParcel>& parcels) const override;
+};
+
+} // End namespace parcelSources
+} // End namespace Foam
+
+#endif

@@ -1,0 +1,143 @@
+/*---------------------------------------------------------------------------*\
+    bgk-cfdem: OpenFOAM side of the CFD-DEM coupling (OpenFOAM v1912)
+
+Class
+    Foam::voidFractionModel
+
+Description
+    How a parcel is spread over CFD cells, selected by keyword
+    'voidFractionModel' of constant/couplingProperties.  A model returns a
+    kernel: cells c_k and weights w_k (sum 1).  The same kernel is used
+      - to distribute the parcel's solid volume (volume fraction),
+      - to distribute its Ksl and Ksl*U_p (momentum source), and
+      - to interpolate gas velocity, gas fraction and grad(p) to the parcel,
+    so the momentum given to the gas is exactly minus the sum of the
+    per-parcel drag forces.
+
+    Available:
+      centre    all of the parcel in the cell containing its centre
+      divided   the parcel's kernel sphere (radius R = max(radiusFactor*r,
+                smoothingLength)) cut into nDivisions^3 equal sub-cubes;
+                the sub-cube centres inside the sphere are located in cells
+                (CFDEM's "divided" idea; with R of a cell size it is the
+                smoothed variant).  Sub-points outside the mesh are dropped
+                and the weights renormalised.
+    \verbatim
+    voidFractionModel   divided;
+    dividedCoeffs
+    {
+        nDivisions      5;      // sub-cubes per kernel diameter
+        radiusFactor    1;      // R/r
+        smoothingLength 0;      // [m], lower bound of R
+    }
+    \endverbatim
+
+\*---------------------------------------------------------------------------*/
+
+#ifndef bgkVoidFractionModel_H
+#define bgkVoidFractionModel_H
+
+#include "cellLocator.H"
+#include "couplingParcel.H"
+#include "DynamicList.H"
+#include "dictionary.H"
+#include "autoPtr.H"
+#include "runTimeSelectionTables.H"
+
+namespace Foam
+{
+
+class voidFractionModel
+{
+protected:
+
+        //- Sub-dictionary <type>Coeffs (empty if absent)
+        const dictionary coeffs_;
+
+public:
+
+    TypeName("voidFractionModel");
+
+    declareRunTimeSelectionTable
+    (
+        autoPtr,
+        voidFractionModel,
+        dictionary,
+        (const dictionary& dict),
+        (dict)
+    );
+
+    voidFractionModel(const word& type, const dictionary& dict)
+    :
+        coeffs_(dict.subOrEmptyDict(type + "Coeffs"))
+    {}
+
+    static autoPtr<voidFractionModel> New(const dictionary& dict);
+
+    virtual ~voidFractionModel() = default;
+
+    //- Kernel of parcel p whose centre is in cell centreCell (>= 0)
+    virtual void kernel
+    (
+        const cellLocator& locator,
+        const couplingParcel& p,
+        const label centreCell,
+        DynamicList<label>& cells,
+        DynamicList<scalar>& weights
+    ) const = 0;
+
+    virtual void describe(Ostream& os) const
+    {
+        os << type();
+    }
+};
+
+
+namespace voidFractionModels
+{
+
+class centre : public voidFractionModel
+{
+public:
+    TypeName("centre");
+    centre(const dictionary& dict) : voidFractionModel(typeName, dict) {}
+
+    virtual void kernel
+    (
+        const cellLocator&, const couplingParcel&, const label centreCell,
+        DynamicList<label>& cells, DynamicList<scalar>& weights
+    ) const override;
+};
+
+
+class divided : public voidFractionModel
+{
+    //- Sub-cubes per kernel diameter
+    label nDivisions_;
+
+    //- Kernel radius / particle radius
+    scalar radiusFactor_;
+
+    //- Lower bound of the kernel radius [m]
+    scalar smoothingLength_;
+
+    //- Sub-cube centres inside the unit sphere
+    List<vector> unitPoints_;
+
+public:
+    TypeName("divided");
+    divided(const dictionary& dict);
+
+    virtual void kernel
+    (
+        const cellLocator&, const couplingParcel&, const label centreCell,
+        DynamicList<label>& cells, DynamicList<scalar>& weights
+    ) const override;
+
+    virtual void describe(Ostream& os) const override;
+};
+
+} // End namespace voidFractionModels
+} // End namespace Foam
+
+#endif

@@ -1,0 +1,214 @@
+"""Tests of the OpenFOAM side: bgkParcelFoam on a fixed packed bed.
+
+They run the real solver (built by openfoam-solver/install.sh) on throwaway
+copies of openfoam-solver/tests/packedBed and check
+
+* the bed pressure drop per length against Ergun (within 5 %),
+* that the momentum the particle source removes from the gas equals the
+  sum of the per-parcel drag forces (from the solver's balance file and,
+  independently, from the per-parcel output file),
+* that bad dictionary input stops the solver with a FatalIOError naming
+  the keyword and the value.
+
+Only the Python standard library, numpy and pytest are used.
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.openfoam
+
+REPO = Path(__file__).resolve().parents[1]
+SOLVER_DIR = REPO / "openfoam-solver"
+CASE = SOLVER_DIR / "tests" / "packedBed"
+ENV_SH = SOLVER_DIR / "env.sh"
+CACHE = Path(os.environ.get("BGK_CFDEM_CACHE", Path.home() / ".cache" / "bgk-cfdem"))
+SOLVER_BIN = CACHE / "openfoam-build" / "bin" / "bgkParcelFoam"
+
+# Case parameters (must match the case files / generateParcels.py defaults)
+U0 = 0.04            # superficial gas velocity [m/s] (0/U inlet)
+NU = 1.5e-5          # [m^2/s]
+RHO = 1.2            # [kg/m^3]
+G = 9.81             # |g| [m/s^2]
+Z_LOW, Z_HIGH = 0.015, 0.035   # measuring planes inside the bed [m]
+
+
+def _require_solver() -> None:
+    if not SOLVER_BIN.exists() or not Path("/usr/share/openfoam/etc/bashrc").exists():
+        pytest.fail(
+            f"{SOLVER_BIN} or Debian's OpenFOAM missing: run openfoam-solver/install.sh"
+        )
+
+
+def _run_in_env(cmd: str, cwd: Path, log: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    script = f'source "{ENV_SH}"\n{cmd} > {log} 2>&1\n'
+    return subprocess.run(["bash", "-c", script], cwd=cwd, timeout=timeout)
+
+
+def _set_keyword(path: Path, key: str, value: str) -> None:
+    text = path.read_text()
+    new, n = re.subn(rf"^(\s*{re.escape(key)}\s+)[^;]*;", rf"\g<1>{value};", text,
+                     count=1, flags=re.M)
+    assert n == 1, f"keyword {key} not found in {path}"
+    path.write_text(new)
+
+
+def _prepare_case(tmp_path: Path, **coupling: str) -> Path:
+    case = tmp_path / "packedBed"
+    shutil.copytree(CASE, case, ignore=shutil.ignore_patterns(
+        "log.*", "postProcessing", "polyMesh", "parcels", "[1-9]*", "0.[0-9]*"))
+    for key, value in coupling.items():
+        _set_keyword(case / "constant" / "couplingProperties", key, value)
+    r = _run_in_env("blockMesh", case, "log.blockMesh")
+    assert r.returncode == 0, (case / "log.blockMesh").read_text()[-2000:]
+    r = subprocess.run(["python3", "generateParcels.py"], cwd=case,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return case
+
+
+def _read_internal_field(path: Path, ncomp: int) -> np.ndarray:
+    text = path.read_text()
+    m = re.search(r"internalField\s+nonuniform\s+List<\w+>\s*(\d+)\s*\(", text)
+    assert m, f"no nonuniform internalField in {path}"
+    n = int(m.group(1))
+    body = text[m.end():]
+    nums = np.array(re.findall(r"[-+0-9.eE]+", body[: body.index("\n)")]), float)
+    assert nums.size == n * ncomp, (path, nums.size, n)
+    return nums.reshape(n, ncomp) if ncomp > 1 else nums
+
+
+def _latest_time(case: Path) -> Path:
+    times = [d for d in case.iterdir() if d.is_dir() and re.fullmatch(r"[0-9.eE+-]+", d.name)
+             and float(d.name) > 0]
+    assert times, f"no time directories in {case}"
+    return max(times, key=lambda d: float(d.name))
+
+
+def _parcels(case: Path) -> np.ndarray:
+    return np.loadtxt(case / "constant" / "parcels", comments="#")
+
+
+def _ergun(eps: float, d: float) -> float:
+    mu = NU * RHO
+    return (150.0 * mu * (1 - eps) ** 2 * U0 / (eps**3 * d**2)
+            + 1.75 * (1 - eps) * RHO * U0**2 / (eps**3 * d))
+
+
+def _pressure_drop(case: Path) -> tuple[float, float, float]:
+    """Return (measured dp/L without hydrostatics [Pa/m], Ergun [Pa/m], eps)."""
+    t = _latest_time(case)
+    p = _read_internal_field(t / "p", 1) * RHO          # kinematic -> Pa
+    cz = _read_internal_field(t / "C", 3)[:, 2]
+    lo = np.isclose(cz, Z_LOW, atol=1e-6)
+    hi = np.isclose(cz, Z_HIGH, atol=1e-6)
+    assert lo.any() and hi.any(), "measuring planes are not cell-centre layers"
+    L = Z_HIGH - Z_LOW
+    dpdl = (p[lo].mean() - p[hi].mean()) / L - RHO * G
+
+    parc = _parcels(case)
+    z, r, npart = parc[:, 3], parc[:, 7], parc[:, 8]
+    inside = (z >= Z_LOW) & (z < Z_HIGH)
+    vsolid = np.sum(npart[inside] * 4.0 / 3.0 * math.pi * r[inside] ** 3)
+    x0, y0, _, x1, y1, _ = _bed_box(case)
+    eps = 1.0 - vsolid / ((x1 - x0) * (y1 - y0) * L)
+    d = 2.0 * float(np.mean(r))
+    return dpdl, _ergun(eps, d), eps
+
+
+def _bed_box(case: Path) -> list[float]:
+    with open(case / "constant" / "parcels") as f:
+        for line in f:
+            if line.startswith("# box"):
+                return [float(v) for v in line.split()[2:8]]
+    raise AssertionError("no '# box' header in constant/parcels")
+
+
+def _check_balance(case: Path) -> None:
+    # 1. the solver's balance file: force on gas from the fvMatrix source
+    #    vs sum of per-parcel drag, every time step
+    bal = np.loadtxt(case / "postProcessing" / "bgkParcelCoupling" / "0" / "coupling.dat",
+                     comments="#", ndmin=2)
+    fgas, fdrag = bal[:, 5:8], bal[:, 8:11]
+    scale = np.linalg.norm(fdrag, axis=1)
+    assert np.all(scale > 0), "no drag at all"
+    assert np.all(bal[:, 2] == 0), "parcels outside the mesh"
+    err = np.linalg.norm(fgas + fdrag, axis=1) / scale
+    assert err.max() < 1e-8, f"gas source != -sum(parcel drag): rel. error {err.max():.3e}"
+
+    # 2. independent: sum the per-parcel output file ourselves
+    t = _latest_time(case)
+    pc = np.loadtxt(t / "parcelCoupling", comments="#", ndmin=2)
+    ksl, ugas, fd = pc[:, 4], pc[:, 5:8], pc[:, 8:11]
+    parc = _parcels(case)
+    # staticParcelFile writes the parcels in file order
+    assert np.array_equal(pc[:, 0], parc[:, 0]), "parcel ids differ"
+    up = parc[:, 4:7]
+    np.testing.assert_allclose(fd, ksl[:, None] * (ugas - up), rtol=1e-9, atol=1e-20)
+    last_time = float(t.name)
+    row = bal[np.isclose(bal[:, 0], last_time)][0]
+    np.testing.assert_allclose(fd.sum(axis=0), row[8:11], rtol=1e-7,
+                               atol=1e-9 * np.linalg.norm(row[8:11]))
+    # Model A: drag + pressure-gradient force on the parcels carries the bed's
+    # pressure drop; the drag alone is the gas-fraction share of it.
+    assert np.all(ksl > 0)
+
+
+def _steady(case: Path) -> None:
+    bal = np.loadtxt(case / "postProcessing" / "bgkParcelCoupling" / "0" / "coupling.dat",
+                     comments="#", ndmin=2)
+    fz = bal[:, 10]
+    assert abs(fz[-1] - fz[-2]) < 1e-4 * abs(fz[-1]), "not steady at the end of the run"
+
+
+@pytest.mark.parametrize("vf", ["divided", "centre"])
+def test_packed_bed_ergun_and_momentum_balance(tmp_path: Path, vf: str) -> None:
+    _require_solver()
+    case = _prepare_case(tmp_path, voidFractionModel=vf, dragModel="Gidaspow")
+    r = _run_in_env("bgkParcelFoam", case, "log.bgkParcelFoam")
+    log = (case / "log.bgkParcelFoam").read_text()
+    assert r.returncode == 0, log[-3000:]
+    assert f"voidFractionModel {vf}" in log
+    assert "alphaMin          0.3" in log and "maxKsl" in log   # echoed at start
+
+    dpdl, ergun, eps = _pressure_drop(case)
+    rel = (dpdl - ergun) / ergun
+    print(f"\n[{vf}] eps={eps:.4f} dp/L={dpdl:.1f} Pa/m Ergun={ergun:.1f} Pa/m "
+          f"error={100 * rel:+.2f} %")
+    assert 0.35 < eps < 0.55
+    assert abs(rel) < 0.05, f"pressure drop {dpdl:.1f} vs Ergun {ergun:.1f} ({100*rel:+.2f} %)"
+    _steady(case)
+    _check_balance(case)
+
+
+@pytest.mark.parametrize(
+    "key, value, expect",
+    [
+        ("alphaMin", "1.5", r"alphaMin'?: 1\.5"),
+        ("maxKsl", "-3", r"maxKsl'?: -3"),
+        ("dragModel", "Stokes", r"Unknown dragModel 'Stokes'"),
+        ("voidFractionModel", "bigCentre", r"Unknown voidFractionModel 'bigCentre'"),
+    ],
+)
+def test_bad_coupling_input_is_fatal(tmp_path: Path, key: str, value: str, expect: str) -> None:
+    _require_solver()
+    case = tmp_path / "packedBed"
+    shutil.copytree(CASE, case)
+    _set_keyword(case / "constant" / "couplingProperties", key, value)
+    # a tiny parcel file is enough: the error comes while reading the dictionary
+    (case / "constant" / "parcels").write_text("0 0.004 0.004 0.02 0 0 0 1.5e-4 1 2500\n")
+    r = _run_in_env("blockMesh", case, "log.blockMesh")
+    assert r.returncode == 0
+    r = _run_in_env("bgkParcelFoam", case, "log.bgkParcelFoam", timeout=60)
+    log = (case / "log.bgkParcelFoam").read_text()
+    assert r.returncode != 0, "solver accepted bad input"
+    assert "FOAM FATAL IO ERROR" in log, log[-2000:]
+    assert re.search(expect, log), log[-2000:]

@@ -1,0 +1,32 @@
+"""Orchestration, cases and validation for the BGK collision model.
+
+Public API
+----------
+run_liggghts
+    Run ``liggghts-bgk`` on an input script and return its log.
+LiggghtsError
+    Raised when LIGGGHTS stops with an error; carries its message.
+read_thermo
+    Thermo columns of a LIGGGHTS log as numpy arrays.
+read_dump
+    Per-atom columns of a LIGGGHTS ``dump custom`` file.
+read_cells
+    Per-cell fields written by ``fix bgk/collision ... output``.
+ParcelScene
+    A closed set of parcels written as a LIGGGHTS input.
+"""
+
+from ._cells import read_cells
+from ._liggghts import LiggghtsError, LiggghtsRun, find_launcher, read_dump, read_thermo, run_liggghts
+from ._scene import ParcelScene
+
+__all__ = [
+    "LiggghtsError",
+    "LiggghtsRun",
+    "ParcelScene",
+    "find_launcher",
+    "read_cells",
+    "read_dump",
+    "read_thermo",
+    "run_liggghts",
+]
