@@ -45,7 +45,7 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   for req in "$root"/*/requirements.txt; do
     [ -f "$req" ] && "$venv/bin/pip" install -q --disable-pip-version-check -r "$req"
   done
-  "$venv/bin/pip" install -q --disable-pip-version-check --no-deps --no-build-isolation -e "$root"
+  "$venv/bin/pip" install -q --disable-pip-version-check --no-deps -e "$root"
   echo "$want" > "$stamp"
 fi
 

@@ -189,6 +189,45 @@ def test_packed_bed_ergun_and_momentum_balance(tmp_path: Path, vf: str) -> None:
     _check_balance(case)
 
 
+def _beta_hat(law: str, eps: float, ur: float, d: float) -> float:
+    """beta/(1-eps) of the drag laws, written independently of the C++ code."""
+    mu = NU * RHO
+    re_p = eps * RHO * ur * d / mu
+    if law == "WenYu":
+        cd = 24.0 / re_p * (1 + 0.15 * re_p**0.687) if re_p < 1000 else 0.44
+        return 0.75 * cd * RHO * ur / d * eps**-1.65
+    if law == "DiFelice":
+        cd = (0.63 + 4.8 / math.sqrt(re_p)) ** 2
+        chi = 3.7 - 0.65 * math.exp(-((1.5 - math.log10(re_p)) ** 2) / 2)
+        return 0.75 * cd * RHO * ur / d * eps ** (2 - chi)
+    raise ValueError(law)
+
+
+@pytest.mark.parametrize("law", ["WenYu", "DiFelice"])
+def test_packed_bed_other_drag_laws(tmp_path: Path, law: str) -> None:
+    """Model A in a uniform fixed bed: -dp/dz = beta(eps, u) u / eps, u = U0/eps.
+
+    Wen-Yu and Di Felice are not Ergun in a dense bed (about -10 % and -14 %
+    here), so this checks each law against its own closed form instead.
+    """
+    _require_solver()
+    case = _prepare_case(tmp_path, voidFractionModel="centre", dragModel=law)
+    r = _run_in_env("bgkParcelFoam", case, "log.bgkParcelFoam")
+    log = (case / "log.bgkParcelFoam").read_text()
+    assert r.returncode == 0, log[-3000:]
+    assert f"dragModel         {law}" in log
+    dpdl, ergun, eps = _pressure_drop(case)
+    d = 2.0 * float(np.mean(_parcels(case)[:, 7]))
+    u = U0 / eps
+    expected = _beta_hat(law, eps, u, d) * (1 - eps) * u / eps
+    rel = (dpdl - expected) / expected
+    print(f"\n[{law}] dp/L={dpdl:.1f} Pa/m closed form={expected:.1f} Pa/m "
+          f"error={100 * rel:+.2f} % (Ergun {ergun:.1f})")
+    assert abs(rel) < 0.03
+    assert abs(dpdl - ergun) / ergun > 0.05     # really a different law
+    _check_balance(case)
+
+
 @pytest.mark.parametrize(
     "key, value, expect",
     [

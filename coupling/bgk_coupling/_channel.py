@@ -309,7 +309,7 @@ class Channel:
                     f"unknown {extra[:10].tolist()}"
                 )
             mt = MessageType.CFD_TO_DEM
-        msg = Message(mt, step=step, time=time, sender_rank=self.rank, channel=self.channel, arrays=dict(arrays))
+        msg = Message(mt, step=step, time=time, sender_rank=self.rank, channel=self.channel, arrays={k: np.asarray(v) for k, v in arrays.items()})
         self._send(msg)
         if self.role == "dem":
             self._step = step
@@ -348,7 +348,7 @@ class Channel:
             self._fail(f"expected DEM_TO_CFD after step {self._step}, got {msg.msg_type.name} at step {msg.step}")
         if msg.step <= self._step:
             self._fail(f"DEM_TO_CFD step {msg.step} not after previous step {self._step}")
-        tags = msg.arrays["tag"]
+        tags = np.asarray(msg.arrays["tag"], dtype=np.int64)
         try:
             _check_unique(tags, f"DEM_TO_CFD at step {msg.step}")
         except ProtocolError as exc:

@@ -237,6 +237,17 @@ void Foam::parcelCoupling::update()
     theta /= V;
     theta_.correctBoundaryConditions();
 
+    // Forget parcels that are gone (a dynamic source may remove parcels)
+    if (cache_.size() > 2*n + 1000)
+    {
+        labelHashSet current(2*n);
+        for (const couplingParcel& p : parcels_)
+        {
+            current.insert(p.tag);
+        }
+        cache_.retain(current);
+    }
+
     if (nOutside_)
     {
         WarningInFunction

@@ -6,8 +6,10 @@ Class
 
 Description
     Finds the cell containing a point: first the seed cell (the previous
-    cell of the parcel, when known), then its face neighbours, then the
-    mesh's octree search (polyMesh::findCell).  Returns -1 outside the mesh.
+    cell of the parcel, when known), then its face neighbours and the cells
+    sharing a point with it (face-plane tests), then the mesh's octree
+    search (polyMesh::findCell, tet decomposition).  Returns -1 outside the
+    mesh.
 
 \*---------------------------------------------------------------------------*/
 
@@ -31,19 +33,38 @@ public:
     {
         if (seed >= 0 && seed < mesh_.nCells())
         {
-            if (mesh_.pointInCell(p, seed))
+            // Cheap face-plane tests (exact for convex cells) on the seed,
+            // its face neighbours, then the cells sharing a point with it
+            if (inCell(p, seed))
             {
                 return seed;
             }
             for (const label nbr : mesh_.cellCells()[seed])
             {
-                if (mesh_.pointInCell(p, nbr))
+                if (inCell(p, nbr))
                 {
                     return nbr;
                 }
             }
+            for (const label pti : mesh_.cellPoints()[seed])
+            {
+                for (const label c : mesh_.pointCells()[pti])
+                {
+                    if (c != seed && inCell(p, c))
+                    {
+                        return c;
+                    }
+                }
+            }
         }
+        // Octree search with tet decomposition (robust, slower)
         return mesh_.findCell(p);
+    }
+
+    //- Face-plane point-in-cell test
+    bool inCell(const point& p, const label celli) const
+    {
+        return mesh_.pointInCell(p, celli, polyMesh::FACE_PLANES);
     }
 };
 

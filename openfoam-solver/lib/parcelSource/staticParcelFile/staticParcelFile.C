@@ -123,8 +123,7 @@ void Foam::parcelSources::staticParcelFile::receive
     DynamicList<couplingParcel>& parcels
 )
 {
-    // Static parcels: same input every step, results of the last step kept
-    // in the list only through the coupling's own per-tag cache.
+    // Static parcels: the same input every step
     parcels = parcels_;
 }
 
