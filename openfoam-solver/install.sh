@@ -43,37 +43,49 @@ if [ "${#missing[@]}" -gt 0 ]; then
     apt-get install -y -q "${missing[@]}"
 fi
 
-#-- 2. deb-src list (an extra file next to the binary lists) -------------------
+#-- 2./3. OpenFOAM source tree (headers + wmake), downloaded and unpacked once
+# The source package must be the one the installed binaries were built from.
+srcVersion="$(dpkg-query -W -f='${source:Version}' openfoam)"
+upstream="${srcVersion%-*}"          # e.g. 1912.200626
+case "$upstream" in
+    1912.*) ;;
+    *) echo "install.sh: expected Debian's OpenFOAM v1912, found openfoam $srcVersion" >&2
+       exit 1 ;;
+esac
 srcList=/etc/apt/sources.list.d/bgk-cfdem-src.sources
-
-#-- 3. OpenFOAM source tree (downloaded and unpacked once) ---------------------
 ofTree="$srcRoot/OpenFOAM-v1912"
+
 if [ ! -f "$ofTree/etc/bashrc" ]; then
     mkdir -p "$srcRoot"
-    tarball="$(ls "$srcRoot"/openfoam_${ofVersion}.orig.tar.* 2>/dev/null | head -1 || true)"
+    tarball="$(ls "$srcRoot"/openfoam_"$upstream".orig.tar.* 2>/dev/null | head -1 || true)"
     if [ -z "$tarball" ]; then
         if [ ! -f "$srcList" ]; then
+            # An extra list file: replacing the binary lists would make later
+            # installs fail with "no installation candidate".
             log "adding deb-src list $srcList"
-            cat > "$srcList" <<'EOF'
+            cat > "$srcList" <<'EOF2'
 # Added by bgk-cfdem openfoam-solver/install.sh: source packages (headers, wmake)
 Types: deb-src
 URIs: http://deb.debian.org/debian
 Suites: bookworm
 Components: main
 Signed-By: /usr/share/keyrings/debian-archive-keyring.gpg
-EOF
+EOF2
             apt-get update -q
         fi
-        log "downloading the openfoam source package into $srcRoot"
-        (cd "$srcRoot" && apt-get source --download-only -q "openfoam=${ofVersion}"* \
-            || apt-get source --download-only -q openfoam)
-        tarball="$(ls "$srcRoot"/openfoam_*.orig.tar.* | head -1)"
+        log "downloading openfoam source $srcVersion into $srcRoot"
+        if ! (cd "$srcRoot" && apt-get source --download-only -q "openfoam=$srcVersion"); then
+            apt-get update -q
+            (cd "$srcRoot" && apt-get source --download-only -q "openfoam=$srcVersion")
+        fi
+        tarball="$(ls "$srcRoot"/openfoam_"$upstream".orig.tar.* | head -1)"
     fi
     log "unpacking $tarball"
     tmpTree="$srcRoot/unpack.$$"
     rm -rf "$tmpTree"; mkdir -p "$tmpTree"
     tar -xf "$tarball" -C "$tmpTree"
     top="$(ls -d "$tmpTree"/*/ | head -1)"
+    [ -f "$top/etc/bashrc" ] || { echo "unexpected source layout in $tarball" >&2; exit 1; }
     rm -rf "$ofTree"
     mv "$top" "$ofTree"
     rm -rf "$tmpTree"

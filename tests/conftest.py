@@ -86,7 +86,7 @@ def run_scene(
     text += f"fix bgk all bgk/collision {fix_args}\n"
     if integrate:
         text += "fix integr all nve/sphere\n"
-    text += f"timestep {dt!r}\n"
+    text += f"timestep {float(dt)!r}\n"
     text += "thermo_style custom step " + " ".join(thermo_names("bgk", ns)) + "\n"
     text += "thermo_modify format float %.17g\n"
     text += f"thermo {thermo_every}\n"

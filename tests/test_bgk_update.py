@@ -31,7 +31,7 @@ def fix_args(nspecies, thermal, tau=None):
     if thermal:
         args += " thermal cp " + " ".join(["4180", "2440"][:nspecies])
     if tau:
-        args += f" tau fixed {tau[0]!r} {tau[1]!r}"
+        args += f" tau fixed {float(tau[0])!r} {float(tau[1])!r}"
     return args
 
 

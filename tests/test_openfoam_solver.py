@@ -19,6 +19,7 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +70,7 @@ def _prepare_case(tmp_path: Path, **coupling: str) -> Path:
         _set_keyword(case / "constant" / "couplingProperties", key, value)
     r = _run_in_env("blockMesh", case, "log.blockMesh")
     assert r.returncode == 0, (case / "log.blockMesh").read_text()[-2000:]
-    r = subprocess.run(["python3", "generateParcels.py"], cwd=case,
+    r = subprocess.run([sys.executable, "generateParcels.py"], cwd=case,
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     return case

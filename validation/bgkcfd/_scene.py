@@ -121,7 +121,7 @@ class ParcelScene:
             "newton off",
             "communicate single vel yes",
             "units si",
-            f"region box block {lo[0]!r} {hi[0]!r} {lo[1]!r} {hi[1]!r} {lo[2]!r} {hi[2]!r} units box",
+            "region box block " + " ".join(_fmt(v) for pair in zip(lo, hi) for v in pair) + " units box",
             "create_box 1 box",
             f"neighbor {_fmt(skin)} bin",
             "neigh_modify delay 0",
