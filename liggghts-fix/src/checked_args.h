@@ -12,6 +12,7 @@
 #include "error.h"
 
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -20,19 +21,25 @@
 
 namespace BGK {
 
+// Shortest text that reads back as the same double (as Python's repr).
+inline std::string format_real(double x)
+{
+  char buf[32];
+  const auto res = std::to_chars(buf, buf + sizeof buf, x);
+  return std::string(buf, res.ptr);
+}
+
 // Bounds of an accepted real interval; use -inf/+inf for "unbounded".
 struct RealRange {
   double lo, hi;
   bool lo_open, hi_open;
   std::string describe() const
   {
-    std::ostringstream s;
-    s.precision(17);
     if (std::isinf(lo) && std::isinf(hi)) return "a finite real number";
-    if (std::isinf(hi)) s << "a real number " << (lo_open ? "> " : ">= ") << lo;
-    else if (std::isinf(lo)) s << "a real number " << (hi_open ? "< " : "<= ") << hi;
-    else s << "a real number in " << (lo_open ? "(" : "[") << lo << ", " << hi << (hi_open ? ")" : "]");
-    return s.str();
+    if (std::isinf(hi)) return std::string("a real number ") + (lo_open ? "> " : ">= ") + format_real(lo);
+    if (std::isinf(lo)) return std::string("a real number ") + (hi_open ? "< " : "<= ") + format_real(hi);
+    return std::string("a real number in ") + (lo_open ? "(" : "[") + format_real(lo) + ", " + format_real(hi) +
+        (hi_open ? ")" : "]");
   }
   bool contains(double v) const
   {

@@ -245,7 +245,7 @@ void FixBGKCollision::find_properties()
     Fix *f = modify->find_fix_property(name, "property/atom", kind, len, 0, "fix bgk/collision", false);
     if (!f)
       fail(std::string("needs per-atom property '") + name + "' (" + kind +
-           (len ? " of " + std::to_string(len) + " values" : "") + "), define it with e.g.\n  " + example);
+           (len ? " of " + std::to_string(len) + " values" : "") + "), define it with e.g. '" + example + "'");
     return static_cast<FixPropertyAtom *>(f);
   };
   fix_count = find("parcelCount", "scalar", 0, "fix pc all property/atom parcelCount scalar yes no no 1");
@@ -308,17 +308,9 @@ void FixBGKCollision::check_parcel_data()
   auto complain = [&](int i, const std::string &what) {
     if (atom->tag[i] >= bad_tag) return;
     bad_tag = atom->tag[i];
-    std::ostringstream s;
-    s.precision(17);
-    s << "atom " << atom->tag[i] << ": " << what;
-    bad_msg = s.str();
+    bad_msg = "atom " + std::to_string(atom->tag[i]) + ": " + what;
   };
-  auto value = [](double x) {
-    std::ostringstream s;
-    s.precision(17);
-    s << x;
-    return s.str();
-  };
+  const auto value = BGK::format_real;
 
   for (int i = 0; i < nlocal; i++) {
     if (!(mask[i] & groupbit)) continue;
