@@ -5,6 +5,9 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import threading
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,6 +74,7 @@ def run_liggghts(
     variables: dict[str, str] | None = None,
     timeout: float = 600.0,
     log: str = "log.liggghts",
+    on_line: Callable[[str], None] | None = None,
 ) -> LiggghtsRun:
     """Run ``liggghts-bgk -in input_file``.
 
@@ -88,6 +92,8 @@ def run_liggghts(
         Seconds before the run is killed (then ``subprocess.TimeoutExpired``).
     log
         Log file name, relative to ``workdir``.
+    on_line
+        Called with every line LIGGGHTS prints, as it prints it (progress).
 
     Raises
     ------
@@ -103,10 +109,27 @@ def run_liggghts(
         cmd += ["-var", name, str(value)]
     if nprocs > 1:
         cmd = ["mpirun", "-np", str(nprocs)] + cmd
-    proc = subprocess.run(
-        cmd, cwd=cwd, env=mpi_environment(), capture_output=True, text=True, timeout=timeout, errors="replace"
-    )
-    output = proc.stdout + proc.stderr
+    lines: list[str] = []
+    deadline = time.monotonic() + timeout
+    with subprocess.Popen(
+        cmd, cwd=cwd, env=mpi_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        text=True, errors="replace",
+    ) as proc:
+        assert proc.stdout is not None
+        # a watchdog thread kills a run that outlives its timeout, even if it prints nothing
+        timer = threading.Timer(timeout, proc.kill)
+        timer.start()
+        try:
+            for line in proc.stdout:
+                lines.append(line)
+                if on_line is not None:
+                    on_line(line.rstrip("\n"))
+            proc.wait()
+        finally:
+            timer.cancel()
+    if time.monotonic() > deadline:
+        raise subprocess.TimeoutExpired(cmd, timeout, output="".join(lines))
+    output = "".join(lines)
     errors = [line for line in output.splitlines() if line.startswith("ERROR")]
     if proc.returncode != 0 or errors:
         message = "\n".join(errors) if errors else f"liggghts-bgk exited with code {proc.returncode}"

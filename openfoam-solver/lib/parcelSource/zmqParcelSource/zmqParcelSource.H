@@ -1,0 +1,199 @@
+/*---------------------------------------------------------------------------*\
+    bgk-cfdem: OpenFOAM side of the CFD-DEM coupling (OpenFOAM v1912)
+
+Class
+    Foam::parcelSources::zmqParcelSource
+
+Description
+    Parcels from a live DEM (LIGGGHTS) through the bgk coupling protocol
+    (coupling/PROTOCOL.md, schema version 1), using the header-only C++
+    implementation in coupling/cpp/include.
+
+    One channel per DEM rank; channel c is served by CFD rank c % nProcs,
+    which binds its socket.  Every coupling window (couplingInterval DEM
+    steps = nSub CFD steps, checked to be an integer at start) the first CFD
+    step receives one DEM_TO_CFD snapshot per owned channel, the last CFD
+    step of the window answers each with CFD_TO_DEM (Ksl, gas velocity,
+    explicit force, cell id, cell volume), computed with the gas state at
+    the end of that step.  The parcels are kept unchanged in between.
+
+    Parallel: a parcel not found in the subdomain of the rank owning its
+    channel is passed point to point (PstreamBuffers) to the rank whose
+    subdomain contains its centre.  Candidates come from the processor
+    bounding boxes, gathered once at start; the lowest rank that finds the
+    point keeps it.  Answers go back the same way.  Parcels found on no
+    rank stay on the channel's rank and are answered with cell_id -1,
+    Ksl 0, zero gas velocity and force, cell volume 0.
+
+    cell_id is the cell index of the undecomposed mesh (cellProcAddressing
+    written by decomposePar), hence independent of the decomposition.
+
+    Transports: zmq (live), record (live + every message written to
+    recordDirectory), replay (recorded DEM messages, no peer; the answers
+    are checked against the recording with replayVerify).
+
+Usage
+    In constant/couplingProperties:
+    \verbatim
+    parcelSource    zmqParcelSource;
+    zmqParcelSourceCoeffs
+    {
+        transport        zmq;                    // zmq | record | replay
+        endpoint         "tcp://127.0.0.1:5600"; // base; port + channel
+        demRanks         1;          // number of channels (DEM ranks)
+        couplingInterval 50;         // DEM steps per exchange
+        demTimeStep      1e-4;       // DEM time step [s]
+        timeout          30;         // [s] every wait after the handshake
+        handshakeTimeout 60;         // [s] default: timeout
+        recordDirectory  "couplingRecord";   // transport record
+        replayDirectory  "couplingRecord";   // transport replay
+        replayVerify     exact;      // none | header | exact
+    }
+    \endverbatim
+
+\*---------------------------------------------------------------------------*/
+
+#ifndef zmqParcelSource_H
+#define zmqParcelSource_H
+
+#include "parcelSource.H"
+#include "boundBox.H"
+#include "HashTable.H"
+#include "cellLocator.H"
+
+#include <memory>
+#include <vector>
+
+namespace bgkcoupling
+{
+    class Channel;
+    struct Message;
+}
+
+namespace Foam
+{
+namespace parcelSources
+{
+
+class zmqParcelSource
+:
+    public parcelSource
+{
+    // Private data
+
+        //- One owned channel
+        struct ownedChannel
+        {
+            int channel;                                  //!< channel number
+            std::unique_ptr<bgkcoupling::Channel> link;   //!< protocol state
+            std::unique_ptr<bgkcoupling::Message> request; //!< pending request
+        };
+
+        //- Transport: zmq | record | replay
+        word transport_;
+
+        //- Base endpoint (zmq, record)
+        string endpoint_;
+
+        //- Number of DEM ranks = channels
+        label demRanks_;
+
+        //- DEM steps per exchange
+        label couplingInterval_;
+
+        //- DEM time step [s]
+        scalar demTimeStep_;
+
+        //- Timeouts [s]
+        scalar timeout_;
+        scalar handshakeTimeout_;
+
+        //- Record / replay directory (absolute)
+        fileName directory_;
+
+        //- Replay check: none | header | exact
+        word replayVerify_;
+
+        //- CFD steps per coupling window
+        label nSub_;
+
+        //- receive() calls so far, and the sub-step of the current one
+        label nCalls_;
+        label subStep_;
+
+        //- Channels served by this rank
+        std::vector<ownedChannel> channels_;
+
+        //- Step and time of the previous exchange (checks of DEM dt)
+        long long prevStep_;
+        scalar prevTime_;
+
+        //- Processor bounding boxes (parallel), gathered once
+        List<boundBox> procBoxes_;
+
+        //- Undecomposed cell index of every local cell (parallel)
+        labelList globalCell_;
+
+        //- Point location, seeded by the previous cell of a tag
+        cellLocator locator_;
+
+        //- Last local cell of each tag located on this rank
+        HashTable<label, label, Hash<label>> tagCell_;
+
+        //- Origin of each parcel handed to the coupling:
+        //  originProc_ == myProc: channel index / row; else row on that proc
+        labelList originProc_;
+        labelList originChannel_;
+        labelList originRow_;
+
+        //- Rows per proc sent away this window (for the answers)
+        labelListList sentRows_;
+        labelListList sentChannels_;
+
+        //- The DEM ended the run (BYE)
+        bool finished_;
+
+
+    // Private Member Functions
+
+        //- Read and check the dictionary entries
+        void readCoeffs();
+
+        //- Create the channels of this rank and do their handshakes
+        void connect();
+
+        //- Receive the DEM snapshots; route parcels to their owners
+        void exchangeIn(DynamicList<couplingParcel>& parcels);
+
+        //- Answer the pending requests (routing answers back)
+        void exchangeOut(const UList<couplingParcel>& parcels);
+
+        //- ABORT all channels (best effort), then FatalError with text
+        [[noreturn]] void fail(const std::string& text);
+
+        //- Global (undecomposed) cell id of a local cell, -1 stays -1
+        label globalCellId(const label celli) const;
+
+public:
+
+    //- Runtime type information
+    TypeName("zmqParcelSource");
+
+    //- Construct from mesh and coupling dictionary
+    zmqParcelSource(const fvMesh& mesh, const dictionary& dict);
+
+    //- Destructor: BYE on every open channel
+    virtual ~zmqParcelSource();
+
+
+    // Member Functions
+
+        virtual void receive(DynamicList<couplingParcel>& parcels) override;
+
+        virtual void send(const UList<couplingParcel>& parcels) override;
+};
+
+} // End namespace parcelSources
+} // End namespace Foam
+
+#endif

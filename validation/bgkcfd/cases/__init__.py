@@ -1,0 +1,1 @@
+"""Drivers of the scenes in the repository's cases/ folder (one module per case)."""
