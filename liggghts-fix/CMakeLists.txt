@@ -12,6 +12,9 @@ endif()
 find_package(MPI REQUIRED COMPONENTS CXX)
 find_path(LIGGGHTS_INCLUDE_DIR lammps.h PATHS /usr/include/liggghts REQUIRED)
 find_library(LIGGGHTS_LIBRARY liggghts REQUIRED)
+# fix cfd/coupling: the header-only coupler of ../coupling and ZeroMQ (Debian: cppzmq-dev)
+find_package(cppzmq REQUIRED)
+set(BGK_COUPLING_INCLUDE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../coupling/cpp/include)
 
 add_executable(liggghts-bgk
   src/main.cpp
@@ -19,11 +22,13 @@ add_executable(liggghts-bgk
   src/cell_grid.cpp
   src/cell_exchange.cpp
   src/vtk_cell_writer.cpp
-  src/fix_bgk_collision.cpp)
-target_include_directories(liggghts-bgk PRIVATE src ${LIGGGHTS_INCLUDE_DIR})
-target_link_libraries(liggghts-bgk PRIVATE ${LIGGGHTS_LIBRARY} MPI::MPI_CXX)
+  src/fix_bgk_collision.cpp
+  src/fix_cfd_coupling.cpp)
+target_include_directories(liggghts-bgk PRIVATE src ${LIGGGHTS_INCLUDE_DIR} ${BGK_COUPLING_INCLUDE_DIR})
+target_link_libraries(liggghts-bgk PRIVATE ${LIGGGHTS_LIBRARY} MPI::MPI_CXX cppzmq)
 # No -ffast-math: the relaxation weights rely on IEEE infinities (Eqs. 53-54
-# at dt/tau -> inf) and on NaN checks of user input.
-target_compile_options(liggghts-bgk PRIVATE -Wall -Wextra -Wno-unused-parameter -O2)
+# at dt/tau -> inf) and on NaN checks of user input. -fno-math-errno only lets
+# sqrt be inlined; it changes no result.
+target_compile_options(liggghts-bgk PRIVATE -Wall -Wextra -Wno-unused-parameter -O3 -g -fno-math-errno)
 
 install(TARGETS liggghts-bgk RUNTIME DESTINATION bin)

@@ -68,6 +68,23 @@ inline double efficiency_sum(double k_solid, double k_liquid, double phi)
   return (1.0 - liquid_share) * k_solid + liquid_share * k_liquid;
 }
 
+// Cube root of x > 0 by Halley's iteration from a nearby guess (the parcel's
+// old radius): cubic convergence takes 1-3 iterations where libm's cbrt costs
+// several times more. Falls back to std::cbrt for a poor or invalid guess.
+inline double cbrt_near(double x, double guess)
+{
+  if (guess > 0.0) {
+    double y = guess;
+    for (int it = 0; it < 4; it++) {
+      const double y3 = y * y * y;
+      const double next = y * (y3 + 2.0 * x) / (2.0 * y3 + x);
+      if (std::fabs(next - y) <= 1e-15 * next) return next;
+      y = next;
+    }
+  }
+  return std::cbrt(x);
+}
+
 }  // namespace BGK
 
 #endif

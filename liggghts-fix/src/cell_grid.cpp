@@ -41,18 +41,13 @@ void RegularCellGrid::update(const LAMMPS_NS::Domain *domain, const LAMMPS_NS::C
   grid2proc_ = comm->grid2proc;
 }
 
-void RegularCellGrid::locate(const double *x, int ijk[3]) const
+int RegularCellGrid::outside(int i, int d) const
 {
-  for (int d = 0; d < 3; d++) {
-    int i = static_cast<int>(std::floor((x[d] - lo_[d]) * inv_h_[d]));
-    if (periodic_[d]) {
-      i %= n_[d];
-      if (i < 0) i += n_[d];
-    } else {
-      i = std::min(std::max(i, 0), n_[d] - 1);
-    }
-    ijk[d] = i;
+  if (periodic_[d]) {
+    i %= n_[d];
+    return i < 0 ? i + n_[d] : i;
   }
+  return std::min(std::max(i, 0), n_[d] - 1);
 }
 
 void RegularCellGrid::indices(CellId id, int ijk[3]) const

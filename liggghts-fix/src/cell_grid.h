@@ -28,7 +28,17 @@ class RegularCellGrid {
 
   // Cell indices of position x. Periodic directions wrap (atoms may sit
   // slightly outside the box between re-neighborings), others clamp.
-  void locate(const double *x, int ijk[3]) const;
+  // Inline, with a branch-free floor: this runs once per parcel and step.
+  void locate(const double *x, int ijk[3]) const
+  {
+    for (int d = 0; d < 3; d++) {
+      const double f = (x[d] - lo_[d]) * inv_h_[d];
+      int i = static_cast<int>(f);
+      i -= (f < i);  // floor for negative f
+      if (i < 0 || i >= n_[d]) i = outside(i, d);
+      ijk[d] = i;
+    }
+  }
 
   CellId id(const int ijk[3]) const { return ijk[0] + n_[0] * (CellId(ijk[1]) + CellId(n_[1]) * ijk[2]); }
   void indices(CellId id, int ijk[3]) const;
@@ -44,6 +54,8 @@ class RegularCellGrid {
   double spacing(int d) const { return h_[d]; }
 
  private:
+  int outside(int i, int d) const;  // wrap or clamp an index outside [0, n)
+
   int n_[3];
   double lo_[3] = {0, 0, 0}, h_[3] = {1, 1, 1}, inv_h_[3] = {1, 1, 1};
   bool periodic_[3] = {false, false, false};

@@ -51,9 +51,9 @@ enum : int {
   S_FILM        // sum N M_f,i over film-exchanging parcels, then the thermal pair
 };
 enum : int { F_NMDU2, F_SPREAD, F_N };  // per-slot fluctuation sums
-// per-slot cell state
+// per-slot cell state (tau values as written to outputs: -1 = infinite)
 enum : int {
-  Q_UEQ, Q_BN = 3, Q_BT, Q_FILM, Q_TEQ, Q_TAU, Q_TAUU, Q_TAUT, Q_URMS, Q_THP, Q_THS, Q_THCP, Q_SKIP, Q_PHI
+  Q_UEQ, Q_BN = 3, Q_BT, Q_FILM, Q_TEQ, Q_TAU, Q_TAUU, Q_TAUT, Q_URMS, Q_THP, Q_THS, Q_THCP, Q_SKIP, Q_CELL, Q_PHI
 };
 
 // tau as written to outputs: -1 stands for "no collisions" (tau = inf)
@@ -184,6 +184,8 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
     }
     thermal = true;
   }
+
+  for (double rho : film_density) inv_film_density.push_back(1.0 / rho);
 
   // layouts of the per-slot arrays: a dry scene stores and computes no film data
   nsums = S_DRY_END + (nspecies > 0 ? 2 + nspecies : 0) + (thermal ? 2 : 0);
@@ -361,7 +363,7 @@ void FixBGKCollision::check_parcel_data()
 inline void FixBGKCollision::sync_parcel(int i, double mass, double volume)
 {
   atom->rmass[i] = mass;
-  atom->radius[i] = std::cbrt(volume * (3.0 / (4.0 * kPi)));
+  atom->radius[i] = BGK::cbrt_near(volume * (3.0 / (4.0 * kPi)), atom->radius[i]);
   if (atom->density_flag) atom->density[i] = mass / volume;
 }
 
@@ -405,8 +407,7 @@ double FixBGKCollision::compute_vector(int n)
 void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_file)
 {
   grid.update(domain, comm);
-  bin_atoms();
-  accumulate_totals();
+  bin_and_accumulate();
   if (comm->nprocs > 1) {
     exchange->plan(active, slot_cell, slot_owner, [this](BGK::CellId id) {
       int ijk[3];
@@ -428,51 +429,49 @@ void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_fil
   reset_cells();
 }
 
-// Cell indices of every local parcel, and a window holding them all.
-void FixBGKCollision::bin_atoms()
+// Window slot of every local parcel and the cell totals. The window (dense
+// per-cell storage of this rank) must hold the rank's owned cells and every
+// parcel's cell; when it does not, it is rebuilt and the totals redone.
+void FixBGKCollision::bin_and_accumulate()
 {
   const int nlocal = atom->nlocal;
-  const int *mask = atom->mask;
-  double **x = atom->x;
-  atom_cell.resize(3 * size_t(nlocal));
   atom_slot.resize(nlocal);
   atom_mass.resize(nlocal);
 
   int lo[3], hi[3];
+  bool owned_inside = true;
   for (int d = 0; d < 3; d++) {
     lo[d] = grid.owned_lo(d);
     hi[d] = grid.owned_hi(d);
     if (hi[d] < lo[d]) {  // owns no cells along d
       lo[d] = grid.n(d);
       hi[d] = -1;
+    } else if (lo[d] < window.lo[d] || hi[d] > window.hi[d]) {
+      owned_inside = false;
     }
   }
+  if (owned_inside && window.nslots() > 0 && accumulate_totals()) return;
+
+  // bounding box of owned cells and parcels, then a new window
+  const int *mask = atom->mask;
+  double **x = atom->x;
   for (int i = 0; i < nlocal; i++) {
-    int *ijk = &atom_cell[3 * size_t(i)];
-    if (!(mask[i] & groupbit)) {
-      ijk[0] = -1;
-      continue;
-    }
+    if (!(mask[i] & groupbit)) continue;
+    int ijk[3];
     grid.locate(x[i], ijk);
     for (int d = 0; d < 3; d++) {
       lo[d] = std::min(lo[d], ijk[d]);
       hi[d] = std::max(hi[d], ijk[d]);
     }
   }
-  ensure_window(lo, hi);
-  for (int i = 0; i < nlocal; i++)
-    atom_slot[i] = atom_cell[3 * size_t(i)] < 0 ? -1 : window.slot(&atom_cell[3 * size_t(i)]);
+  reallocate_window(lo, hi);
+  if (!accumulate_totals()) fail("internal error: a parcel lies outside the rebuilt cell window");
 }
 
-// Keeps the dense window if it covers [lo, hi]; else re-allocates it (with a
-// margin, so that drifting parcels do not re-allocate every step).
-void FixBGKCollision::ensure_window(const int lo[3], const int hi[3])
+// A window covering [lo, hi] plus a margin, so that drifting parcels do not
+// re-allocate it every step. Zeroes all per-slot data.
+void FixBGKCollision::reallocate_window(const int lo[3], const int hi[3])
 {
-  bool covered = true;
-  for (int d = 0; d < 3; d++)
-    if (hi[d] >= lo[d] && (lo[d] < window.lo[d] || hi[d] > window.hi[d])) covered = false;
-  if (covered && window.nslots() > 0) return;
-
   int new_lo[3], new_hi[3];
   for (int d = 0; d < 3; d++) {
     if (hi[d] < lo[d]) {  // no parcels and no owned cells: a single cell
@@ -510,49 +509,78 @@ int FixBGKCollision::activate(int slot, const int ijk[3])
    enthalpy (Eq. 9).
 ------------------------------------------------------------------------- */
 
-void FixBGKCollision::accumulate_totals()
+// Dispatches to the loop specialised for the scene: a dry scene runs no film
+// code at all, one species reads a scalar property, isothermal skips heat.
+bool FixBGKCollision::accumulate_totals()
+{
+  if (nspecies == 0) return accumulate_totals_for<0, false>();
+  if (nspecies == 1) return thermal ? accumulate_totals_for<1, true>() : accumulate_totals_for<1, false>();
+  return thermal ? accumulate_totals_for<-1, true>() : accumulate_totals_for<-1, false>();
+}
+
+// NS = number of species, or -1 for "nspecies (>= 2)"
+template <int NS, bool THERMAL> bool FixBGKCollision::accumulate_totals_for()
 {
   const int nlocal = atom->nlocal;
+  const int ns = NS >= 0 ? NS : nspecies;
+  const int *mask = atom->mask;
+  const int bit = groupbit;
+  double **x = atom->x;
   double **v = atom->v;
   const double *radius = atom->radius;
   const double *rmass = atom->rmass;
   const double *count = fix_count->vector_atom;
   const double *solid = fix_solid->vector_atom;
-  const BGK::FilmView film = film_view();
-  const double *temp = fix_temp ? fix_temp->vector_atom : nullptr;
+  const double *film_scalar = NS == 1 ? fix_film->vector_atom : nullptr;
+  double **film_rows = NS < 0 ? fix_film->array_atom : nullptr;
+  const double *temp = THERMAL ? fix_temp->vector_atom : nullptr;
   const double inv_rho_s = 1.0 / solid_density;
+  const double *inv_rho_f = inv_film_density.data();
+  const double *cp = film_cp.data();
+  const int stride = nsums, film0 = s_film, cap0 = s_cap;
+  double *sum = sums.data();
+  int *slots = atom_slot.data();
+  double *masses = atom_mass.data();
 
   for (int i = 0; i < nlocal; i++) {
-    const int slot = atom_slot[i];
-    if (slot < 0) continue;
-    if (slot_cell[slot] < 0) activate(slot, &atom_cell[3 * size_t(i)]);
-    double *s = &sums[size_t(slot) * nsums];
-    const double n = count[i];
-    double mass = solid[i], volume = solid[i] * inv_rho_s;
-    if (nspecies > 0) {
+    if (!(mask[i] & bit)) {
+      slots[i] = -1;
+      continue;
+    }
+    int ijk[3];
+    grid.locate(x[i], ijk);
+    if (!window.contains(ijk)) return false;
+    const int slot = window.slot(ijk);
+    slots[i] = slot;
+    if (slot_cell[slot] < 0) activate(slot, ijk);
+    double *s = sum + size_t(slot) * stride;
+    const double n = count[i], ms = solid[i];
+    double mass = ms, volume = ms * inv_rho_s;
+    if (NS != 0) {
+      const double *f = NS == 1 ? film_scalar + i : film_rows[i];
       double film_mass = 0.0;
-      for (int k = 0; k < nspecies; k++) {
-        film_mass += film[i][k];
-        volume += film[i][k] / film_density[k];
+      for (int k = 0; k < ns; k++) {
+        film_mass += f[k];
+        volume += f[k] * inv_rho_f[k];
       }
       mass += film_mass;
       s[S_NMF_ALL] += n * film_mass;
-      if (solid[i] > 0.0) {  // parcels without a core keep their film (README)
-        s[S_NMS] += n * solid[i];
+      if (ms > 0.0) {  // parcels without a core keep their film (README)
+        s[S_NMS] += n * ms;
         double capacity = 0.0;
-        for (int k = 0; k < nspecies; k++) {
-          s[s_film + k] += n * film[i][k];
-          if (thermal) capacity += film_cp[k] * film[i][k];
+        for (int k = 0; k < ns; k++) {
+          s[film0 + k] += n * f[k];
+          if (THERMAL) capacity += cp[k] * f[k];
         }
-        if (thermal) {
-          s[s_cap] += n * capacity;
-          s[s_cap + 1] += n * capacity * temp[i];
+        if (THERMAL) {
+          s[cap0] += n * capacity;
+          s[cap0 + 1] += n * capacity * temp[i];
         }
       }
     }
     // parcels inserted or changed since the last step get consistent rmass/radius
     if (rmass[i] != mass) sync_parcel(i, mass, volume);
-    atom_mass[i] = mass;
+    masses[i] = mass;
     const double r = radius[i], nm = n * mass, nr2 = n * r * r;
     s[S_COUNT] += 1.0;
     s[S_NM] += nm;
@@ -560,10 +588,11 @@ void FixBGKCollision::accumulate_totals()
     s[S_NMU + 1] += nm * v[i][1];
     s[S_NMU + 2] += nm * v[i][2];
     s[S_NV] += n * volume;
-    s[S_NVS] += n * solid[i] * inv_rho_s;
+    s[S_NVS] += n * ms * inv_rho_s;
     s[S_NR2] += nr2;
     s[S_NR3] += nr2 * r;
   }
+  return true;
 }
 
 // u_eq (Eq. 4), phi_i (Eq. 8), T_f,eq (Eq. 9) of every active cell.
@@ -633,7 +662,8 @@ void FixBGKCollision::cell_weights(double dt)
     q[Q_THP] = theta_p;
     q[Q_THS] = theta_s;
     q[Q_THCP] = theta_cp;
-    q[Q_TAU] = 1.0 / frequency;
+    q[Q_TAU] = tau_out(1.0 / frequency);
+    q[Q_CELL] = double(slot_cell[slot]);
     double x, y;  // dt / tau_u, dt / tau_t
     if (tau_fixed) {
       q[Q_TAUU] = tau_u_fixed;
@@ -641,8 +671,8 @@ void FixBGKCollision::cell_weights(double dt)
       x = dt / tau_u_fixed;
       y = dt / tau_t_fixed;
     } else {
-      q[Q_TAUU] = 1.0 / (frequency * k_u);
-      q[Q_TAUT] = 1.0 / (frequency * k_t);
+      q[Q_TAUU] = tau_out(1.0 / (frequency * k_u));
+      q[Q_TAUT] = tau_out(1.0 / (frequency * k_t));
       const double z = dt * frequency;  // may be +inf; then x = y = +inf
       x = z * k_u;
       y = z * k_t;
@@ -664,51 +694,68 @@ void FixBGKCollision::cell_weights(double dt)
 
 void FixBGKCollision::relax_parcels()
 {
+  if (nspecies == 0) return relax_parcels_for<0, false>();
+  if (nspecies == 1) return thermal ? relax_parcels_for<1, true>() : relax_parcels_for<1, false>();
+  return thermal ? relax_parcels_for<-1, true>() : relax_parcels_for<-1, false>();
+}
+
+template <int NS, bool THERMAL> void FixBGKCollision::relax_parcels_for()
+{
   const int nlocal = atom->nlocal;
+  const int ns = NS >= 0 ? NS : nspecies;
   double **v = atom->v;
   const double *solid = fix_solid->vector_atom;
-  const BGK::FilmView film = film_view();
-  double *temp = fix_temp ? fix_temp->vector_atom : nullptr;
+  double *film_scalar = NS == 1 ? fix_film->vector_atom : nullptr;
+  double **film_rows = NS < 0 ? fix_film->array_atom : nullptr;
+  double *temp = THERMAL ? fix_temp->vector_atom : nullptr;
   const double inv_rho_s = 1.0 / solid_density;
+  const double *inv_rho_f = inv_film_density.data();
+  const double *cp = film_cp.data();
+  const int stride = nstate, phi0 = q_phi;
+  const double *cell_state = state.data();
+  const int *slots = atom_slot.data();
+  const double *masses = atom_mass.data();
 
   for (int i = 0; i < nlocal; i++) {
-    const int slot = atom_slot[i];
+    const int slot = slots[i];
     double *info = cell_info[i];
     if (slot < 0) {
       info[0] = -1.0;
       continue;
     }
-    const double *q = &state[size_t(slot) * nstate];
-    info[0] = double(slot_cell[slot]);
-    info[1] = tau_out(q[Q_TAU]);
+    const double *q = cell_state + size_t(slot) * stride;
+    info[0] = q[Q_CELL];
+    info[1] = q[Q_TAU];
     info[2] = q[Q_UEQ];
     info[3] = q[Q_UEQ + 1];
     info[4] = q[Q_UEQ + 2];
     if (q[Q_SKIP] > 0.0) continue;
 
     double a = q[Q_BN];  // Eq. 59-60
-    if (q[Q_FILM] > 0.0 && solid[i] > 0.0) {
-      const double beta_t = q[Q_BT], old_mass = atom_mass[i];
-      double mass = solid[i], volume = solid[i] * inv_rho_s, cap_old = 0.0, cap_new = 0.0;
-      for (int k = 0; k < nspecies; k++) {
-        const double m_old = film[i][k];
-        const double m_new = m_old + beta_t * (q[q_phi + k] * solid[i] - m_old);  // Eq. 55
-        film[i][k] = m_new;
+    if (NS != 0 && q[Q_FILM] > 0.0 && solid[i] > 0.0) {
+      const double beta_t = q[Q_BT], old_mass = masses[i], ms = solid[i];
+      double *f = NS == 1 ? film_scalar + i : film_rows[i];
+      double mass = ms, volume = ms * inv_rho_s, cap_old = 0.0, cap_new = 0.0;
+      for (int k = 0; k < ns; k++) {
+        const double m_old = f[k];
+        const double m_new = m_old + beta_t * (q[phi0 + k] * ms - m_old);  // Eq. 55
+        f[k] = m_new;
         mass += m_new;
-        volume += m_new / film_density[k];
-        if (thermal) {
-          cap_old += film_cp[k] * m_old;
-          cap_new += film_cp[k] * m_new;
+        volume += m_new * inv_rho_f[k];
+        if (THERMAL) {
+          cap_old += cp[k] * m_old;
+          cap_new += cp[k] * m_new;
         }
       }
       a = std::fmin(1.0, a * old_mass / mass);  // Eq. 56 / 60
-      if (thermal && cap_new > 0.0) {          // Eq. 57 with h_i = c_i T
+      if (THERMAL && cap_new > 0.0) {          // Eq. 57 with h_i = c_i T
         const double w = std::fmin(1.0, (1.0 - beta_t) * cap_old / cap_new);
         temp[i] = q[Q_TEQ] + w * (temp[i] - q[Q_TEQ]);
       }
       sync_parcel(i, mass, volume);
     }
-    for (int d = 0; d < 3; d++) v[i][d] = q[Q_UEQ + d] + a * (v[i][d] - q[Q_UEQ + d]);
+    double *vi = v[i];
+    for (int d = 0; d < 3; d++) vi[d] = q[Q_UEQ + d] + a * (vi[d] - q[Q_UEQ + d]);
   }
 }
 
@@ -803,8 +850,8 @@ void FixBGKCollision::write_cells(const std::string &path)
     const double *s = &sums[size_t(slot) * nsums];
     const double *q = &state[size_t(slot) * nstate];
     mine.push_back(double(slot_cell[slot]));
-    const double values[] = {q[Q_THP], q[Q_THS], q[Q_THCP], q[Q_URMS], tau_out(q[Q_TAU]), tau_out(q[Q_TAUU]),
-                             tau_out(q[Q_TAUT]), q[Q_UEQ], q[Q_UEQ + 1], q[Q_UEQ + 2]};
+    const double values[] = {q[Q_THP], q[Q_THS], q[Q_THCP], q[Q_URMS], q[Q_TAU], q[Q_TAUU],
+                             q[Q_TAUT], q[Q_UEQ], q[Q_UEQ + 1], q[Q_UEQ + 2]};
     mine.insert(mine.end(), std::begin(values), std::end(values));
     for (int k = 0; k < nspecies; k++) mine.push_back(q[q_phi + k]);
     if (thermal) mine.push_back(q[Q_TEQ]);
@@ -923,7 +970,7 @@ int FixBGKCollision::unpack_exchange(int nlocal, double *buf)
 double FixBGKCollision::memory_usage()
 {
   double bytes = double(nmax_old) * kCellInfoCols * sizeof(double);
-  bytes += atom_cell.capacity() * sizeof(int) + atom_slot.capacity() * sizeof(int);
+  bytes += atom_slot.capacity() * sizeof(int);
   bytes += (atom_mass.capacity() + sums.capacity() + fluct.capacity() + state.capacity()) * sizeof(double);
   bytes += slot_cell.capacity() * sizeof(BGK::CellId) + (slot_owner.capacity() + active.capacity()) * sizeof(int);
   return bytes;

@@ -68,6 +68,7 @@ class FixBGKCollision : public Fix {
   int nspecies;                       // NS; 0 = dry parcels, velocity only
   std::vector<std::string> species_names;
   std::vector<double> film_density;   // rho_f,i
+  std::vector<double> inv_film_density;  // 1 / rho_f,i
   bool thermal;                       // film temperature by Eq. 57
   std::vector<double> film_cp;        // c_i, h_i = c_i T
   int collide_every;                  // collision step every N time steps
@@ -85,7 +86,6 @@ class FixBGKCollision : public Fix {
   // ---- work data of one pass, sized once and reused
   std::unique_ptr<BGK::CellExchange> exchange;
   BGK::CellWindow window;             // cells stored densely on this rank
-  std::vector<int> atom_cell;         // 3 cell indices per local atom, -1 if not in group
   std::vector<int> atom_slot;         // window slot per local atom
   std::vector<double> atom_mass;      // M_p per local atom
   std::vector<double> sums;           // per slot: totals of Eqs. 4-19 (layout S_*)
@@ -106,14 +106,16 @@ class FixBGKCollision : public Fix {
   void check_parcel_data();
   void sync_parcel(int i, double mass, double volume);
   void run_pass(Pass pass, double dt, const std::string *cell_file = nullptr);
-  void bin_atoms();
-  void ensure_window(const int lo[3], const int hi[3]);
+  void bin_and_accumulate();
+  void reallocate_window(const int lo[3], const int hi[3]);
   int activate(int slot, const int ijk[3]);
-  void accumulate_totals();
+  bool accumulate_totals();
+  template <int NS, bool THERMAL> bool accumulate_totals_for();
   void cell_equilibria();
   void accumulate_fluctuations(bool with_spread);
   void cell_weights(double dt);
   void relax_parcels();
+  template <int NS, bool THERMAL> void relax_parcels_for();
   void measure_globals();
   void write_cells(const std::string &path);
   void reset_cells();

@@ -13,6 +13,7 @@
 #include "style_registry.h"
 
 #include "fix_bgk_collision.h"
+#include "fix_cfd_coupling.h"
 #include "lammps.h"
 #include "modify.h"
 
@@ -48,4 +49,5 @@ void BGK::register_styles(LAMMPS *lmp)
 {
   FixMap &fix_map = *(lmp->modify->*member_pointer(ModifyFixMapTag()));
   fix_map["bgk/collision"] = &create_fix<FixBGKCollision>;
+  fix_map["cfd/coupling"] = &create_fix<FixCfdCoupling>;
 }

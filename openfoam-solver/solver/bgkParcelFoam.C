@@ -23,7 +23,7 @@ Description
     coupling returns Ksl, the gas velocity, the explicit pressure-gradient
     force, the cell and its volume (see libbgkParcelCoupling).
 
-    Laminar gas; serial runs.
+    Laminar gas; serial or parallel (-parallel, decomposePar).
 
     Case files:
         0/U, 0/p                       gas velocity [m/s], kinematic p
@@ -51,7 +51,6 @@ int main(int argc, char *argv[])
         "Transient incompressible gas flow through DEM parcels"
         " (volume-averaged model A, PIMPLE, semi-implicit drag)."
     );
-    argList::noParallel();
 
     #include "setRootCaseLists.H"
     #include "createTime.H"

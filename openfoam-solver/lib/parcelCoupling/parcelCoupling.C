@@ -123,12 +123,6 @@ Foam::parcelCoupling::parcelCoupling
         zeroGradientFvPatchVectorField::typeName
     )
 {
-    if (Pstream::parRun())
-    {
-        FatalErrorInFunction
-            << "bgkParcelCoupling supports serial runs only"
-            << exit(FatalError);
-    }
     if (!(rhoc_.value() > 0) || !(nuc_.value() > 0))
     {
         FatalErrorInFunction
@@ -193,7 +187,8 @@ void Foam::parcelCoupling::update()
         }
         else
         {
-            const label seed = iter.found() ? iter().cell : -1;
+            // Seed: the cached cell of the tag, else the source's hint
+            const label seed = iter.found() ? iter().cell : p.cell;
             p.cell = locator_.find(p.position, seed);
             if (p.cell >= 0)
             {
@@ -248,11 +243,12 @@ void Foam::parcelCoupling::update()
         cache_.retain(current);
     }
 
-    if (nOutside_)
+    const label nOutsideAll = returnReduce(nOutside_, sumOp<label>());
+    if (nOutsideAll)
     {
         WarningInFunction
-            << nOutside_ << " of " << n << " parcels are outside the mesh"
-            << " and are ignored" << endl;
+            << nOutsideAll << " of " << returnReduce(n, sumOp<label>())
+            << " parcels are outside the mesh and are ignored" << endl;
     }
 }
 
@@ -354,6 +350,13 @@ void Foam::parcelCoupling::evaluate
         solidVolume += pc.volume();
     }
 
+    reduce(sumDrag, sumOp<vector>());
+    reduce(sumExplicit, sumOp<vector>());
+    reduce(solidVolume, sumOp<scalar>());
+    const label nParcelsAll = returnReduce(parcels_.size(), sumOp<label>());
+    const label nOutsideAll = returnReduce(nOutside_, sumOp<label>());
+    const label nLimitedAll = returnReduce(nLimited_, sumOp<label>());
+
     // Force on the gas from the very operator used in the gas equation
     const tmp<volVectorField> tsu(SU(Uc) & Uc);
     const vector Fgas = rho*gSum(tsu().primitiveField()*mesh_.V());
@@ -361,8 +364,8 @@ void Foam::parcelCoupling::evaluate
     if (balanceFile_.valid())
     {
         balanceFile_()
-            << mesh_.time().timeName() << ' ' << parcels_.size() << ' '
-            << nOutside_ << ' ' << nLimited_ << ' ' << solidVolume << ' '
+            << mesh_.time().timeName() << ' ' << nParcelsAll << ' '
+            << nOutsideAll << ' ' << nLimitedAll << ' ' << solidVolume << ' '
             << Fgas.x() << ' ' << Fgas.y() << ' ' << Fgas.z() << ' '
             << sumDrag.x() << ' ' << sumDrag.y() << ' ' << sumDrag.z() << ' '
             << sumExplicit.x() << ' ' << sumExplicit.y() << ' '
@@ -371,9 +374,9 @@ void Foam::parcelCoupling::evaluate
 
     Info<< "bgkParcelCoupling: force on gas " << Fgas
         << " N, sum of parcel drag " << sumDrag << " N";
-    if (nLimited_)
+    if (nLimitedAll)
     {
-        Info<< ", " << nLimited_ << " parcels at maxKsl";
+        Info<< ", " << nLimitedAll << " parcels at maxKsl";
     }
     Info<< endl;
 

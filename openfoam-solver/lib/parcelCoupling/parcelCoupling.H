@@ -34,7 +34,12 @@ Description
     with the force the particle source exerts on the gas (integrated from
     the fvMatrix SU(Uc) & Uc) and the sum of per-parcel drag forces.
 
-    Serial runs only (parcels are located in the local mesh).
+    Parallel: each rank couples the parcels its parcelSource hands it
+    (parcels located in the local subdomain); the sums written to the
+    diagnostics file are reduced over the ranks.  The kernel of the
+    'divided' model is cut at processor boundaries (sub-points in another
+    subdomain are dropped and the weights renormalised), so 'divided'
+    results depend slightly on the decomposition; 'centre' does not.
 
 \*---------------------------------------------------------------------------*/
 

@@ -27,7 +27,7 @@ void Foam::parcelSources::staticParcelFile::read()
     path.expand();
     if (!path.isAbsolute())
     {
-        path = mesh_.time().path()/path;
+        path = mesh_.time().globalPath()/path;   // the case, also in parallel
     }
 
     IFstream is(path);
@@ -99,9 +99,28 @@ void Foam::parcelSources::staticParcelFile::read()
         list.append(p);
     }
 
+    const label nRead = list.size();
+    if (Pstream::parRun())
+    {
+        // Keep the parcels whose centre lies in this subdomain
+        DynamicList<couplingParcel> mine(list.size()/Pstream::nProcs() + 1);
+        for (const couplingParcel& p : list)
+        {
+            if (mesh_.findCell(p.position) >= 0)
+            {
+                mine.append(p);
+            }
+        }
+        list.transfer(mine);
+    }
     parcels_.transfer(list);
-    Info<< "    staticParcelFile: read " << parcels_.size()
-        << " parcels from " << path << endl;
+    Info<< "    staticParcelFile: read " << nRead << " parcels from " << path;
+    if (Pstream::parRun())
+    {
+        Info<< ", " << returnReduce(parcels_.size(), sumOp<label>())
+            << " located in the subdomains";
+    }
+    Info<< endl;
 }
 
 
@@ -142,11 +161,7 @@ void Foam::parcelSources::staticParcelFile::write
     const UList<couplingParcel>& parcels
 ) const
 {
-    if (!Pstream::master())
-    {
-        return;
-    }
-
+    // In parallel: processor*/<time>/parcelCoupling, local parcels
     const fileName dir(mesh_.time().timePath());
     mkDir(dir);
     OFstream os(dir/"parcelCoupling");

@@ -15,6 +15,9 @@ Description
 
         id cell cellVolume alphac Ksl Ugas(3) Fdrag(3) Fexplicit(3)
 
+    In parallel every rank keeps the parcels whose centre lies in its
+    subdomain and writes them to processorN/<time>/parcelCoupling.
+
 Usage
     In constant/couplingProperties:
     \verbatim

@@ -117,9 +117,12 @@ class zmqParcelSource
         //- CFD steps per coupling window
         label nSub_;
 
-        //- receive() calls so far, and the sub-step of the current one
-        label nCalls_;
+        //- Sub-step of the current CFD step in its window (-1: before
+        //  the time loop)
         label subStep_;
+
+        //- The first window was received before the time loop
+        bool initialReceived_;
 
         //- Channels served by this rank
         std::vector<ownedChannel> channels_;

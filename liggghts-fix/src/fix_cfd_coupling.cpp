@@ -1,0 +1,471 @@
+/* ----------------------------------------------------------------------
+   fix cfd/coupling -- see fix_cfd_coupling.h and doc/fix_cfd_coupling.md.
+------------------------------------------------------------------------- */
+
+#include "fix_cfd_coupling.h"
+
+#include "cfd_implicit_drag.h"
+#include "checked_args.h"
+
+#include "bgkcoupling.hpp"
+
+#include "atom.h"
+#include "comm.h"
+#include "error.h"
+#include "fix_property_atom.h"
+#include "memory.h"
+#include "modify.h"
+#include "update.h"
+
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <vector>
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+namespace bc = bgkcoupling;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr int kVectorSize = 10;
+const char *const kCommand = "fix cfd/coupling";
+
+// "invalid" marker of the tag column: no data from an exchange
+constexpr double kNoTag = -1.0;
+
+void clear_row(double *row)
+{
+  for (int c = 0; c < LAMMPS_NS::FixCfdCoupling::NCOLS; c++) row[c] = 0.0;
+  row[LAMMPS_NS::FixCfdCoupling::CELL_ID] = -1.0;  // unknown cell, as outside the mesh
+  row[LAMMPS_NS::FixCfdCoupling::NCOLS] = kNoTag;
+}
+
+}  // namespace
+
+/* ---------------------------------------------------------------------- */
+
+FixCfdCoupling::FixCfdCoupling(LAMMPS *lmp, int narg, char **arg) :
+    Fix(lmp, narg, arg), interval(0), timeout_s(30.0), transport(Transport::Zmq), parcel_count_mode(-1),
+    fix_count(nullptr), data(nullptr)
+{
+  BGK::ArgParser parse(error, kCommand);
+
+  if (!atom->radius_flag || !atom->rmass_flag)
+    parse.fail("needs per-atom radius and rmass (atom_style sphere or granular)");
+
+  int iarg = 3;
+  while (iarg < narg) {
+    const std::string key = arg[iarg];
+    if (key == "every") {
+      parse.need(iarg, narg, 1, "every", "N");
+      interval = parse.integer("every N", arg[iarg + 1], 1, std::numeric_limits<int>::max());
+      iarg += 2;
+    } else if (key == "endpoint") {
+      parse.need(iarg, narg, 1, "endpoint", "ADDR");
+      endpoint = arg[iarg + 1];
+      iarg += 2;
+    } else if (key == "timeout") {
+      parse.need(iarg, narg, 1, "timeout", "SECONDS");
+      timeout_s = parse.real("timeout SECONDS", arg[iarg + 1], BGK::kPositive);
+      iarg += 2;
+    } else if (key == "transport") {
+      parse.need(iarg, narg, 1, "transport", "zmq | record DIR | replay DIR");
+      const std::string mode = arg[iarg + 1];
+      if (mode == "zmq") {
+        transport = Transport::Zmq;
+        iarg += 2;
+      } else if (mode == "record" || mode == "replay") {
+        parse.need(iarg, narg, 2, "transport", (mode + " DIR").c_str());
+        transport = mode == "record" ? Transport::Record : Transport::Replay;
+        transport_dir = arg[iarg + 2];
+        if (transport_dir.empty()) parse.fail("transport " + mode + ": DIR is empty");
+        iarg += 3;
+      } else {
+        parse.fail("transport = '" + mode + "': expected 'zmq', 'record DIR' or 'replay DIR'");
+      }
+    } else if (key == "parcel_count") {
+      parse.need(iarg, narg, 1, "parcel_count", "yes | no");
+      const std::string v = arg[iarg + 1];
+      if (v == "yes") parcel_count_mode = 1;
+      else if (v == "no") parcel_count_mode = 0;
+      else parse.fail("parcel_count = '" + v + "': expected 'yes' or 'no'");
+      iarg += 2;
+    } else {
+      parse.fail("unknown keyword '" + key + "'");
+    }
+  }
+  if (interval == 0) parse.fail("keyword 'every N' is required (DEM steps between exchanges)");
+  if (endpoint.empty() && transport != Transport::Replay)
+    parse.fail("keyword 'endpoint ADDR' is required (e.g. tcp://127.0.0.1:5600 or ipc:///tmp/run/ch{channel})");
+
+  open_channel();
+
+  nevery = interval;  // end_of_step: exchange steps only
+  time_depend = 1;
+  create_attribute = 1;
+  restart_peratom = 1;
+  vector_flag = 1;
+  size_vector = kVectorSize;
+  global_freq = 1;
+  extvector = -1;
+  extlist = new int[kVectorSize]{0, 1, 1, 1, 1, 1, 1, 0, 1, 1};
+  peratom_flag = 1;
+  size_peratom_cols = NCOLS;
+  peratom_freq = 1;
+
+  grow_arrays(atom->nmax);
+  atom->add_callback(0);
+  atom->add_callback(1);
+}
+
+FixCfdCoupling::~FixCfdCoupling()
+{
+  channel.reset();  // sends BYE (best effort, at most 1 s) and closes the socket
+  atom->delete_callback(id, 0);
+  atom->delete_callback(id, 1);
+  memory->destroy(data);
+  delete[] extlist;
+}
+
+int FixCfdCoupling::setmask()
+{
+  return POST_FORCE | END_OF_STEP;
+}
+
+/* ----------------------------------------------------------------------
+   Errors. The coupling runs rank by rank, so its failures are local:
+   error->one, after printing the message on stderr (LIGGGHTS shows
+   error->one only where a screen is open, i.e. on rank 0).
+------------------------------------------------------------------------- */
+
+void FixCfdCoupling::fail_local(const std::string &msg)
+{
+  const std::string full = std::string(kCommand) + " (channel " + std::to_string(comm->me) + "): " + msg;
+  if (!screen) {
+    fprintf(stderr, "ERROR on proc %d: %s\n", comm->me, full.c_str());
+    fflush(stderr);
+  }
+  error->one(FLERR, full.c_str());
+  std::abort();  // not reached
+}
+
+void FixCfdCoupling::open_channel()
+{
+  bc::ChannelConfig cfg;
+  cfg.role = bc::Role::Dem;
+  cfg.channel = comm->me;
+  cfg.dem_ranks = comm->nprocs;
+  cfg.coupling_interval = interval;
+  cfg.timeout_s = timeout_s;
+  cfg.handshake_timeout_s = timeout_s;
+  cfg.software = "LIGGGHTS 3.8 fix cfd/coupling";
+  try {
+    std::unique_ptr<bc::Transport> t;
+    if (transport == Transport::Replay) {
+      t = std::make_unique<bc::ReplayTransport>(transport_dir, comm->me, bc::Role::Dem, bc::Verify::Header);
+    } else {
+      std::string ep;
+      try {
+        ep = bc::channel_endpoint(endpoint, comm->me);
+      } catch (const std::invalid_argument &) {
+        BGK::ArgParser(error, kCommand)
+            .fail("endpoint = '" + endpoint + "': expected tcp://host:port or an address with '{channel}'");
+      }
+      t = std::make_unique<bc::ZmqTransport>(ep, /*bind=*/false);
+      if (transport == Transport::Record)
+        t = std::make_unique<bc::RecordingTransport>(std::move(t), transport_dir, comm->me, bc::Role::Dem);
+    }
+    channel = std::make_unique<bc::Channel>(std::move(t), cfg);
+  } catch (const bc::ReplayError &e) {
+    fail_local(std::string("transport replay: ") + e.what());
+  } catch (const std::exception &e) {
+    fail_local(std::string("cannot open the channel: ") + e.what());
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixCfdCoupling::init()
+{
+  Fix *f = modify->find_fix_property("parcelCount", "property/atom", "scalar", 0, 0, kCommand, false);
+  fix_count = static_cast<FixPropertyAtom *>(f);
+  if (parcel_count_mode == 1 && !fix_count)
+    BGK::ArgParser(error, kCommand)
+        .fail("parcel_count yes needs per-atom property 'parcelCount' (scalar), define it with e.g. "
+              "'fix pc all property/atom parcelCount scalar yes no no 1'");
+  if (parcel_count_mode == 0) fix_count = nullptr;
+
+  // forces added after this fix are explicit, outside the exponential update
+  std::string later;
+  bool after = false;
+  for (int k = 0; k < modify->nfix; k++) {
+    if (modify->fix[k] == this) after = true;
+    else if (after && (modify->fmask[k] & POST_FORCE)) later += std::string(" ") + modify->fix[k]->id;
+  }
+  if (!later.empty() && comm->me == 0) {
+    const std::string msg = std::string(kCommand) + ": fixes defined after it add forces in post_force (" +
+        later.substr(1) + "); they are integrated explicitly, outside the implicit drag. Define " + id +
+        " after them for a stiff drag";
+    error->warning(FLERR, msg.c_str());
+  }
+}
+
+void FixCfdCoupling::setup(int)
+{
+  if (!(update->dt > 0.0)) BGK::ArgParser(error, kCommand).fail("the time step must be > 0");
+  if (last_exchange < 0) exchange();  // handshake and first exchange
+  apply_force(0.5 * update->dt);      // this force makes the first half kick only
+}
+
+void FixCfdCoupling::post_force(int)
+{
+  apply_force(update->dt);
+}
+
+void FixCfdCoupling::end_of_step()
+{
+  if (update->ntimestep != last_exchange) exchange();
+}
+
+/* ----------------------------------------------------------------------
+   F = Ksl (u_f - v) + F_explicit per physical particle, drag implicit.
+   dt_kick: time over which this force acts on the velocity before the
+   next post_force (dt between steps, dt/2 at setup); see
+   cfd_implicit_drag.h. The forces already in f (pairs, fixes before this
+   one) are taken into the exponential update with F_explicit.
+------------------------------------------------------------------------- */
+
+void FixCfdCoupling::apply_force(double dt_kick)
+{
+  const int nlocal = atom->nlocal;
+  const int *mask = atom->mask;
+  const int *tag = atom->tag;
+  const double *rmass = atom->rmass;
+  double **v = atom->v;
+  double **f = atom->f;
+  const double *count = fix_count ? fix_count->vector_atom : nullptr;
+  for (double &x : local_force) x = 0.0;
+
+  for (int i = 0; i < nlocal; i++) {
+    if (!(mask[i] & groupbit)) continue;
+    double *row = data[i];
+    if (row[NCOLS] != double(tag[i])) {  // created since the last exchange
+      clear_row(row);
+      continue;
+    }
+    const double m = rmass[i];
+    const BGK::DragWeights w = BGK::drag_weights(row[KSL] * dt_kick / m);
+    const double n_p = count ? count[i] : 1.0;
+    for (int d = 0; d < 3; d++) {
+      const double f_exp = row[FEXP + d];
+      const double fc = m / dt_kick * w.relax * (row[UF + d] - v[i][d]) + w.phi * f_exp + (w.phi - 1.0) * f[i][d];
+      f[i][d] += fc;
+      local_force[d] += n_p * (fc - f_exp);
+      local_force[3 + d] += n_p * f_exp;
+    }
+  }
+}
+
+/* ----------------------------------------------------------------------
+   One exchange on this rank's channel: the handshake first time, then the
+   parcels of the group out and their CFD data back, matched by tag.
+------------------------------------------------------------------------- */
+
+void FixCfdCoupling::exchange()
+{
+  const auto start = std::chrono::steady_clock::now();
+  const bigint step = update->ntimestep;
+  const int nlocal = atom->nlocal;
+  const int *mask = atom->mask;
+  const int *tag = atom->tag;
+  double **x = atom->x;
+  double **v = atom->v;
+  const double *radius = atom->radius;
+  const double *rmass = atom->rmass;
+  const double *density = atom->density_flag ? atom->density : nullptr;
+  const double *count = fix_count ? fix_count->vector_atom : nullptr;
+
+  std::vector<int> local;
+  local.reserve(nlocal);
+  for (int i = 0; i < nlocal; i++) {
+    if (mask[i] & groupbit) local.push_back(i);
+    else clear_row(data[i]);
+  }
+  const std::size_t n = local.size();
+
+  std::string stage = "handshake";
+  try {
+    if (!handshaken) {
+      channel->handshake();
+      handshaken = true;
+    }
+    stage = "exchange";
+    bc::Message m = channel->make_parcels(n);
+    m.step = step;
+    m.time = update->get_cur_time();
+    auto &c_tag = m.i64("tag");
+    auto &c_x = m.f64("position");
+    auto &c_v = m.f64("velocity");
+    auto &c_r = m.f64("radius");
+    auto &c_np = m.f64("n_p");
+    auto &c_rho = m.f64("density");
+    for (std::size_t k = 0; k < n; k++) {
+      const int i = local[k];
+      c_tag[k] = tag[i];
+      for (int d = 0; d < 3; d++) {
+        c_x[3 * k + d] = x[i][d];
+        c_v[3 * k + d] = v[i][d];
+      }
+      c_r[k] = radius[i];
+      c_np[k] = count ? count[i] : 1.0;
+      c_rho[k] = density ? density[i] : rmass[i] / (4.0 / 3.0 * kPi * radius[i] * radius[i] * radius[i]);
+    }
+    channel->send_parcels(std::move(m));
+    std::optional<bc::Message> reply = channel->recv_parcels();
+    if (!reply)
+      fail_local("the CFD peer ended the coupling (BYE) at step " + std::to_string(step) +
+                 " while the DEM run goes on");
+    // rows are in the order sent (Channel::recv_parcels matches them by tag)
+    const auto &r_ksl = reply->f64("ksl");
+    const auto &r_uf = reply->f64("gas_velocity");
+    const auto &r_fe = reply->f64("explicit_force");
+    const auto &r_cell = reply->i64("cell_id");
+    const auto &r_vol = reply->f64("cell_volume");
+    double outside = 0.0;
+    for (std::size_t k = 0; k < n; k++) {
+      double *row = data[local[k]];
+      row[KSL] = r_ksl[k];
+      for (int d = 0; d < 3; d++) {
+        row[UF + d] = r_uf[3 * k + d];
+        row[FEXP + d] = r_fe[3 * k + d];
+      }
+      row[CELL_ID] = double(r_cell[k]);
+      row[CELL_VOLUME] = r_vol[k];
+      row[NCOLS] = double(tag[local[k]]);
+      if (r_cell[k] < 0) outside += 1.0;
+      if (!(std::isfinite(r_ksl[k]) && r_ksl[k] >= 0.0))
+        fail_local("the CFD peer sent Ksl = " + BGK::format_real(r_ksl[k]) + " for atom " +
+                   std::to_string(tag[local[k]]) + " at step " + std::to_string(step) +
+                   ": expected a finite number >= 0");
+    }
+    local_counts[0] = double(n);
+    local_counts[1] = outside;
+  } catch (const bc::PeerTimeoutError &e) {
+    if (!handshaken)
+      fail_local("handshake failed, no CFD peer answered (not started, dead, or listening elsewhere than '" +
+                 endpoint + "'): " + e.what());
+    fail_local("exchange failed, the CFD peer is dead or stalled: " + e.what());
+  } catch (const bc::ChecksumError &e) {
+    fail_local(stage + " failed, corrupt message from the CFD peer: " + e.what());
+  } catch (const bc::SchemaVersionError &e) {
+    fail_local(stage + " failed, the CFD peer speaks another protocol version: " + e.what());
+  } catch (const bc::FieldMismatchError &e) {
+    fail_local(stage + " failed, the CFD peer exchanges other fields: " + e.what());
+  } catch (const bc::HandshakeError &e) {
+    fail_local(stage + " failed, this run and the CFD peer disagree: " + e.what());
+  } catch (const bc::PeerAbortError &e) {
+    fail_local(stage + " failed, the CFD peer aborted (its message; 'here' is the CFD side): " + e.reason());
+  } catch (const bc::ReplayError &e) {
+    fail_local(stage + " failed, the replay of '" + transport_dir + "' does not match this run: " + e.what());
+  } catch (const bc::CouplingError &e) {
+    fail_local(stage + " failed: " + e.what());
+  } catch (const std::exception &e) {
+    fail_local(stage + " failed: " + e.what());
+  }
+
+  exchanges++;
+  last_exchange = step;
+  exchange_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  diag_step = -1;
+}
+
+/* ---------------------------------------------------------------------- */
+
+double FixCfdCoupling::compute_vector(int k)
+{
+  if (diag_step != update->ntimestep) {
+    double local[8], total[8];
+    for (int j = 0; j < 6; j++) local[j] = local_force[j];
+    local[6] = local_counts[0];
+    local[7] = local_counts[1];
+    MPI_Allreduce(local, total, 8, MPI_DOUBLE, MPI_SUM, world);
+    double seconds = 0.0;
+    MPI_Allreduce(&exchange_seconds, &seconds, 1, MPI_DOUBLE, MPI_MAX, world);
+    diag[0] = double(exchanges);
+    for (int j = 0; j < 6; j++) diag[1 + j] = total[j];
+    diag[7] = seconds;
+    diag[8] = total[6];
+    diag[9] = total[7];
+    diag_step = update->ntimestep;
+  }
+  return diag[k];
+}
+
+/* ----------------------------------------------------------------------
+   Per-atom data: grown, copied, migrated and restarted with the atoms.
+------------------------------------------------------------------------- */
+
+void FixCfdCoupling::grow_arrays(int nmax)
+{
+  const int old = data ? nmax_rows : 0;
+  memory->grow(data, nmax, kStored, "cfd/coupling:data");
+  for (int i = old; i < nmax; i++) clear_row(data[i]);
+  nmax_rows = nmax;
+  array_atom = data;
+}
+
+void FixCfdCoupling::copy_arrays(int i, int j, int)
+{
+  for (int c = 0; c < kStored; c++) data[j][c] = data[i][c];
+}
+
+void FixCfdCoupling::set_arrays(int i)
+{
+  clear_row(data[i]);
+}
+
+int FixCfdCoupling::pack_exchange(int i, double *buf)
+{
+  for (int c = 0; c < kStored; c++) buf[c] = data[i][c];
+  return kStored;
+}
+
+int FixCfdCoupling::unpack_exchange(int nlocal, double *buf)
+{
+  for (int c = 0; c < kStored; c++) data[nlocal][c] = buf[c];
+  return kStored;
+}
+
+int FixCfdCoupling::pack_restart(int i, double *buf)
+{
+  buf[0] = kStored + 1;
+  for (int c = 0; c < kStored; c++) buf[c + 1] = data[i][c];
+  return kStored + 1;
+}
+
+void FixCfdCoupling::unpack_restart(int nlocal, int nth)
+{
+  double **extra = atom->extra;
+  int m = 0;
+  for (int k = 0; k < nth; k++) m += static_cast<int>(extra[nlocal][m]);
+  m++;
+  for (int c = 0; c < kStored; c++) data[nlocal][c] = extra[nlocal][m++];
+}
+
+int FixCfdCoupling::size_restart(int)
+{
+  return kStored + 1;
+}
+
+int FixCfdCoupling::maxsize_restart()
+{
+  return kStored + 1;
+}
+
+double FixCfdCoupling::memory_usage()
+{
+  return double(nmax_rows) * kStored * sizeof(double);
+}

@@ -1,0 +1,866 @@
+/*---------------------------------------------------------------------------*\
+    bgk-cfdem: OpenFOAM side of the CFD-DEM coupling (OpenFOAM v1912)
+\*---------------------------------------------------------------------------*/
+
+// The coupling headers first: they are C++17 and must not see OpenFOAM's
+// macros.  This file (and the library) is compiled with -std=c++17.
+#include "bgkcoupling.hpp"
+
+#include "zmqParcelSource.H"
+#include "checkedRead.H"
+#include "addToRunTimeSelectionTable.H"
+#include "labelIOList.H"
+#include "PstreamBuffers.H"
+#include "Time.H"
+
+#include <cmath>
+#include <limits>
+
+namespace bc = bgkcoupling;
+
+namespace Foam
+{
+namespace parcelSources
+{
+    defineTypeNameAndDebug(zmqParcelSource, 0);
+    addToRunTimeSelectionTable(parcelSource, zmqParcelSource, dictionary);
+}
+}
+
+
+// * * * * * * * * * * * * Private Member Functions  * * * * * * * * * * * //
+
+void Foam::parcelSources::zmqParcelSource::fail(const std::string& text)
+{
+    for (ownedChannel& c : channels_)
+    {
+        if (c.link)
+        {
+            c.link->abort(text);
+        }
+    }
+    FatalErrorInFunction
+        << "DEM coupling (zmqParcelSource, CFD rank " << Pstream::myProcNo()
+        << "): " << text.c_str() << exit(FatalError);
+    std::abort();   // not reached: exit(FatalError) does not return
+}
+
+
+void Foam::parcelSources::zmqParcelSource::readCoeffs()
+{
+    const wordList transports({"zmq", "record", "replay"});
+    if (!transports.found(transport_))
+    {
+        FatalIOErrorInFunction(coeffs_)
+            << "Invalid value for keyword 'transport': " << transport_
+            << " (expected one of " << transports << ") in dictionary "
+            << coeffs_.name() << exit(FatalIOError);
+    }
+    const wordList verifies({"none", "header", "exact"});
+    if (!verifies.found(replayVerify_))
+    {
+        FatalIOErrorInFunction(coeffs_)
+            << "Invalid value for keyword 'replayVerify': " << replayVerify_
+            << " (expected one of " << verifies << ") in dictionary "
+            << coeffs_.name() << exit(FatalIOError);
+    }
+    if (demRanks_ < 1 || couplingInterval_ < 1)
+    {
+        FatalIOErrorInFunction(coeffs_)
+            << "Invalid value for keyword '"
+            << (demRanks_ < 1 ? "demRanks" : "couplingInterval") << "': "
+            << (demRanks_ < 1 ? demRanks_ : couplingInterval_)
+            << " (expected an integer >= 1) in dictionary " << coeffs_.name()
+            << exit(FatalIOError);
+    }
+    if (transport_ != "replay" && endpoint_.empty())
+    {
+        FatalIOErrorInFunction(coeffs_)
+            << "Keyword 'endpoint' is empty in dictionary " << coeffs_.name()
+            << exit(FatalIOError);
+    }
+
+    // The coupling window must be a whole number of CFD steps
+    const Time& time = mesh_.time();
+    if (time.controlDict().getOrDefault<bool>("adjustTimeStep", false))
+    {
+        FatalIOErrorInFunction(time.controlDict())
+            << "zmqParcelSource needs a fixed CFD time step"
+            << " (adjustTimeStep no): the coupling window must stay a whole"
+            << " number of CFD steps" << exit(FatalIOError);
+    }
+    const scalar window = couplingInterval_*demTimeStep_;
+    const scalar ratio = window/time.deltaTValue();
+    nSub_ = label(std::llround(ratio));
+    if (nSub_ < 1 || mag(ratio - nSub_) > 1e-6*max(scalar(1), ratio))
+    {
+        FatalIOErrorInFunction(coeffs_)
+            << "Coupling window couplingInterval*demTimeStep = "
+            << couplingInterval_ << "*" << demTimeStep_ << " = " << window
+            << " s is not a whole number of CFD steps (deltaT "
+            << time.deltaTValue() << " s, ratio " << ratio << ")"
+            << exit(FatalIOError);
+    }
+}
+
+
+void Foam::parcelSources::zmqParcelSource::connect()
+{
+    const label nCfd = Pstream::nProcs();
+    const label me = Pstream::myProcNo();
+    auto ctx = std::make_shared<zmq::context_t>(1);
+
+    for (label c = me; c < demRanks_; c += nCfd)
+    {
+        bc::ChannelConfig cfg;
+        cfg.role = bc::Role::Cfd;
+        cfg.channel = int(c);
+        cfg.dem_ranks = int(demRanks_);
+        cfg.cfd_ranks = int(nCfd);
+        cfg.cfd_rank = int(me);
+        cfg.coupling_interval = int(couplingInterval_);
+        cfg.timeout_s = timeout_;
+        cfg.handshake_timeout_s = handshakeTimeout_;
+        cfg.software = "bgkParcelFoam zmqParcelSource (OpenFOAM v1912)";
+
+        ownedChannel oc;
+        oc.channel = int(c);
+        try
+        {
+            std::unique_ptr<bc::Transport> t;
+            if (transport_ == "replay")
+            {
+                const bc::Verify v =
+                    replayVerify_ == "none" ? bc::Verify::None
+                  : replayVerify_ == "exact" ? bc::Verify::Exact
+                  : bc::Verify::Header;
+                t = std::make_unique<bc::ReplayTransport>
+                (
+                    std::string(directory_), int(c), bc::Role::Cfd, v
+                );
+            }
+            else
+            {
+                t = std::make_unique<bc::ZmqTransport>
+                (
+                    bc::channel_endpoint(endpoint_, int(c)), true, ctx
+                );
+                if (transport_ == "record")
+                {
+                    t = std::make_unique<bc::RecordingTransport>
+                    (
+                        std::move(t), std::string(directory_), int(c),
+                        bc::Role::Cfd
+                    );
+                }
+            }
+            oc.link = std::make_unique<bc::Channel>(std::move(t), cfg);
+        }
+        catch (const std::exception& e)
+        {
+            fail("channel " + std::to_string(c) + ": " + e.what());
+        }
+        channels_.push_back(std::move(oc));
+    }
+
+    for (ownedChannel& oc : channels_)
+    {
+        try
+        {
+            oc.link->handshake();
+        }
+        catch (const std::exception& e)
+        {
+            fail("handshake on channel " + std::to_string(oc.channel) + ": "
+                + e.what());
+        }
+        const auto& peer = oc.link->peer_entries();
+        const auto sw = peer.find("software");
+        Pout<< "zmqParcelSource: channel " << oc.channel << " connected ("
+            << (sw == peer.end() ? "?" : sw->second.c_str()) << ")" << endl;
+    }
+}
+
+
+Foam::label Foam::parcelSources::zmqParcelSource::globalCellId
+(
+    const label celli
+) const
+{
+    if (celli < 0 || globalCell_.empty())
+    {
+        return celli;
+    }
+    return globalCell_[celli];
+}
+
+
+void Foam::parcelSources::zmqParcelSource::exchangeIn
+(
+    DynamicList<couplingParcel>& parcels
+)
+{
+    const label me = Pstream::myProcNo();
+    const label nProcs = Pstream::nProcs();
+
+    // 1. Requests of the owned channels
+    bool ended = false;
+    for (ownedChannel& oc : channels_)
+    {
+        try
+        {
+            auto m = oc.link->recv_parcels();
+            if (!m)
+            {
+                ended = true;
+                oc.request.reset();
+                continue;
+            }
+            oc.request = std::make_unique<bc::Message>(std::move(*m));
+        }
+        catch (const std::exception& e)
+        {
+            fail("channel " + std::to_string(oc.channel) + ": " + e.what());
+        }
+    }
+    reduce(ended, orOp<bool>());
+    if (ended)
+    {
+        Info<< "zmqParcelSource: the DEM side ended the run (BYE) at time "
+            << mesh_.time().timeName() << "; this step is computed with"
+            << " the previous parcels, written, and the run stops" << endl;
+        finished_ = true;
+        const_cast<Time&>(mesh_.time()).setEndTime(mesh_.time().value());
+        for (ownedChannel& oc : channels_)
+        {
+            oc.request.reset();
+            oc.link->close();
+        }
+        return;
+    }
+
+    // Step/time of the exchange must advance by one coupling window
+    for (const ownedChannel& oc : channels_)
+    {
+        const long long step = oc.request->step;
+        const scalar t = oc.request->time;
+        if (prevStep_ != std::numeric_limits<long long>::min())
+        {
+            const scalar window = couplingInterval_*demTimeStep_;
+            if
+            (
+                step - prevStep_ != couplingInterval_
+             || mag((t - prevTime_) - window) > 1e-6*window
+            )
+            {
+                fail
+                (
+                    "channel " + std::to_string(oc.channel) + ": exchange at"
+                    " DEM step " + std::to_string(step) + ", time "
+                  + bc::format_g(t) + " after step "
+                  + std::to_string(prevStep_) + ", time "
+                  + bc::format_g(prevTime_) + ": expected "
+                  + std::to_string(couplingInterval_) + " steps and "
+                  + bc::format_g(window) + " s (couplingInterval "
+                  + std::to_string(couplingInterval_) + " * demTimeStep "
+                  + bc::format_g(demTimeStep_) + ")"
+                );
+            }
+        }
+    }
+    if (!channels_.empty())
+    {
+        prevStep_ = channels_[0].request->step;
+        prevTime_ = channels_[0].request->time;
+    }
+
+    // 2. Unpack, locate locally (seeded by the previous cell of the tag)
+    DynamicList<couplingParcel> local;
+    DynamicList<label> localChannel, localRow;
+    // parcels not found here: channel index, row, parcel
+    DynamicList<couplingParcel> away;
+    DynamicList<label> awayChannel, awayRow;
+
+    for (std::size_t ci = 0; ci < channels_.size(); ++ci)
+    {
+        const bc::Message& m = *channels_[ci].request;
+        const std::size_t n = m.parcel_count();
+        const auto& tag = m.i64("tag");
+        const auto& x = m.f64("position");
+        const auto& v = m.f64("velocity");
+        const auto& r = m.f64("radius");
+        const auto& np = m.f64("n_p");
+        const auto& rho = m.f64("density");
+        for (std::size_t i = 0; i < n; ++i)
+        {
+            if
+            (
+                tag[i] < 0
+             || tag[i] > std::int64_t(std::numeric_limits<label>::max())
+            )
+            {
+                fail
+                (
+                    "channel " + std::to_string(channels_[ci].channel)
+                  + ": tag " + std::to_string(tag[i]) + " at step "
+                  + std::to_string(m.step) + " does not fit a label"
+                );
+            }
+            couplingParcel p;
+            p.tag = label(tag[i]);
+            p.position = point(x[3*i], x[3*i + 1], x[3*i + 2]);
+            p.velocity = vector(v[3*i], v[3*i + 1], v[3*i + 2]);
+            p.radius = r[i];
+            p.nParticle = np[i];
+            p.density = rho[i];
+
+            const auto iter = tagCell_.cfind(p.tag);
+            p.cell = locator_.find(p.position, iter.found() ? *iter : -1);
+            if (p.cell >= 0 || !Pstream::parRun())
+            {
+                local.append(p);
+                localChannel.append(label(ci));
+                localRow.append(label(i));
+            }
+            else
+            {
+                away.append(p);
+                awayChannel.append(label(ci));
+                awayRow.append(label(i));
+            }
+        }
+    }
+
+    DynamicList<couplingParcel> imported;
+    DynamicList<label> importedProc, importedRow;
+    sentRows_.setSize(nProcs);
+    sentChannels_.setSize(nProcs);
+    for (label proc = 0; proc < nProcs; ++proc)
+    {
+        sentRows_[proc].clear();
+        sentChannels_[proc].clear();
+    }
+
+    if (Pstream::parRun())
+    {
+        // 3. Ask the processors whose box holds the point
+        List<DynamicList<label>> asked(nProcs);     // indices into away
+        {
+            PstreamBuffers pb(Pstream::commsTypes::nonBlocking);
+            List<DynamicList<point>> pos(nProcs);
+            List<DynamicList<label>> tags(nProcs);
+            forAll(away, k)
+            {
+                for (label proc = 0; proc < nProcs; ++proc)
+                {
+                    if (proc != me && procBoxes_[proc].contains(away[k].position))
+                    {
+                        asked[proc].append(k);
+                        pos[proc].append(away[k].position);
+                        tags[proc].append(away[k].tag);
+                    }
+                }
+            }
+            for (label proc = 0; proc < nProcs; ++proc)
+            {
+                if (proc != me && asked[proc].size())
+                {
+                    UOPstream os(proc, pb);
+                    os << pos[proc] << tags[proc];
+                }
+            }
+            labelList sizes;
+            pb.finishedSends(sizes);
+
+            // 4. Locate the points asked for; reply found yes/no
+            PstreamBuffers pb2(Pstream::commsTypes::nonBlocking);
+            for (label proc = 0; proc < nProcs; ++proc)
+            {
+                if (proc == me || !sizes[proc])
+                {
+                    continue;
+                }
+                UIPstream is(proc, pb);
+                List<point> qp(is);
+                labelList qt(is);
+                boolList found(qp.size());
+                forAll(qp, k)
+                {
+                    const auto iter = tagCell_.cfind(qt[k]);
+                    found[k] =
+                        locator_.find(qp[k], iter.found() ? *iter : -1) >= 0;
+                }
+                UOPstream os(proc, pb2);
+                os << found;
+            }
+            labelList sizes2;
+            pb2.finishedSends(sizes2);
+
+            labelList owner(away.size(), -1);
+            for (label proc = 0; proc < nProcs; ++proc)
+            {
+                if (proc == me || !sizes2[proc])
+                {
+                    continue;
+                }
+                UIPstream is(proc, pb2);
+                boolList found(is);
+                forAll(found, k)
+                {
+                    const label a = asked[proc][k];
+                    if (found[k] && (owner[a] < 0 || proc < owner[a]))
+                    {
+                        owner[a] = proc;
+                    }
+                }
+            }
+
+            // 5. Send each parcel to its owner; keep the unowned ones here
+            PstreamBuffers pb3(Pstream::commsTypes::nonBlocking);
+            List<DynamicList<couplingParcel>> out(nProcs);
+            forAll(away, k)
+            {
+                const label o = owner[k];
+                if (o < 0)
+                {
+                    local.append(away[k]);          // outside the mesh
+                    localChannel.append(awayChannel[k]);
+                    localRow.append(awayRow[k]);
+                }
+                else
+                {
+                    out[o].append(away[k]);
+                    sentChannels_[o].append(awayChannel[k]);
+                    sentRows_[o].append(awayRow[k]);
+                }
+            }
+            for (label proc = 0; proc < nProcs; ++proc)
+            {
+                if (proc == me || out[proc].empty())
+                {
+                    continue;
+                }
+                const label n = out[proc].size();
+                labelList tg(n);
+                pointField xp(n);
+                vectorField up(n);
+                scalarField rp(n), npp(n), rhop(n);
+                forAll(out[proc], k)
+                {
+                    const couplingParcel& p = out[proc][k];
+                    tg[k] = p.tag;
+                    xp[k] = p.position;
+                    up[k] = p.velocity;
+                    rp[k] = p.radius;
+                    npp[k] = p.nParticle;
+                    rhop[k] = p.density;
+                }
+                UOPstream os(proc, pb3);
+                os << tg << xp << up << rp << npp << rhop;
+            }
+            labelList sizes3;
+            pb3.finishedSends(sizes3);
+            for (label proc = 0; proc < nProcs; ++proc)
+            {
+                if (proc == me || !sizes3[proc])
+                {
+                    continue;
+                }
+                UIPstream is(proc, pb3);
+                labelList tg(is);
+                pointField xp(is);
+                vectorField up(is);
+                scalarField rp(is), npp(is), rhop(is);
+                forAll(tg, k)
+                {
+                    couplingParcel p;
+                    p.tag = tg[k];
+                    p.position = xp[k];
+                    p.velocity = up[k];
+                    p.radius = rp[k];
+                    p.nParticle = npp[k];
+                    p.density = rhop[k];
+                    const auto iter = tagCell_.cfind(p.tag);
+                    p.cell =
+                        locator_.find(p.position, iter.found() ? *iter : -1);
+                    imported.append(p);
+                    importedProc.append(proc);
+                    importedRow.append(k);
+                }
+            }
+        }
+    }
+
+    // 6. The coupling's list: local parcels, then the imported ones
+    const label nLocal = local.size();
+    const label n = nLocal + imported.size();
+    parcels.setSize(n);
+    originProc_.setSize(n);
+    originChannel_.setSize(n);
+    originRow_.setSize(n);
+    HashTable<label, label, Hash<label>> seen(2*n + 1);
+    for (label i = 0; i < n; ++i)
+    {
+        const bool isLocal = i < nLocal;
+        const couplingParcel& p = isLocal ? local[i] : imported[i - nLocal];
+        parcels[i] = p;
+        originProc_[i] = isLocal ? me : importedProc[i - nLocal];
+        originChannel_[i] = isLocal ? localChannel[i] : -1;
+        originRow_[i] = isLocal ? localRow[i] : importedRow[i - nLocal];
+        if (p.cell >= 0)
+        {
+            tagCell_.set(p.tag, p.cell);
+        }
+        if (!seen.insert(p.tag, i))
+        {
+            WarningInFunction
+                << "tag " << p.tag << " arrives twice on CFD rank " << me
+                << " (from two channels); both copies are coupled" << endl;
+        }
+    }
+
+    // Forget tags that are gone (insertion/deletion between exchanges)
+    if (tagCell_.size() > 2*n + 1000)
+    {
+        tagCell_.retain(seen);
+    }
+}
+
+
+void Foam::parcelSources::zmqParcelSource::exchangeOut
+(
+    const UList<couplingParcel>& parcels
+)
+{
+    const label me = Pstream::myProcNo();
+    const label nProcs = Pstream::nProcs();
+
+    if (parcels.size() != originProc_.size())
+    {
+        fail
+        (
+            "the coupling returned " + std::to_string(parcels.size())
+          + " parcels, " + std::to_string(originProc_.size()) + " were given"
+        );
+    }
+
+    // Replies, zero-filled: rows not set below stay 'outside the mesh'
+    std::vector<bc::Message> reply;
+    reply.reserve(channels_.size());
+    for (ownedChannel& oc : channels_)
+    {
+        bc::Message m = oc.link->make_parcels(oc.request->parcel_count());
+        m.step = oc.request->step;
+        m.time = oc.request->time;
+        m.i64("tag") = oc.request->i64("tag");
+        std::fill(m.i64("cell_id").begin(), m.i64("cell_id").end(), -1);
+        reply.push_back(std::move(m));
+    }
+
+    auto fill = [&](const label ci, const label row, const label tag,
+                    const scalar Ksl, const vector& Ug, const vector& F,
+                    const label cell, const scalar V)
+    {
+        bc::Message& m = reply[ci];
+        if (m.i64("tag")[row] != tag)
+        {
+            fail
+            (
+                "answer row " + std::to_string(row) + " of channel "
+              + std::to_string(channels_[ci].channel) + ": tag "
+              + std::to_string(tag) + ", request has "
+              + std::to_string(m.i64("tag")[row])
+            );
+        }
+        m.f64("ksl")[row] = Ksl;
+        for (direction d = 0; d < 3; ++d)
+        {
+            m.f64("gas_velocity")[3*row + d] = Ug[d];
+            m.f64("explicit_force")[3*row + d] = F[d];
+        }
+        m.i64("cell_id")[row] = cell;
+        m.f64("cell_volume")[row] = V;
+    };
+
+    // Answers of imported parcels go back to their origin rank
+    List<DynamicList<label>> backRow(nProcs);
+    List<DynamicList<scalar>> backK(nProcs), backV(nProcs);
+    List<DynamicList<vector>> backU(nProcs), backF(nProcs);
+    List<DynamicList<label>> backCell(nProcs), backTag(nProcs);
+
+    forAll(parcels, i)
+    {
+        const couplingParcel& p = parcels[i];
+        const bool inside = p.cell >= 0;
+        const scalar K = inside ? p.Ksl : 0;
+        const vector U = inside ? p.Ugas : Zero;
+        const vector F = inside ? p.Fexplicit : Zero;
+        const label cell = inside ? globalCellId(p.cell) : -1;
+        const scalar V = inside ? p.cellVolume : 0;
+        const label o = originProc_[i];
+        if (o == me)
+        {
+            fill(originChannel_[i], originRow_[i], p.tag, K, U, F, cell, V);
+        }
+        else
+        {
+            backRow[o].append(originRow_[i]);
+            backTag[o].append(p.tag);
+            backK[o].append(K);
+            backU[o].append(U);
+            backF[o].append(F);
+            backCell[o].append(cell);
+            backV[o].append(V);
+        }
+    }
+
+    if (Pstream::parRun())
+    {
+        PstreamBuffers pb(Pstream::commsTypes::nonBlocking);
+        for (label proc = 0; proc < nProcs; ++proc)
+        {
+            if (proc != me && backRow[proc].size())
+            {
+                UOPstream os(proc, pb);
+                os << backRow[proc] << backTag[proc] << backK[proc]
+                   << backU[proc] << backF[proc] << backCell[proc]
+                   << backV[proc];
+            }
+        }
+        labelList sizes;
+        pb.finishedSends(sizes);
+        for (label proc = 0; proc < nProcs; ++proc)
+        {
+            if (proc == me || !sizes[proc])
+            {
+                continue;
+            }
+            UIPstream is(proc, pb);
+            labelList row(is), tag(is);
+            scalarField K(is);
+            vectorField U(is), F(is);
+            labelList cell(is);
+            scalarField V(is);
+            if (row.size() != sentRows_[proc].size())
+            {
+                fail
+                (
+                    std::to_string(row.size()) + " answers from CFD rank "
+                  + std::to_string(proc) + " for "
+                  + std::to_string(sentRows_[proc].size()) + " parcels sent"
+                );
+            }
+            forAll(row, k)
+            {
+                // row = index in the list sent to proc
+                fill
+                (
+                    sentChannels_[proc][row[k]], sentRows_[proc][row[k]],
+                    tag[k], K[k], U[k], F[k], cell[k], V[k]
+                );
+            }
+        }
+    }
+
+    for (std::size_t ci = 0; ci < channels_.size(); ++ci)
+    {
+        try
+        {
+            channels_[ci].link->send_parcels(std::move(reply[ci]));
+        }
+        catch (const std::exception& e)
+        {
+            fail
+            (
+                "channel " + std::to_string(channels_[ci].channel) + ": "
+              + e.what()
+            );
+        }
+        channels_[ci].request.reset();
+    }
+}
+
+
+// * * * * * * * * * * * * * * * * Constructor  * * * * * * * * * * * * * * //
+
+Foam::parcelSources::zmqParcelSource::zmqParcelSource
+(
+    const fvMesh& mesh,
+    const dictionary& dict
+)
+:
+    parcelSource(typeName, mesh, dict),
+    transport_(coeffs_.getOrDefault<word>("transport", "zmq")),
+    endpoint_(coeffs_.getOrDefault<string>("endpoint", "tcp://127.0.0.1:5600")),
+    demRanks_(coeffs_.getOrDefault<label>("demRanks", 1)),
+    couplingInterval_(coeffs_.get<label>("couplingInterval")),
+    demTimeStep_
+    (
+        bgk::readScalarInRange(coeffs_, "demTimeStep", 0, GREAT, true, false)
+    ),
+    timeout_
+    (
+        bgk::readScalarInRangeOrDefault
+        (
+            coeffs_, "timeout", 30, 0, GREAT, true, false
+        )
+    ),
+    handshakeTimeout_
+    (
+        bgk::readScalarInRangeOrDefault
+        (
+            coeffs_, "handshakeTimeout", timeout_, 0, GREAT, true, false
+        )
+    ),
+    directory_(),
+    replayVerify_(coeffs_.getOrDefault<word>("replayVerify", "exact")),
+    nSub_(1),
+    subStep_(0),
+    initialReceived_(false),
+    channels_(),
+    prevStep_(std::numeric_limits<long long>::min()),
+    prevTime_(0),
+    procBoxes_(),
+    globalCell_(),
+    locator_(mesh),
+    tagCell_(),
+    finished_(false)
+{
+    readCoeffs();
+
+    if (transport_ == "record" || transport_ == "replay")
+    {
+        const word key
+        (
+            transport_ == "record" ? "recordDirectory" : "replayDirectory"
+        );
+        directory_ = coeffs_.get<fileName>(key);
+        directory_.expand();
+        if (!directory_.isAbsolute())
+        {
+            directory_ = mesh.time().globalPath()/directory_;
+        }
+    }
+
+    Info<< "    zmqParcelSource" << nl
+        << "        transport         " << transport_ << nl;
+    if (transport_ != "replay")
+    {
+        Info<< "        endpoint          " << endpoint_ << nl;
+    }
+    if (directory_.size())
+    {
+        Info<< "        directory         " << directory_ << nl;
+    }
+    if (transport_ == "replay")
+    {
+        Info<< "        replayVerify      " << replayVerify_ << nl;
+    }
+    Info<< "        demRanks          " << demRanks_ << nl
+        << "        couplingInterval  " << couplingInterval_ << nl
+        << "        demTimeStep       " << demTimeStep_ << " s" << nl
+        << "        CFD steps/window  " << nSub_ << nl
+        << "        timeout           " << timeout_ << " s" << nl
+        << "        handshakeTimeout  " << handshakeTimeout_ << " s" << endl;
+
+    if (Pstream::parRun())
+    {
+        procBoxes_.setSize(Pstream::nProcs());
+        boundBox bb(mesh.bounds());
+        bb.inflate(1e-9);
+        procBoxes_[Pstream::myProcNo()] = bb;
+        Pstream::gatherList(procBoxes_);
+        Pstream::scatterList(procBoxes_);
+
+        IOobject io
+        (
+            "cellProcAddressing",
+            mesh.facesInstance(),
+            polyMesh::meshSubDir,
+            mesh,
+            IOobject::MUST_READ,
+            IOobject::NO_WRITE,
+            false
+        );
+        if (!io.typeHeaderOk<labelIOList>(true))
+        {
+            FatalErrorInFunction
+                << "zmqParcelSource in parallel needs "
+                << io.objectPath() << " (written by decomposePar) to"
+                << " answer decomposition-independent cell ids"
+                << exit(FatalError);
+        }
+        globalCell_ = labelIOList(io);
+    }
+
+    connect();
+}
+
+
+Foam::parcelSources::zmqParcelSource::~zmqParcelSource()
+{
+    for (ownedChannel& oc : channels_)
+    {
+        try
+        {
+            if (oc.link)
+            {
+                oc.link->close();   // BYE (at most 1 s), never blocks longer
+            }
+        }
+        catch (...)
+        {}
+    }
+}
+
+
+// * * * * * * * * * * * * * * * Member Functions  * * * * * * * * * * * * * //
+
+void Foam::parcelSources::zmqParcelSource::receive
+(
+    DynamicList<couplingParcel>& parcels
+)
+{
+    // Index of the step: 0 for the call before the time loop (initial
+    // solid fraction, createFields.H), 1, 2, ... in the time loop.  The
+    // first window is received by that initial call; window w spans the
+    // steps w*nSub + 1 .. (w + 1)*nSub and is answered after its last one.
+    const Time& time = mesh_.time();
+    const label idx = time.timeIndex() - time.startTimeIndex();
+    if (idx <= 0)
+    {
+        subStep_ = -1;          // no answer before the first step
+        if (!initialReceived_)
+        {
+            exchangeIn(parcels);
+            initialReceived_ = true;
+        }
+        return;
+    }
+    subStep_ = (idx - 1) % nSub_;
+    if (subStep_ == 0 && !finished_ && !(idx == 1 && initialReceived_))
+    {
+        exchangeIn(parcels);
+    }
+    // otherwise: the parcels of the window stay as they are
+}
+
+
+void Foam::parcelSources::zmqParcelSource::send
+(
+    const UList<couplingParcel>& parcels
+)
+{
+    if (finished_)
+    {
+        const_cast<Time&>(mesh_.time()).writeNow();
+        return;
+    }
+    if (subStep_ == nSub_ - 1)
+    {
+        exchangeOut(parcels);
+    }
+}
+
+
+// ************************************************************************* //
