@@ -180,7 +180,7 @@ void FixCfdCoupling::open_channel()
     }
     channel = std::make_unique<bc::Channel>(std::move(t), cfg);
   } catch (const bc::ReplayError &e) {
-    fail_local(std::string("transport replay: ") + e.what());
+    fail_local(std::string("transport replay: ") + e.what());  // ranks may differ: error->one
   } catch (const std::exception &e) {
     fail_local(std::string("cannot open the channel: ") + e.what());
   }
@@ -357,7 +357,7 @@ void FixCfdCoupling::exchange()
     if (!handshaken)
       fail_local("handshake failed, no CFD peer answered (not started, dead, or listening elsewhere than '" +
                  endpoint + "'): " + e.what());
-    fail_local("exchange failed, the CFD peer is dead or stalled: " + e.what());
+    fail_local(std::string("exchange failed, the CFD peer is dead or stalled: ") + e.what());
   } catch (const bc::ChecksumError &e) {
     fail_local(stage + " failed, corrupt message from the CFD peer: " + e.what());
   } catch (const bc::SchemaVersionError &e) {

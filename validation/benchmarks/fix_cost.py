@@ -124,6 +124,30 @@ def main() -> None:
         result["runs"].append(run)
         print(json.dumps(run, indent=1))
     Path(a.out + ".json").write_text(json.dumps(result, indent=1))
+    plot(result, Path(a.out + ".png"))
+
+
+def plot(result: dict, path: Path) -> None:
+    """ns per parcel-step against parcels, fix set-ups next to the integrator."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = result["runs"]
+    n = [r["parcels"] for r in runs]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(n, [r["integrator_ns"] for r in runs], "k-o", label="whole step: nve/sphere, no contacts")
+    for name in SETUPS:
+        ax.plot(n, [r["fix_ns"][name] for r in runs], "-s", label=f"fix bgk/collision, {name}")
+    ax.set_xscale("log")
+    ax.set(xlabel="parcels", ylabel="ns per parcel-step", ylim=(0, None),
+           title=f"1 rank, {result['cpu']}"[:70])
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -49,7 +49,8 @@ def run(case_dir: Path, *, steps: int = 20000, quiet: bool = False) -> dict[str,
         progress = None if quiet else ThermoProgress(steps, label=f"[relaxation-box {name}] ")
         start = time.monotonic()
         run_liggghts(case_dir / "in.relaxation-box", workdir=out, log=f"log.{name}",
-                     variables={"tau": tau, "steps": str(steps), "out": name}, on_line=progress,
+                     variables={"tau": tau, "steps": str(steps), "out": name,
+                                "cells_every": str(min(5000, max(1, steps // 2)))}, on_line=progress,
                      timeout=3600)
         wall = time.monotonic() - start
         th = read_thermo(out / f"log.{name}")[-1]

@@ -103,6 +103,7 @@ void Foam::parcelSources::staticParcelFile::read()
     if (Pstream::parRun())
     {
         // Keep the parcels whose centre lies in this subdomain
+        (void)mesh_.tetBasePtIs();    // collective on first use
         DynamicList<couplingParcel> mine(list.size()/Pstream::nProcs() + 1);
         for (const couplingParcel& p : list)
         {

@@ -765,6 +765,11 @@ Foam::parcelSources::zmqParcelSource::zmqParcelSource
 
     if (Pstream::parRun())
     {
+        // polyMesh::findCell builds the tet base points on first use, with
+        // a parallel sync: build them now on every rank, since later only
+        // the ranks with parcels to locate call findCell
+        (void)mesh.tetBasePtIs();
+
         procBoxes_.setSize(Pstream::nProcs());
         boundBox bb(mesh.bounds());
         bb.inflate(1e-9);
