@@ -56,6 +56,8 @@ enum : int {
   Q_UEQ, Q_BN = 3, Q_BT, Q_FILM, Q_TEQ, Q_TAU, Q_TAUU, Q_TAUT, Q_URMS, Q_THP, Q_THS, Q_THCP, Q_SKIP, Q_CELL, Q_PHI
 };
 
+constexpr double kNewParcel = -2.0;  // cell_info[i][0] of a parcel inserted during a run
+
 // tau as written to outputs: -1 stands for "no collisions" (tau = inf)
 double tau_out(double tau) { return std::isinf(tau) ? -1.0 : tau; }
 
@@ -212,6 +214,7 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
   peratom_freq = collide_every;
   diag.assign(size_vector, 0.0);
 
+  create_attribute = 1;  // set_arrays() marks parcels inserted during a run
   grow_arrays(atom->nmax);
   atom->add_callback(0);
 }
@@ -349,6 +352,7 @@ void FixBGKCollision::check_parcel_data()
   }
 
   for (int i = 0; i < nlocal; i++) {
+    cell_info[i][0] = -1.0;  // parcels present at the start are explicit: never adopted
     if (!(mask[i] & groupbit)) continue;
     double mass = solid[i], volume = solid[i] / solid_density;
     for (int s = 0; s < nspecies; s++) {
@@ -357,6 +361,26 @@ void FixBGKCollision::check_parcel_data()
     }
     sync_parcel(i, mass, volume);
   }
+}
+
+// An inserted parcel with solidMass 0 takes its template particle's mass as
+// its core (LIGGGHTS inserts one set_property only, so N_p and films usually
+// come from the property defaults and the core from the template). Its data
+// are checked as at the start of a run.
+void FixBGKCollision::adopt_new_parcel(int i)
+{
+  double *solid = fix_solid->vector_atom;
+  if (solid[i] == 0.0) solid[i] = atom->rmass[i];
+  const double n = fix_count->vector_atom[i];
+  std::string bad;
+  if (!(std::isfinite(n) && n > 0.0)) bad = "parcelCount = " + BGK::format_real(n);
+  if (!(std::isfinite(solid[i]) && solid[i] > 0.0)) bad = "solidMass = " + BGK::format_real(solid[i]);
+  if (!bad.empty()) {
+    const std::string msg = "fix bgk/collision: inserted atom " + std::to_string(atom->tag[i]) + ": " + bad +
+        ": expected a finite number > 0 (set it with the property/atom default or set_property)";
+    error->one(FLERR, msg.c_str());
+  }
+  cell_info[i][0] = -1.0;
 }
 
 // rmass, radius and density of one particle of the parcel (Eqs. 5, 16)
@@ -554,6 +578,7 @@ template <int NS, bool THERMAL> bool FixBGKCollision::accumulate_totals_for()
     slots[i] = slot;
     if (slot_cell[slot] < 0) activate(slot, ijk);
     double *s = sum + size_t(slot) * stride;
+    if (cell_info[i][0] == kNewParcel) adopt_new_parcel(i);
     const double n = count[i], ms = solid[i];
     double mass = ms, volume = ms * inv_rho_s;
     if (NS != 0) {
@@ -948,6 +973,15 @@ void FixBGKCollision::grow_arrays(int nmax)
   }
   nmax_old = nmax;
   array_atom = cell_info;
+}
+
+// A parcel created during a run (fix insert/*): its solid mass is taken from
+// its particle template unless set (see adopt_new_parcel).
+void FixBGKCollision::set_arrays(int i)
+{
+  cell_info[i][0] = kNewParcel;
+  cell_info[i][1] = -1.0;
+  cell_info[i][2] = cell_info[i][3] = cell_info[i][4] = 0.0;
 }
 
 void FixBGKCollision::copy_arrays(int i, int j, int)

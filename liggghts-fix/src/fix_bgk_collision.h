@@ -49,6 +49,7 @@ class FixBGKCollision : public Fix {
   void write_restart(FILE *) override;
   void restart(char *) override;
   void grow_arrays(int) override;
+  void set_arrays(int) override;
   void copy_arrays(int, int, int) override;
   int pack_exchange(int, double *) override;
   int unpack_exchange(int, double *) override;
@@ -105,6 +106,7 @@ class FixBGKCollision : public Fix {
   void find_properties();
   void check_parcel_data();
   void sync_parcel(int i, double mass, double volume);
+  void adopt_new_parcel(int i);
   void run_pass(Pass pass, double dt, const std::string *cell_file = nullptr);
   void bin_and_accumulate();
   void reallocate_window(const int lo[3], const int hi[3]);

@@ -140,6 +140,10 @@ def run_liggghts(
 def read_thermo(log: str | os.PathLike[str]) -> list[dict[str, np.ndarray]]:
     """Thermo output of a LIGGGHTS log, one dict of columns per ``run``.
 
+    Column names are those of the header (LIGGGHTS prints ``f_ID[1]`` as
+    ``ID[1]`` and ``v_name`` as ``name``). Lines that are not thermo rows
+    (messages between them) are ignored; a block ends at ``Loop time``.
+
     Parameters
     ----------
     log
@@ -162,12 +166,14 @@ def read_thermo(log: str | os.PathLike[str]) -> list[dict[str, np.ndarray]]:
             continue
         if header is None:
             continue
-        try:
-            values = [float(w) for w in words]
-        except ValueError:
+        if line.startswith("Loop time of"):
             close()
             header, rows = None, []
             continue
+        try:
+            values = [float(w) for w in words]
+        except ValueError:
+            continue  # messages between thermo rows (insertion, warnings)
         if len(values) == len(header):
             rows.append(values)
     close()
