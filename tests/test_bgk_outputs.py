@@ -79,7 +79,7 @@ def test_errors_visible_through_a_pipe(tmp_path, bad, words):
     """The launcher's line-buffered stdout shows LIGGGHTS' error even when piped."""
     (tmp_path / "in.bad").write_text(BOX_CMDS + bad)
     proc = subprocess.run(f"{find_launcher()} -in in.bad | cat", shell=True, cwd=tmp_path,
-                          capture_output=True, text=True, env=mpi_environment(), timeout=60)
+                          capture_output=True, text=True, errors="replace", env=mpi_environment(), timeout=60)
     for w in words:
         assert w in proc.stdout, proc.stdout
 

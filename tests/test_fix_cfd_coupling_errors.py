@@ -85,7 +85,8 @@ def test_peer_killed_from_outside_mid_run(tmp_path: Path, peers: list[Peer], ipc
     tmp_path.mkdir(exist_ok=True)
     (tmp_path / "in.cfd").write_text(text)
     dem = subprocess.Popen([str(find_launcher()), "-in", "in.cfd"], cwd=tmp_path, env=mpi_environment(),
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                           errors="replace")  # after error->one LIGGGHTS sometimes prints a garbled extra line
     try:
         deadline = time.monotonic() + 20
         while time.monotonic() < deadline and (not log.exists() or len(log.read_text().splitlines()) < 3):

@@ -14,6 +14,7 @@
 #include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <limits>
 #include <sstream>
@@ -27,6 +28,19 @@ inline std::string format_real(double x)
   char buf[32];
   const auto res = std::to_chars(buf, buf + sizeof buf, x);
   return std::string(buf, res.ptr);
+}
+
+// error->all() / error->one() with a std::string message; neither returns.
+[[noreturn]] inline void fail_all(LAMMPS_NS::Error *error, const std::string &msg)
+{
+  error->all(__FILE__, __LINE__, msg.c_str());
+  std::abort();  // not reached: error->all() exits
+}
+
+[[noreturn]] inline void fail_one(LAMMPS_NS::Error *error, const std::string &msg)
+{
+  error->one(__FILE__, __LINE__, msg.c_str());
+  std::abort();  // not reached: error->one() aborts
 }
 
 // Bounds of an accepted real interval; use -inf/+inf for "unbounded".
@@ -56,12 +70,7 @@ class ArgParser {
  public:
   ArgParser(LAMMPS_NS::Error *error, std::string command) : error_(error), command_(std::move(command)) {}
 
-  [[noreturn]] void fail(const std::string &what) const
-  {
-    const std::string msg = command_ + ": " + what;
-    error_->all(__FILE__, __LINE__, msg.c_str());
-    std::abort();  // not reached: error->all() exits
-  }
+  [[noreturn]] void fail(const std::string &what) const { fail_all(error_, command_ + ": " + what); }
 
   // Fails unless `count` values follow `keyword` at arg[iarg+1 ...].
   void need(int iarg, int narg, int count, const char *keyword, const char *usage) const

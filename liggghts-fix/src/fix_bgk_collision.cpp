@@ -237,9 +237,7 @@ int FixBGKCollision::setmask()
 
 void FixBGKCollision::fail(const std::string &msg)
 {
-  const std::string full = "fix bgk/collision: " + msg;
-  error->all(FLERR, full.c_str());
-  std::abort();  // not reached: error->all() exits
+  BGK::fail_all(error, "fix bgk/collision: " + msg);
 }
 
 // Per-parcel data are fix property/atom values the user defines, so that
@@ -378,7 +376,7 @@ void FixBGKCollision::adopt_new_parcel(int i)
   if (!bad.empty()) {
     const std::string msg = "fix bgk/collision: inserted atom " + std::to_string(atom->tag[i]) + ": " + bad +
         ": expected a finite number > 0 (set it with the property/atom default or set_property)";
-    error->one(FLERR, msg.c_str());
+    BGK::fail_one(error, msg);
   }
   cell_info[i][0] = -1.0;
 }
