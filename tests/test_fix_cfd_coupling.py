@@ -75,10 +75,11 @@ def peer_main(argv: list[str]) -> int:
                         continue
                     r = req.arrays
                     n = r["tag"].size
+                    # the protocol carries parcel totals: n_p times the per-particle values
                     if a.tau is not None:
-                        ksl = r["density"] * 4.0 / 3.0 * np.pi * r["radius"] ** 3 / a.tau
+                        ksl = r["n_p"] * r["density"] * 4.0 / 3.0 * np.pi * r["radius"] ** 3 / a.tau
                     else:
-                        ksl = np.full(n, a.ksl)
+                        ksl = r["n_p"] * a.ksl
                     log.write(json.dumps({"channel": ch.channel, "step": req.step, "time": req.time,
                                           "tag": r["tag"].tolist(), "position": r["position"].tolist(),
                                           "velocity": r["velocity"].tolist(), "radius": r["radius"].tolist(),
@@ -88,7 +89,7 @@ def peer_main(argv: list[str]) -> int:
                         "tag": r["tag"],
                         "ksl": ksl.astype(np.float64),
                         "gas_velocity": np.tile(uf, (n, 1)),
-                        "explicit_force": np.tile(fexp, (n, 1)),
+                        "explicit_force": r["n_p"][:, None] * np.tile(fexp, (n, 1)),
                         "cell_id": (r["tag"] * 10 + ch.channel).astype(np.int64),
                         "cell_volume": np.full(n, 1e-6),
                     })

@@ -13,6 +13,7 @@
 #include "comm.h"
 #include "domain.h"
 #include "error.h"
+#include "fix_cfd_coupling.h"
 #include "fix_property_atom.h"
 #include "group.h"
 #include "memory.h"
@@ -78,18 +79,26 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
   if (domain->dimension != 3) parse.fail("needs a 3d simulation (cells are volumes)");
   if (domain->triclinic) parse.fail("does not support triclinic boxes");
 
-  // required: grid nx ny nz
+  // required: grid nx ny nz | cells coupled FIX-ID
   int iarg = 3;
-  if (iarg >= narg || strcmp(arg[iarg], "grid") != 0)
-    parse.fail(std::string("expected 'grid nx ny nz' after the style name, got '") +
-               (iarg < narg ? arg[iarg] : "") + "'");
-  parse.need(iarg, narg, 3, "grid", "nx ny nz");
-  const int nx = parse.integer("grid nx", arg[iarg + 1], 1, 1 << 20);
-  const int ny = parse.integer("grid ny", arg[iarg + 2], 1, 1 << 20);
-  const int nz = parse.integer("grid nz", arg[iarg + 3], 1, 1 << 20);
-  if (double(nx) * ny * nz > 2e9) parse.fail("grid: nx*ny*nz is larger than 2e9 cells");
-  grid = BGK::RegularCellGrid(nx, ny, nz);
-  iarg += 4;
+  const std::string cells_kw = iarg < narg ? arg[iarg] : "";
+  if (cells_kw == "grid") {
+    parse.need(iarg, narg, 3, "grid", "nx ny nz");
+    const int nx = parse.integer("grid nx", arg[iarg + 1], 1, 1 << 20);
+    const int ny = parse.integer("grid ny", arg[iarg + 2], 1, 1 << 20);
+    const int nz = parse.integer("grid nz", arg[iarg + 3], 1, 1 << 20);
+    if (double(nx) * ny * nz > 2e9) parse.fail("grid: nx*ny*nz is larger than 2e9 cells");
+    grid = BGK::RegularCellGrid(nx, ny, nz);
+    iarg += 4;
+  } else if (cells_kw == "cells") {
+    parse.need(iarg, narg, 2, "cells", "coupled FIX-ID");
+    if (strcmp(arg[iarg + 1], "coupled") != 0)
+      parse.fail(std::string("cells = '") + arg[iarg + 1] + "': expected 'coupled FIX-ID'");
+    coupled_fix_id = arg[iarg + 2];
+    iarg += 3;
+  } else {
+    parse.fail("expected 'grid nx ny nz' or 'cells coupled FIX-ID' after the style name, got '" + cells_kw + "'");
+  }
 
   bool species_given = false, thermal_given = false;
   std::vector<std::string> thermal_args;
@@ -172,6 +181,8 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
   }
 
   if (solid_density < 0.0) parse.fail("keyword 'solid_density rho_s' is required");
+  if (coupled() && !output_prefix.empty())
+    parse.fail("output: per-cell VTK files need 'grid' cells; with 'cells coupled' write the CFD side's fields");
   (void)species_given;
   if (thermal_given) {
     if (nspecies == 0) parse.fail("thermal needs at least one film species ('species NS ...')");
@@ -193,6 +204,8 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
   nsums = S_DRY_END + (nspecies > 0 ? 2 + nspecies : 0) + (thermal ? 2 : 0);
   s_film = S_FILM;
   s_cap = S_FILM + nspecies;
+  s_volume = nsums;  // coupled cells: sum of the CFD cell volume over the cell's parcels
+  if (coupled()) nsums++;
   nstate = Q_PHI + nspecies;
   q_phi = Q_PHI;
 
@@ -276,6 +289,13 @@ BGK::FilmView FixBGKCollision::film_view() const
 void FixBGKCollision::init()
 {
   find_properties();
+  if (coupled()) {
+    coupled_fix = modify->find_fix_id(coupled_fix_id.c_str());
+    if (!coupled_fix) fail("cells coupled: no fix with ID '" + coupled_fix_id + "'");
+    if (strcmp(coupled_fix->style, "cfd/coupling") != 0)
+      fail("cells coupled: fix '" + coupled_fix_id + "' is a " + coupled_fix->style +
+           " fix, expected a cfd/coupling fix");
+  }
   if (output_every > 0 && output_every % collide_every != 0 && comm->me == 0)
     error->warning(FLERR, "fix bgk/collision: output M is not a multiple of every N; cell files then show "
                           "states between collision steps");
@@ -428,10 +448,15 @@ double FixBGKCollision::compute_vector(int n)
 
 void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_file)
 {
-  grid.update(domain, comm);
-  bin_and_accumulate();
+  if (coupled()) {
+    accumulate_coupled();
+  } else {
+    grid.update(domain, comm);
+    bin_and_accumulate();
+  }
   if (comm->nprocs > 1) {
     exchange->plan(active, slot_cell, slot_owner, [this](BGK::CellId id) {
+      if (coupled()) return coupled_slot(id);
       int ijk[3];
       grid.indices(id, ijk);
       return activate(window.slot(ijk), ijk);
@@ -535,14 +560,53 @@ int FixBGKCollision::activate(int slot, const int ijk[3])
 // code at all, one species reads a scalar property, isothermal skips heat.
 bool FixBGKCollision::accumulate_totals()
 {
-  if (nspecies == 0) return accumulate_totals_for<0, false>();
-  if (nspecies == 1) return thermal ? accumulate_totals_for<1, true>() : accumulate_totals_for<1, false>();
-  return thermal ? accumulate_totals_for<-1, true>() : accumulate_totals_for<-1, false>();
+  if (nspecies == 0) return accumulate_totals_for<0, false, false>();
+  if (nspecies == 1)
+    return thermal ? accumulate_totals_for<1, true, false>() : accumulate_totals_for<1, false, false>();
+  return thermal ? accumulate_totals_for<-1, true, false>() : accumulate_totals_for<-1, false, false>();
 }
 
-// NS = number of species, or -1 for "nspecies (>= 2)"
-template <int NS, bool THERMAL> bool FixBGKCollision::accumulate_totals_for()
+// Cells of the CFD mesh: the cell id and volume of each parcel come from the
+// cfd/coupling fix (its per-atom columns CELL_ID, CELL_VOLUME); parcels
+// outside the mesh (id -1) take no part.
+void FixBGKCollision::accumulate_coupled()
 {
+  const int nlocal = atom->nlocal;
+  atom_slot.resize(nlocal);
+  atom_mass.resize(nlocal);
+  if (nspecies == 0) accumulate_totals_for<0, false, true>();
+  else if (nspecies == 1)
+    thermal ? accumulate_totals_for<1, true, true>() : accumulate_totals_for<1, false, true>();
+  else
+    thermal ? accumulate_totals_for<-1, true, true>() : accumulate_totals_for<-1, false, true>();
+}
+
+// Slot of a CFD cell id, created (zeroed) on first use in this pass. Owner:
+// id modulo the rank count, the same on every rank.
+int FixBGKCollision::coupled_slot(BGK::CellId id)
+{
+  auto found = slot_of_cell.emplace(id, int(slot_of_cell.size()));
+  const int slot = found.first->second;
+  if (found.second) {
+    const size_t n = size_t(slot) + 1;
+    if (slot_cell.size() < n) {
+      sums.resize(n * nsums, 0.0);
+      fluct.resize(n * F_N, 0.0);
+      state.resize(n * nstate, 0.0);
+      slot_cell.resize(n, -1);
+      slot_owner.resize(n, -1);
+    }
+    slot_cell[slot] = id;
+    slot_owner[slot] = int(id % comm->nprocs);
+    active.push_back(slot);
+  }
+  return slot;
+}
+
+// NS = number of species, or -1 for "nspecies (>= 2)"; COUPLED = CFD cells
+template <int NS, bool THERMAL, bool COUPLED> bool FixBGKCollision::accumulate_totals_for()
+{
+  double **cfd = COUPLED ? coupled_fix->array_atom : nullptr;
   const int nlocal = atom->nlocal;
   const int ns = NS >= 0 ? NS : nspecies;
   const int *mask = atom->mask;
@@ -569,12 +633,24 @@ template <int NS, bool THERMAL> bool FixBGKCollision::accumulate_totals_for()
       slots[i] = -1;
       continue;
     }
-    int ijk[3];
-    grid.locate(x[i], ijk);
-    if (!window.contains(ijk)) return false;
-    const int slot = window.slot(ijk);
+    int slot;
+    if (COUPLED) {
+      const double id = cfd[i][FixCfdCoupling::CELL_ID];
+      if (!(id >= 0.0)) {  // outside the CFD mesh, or not yet exchanged
+        slots[i] = -1;
+        continue;
+      }
+      slot = coupled_slot(BGK::CellId(id));
+      sum = sums.data();  // coupled_slot may have grown the arrays
+      sum[size_t(slot) * stride + s_volume] += cfd[i][FixCfdCoupling::CELL_VOLUME];
+    } else {
+      int ijk[3];
+      grid.locate(x[i], ijk);
+      if (!window.contains(ijk)) return false;
+      slot = window.slot(ijk);
+      if (slot_cell[slot] < 0) activate(slot, ijk);
+    }
     slots[i] = slot;
-    if (slot_cell[slot] < 0) activate(slot, ijk);
     double *s = sum + size_t(slot) * stride;
     if (cell_info[i][0] == kNewParcel) adopt_new_parcel(i);
     const double n = count[i], ms = solid[i];
@@ -665,10 +741,12 @@ void FixBGKCollision::accumulate_fluctuations(bool with_spread)
 // collision times (Eqs. 11-13, 36, 61) and the weights of Eqs. 53-54.
 void FixBGKCollision::cell_weights(double dt)
 {
-  const double inv_volume = 1.0 / grid.cell_volume();
+  const double grid_inv_volume = coupled() ? 0.0 : 1.0 / grid.cell_volume();
   for (int slot : active) {
     const double *s = &sums[size_t(slot) * nsums];
     double *q = &state[size_t(slot) * nstate];
+    // coupled cells: every parcel of the cell carried the same CFD cell volume
+    const double inv_volume = coupled() ? s[S_COUNT] / s[s_volume] : grid_inv_volume;
     const double u_rms = std::sqrt(fluct[size_t(slot) * F_N + F_NMDU2] / s[S_NM]);
     const double theta_p = s[S_NV] * inv_volume, theta_s = s[S_NVS] * inv_volume;
     const double theta_cp = BGK::close_pack(closepack_solids, theta_p, theta_s);
@@ -790,6 +868,7 @@ void FixBGKCollision::reset_cells()
     slot_cell[slot] = -1;
   }
   active.clear();
+  slot_of_cell.clear();
 }
 
 /* ----------------------------------------------------------------------

@@ -22,6 +22,7 @@ FixStyle(bgk/collision,FixBGKCollision)
 #include "fix.h"
 
 #include <memory>
+#include <unordered_map>
 #include <string>
 #include <vector>
 
@@ -60,7 +61,9 @@ class FixBGKCollision : public Fix {
   enum class Pass { Collide, Measure };
 
   // ---- parameters
-  BGK::RegularCellGrid grid;          // global collision cells
+  BGK::RegularCellGrid grid;          // global collision cells (grid mode)
+  std::string coupled_fix_id;         // cells coupled: ID of the cfd/coupling fix, else empty
+  Fix *coupled_fix = nullptr;         // that fix (found in init)
   double closepack_solids;            // theta_cp,s of Eq. 17
   double k_solid, k_liquid, k_ratio;  // K_S, K_L (Eq. 61) and R (Eq. 36)
   bool tau_fixed;                     // constant tau_u, tau_t instead of Eq. 13
@@ -95,8 +98,9 @@ class FixBGKCollision : public Fix {
   std::vector<int> active;            // slots with parcels this pass
   std::vector<BGK::CellId> slot_cell; // global cell id of each active slot
   std::vector<int> slot_owner;        // owner rank of each active slot
+  std::unordered_map<BGK::CellId, int> slot_of_cell;  // cells coupled: slot of each CFD cell this pass
   int nsums, nstate;                  // values per slot
-  int s_film, s_cap, q_phi;           // offsets of the variable-length parts
+  int s_film, s_cap, s_volume, q_phi; // offsets of the variable-length parts
 
   // ---- diagnostics (compute_vector), measured on demand
   bigint diag_step;
@@ -112,7 +116,10 @@ class FixBGKCollision : public Fix {
   void reallocate_window(const int lo[3], const int hi[3]);
   int activate(int slot, const int ijk[3]);
   bool accumulate_totals();
-  template <int NS, bool THERMAL> bool accumulate_totals_for();
+  template <int NS, bool THERMAL, bool COUPLED> bool accumulate_totals_for();
+  void accumulate_coupled();
+  int coupled_slot(BGK::CellId id);
+  bool coupled() const { return !coupled_fix_id.empty(); }
   void cell_equilibria();
   void accumulate_fluctuations(bool with_spread);
   void cell_weights(double dt);

@@ -323,6 +323,7 @@ void FixCfdCoupling::exchange()
       c_np[k] = count ? count[i] : 1.0;
       c_rho[k] = density ? density[i] : rmass[i] / (4.0 / 3.0 * kPi * radius[i] * radius[i] * radius[i]);
     }
+    c_np_sent.assign(c_np.begin(), c_np.end());
     channel->send_parcels(std::move(m));
     std::optional<bc::Message> reply = channel->recv_parcels();
     if (!reply)
@@ -337,10 +338,12 @@ void FixCfdCoupling::exchange()
     double outside = 0.0;
     for (std::size_t k = 0; k < n; k++) {
       double *row = data[local[k]];
-      row[KSL] = r_ksl[k];
+      // the protocol carries parcel totals (PROTOCOL.md); an atom is one particle
+      const double per_particle = 1.0 / c_np_sent[k];
+      row[KSL] = r_ksl[k] * per_particle;
       for (int d = 0; d < 3; d++) {
         row[UF + d] = r_uf[3 * k + d];
-        row[FEXP + d] = r_fe[3 * k + d];
+        row[FEXP + d] = r_fe[3 * k + d] * per_particle;
       }
       row[CELL_ID] = double(r_cell[k]);
       row[CELL_VOLUME] = r_vol[k];

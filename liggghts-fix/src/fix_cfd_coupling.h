@@ -14,6 +14,7 @@
 
    Per-atom array (array_atom, f_ID[1..9] in dumps), values of the last exchange:
      column 0      Ksl          drag coefficient per physical particle [kg/s]
+                                (the protocol's parcel total divided by N_p)
      columns 1-3   u_f          gas velocity at the parcel [m/s]
      columns 4-6   F_explicit   explicit force per physical particle [N]
      column 7      cell id      CFD cell of the parcel, -1 = outside the mesh
@@ -43,6 +44,7 @@ FixStyle(cfd/coupling,FixCfdCoupling)
 #include "fix.h"
 
 #include <memory>
+#include <vector>
 #include <string>
 
 namespace bgkcoupling { class Channel; }
@@ -89,6 +91,7 @@ class FixCfdCoupling : public Fix {
   bool handshaken = false;             // handshake done
   bigint last_exchange = -1;           // step of the last exchange, -1 = none
   class FixPropertyAtom *fix_count;    // parcelCount (N_p), or nullptr
+  std::vector<double> c_np_sent;       // N_p of each parcel of the last request
 
   // ---- per-atom data: NCOLS columns, then the tag they belong to
   double **data;
