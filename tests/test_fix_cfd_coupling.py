@@ -249,9 +249,10 @@ def test_stiff_drag_reaches_gas_velocity_without_overshoot(tmp_path: Path, peers
     # the first half kick takes 1 - exp(-50) of the way, the next full step all of it
     np.testing.assert_allclose(v[1], np.broadcast_to(UF, v[1].shape), rtol=1e-12)
     np.testing.assert_allclose(v[-1], np.broadcast_to(UF, v[-1].shape), rtol=1e-12)
-    # exchanges at steps 0, 5, ..., 40 carried the DEM velocities
+    # exchanges at steps 0, 5, ..., 35 carried the DEM velocities; the one of the
+    # run's last step (40) is deferred to a next run, which does not come
     log = read_log(tmp_path / "peer.jsonl")
-    assert [e["step"] for e in log] == list(range(0, 41, 5))
+    assert [e["step"] for e in log] == list(range(0, 40, 5))
     np.testing.assert_allclose(log[0]["velocity"], np.zeros((3, 3)))
     np.testing.assert_allclose(log[-1]["velocity"], np.tile(UF, (3, 1)), rtol=1e-12)
 
@@ -299,7 +300,7 @@ def test_slow_drag_matches_exponential_to_second_order(tmp_path: Path, peers: li
     np.testing.assert_allclose([last[f"f_cfd[{k}]"][0] for k in range(1, 10)],
                                [ksl, *UF, *fexp, 1 * 10 + 0, 1e-6], rtol=1e-14)
     log = read_log(tmp_path / "dt" / "peer.jsonl")
-    assert len(log) == 41 and log[0]["tag"] == [1]
+    assert len(log) == 40 and log[0]["tag"] == [1]  # the last step's exchange is deferred
     np.testing.assert_allclose(log[0]["radius"], [RADIUS], rtol=1e-14)
     np.testing.assert_allclose(log[0]["density"], [DENSITY], rtol=1e-12)
     assert log[0]["n_p"] == [3.0]
@@ -324,7 +325,7 @@ def test_terminal_velocity_and_global_forces(tmp_path: Path, peers: list[Peer], 
     _, v = velocities(read_dump(tmp_path / "dump.txt"))
     np.testing.assert_allclose(v[-1], np.tile(UF + np.array([0, 0, -g * tau]), (4, 1)), rtol=1e-9, atol=1e-12)
     th = read_thermo(tmp_path / "log.liggghts")[-1]
-    assert th["cfd[1]"][-1] == 21  # exchanges at 0, 20, ..., 400
+    assert th["cfd[1]"][-1] == 20  # exchanges at 0, 20, ..., 380 (400: deferred)
     drag = np.array([th[f"cfd[{k}]"][-1] for k in (2, 3, 4)])
     np.testing.assert_allclose(drag, [0, 0, 4 * 7.0 * MASS * g], rtol=1e-7, atol=1e-15)
     assert th["cfd[9]"][-1] == 4 and th["cfd[10]"][-1] == 0
@@ -416,8 +417,8 @@ def test_two_ranks_each_with_own_channel(tmp_path: Path, peers: list[Peer]) -> N
     assert peer.wait() == 0, peer.err
     log = read_log(tmp_path / "peer.jsonl")
     by_channel = {c: [e for e in log if e["channel"] == c] for c in (0, 1)}
-    assert [e["step"] for e in by_channel[0]] == [e["step"] for e in by_channel[1]] == [0, 5, 10, 15, 20]
-    for k in range(5):
+    assert [e["step"] for e in by_channel[0]] == [e["step"] for e in by_channel[1]] == [0, 5, 10, 15]
+    for k in range(4):
         a, b = (set(by_channel[c][k]["tag"]) for c in (0, 1))
         assert a and b and not (a & b) and a | b == set(range(1, 13)), "each parcel on exactly one channel"
         # each channel carries the parcels of its rank's half of the box

@@ -216,7 +216,10 @@ void FixCfdCoupling::init()
 void FixCfdCoupling::setup(int)
 {
   if (!(update->dt > 0.0)) BGK::ArgParser(error, kCommand).fail("the time step must be > 0");
-  if (last_exchange < 0) exchange();  // handshake and first exchange
+  // handshake and first exchange, or the exchange deferred from the last
+  // step of the previous run (see end_of_step)
+  if (last_exchange < 0 || deferred) exchange();
+  deferred = false;
   apply_force(0.5 * update->dt);      // this force makes the first half kick only
 }
 
@@ -225,9 +228,14 @@ void FixCfdCoupling::post_force(int)
   apply_force(update->dt);
 }
 
+// The exchange of a run's last step would answer for steps that may never
+// come: it waits for the next run's setup. So a CFD run of W windows gets
+// exactly W requests from a DEM run of W windows, and both end together.
 void FixCfdCoupling::end_of_step()
 {
-  if (update->ntimestep != last_exchange) exchange();
+  if (update->ntimestep == last_exchange) return;
+  if (update->ntimestep == update->laststep) deferred = true;
+  else exchange();
 }
 
 /* ----------------------------------------------------------------------

@@ -90,6 +90,7 @@ class FixCfdCoupling : public Fix {
   std::unique_ptr<bgkcoupling::Channel> channel;  // this rank's channel
   bool handshaken = false;             // handshake done
   bigint last_exchange = -1;           // step of the last exchange, -1 = none
+  bool deferred = false;               // the exchange of the last run's final step is due
   class FixPropertyAtom *fix_count;    // parcelCount (N_p), or nullptr
   std::vector<double> c_np_sent;       // N_p of each parcel of the last request
 

@@ -14,19 +14,25 @@ read_cells
     Per-cell fields written by ``fix bgk/collision ... output``.
 ParcelScene
     A closed set of parcels written as a LIGGGHTS input.
+run_coupled, load_case, CoupledRunError
+    Run a coupled LIGGGHTS + OpenFOAM case folder (``coupled.toml``).
 """
 
 from ._cells import read_cells
+from ._coupled import CoupledRunError, load_case, run_coupled
 from ._liggghts import LiggghtsError, LiggghtsRun, find_launcher, read_dump, read_thermo, run_liggghts
 from ._scene import ParcelScene
 
 __all__ = [
+    "CoupledRunError",
     "LiggghtsError",
     "LiggghtsRun",
     "ParcelScene",
     "find_launcher",
+    "load_case",
     "read_cells",
     "read_dump",
     "read_thermo",
+    "run_coupled",
     "run_liggghts",
 ]

@@ -1,4 +1,4 @@
-"""Command line: ``bgkcfd run-case CASE_DIR``."""
+"""Command line: ``bgkcfd run-case CASE_DIR``, ``bgkcfd run-coupled CASE_DIR``."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ import argparse
 import importlib
 import sys
 from pathlib import Path
+
+from ._coupled import CoupledRunError, run_coupled
 
 
 def run_case(case_dir: Path, *, quick: bool = False) -> int:
@@ -19,11 +21,10 @@ def run_case(case_dir: Path, *, quick: bool = False) -> int:
     except ModuleNotFoundError:
         print(f"bgkcfd: no driver for case '{case_dir.name}' ({module_name})", file=sys.stderr)
         return 2
-    kwargs = {"steps": 2000} if quick else {}
-    results = module.run(case_dir.resolve(), **kwargs)
+    results = module.run(case_dir.resolve(), quick=quick)
     print(f"bgkcfd: {case_dir.name} done; results in {case_dir / 'results'}")
     for name, v in results.get("variants", {}).items():
-        summary = ", ".join(f"{k} = {v[k]:.4g}" for k in v if k.endswith(("_over_initial", "_rate", "_expected")))
+        summary = ", ".join(f"{k} = {v[k]:.4g}" for k in v if k.endswith(("_over_initial", "_rate", "_expected", "_error")))
         print(f"  {name}: {summary}")
     return 0
 
@@ -34,9 +35,25 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("run-case", help="run a case folder and write its results")
     p.add_argument("case_dir", type=Path)
     p.add_argument("--quick", action="store_true", help="a short run (smoke test)")
+    c = sub.add_parser("run-coupled", help="run one coupled LIGGGHTS + OpenFOAM case folder (coupled.toml)")
+    c.add_argument("case_dir", type=Path)
+    c.add_argument("--dem-ranks", type=int, help="MPI ranks of LIGGGHTS (default: coupled.toml)")
+    c.add_argument("--cfd-ranks", type=int, help="MPI ranks of OpenFOAM (default: coupled.toml)")
     args = parser.parse_args(argv)
     if args.command == "run-case":
         return run_case(args.case_dir, quick=args.quick)
+    if args.command == "run-coupled":
+        try:
+            case = run_coupled(args.case_dir, dem_ranks=args.dem_ranks, cfd_ranks=args.cfd_ranks)
+        except CoupledRunError as e:
+            print(f"bgkcfd: {e}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            print("bgkcfd: interrupted; both codes stopped", file=sys.stderr)
+            return 130
+        print(f"bgkcfd: {case.folder.name} done; logs: {case.cfd_case / 'log.bgkParcelFoam'}, "
+              f"{case.dem_input.parent / 'log.liggghts'}")
+        return 0
     return 2
 
 

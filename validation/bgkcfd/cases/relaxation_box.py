@@ -28,7 +28,7 @@ def _decay_rate(t: np.ndarray, y: np.ndarray) -> float:
     return float(-np.polyfit(t[ok], np.log(y[ok]), 1)[0])
 
 
-def run(case_dir: Path, *, steps: int = 20000, quiet: bool = False) -> dict[str, Any]:
+def run(case_dir: Path, *, quick: bool = False, steps: int = 20000, quiet: bool = False) -> dict[str, Any]:
     """Run both variants and write the results; returns the results dict.
 
     Parameters
@@ -37,9 +37,13 @@ def run(case_dir: Path, *, steps: int = 20000, quiet: bool = False) -> dict[str,
         The case folder (holds ``in.relaxation-box``).
     steps
         Time steps per variant (dt = 1e-5 s).
+    quick
+        2000 steps instead (a smoke test).
     quiet
         No progress lines.
     """
+    if quick:
+        steps = 2000
     out = case_dir / "output"
     res_dir = case_dir / "results"
     out.mkdir(exist_ok=True)

@@ -1,0 +1,297 @@
+"""Running a coupled LIGGGHTS + OpenFOAM case from its folder.
+
+A coupled case folder holds ``coupled.toml``, a LIGGGHTS input and an
+OpenFOAM case::
+
+    case/
+      coupled.toml         what to run (below)
+      dem/in.dem           LIGGGHTS input, uses ${endpoint} ${interval} ${timeout} ${dt} ${steps}
+      cfd/                 OpenFOAM case for bgkParcelFoam; constant/couplingProperties
+                           has  zmqParcelSourceCoeffs { #include "couplingRun" }
+
+``coupled.toml``::
+
+    [dem]
+    input = "dem/in.dem"
+    ranks = 1
+    timestep = 1e-4          # DEM dt [s]
+    variables = {}           # extra -var NAME VALUE for the input
+    [cfd]
+    case = "cfd"
+    ranks = 1
+    prepare = ["blockMesh"]  # run once, before decomposePar
+    [coupling]
+    interval = 10            # DEM steps per exchange
+    timeout = 60             # s, both sides
+
+End time and CFD time step come from ``cfd/system/controlDict``. The run
+checks before starting that the coupling window (interval x DEM dt) is a whole
+number of CFD steps and that the end time is a whole number of windows.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from ._liggghts import find_launcher, mpi_environment
+
+_REPO = Path(__file__).resolve().parents[2]
+OPENFOAM_ENV = _REPO / "openfoam-solver" / "env.sh"
+
+
+class CoupledRunError(RuntimeError):
+    """A coupled run could not start or one of its codes failed."""
+
+
+@dataclass
+class CoupledCase:
+    """The settings of a coupled case folder (see module docstring)."""
+
+    folder: Path
+    dem_input: Path
+    dem_ranks: int
+    dem_dt: float
+    dem_variables: dict[str, str]
+    cfd_case: Path
+    cfd_ranks: int
+    prepare: list[str]
+    interval: int
+    timeout: float
+    cfd_dt: float = 0.0
+    end_time: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def window(self) -> float:
+        return self.interval * self.dem_dt
+
+    @property
+    def dem_steps(self) -> int:
+        return round(self.end_time / self.dem_dt)
+
+
+def _positive(value: Any, what: str, kind: type) -> Any:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or value <= 0 or (
+            kind is int and not isinstance(value, int)):
+        raise CoupledRunError(f"coupled.toml: {what} = {value!r}: expected {'an integer' if kind is int else 'a number'} > 0")
+    return kind(value)
+
+
+def _control(case: Path, key: str) -> float:
+    text = (case / "system" / "controlDict").read_text()
+    m = re.search(rf"^\s*{key}\s+([^;\s]+)\s*;", text, re.M)
+    if not m:
+        raise CoupledRunError(f"{case}/system/controlDict: no '{key}' entry")
+    try:
+        return float(m.group(1))
+    except ValueError:
+        raise CoupledRunError(f"{case}/system/controlDict: {key} = '{m.group(1)}': expected a number") from None
+
+
+def load_case(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
+              cfd_ranks: int | None = None) -> CoupledCase:
+    """Read and check ``coupled.toml`` and the CFD controlDict.
+
+    Raises
+    ------
+    CoupledRunError
+        A missing file, a bad value, or a coupling window that is not a whole
+        number of CFD steps (named with its values).
+    """
+    folder = Path(folder).resolve()
+    cfg_path = folder / "coupled.toml"
+    if not cfg_path.exists():
+        raise CoupledRunError(f"{folder}: no coupled.toml (not a coupled case folder)")
+    cfg = tomllib.loads(cfg_path.read_text())
+    dem, cfd, cpl = cfg.get("dem", {}), cfg.get("cfd", {}), cfg.get("coupling", {})
+    case = CoupledCase(
+        folder=folder,
+        dem_input=folder / dem.get("input", "dem/in.dem"),
+        dem_ranks=_positive(dem_ranks or dem.get("ranks", 1), "dem.ranks", int),
+        dem_dt=_positive(dem.get("timestep", 0), "dem.timestep", float),
+        dem_variables={k: str(v) for k, v in dem.get("variables", {}).items()},
+        cfd_case=folder / cfd.get("case", "cfd"),
+        cfd_ranks=_positive(cfd_ranks or cfd.get("ranks", 1), "cfd.ranks", int),
+        prepare=list(cfd.get("prepare", ["blockMesh"])),
+        interval=_positive(cpl.get("interval", 0), "coupling.interval", int),
+        timeout=_positive(cpl.get("timeout", 60), "coupling.timeout", float),
+        extra=cfg.get("case", {}),
+    )
+    for path, what in ((case.dem_input, "DEM input"), (case.cfd_case / "system" / "controlDict", "CFD controlDict")):
+        if not path.exists():
+            raise CoupledRunError(f"{what} {path} does not exist")
+    case.cfd_dt = _control(case.cfd_case, "deltaT")
+    case.end_time = _control(case.cfd_case, "endTime")
+    ratio = case.window / case.cfd_dt
+    if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+        raise CoupledRunError(
+            f"coupling window interval x DEM dt = {case.interval} x {case.dem_dt} = {case.window} s is not a whole "
+            f"number of CFD steps (deltaT {case.cfd_dt} s, ratio {ratio:.6g})")
+    windows = case.end_time / case.window
+    if abs(windows - round(windows)) > 1e-6 * max(windows, 1):
+        raise CoupledRunError(f"endTime {case.end_time} s is not a whole number of coupling windows "
+                              f"({case.window} s; ratio {windows:.6g})")
+    return case
+
+
+def _bash(script: str, cwd: Path, log: Path, *, new_session: bool = True) -> subprocess.Popen[bytes]:
+    env = mpi_environment()
+    with open(log, "wb") as out:
+        return subprocess.Popen(["bash", "-c", f'source "{OPENFOAM_ENV}"\n{script}'], cwd=cwd, env=env,
+                                stdout=out, stderr=subprocess.STDOUT, start_new_session=new_session)
+
+
+def _run_checked(script: str, cwd: Path, log: Path) -> None:
+    p = _bash(script, cwd, log, new_session=False)
+    if p.wait() != 0:
+        raise CoupledRunError(f"'{script}' failed in {cwd}; see {log}:\n{_tail(log)}")
+
+
+def _tail(log: Path, lines: int = 15) -> str:
+    try:
+        text = log.read_text(errors="replace").splitlines()
+    except FileNotFoundError:
+        return "(no log)"
+    errors = [ln for ln in text if "ERROR" in ln or "FATAL" in ln or "Error" in ln]
+    return "\n".join((errors[:5] if errors else []) + text[-lines:])
+
+
+def prepare_cfd(case: CoupledCase, endpoint: str) -> None:
+    """Mesh (once), coupling settings for this run, decomposition."""
+    cfd = case.cfd_case
+    if not (cfd / "constant" / "polyMesh" / "faces").exists():
+        for cmd in case.prepare:
+            _run_checked(cmd, cfd, cfd / f"log.{cmd.split()[0]}")
+    (cfd / "constant" / "couplingRun").write_text(
+        "// written by bgkcfd run-coupled for this run; included by couplingProperties\n"
+        f'transport        zmq;\nendpoint         "{endpoint}";\ndemRanks         {case.dem_ranks};\n'
+        f"couplingInterval {case.interval};\ndemTimeStep      {case.dem_dt!r};\n"
+        f"timeout          {case.timeout!r};\nhandshakeTimeout {case.timeout!r};\n")
+    for d in cfd.glob("processor*"):
+        shutil.rmtree(d)
+    if case.cfd_ranks > 1:
+        (cfd / "system" / "decomposeParDict").write_text(
+            "FoamFile { version 2.0; format ascii; class dictionary; object decomposeParDict; }\n"
+            f"// written by bgkcfd run-coupled\nnumberOfSubdomains {case.cfd_ranks};\nmethod scotch;\n")
+        _run_checked("decomposePar -force", cfd, cfd / "log.decomposePar")
+
+
+def _kill(p: subprocess.Popen[bytes] | None, grace: float = 5.0) -> None:
+    """Stop a process group: SIGINT, then SIGTERM, then SIGKILL."""
+    if p is None or p.poll() is not None:
+        return
+    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+        try:
+            os.killpg(p.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            p.wait(timeout=wait)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None, cfd_ranks: int | None = None,
+                progress: TextIO | None = sys.stderr, every_seconds: float = 5.0) -> CoupledCase:
+    """Run a coupled case: prepare the CFD case, start both codes, watch them.
+
+    Parameters
+    ----------
+    folder
+        The case folder (with ``coupled.toml``).
+    dem_ranks, cfd_ranks
+        Override the rank counts of ``coupled.toml``.
+    progress
+        Where progress lines (simulated time, wall time, ETA) go; None = quiet.
+
+    Returns
+    -------
+    CoupledCase
+        The settings used; logs are ``cfd/log.bgkParcelFoam`` and ``dem/log.liggghts``.
+
+    Raises
+    ------
+    CoupledRunError
+        Bad settings, a failed preparation step, or a code that exited with
+        an error (its message and the tail of its log). The other code is
+        stopped. Ctrl-C stops both and re-raises KeyboardInterrupt.
+    """
+    case = load_case(folder, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks)
+    sock_dir = Path(tempfile.mkdtemp(prefix="bgkcfd-"))
+    endpoint = f"ipc://{sock_dir}/ch{{channel}}"
+    prepare_cfd(case, endpoint)
+    cfd_log = case.cfd_case / "log.bgkParcelFoam"
+    dem_log = case.dem_input.parent / "log.liggghts"
+    parallel = f"mpirun -np {case.cfd_ranks} bgkParcelFoam -parallel" if case.cfd_ranks > 1 else "bgkParcelFoam"
+    cfd = dem = None
+    start = time.monotonic()
+    try:
+        cfd = _bash(f"exec {parallel}", case.cfd_case, cfd_log)
+        variables = {"endpoint": endpoint, "interval": str(case.interval), "timeout": repr(case.timeout),
+                     "dt": repr(case.dem_dt), "steps": str(case.dem_steps), **case.dem_variables}
+        cmd = [str(find_launcher()), "-in", str(case.dem_input), "-log", str(dem_log)]
+        for k, v in variables.items():
+            cmd += ["-var", k, v]
+        if case.dem_ranks > 1:
+            cmd = ["mpirun", "-np", str(case.dem_ranks)] + cmd
+        with open(case.dem_input.parent / "screen.liggghts", "wb") as screen:
+            dem = subprocess.Popen(cmd, cwd=case.dem_input.parent, env=mpi_environment(), stdout=screen,
+                                   stderr=subprocess.STDOUT, start_new_session=True)
+        last = 0.0
+        while True:
+            rc_cfd, rc_dem = cfd.poll(), dem.poll()
+            if rc_cfd is not None and rc_dem is not None:
+                break
+            failed = [(n, rc, log) for n, rc, log in (("OpenFOAM", rc_cfd, cfd_log), ("LIGGGHTS", rc_dem, dem_log))
+                      if rc not in (None, 0)]
+            if failed:
+                name, rc, log = failed[0]
+                _kill(dem)
+                _kill(cfd)
+                raise CoupledRunError(f"{name} exited with code {rc}; the other code was stopped. "
+                                      f"{log}:\n{_tail(log)}")
+            now = time.monotonic()
+            if progress is not None and now - last >= every_seconds:
+                last = now
+                t = _cfd_time(cfd_log)
+                wall = now - start
+                eta = wall / t * (case.end_time - t) if t > 0 else float("nan")
+                progress.write(f"[{case.folder.name}] t = {t:.4g} / {case.end_time:.4g} s  wall {wall:6.1f} s  "
+                               f"ETA {eta:6.1f} s\n")
+                progress.flush()
+            time.sleep(0.2)
+        for name, rc, log in (("OpenFOAM", cfd.returncode, cfd_log), ("LIGGGHTS", dem.returncode, dem_log)):
+            if rc != 0:
+                raise CoupledRunError(f"{name} exited with code {rc}. {log}:\n{_tail(log)}")
+    except BaseException:
+        _kill(dem)
+        _kill(cfd)
+        raise
+    finally:
+        shutil.rmtree(sock_dir, ignore_errors=True)
+    if progress is not None:
+        progress.write(f"[{case.folder.name}] done in {time.monotonic() - start:.1f} s\n")
+    return case
+
+
+def _cfd_time(log: Path) -> float:
+    try:
+        with open(log, "rb") as f:
+            f.seek(max(0, os.path.getsize(log) - 4000))
+            tail = f.read().decode(errors="replace")
+    except FileNotFoundError:
+        return 0.0
+    times = re.findall(r"^Time = ([0-9.eE+-]+)", tail, re.M)
+    return float(times[-1]) if times else 0.0

@@ -1,0 +1,168 @@
+"""cases/settling: parcels settling in still gas reach the drag law's terminal velocity.
+
+Variants (one coupled LIGGGHTS + bgkParcelFoam run each, in ``output/<name>``):
+
+* ``stokes``    one 5 um parcel, Re ~ 6e-4: against Stokes' law and the law itself;
+* ``finite-re`` one 150 um parcel, Re ~ 10: against the drag law's own terminal velocity;
+* ``cloud``     a dilute cloud of 100 parcels of N_p = 100 (theta_p ~ 3e-6).
+
+Measured: the slip velocity v - u_f at the end (u_f: gas velocity at the parcel
+sent by the CFD side), against the terminal slip s of the law at the parcel's
+gas fraction: beta_hat(alpha, s) s = (rho_p - rho_f) g, where the solver's
+Ksl per particle is V_p beta_hat (openfoam-solver/README.md, "Drag").
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._coupled import run_coupled
+from .._liggghts import read_dump, read_thermo
+
+G = 9.81
+RHO_F, NU = 1.2, 1.5e-5
+MU = RHO_F * NU
+
+VARIANTS: dict[str, dict[str, Any]] = {
+    # Re ~ 6e-4: Wen-Yu's correction 0.15 Re^0.687 is 0.1 %, so the law is Stokes' law here
+    "stokes": dict(d=5e-6, rho=2500.0, n=1, np=1, width=0.02, height=0.04, cells=(2, 2, 4), end=0.01,
+                   cfd_dt=1e-3, dem_dt=2e-5, interval=50, drag="WenYu"),
+    # v_t ~ 1 m/s, tau ~ 0.1 s: released near the top of a 1 m column, 0.8 s (8 tau) of fall
+    "finite-re": dict(d=150e-6, rho=2500.0, n=1, np=1, width=0.04, height=1.0, cells=(2, 2, 50), end=0.8,
+                      cfd_dt=2e-3, dem_dt=1e-4, interval=20, drag="WenYu", release=0.95),
+    "cloud": dict(d=20e-6, rho=2500.0, n=100, np=100, width=0.02, height=0.04, cells=(2, 2, 4), end=0.03,
+                  cfd_dt=1e-3, dem_dt=1e-4, interval=10, drag="DiFelice"),
+}
+
+
+def beta_hat(law: str, alpha: float, slip: float, d: float) -> float:
+    """Ksl per unit particle volume, beta/(1 - alpha), as in lib/dragModels/dragModels.C."""
+    re_p = alpha * RHO_F * slip * d / MU
+    if law in ("WenYu", "Gidaspow"):  # Gidaspow is Wen-Yu above its switch (dilute here)
+        cd_re = 24.0 * (1.0 + 0.15 * re_p**0.687) if re_p < 1000 else 0.44 * re_p
+        return 0.75 * cd_re * MU / d**2 * alpha**-2.65
+    if law == "DiFelice":
+        sqrt_cd_re = 0.63 * math.sqrt(re_p) + 4.8
+        chi = 3.7 - 0.65 * math.exp(-0.5 * (1.5 - math.log10(max(re_p, 1e-300))) ** 2)
+        return 0.75 * sqrt_cd_re**2 * MU / d**2 * alpha ** (1.0 - chi)
+    raise ValueError(f"drag law '{law}': expected WenYu, Gidaspow or DiFelice")
+
+
+def terminal_slip(law: str, alpha: float, d: float, rho_p: float) -> float:
+    """Slip s with beta_hat(alpha, s) s = (rho_p - rho_f) g, by bisection."""
+    target = (rho_p - RHO_F) * G
+    lo, hi = 0.0, 100.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if beta_hat(law, alpha, mid, d) * mid < target:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], seed: int) -> None:
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    shutil.copytree(case_dir, run_dir, ignore=shutil.ignore_patterns("output", "results", "README.md"))
+    cfd = run_dir / "cfd"
+    w, h, (nx, ny, nz) = v["width"], v["height"], v["cells"]
+    (cfd / "system" / "blockMeshDict").write_text(
+        "FoamFile { version 2.0; format ascii; class dictionary; object blockMeshDict; }\n"
+        f"vertices ((0 0 0) ({w} 0 0) ({w} {w} 0) (0 {w} 0) (0 0 {h}) ({w} 0 {h}) ({w} {w} {h}) (0 {w} {h}));\n"
+        f"blocks (hex (0 1 2 3 4 5 6 7) ({nx} {ny} {nz}) simpleGrading (1 1 1));\n"
+        "boundary (\n  inlet { type patch; faces ((0 3 2 1)); }\n  outlet { type patch; faces ((4 5 6 7)); }\n"
+        "  walls { type wall; faces ((0 1 5 4) (1 2 6 5) (2 3 7 6) (3 0 4 7)); }\n);\n")
+    (cfd / "system" / "controlDict").write_text(
+        "FoamFile { version 2.0; format ascii; class dictionary; object controlDict; }\n"
+        "application bgkParcelFoam;\nstartFrom startTime;\nstartTime 0;\nstopAt endTime;\n"
+        f"endTime {v['end']};\ndeltaT {v['cfd_dt']};\nwriteControl runTime;\nwriteInterval {v['end']};\n"
+        "purgeWrite 0;\nwriteFormat ascii;\nwritePrecision 10;\nwriteCompression off;\ntimeFormat general;\n"
+        "timePrecision 6;\nrunTimeModifiable false;\nadjustTimeStep no;\n")
+    props = cfd / "constant" / "couplingProperties"
+    props.write_text(props.read_text().replace("DRAG_MODEL", v["drag"]))
+    toml = (run_dir / "coupled.toml").read_text()
+    toml = re.sub(r"timestep = .*", f"timestep = {v['dem_dt']!r}", toml)
+    toml = re.sub(r"interval = .*", f"interval = {v['interval']}", toml)
+    toml = toml.replace("[dem]\n", "[dem]\nvariables = { d = %r, rho = %r, height = %r, width = %r, np = %r }\n"
+                        % (v["d"], v["rho"], h, w, v["np"]))
+    (run_dir / "coupled.toml").write_text(toml)
+    rng = np.random.default_rng(seed)
+    xy = (0.25 + 0.5 * rng.random((v["n"], 2))) * w if v["n"] > 1 else np.full((1, 2), 0.5 * w)
+    z = (0.7 + 0.2 * rng.random(v["n"])) * h if v["n"] > 1 else np.full(1, v.get("release", 0.8) * h)
+    (run_dir / "dem" / "parcels.in").write_text(
+        "".join(f"create_atoms 1 single {x!r} {y!r} {zz!r} units box\n" for (x, y), zz in zip(xy.tolist(), z.tolist())))
+
+
+def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = None,
+        quiet: bool = False) -> dict[str, Any]:
+    """Run the variants; write ``results/results.json`` and ``results/settling.png``.
+
+    The case is small already: ``quick`` runs the same.
+    """
+    import sys
+
+    out, res_dir = case_dir / "output", case_dir / "results"
+    out.mkdir(exist_ok=True)
+    res_dir.mkdir(exist_ok=True)
+    results: dict[str, Any] = {"case": "settling", "rho_f": RHO_F, "mu": MU, "variants": {}}
+    for k, name in enumerate(variants or list(VARIANTS)):
+        v = VARIANTS[name]
+        run_dir = out / name
+        _write_variant(case_dir, run_dir, v, seed=15485863 + k)
+        run_coupled(run_dir, progress=None if quiet else sys.stderr)
+        _, snap = read_dump(run_dir / "dem" / "final.txt")[-1]
+        if len(snap["id"]) != v["n"]:
+            raise RuntimeError(f"settling {name}: {len(snap['id'])} of {v['n']} parcels left in the DEM box")
+        th = read_thermo(run_dir / "dem" / "log.liggghts")[-1]
+        vz, ufz = snap["vz"], snap["f_cfd[4]"]
+        slip = ufz - vz  # > 0: the parcel falls through the gas
+        # gas fraction of each parcel's cell, from the parcels in it
+        vp = math.pi / 6 * v["d"] ** 3
+        cells, counts = np.unique(snap["f_cfd[8]"], return_counts=True)
+        theta = dict(zip(cells, counts * v["np"] * vp / snap["f_cfd[9]"][0]))
+        alpha = np.array([1.0 - theta[c] for c in snap["f_cfd[8]"]])
+        ref = np.array([terminal_slip(v["drag"], a, v["d"], v["rho"]) for a in alpha])
+        err = slip / ref - 1.0
+        entry: dict[str, Any] = {**{k2: (list(v2) if isinstance(v2, tuple) else v2) for k2, v2 in v.items()},
+                                 "slip_mean": float(slip.mean()), "slip_reference_mean": float(ref.mean()),
+                                 "max_abs_relative_error": float(np.abs(err).max()),
+                                 "reynolds": float(RHO_F * ref.mean() * v["d"] / MU),
+                                 "time": th["Time"].tolist(), "mean_vz": th["vz"].tolist()}
+        if name == "stokes":
+            stokes = (v["rho"] - RHO_F) * G * v["d"] ** 2 / (18 * MU)
+            entry["stokes_velocity"] = stokes
+            entry["stokes_relative_error"] = float(slip.mean() / stokes - 1.0)
+        results["variants"][name] = entry
+    (res_dir / "results.json").write_text(json.dumps(results, indent=1))
+    plot(results, res_dir / "settling.png")
+    return results
+
+
+def plot(results: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(results["variants"])
+    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.6), squeeze=False)
+    for ax, name in zip(axes[0], names):
+        v = results["variants"][name]
+        ax.plot(v["time"], -np.array(v["mean_vz"]), label="parcels (mean)")
+        ax.axhline(v["slip_reference_mean"], color="k", ls=":", label=f"{v['drag']} terminal slip")
+        ax.set(xlabel="t [s]", ylabel="settling velocity [m/s]",
+               title=f"{name}: d = {v['d'] * 1e6:.0f} um, Re = {v['reynolds']:.2g}\n"
+                     f"error {v['max_abs_relative_error'] * 100:.3f} %")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
