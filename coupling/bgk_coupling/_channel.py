@@ -386,6 +386,9 @@ class Channel:
             self._send(self._simple(MessageType.ABORT, step, reason[:4000]), timeout=min(self.timeout, 1.0))
         except CouplingError:
             pass
+        # closing flushes the ABORT (bounded linger): a process that exits right
+        # after aborting would otherwise lose it and leave the peer waiting
+        self.transport.close()
 
     def close(self) -> None:
         """Send BYE (best effort, once) and close the transport."""

@@ -68,6 +68,9 @@ def channel_endpoint(base: str, channel: int) -> str:
     return f"{m.group(1)}:{int(m.group(2)) + channel}"
 
 
+CLOSE_LINGER_MS = 1000  # at most this long to flush the last message on close
+
+
 class ZmqTransport:
     """ZeroMQ ``PAIR`` socket; the CFD side binds, the DEM side connects.
 
@@ -83,7 +86,8 @@ class ZmqTransport:
 
     def __init__(self, endpoint: str, *, bind: bool, context: zmq.Context[zmq.Socket[bytes]] | None = None) -> None:
         self.endpoint = endpoint
-        self._ctx = context or zmq.Context.instance()
+        self._own_ctx = context is None
+        self._ctx = context if context is not None else zmq.Context()
         self._sock: zmq.Socket[bytes] = self._ctx.socket(zmq.PAIR)
         self._sock.setsockopt(zmq.LINGER, 0)
         try:
@@ -106,7 +110,11 @@ class ZmqTransport:
         return self._sock.recv(zmq.NOBLOCK, copy=True)
 
     def close(self) -> None:
-        self._sock.close(0)
+        # a last ABORT or BYE may still be queued: give it up to CLOSE_LINGER_MS
+        # to leave (a dead peer cannot hold the close longer than that)
+        self._sock.close(CLOSE_LINGER_MS)
+        if self._own_ctx:
+            self._ctx.term()  # serves the linger: the message leaves before the process may exit
 
 
 def message_path(directory: str | os.PathLike[str], channel: int, sender: Role, index: int) -> Path:

@@ -144,12 +144,13 @@ int FixCfdCoupling::setmask()
 void FixCfdCoupling::fail_local(const std::string &msg)
 {
   const std::string full = std::string(kCommand) + " (channel " + std::to_string(comm->me) + "): " + msg;
+  // tell the CFD side at once (the abort flushes before MPI_Abort ends us)
+  if (channel) channel->abort(msg);
   if (!screen) {
     fprintf(stderr, "ERROR on proc %d: %s\n", comm->me, full.c_str());
     fflush(stderr);
   }
-  error->one(FLERR, full.c_str());
-  std::abort();  // not reached
+  BGK::fail_one(error, full);
 }
 
 void FixCfdCoupling::open_channel()

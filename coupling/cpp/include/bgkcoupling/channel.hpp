@@ -154,6 +154,12 @@ class Channel {
       send_(simple(MessageType::Abort, step_ == kNoStep ? 0 : step_, reason.substr(0, 4000)), std::min(c_.timeout_s, 1.0));
     } catch (...) {
     }
+    // closing flushes the ABORT (bounded linger): a process that exits right
+    // after aborting (FatalError, error->one) would otherwise lose it
+    try {
+      if (t_) t_->close();
+    } catch (...) {
+    }
   }
   /// Send BYE (best effort, once) and close the transport.
   void close() {

@@ -38,7 +38,16 @@ class ZmqTransport : public Transport {
     return Bytes(p, p + m.size());
   }
   void close() override {
-    if (sock_.handle() != nullptr) sock_.close();
+    // A last ABORT or BYE may still be queued: give it up to 1 s to leave (a
+    // dead peer cannot hold the close longer). zmq_close returns at once; the
+    // linger is served when the context terminates, so the last transport of
+    // a context terminates it: a process that exits right after (FatalError,
+    // error->one) would otherwise drop the message with its I/O thread.
+    if (sock_.handle() != nullptr) {
+      sock_.set(zmq::sockopt::linger, 1000);
+      sock_.close();
+      if (ctx_.use_count() == 1) ctx_->close();
+    }
   }
 
  private:

@@ -162,6 +162,9 @@ void Foam::parcelSources::zmqParcelSource::connect()
         }
         channels_.push_back(std::move(oc));
     }
+    // The transports own the context now: the last one to close terminates
+    // it, which flushes a final ABORT before a FatalError ends the process.
+    ctx.reset();
 
     for (ownedChannel& oc : channels_)
     {

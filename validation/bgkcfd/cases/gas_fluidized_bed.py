@@ -1,0 +1,418 @@
+"""cases/gas-fluidized-bed: a bed of 1 mm glass beads in air, LIGGGHTS (Hertz contacts) + bgkParcelFoam.
+
+Variants (one coupled run each, in ``output/<name>``; the DEM pours the bed
+without gas first, then the coupling starts and the inlet follows a schedule):
+
+* ``packed-bed``  increasing U0 below U_mf: pressure drop per length in the bed
+  interior against Ergun at the voidage of that slab (criterion 5 %);
+* ``sweep``       decreasing U0 from ~1.7 U_mf to ~0.4 U_mf: dP(U0); plateau
+  against the bed's buoyant weight per area (3 %), U_mf from the intersection of
+  the fixed-bed branch with the plateau against Wen & Yu (15 %);
+* ``parallel``    one fluidized state (U0 ~ 1.5 U_mf), serial and 2 OpenFOAM x
+  2 LIGGGHTS ranks: time-mean dP of the two runs against their noise.
+
+Pressure: bgkParcelFoam's p is kinematic (p_static/rho_f) and contains the
+gas hydrostatics, so the bed's pressure drop between two heights is
+rho_f (p_lo - p_hi) - rho_f g (z_hi - z_lo), from cross-section means of p
+(probes at every cell centre, every CFD step).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import re
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from .. import _coupled
+from .._coupled import run_coupled
+from .._liggghts import read_dump, read_thermo
+
+G = 9.81
+RHO_F, NU = 1.2, 1.5e-5
+MU = RHO_F * NU
+
+# particles and column (shared by all variants)
+D, RHO_P = 1.0e-3, 2500.0
+N_PARTICLES = 2000
+WIDTH, HEIGHT = 8e-3, 80e-3          # periodic in x and y; 2 x 2 x 20 cells of 4 mm = 4 d
+CELLS = (2, 2, 20)
+Z_DIST = 4e-3                        # distributor plate: one empty cell layer (plenum) below the bed
+DEM = dict(youngs=1e6, poisson=0.3, rest=0.9, fric=0.3)
+DEM_DT, CFD_DT, INTERVAL = 2e-5, 1e-3, 50
+POUR_STEPS = 7500                    # 0.15 s without gas: the bed comes to rest (KE ~ 1e-9 J)
+RAMP = 0.02                          # s between two inlet levels
+
+
+def wen_yu_umf() -> float:
+    """U_mf of Wen & Yu (1966): Re_mf = sqrt(33.7^2 + 0.0408 Ar) - 33.7."""
+    ar = RHO_F * (RHO_P - RHO_F) * G * D**3 / MU**2
+    return (math.sqrt(33.7**2 + 0.0408 * ar) - 33.7) * MU / (RHO_F * D)
+
+
+def ergun_gradient(eps: float, u0: float) -> float:
+    """Ergun's -dp/dz [Pa/m] at voidage eps and superficial velocity u0."""
+    return (150.0 * MU * u0 * (1 - eps) ** 2 / (eps**3 * D**2)
+            + 1.75 * RHO_F * u0 * abs(u0) * (1 - eps) / (eps**3 * D))
+
+
+def ergun_umf(eps: float) -> float:
+    """U0 at which Ergun's gradient equals the buoyant weight (1 - eps)(rho_p - rho_f) g."""
+    a = 1.75 * RHO_F * (1 - eps) / (eps**3 * D)
+    b = 150.0 * MU * (1 - eps) ** 2 / (eps**3 * D**2)
+    w = (1 - eps) * (RHO_P - RHO_F) * G
+    return (-b + math.sqrt(b * b + 4 * a * w)) / (2 * a)
+
+
+def weight_per_area() -> float:
+    """Buoyant weight of the particles per cross-section [Pa]."""
+    return N_PARTICLES * RHO_P * math.pi / 6 * D**3 * G * (1 - RHO_F / RHO_P) / WIDTH**2
+
+
+def _variants(quick: bool) -> dict[str, dict[str, Any]]:
+    """Inlet schedules: levels (U0 [m/s], hold [s], averaging window at the end of the hold [s])."""
+    if quick:
+        fluid = [(1.1, 0.5, 0.3), (1.0, 0.4, 0.3), (0.9, 0.4, 0.3), (0.8, 0.4, 0.3)]
+        return {
+            "packed-bed": dict(levels=[(0.15, 0.1, 0.05), (0.30, 0.1, 0.05), (0.40, 0.1, 0.05)], ranks=[(1, 1)]),
+            "sweep": dict(levels=fluid + [(u, 0.2, 0.1) for u in (0.6, 0.5, 0.4, 0.3)], ranks=[(1, 1)]),
+            "parallel": dict(levels=[(1.0, 1.0, 0.7)], ranks=[(1, 1), (2, 2)]),
+        }
+    fluid = [(1.2, 1.5, 1.0)] + [(u, 1.2, 1.0) for u in (1.1, 1.0, 0.9, 0.8, 0.7)]
+    return {
+        "packed-bed": dict(levels=[(u, 0.2, 0.1) for u in (0.1, 0.2, 0.3, 0.4)], ranks=[(1, 1)]),
+        "sweep": dict(levels=fluid + [(u, 0.4, 0.2) for u in (0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3, 0.2)],
+                      ranks=[(1, 1)]),
+        "parallel": dict(levels=[(1.0, 3.0, 2.5)], ranks=[(1, 1), (2, 2)]),
+    }
+
+
+def _schedule(levels: list[tuple[float, float, float]]) -> tuple[list[tuple[float, float]], list[tuple[float, ...]]]:
+    """Inlet table (time, U0) with linear ramps, and per level (U0, t_start, t_end, averaging window)."""
+    table: list[tuple[float, float]] = []
+    spans = []
+    t = 0.0
+    for k, (u, hold, average) in enumerate(levels):
+        start = t + (RAMP if k else 0.0)
+        table += [(start, u), (t + hold, u)]
+        spans.append((u, start, t + hold, average))
+        t += hold
+    return table, spans
+
+
+def _positions(seed: int) -> np.ndarray:
+    """Random non-overlapping centres (gap 5 % of d) above the distributor, periodic in x and y."""
+    rng = np.random.default_rng(seed)
+    z0, z1 = Z_DIST + 0.5 * D, HEIGHT - 0.5 * D
+    pts = np.empty((N_PARTICLES, 3))
+    n = 0
+    while n < N_PARTICLES:
+        c = np.array([rng.random() * WIDTH, rng.random() * WIDTH, z0 + rng.random() * (z1 - z0)])
+        dd = pts[:n] - c
+        dd[:, :2] -= WIDTH * np.round(dd[:, :2] / WIDTH)
+        if n and (dd * dd).sum(1).min() < (1.05 * D) ** 2:
+            continue
+        pts[n] = c
+        n += 1
+    return pts
+
+
+def _cell_centres() -> np.ndarray:
+    nx, ny, nz = CELLS
+    dx, dy, dz = WIDTH / nx, WIDTH / ny, HEIGHT / nz
+    return np.array([((i + 0.5) * dx, (j + 0.5) * dy, (k + 0.5) * dz)
+                     for k in range(nz) for j in range(ny) for i in range(nx)])
+
+
+def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], seed: int) -> list[tuple[float, ...]]:
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    shutil.copytree(case_dir, run_dir, ignore=shutil.ignore_patterns("output", "results", "README.md"))
+    cfd = run_dir / "cfd"
+    w, h, (nx, ny, nz) = WIDTH, HEIGHT, CELLS
+    (cfd / "system" / "blockMeshDict").write_text(
+        "FoamFile { version 2.0; format ascii; class dictionary; object blockMeshDict; }\n"
+        f"vertices ((0 0 0) ({w} 0 0) ({w} {w} 0) (0 {w} 0) (0 0 {h}) ({w} 0 {h}) ({w} {w} {h}) (0 {w} {h}));\n"
+        f"blocks (hex (0 1 2 3 4 5 6 7) ({nx} {ny} {nz}) simpleGrading (1 1 1));\n"
+        "boundary (\n  inlet { type patch; faces ((0 3 2 1)); }\n  outlet { type patch; faces ((4 5 6 7)); }\n"
+        "  left  { type cyclic; neighbourPatch right; faces ((0 4 7 3)); }\n"
+        "  right { type cyclic; neighbourPatch left;  faces ((1 2 6 5)); }\n"
+        "  front { type cyclic; neighbourPatch back;  faces ((0 1 5 4)); }\n"
+        "  back  { type cyclic; neighbourPatch front; faces ((3 7 6 2)); }\n);\n")
+    table, spans = _schedule(v["levels"])
+    end = round(spans[-1][2], 9)
+    probes = "\n".join(f"            ({x!r} {y!r} {z!r})" for x, y, z in _cell_centres().tolist())
+    (cfd / "system" / "controlDict").write_text(
+        "FoamFile { version 2.0; format ascii; class dictionary; object controlDict; }\n"
+        "application bgkParcelFoam;\nstartFrom startTime;\nstartTime 0;\nstopAt endTime;\n"
+        f"endTime {end};\ndeltaT {CFD_DT};\nwriteControl runTime;\nwriteInterval {end};\n"
+        "purgeWrite 0;\nwriteFormat ascii;\nwritePrecision 10;\nwriteCompression off;\ntimeFormat general;\n"
+        "timePrecision 6;\nrunTimeModifiable false;\nadjustTimeStep no;\n"
+        "functions\n{\n    probes\n    {\n        type probes;\n        libs (\"libsampling.so\");\n"
+        "        writeControl timeStep;\n        writeInterval 1;\n        fields (p alpha.air);\n"
+        f"        probeLocations\n        (\n{probes}\n        );\n    }}\n}}\n")
+    u_file = cfd / "0" / "U"
+    u_file.write_text(u_file.read_text().replace(
+        "INLET_TABLE", "\n".join(f"            ({t!r} (0 0 {u!r}))" for t, u in table)))
+    toml = (run_dir / "coupled.toml").read_text()
+    variables = dict(d=D, skin=0.2 * D, rho=RHO_P, width=w, height=h, zdist=Z_DIST, ztop=h, pour=POUR_STEPS, **DEM)
+    toml = toml.replace("[dem]\n", "[dem]\nvariables = { %s }\n" % ", ".join(f"{k} = {val!r}" for k, val in variables.items()))
+    toml = re.sub(r"timestep = .*", f"timestep = {DEM_DT!r}", toml)
+    toml = re.sub(r"interval = .*", f"interval = {INTERVAL}", toml)
+    (run_dir / "coupled.toml").write_text(toml)
+    (run_dir / "dem" / "particles.in").write_text(
+        "".join(f"create_atoms 1 single {x!r} {y!r} {z!r} units box\n" for x, y, z in _positions(seed).tolist()))
+    return spans
+
+
+def read_probes(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(time, values[time, probe]) of a scalar probes file."""
+    rows = [ln.split() for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    data = np.array(rows, dtype=float)
+    return data[:, 0], data[:, 1:]
+
+
+def _layers(values: np.ndarray) -> np.ndarray:
+    """Cross-section means per cell layer: [time, layer]."""
+    nx, ny, nz = CELLS
+    return values.reshape(len(values), nz, nx * ny).mean(axis=2)
+
+
+def _stats(series: np.ndarray, batches: int = 6) -> dict[str, float]:
+    """Mean, std of the time series, and the standard error of the mean from batch means."""
+    means = np.array([b.mean() for b in np.array_split(series, batches)])
+    return {"mean": float(series.mean()), "std": float(series.std(ddof=1)),
+            "sem": float(means.std(ddof=1) / math.sqrt(batches)), "samples": int(len(series))}
+
+
+def analyse(run_dir: Path, spans: list[tuple[float, ...]]) -> dict[str, Any]:
+    """Per inlet level: bed and slab pressure drops, voidage profile, distributor force, time series of dP_bed."""
+    post = run_dir / "cfd" / "postProcessing" / "probes" / "0"
+    t, p = read_probes(post / "p")
+    t2, a = read_probes(post / "alpha.air")
+    if len(t) != len(t2) or not np.allclose(t, t2):
+        raise RuntimeError(f"{post}: p and alpha.air probes have different times")
+    p_l, a_l = _layers(p), _layers(a)
+    dz = HEIGHT / CELLS[2]
+    z = (np.arange(CELLS[2]) + 0.5) * dz
+    dp_bed = RHO_F * (p_l[:, 0] - p_l[:, -1]) - RHO_F * G * (z[-1] - z[0])
+    # distributor force on the bed from the DEM thermo (gas time = DEM time - pour)
+    th = read_thermo(run_dir / "dem" / "log.liggghts")[-1]
+    t_dem, f_dist = th["Time"] - POUR_STEPS * DEM_DT, th["fdist"]
+    levels = []
+    for u0, start, stop, average in spans:
+        sel = (t > stop - average + 1e-9) & (t <= stop + 1e-9)
+        sel_dem = (t_dem > stop - average + 1e-9) & (t_dem <= stop + 1e-9)
+        alpha = a_l[sel].mean(axis=0)
+        bed = np.nonzero(alpha < 0.9)[0]
+        f_plate = float(f_dist[sel_dem].mean()) / WIDTH**2
+        entry: dict[str, Any] = {"u0": u0, "t_start": start, "t_end": stop, "average_from": stop - average,
+                                 "dp_bed": _stats(dp_bed[sel]), "alpha_layers": alpha.tolist(),
+                                 "distributor_force_per_area": f_plate,
+                                 "balance_error": (float(dp_bed[sel].mean()) + f_plate) / weight_per_area() - 1,
+                                 "bed_layers": [int(bed.min()), int(bed.max())] if len(bed) else None}
+        if len(bed) >= 4:
+            lo, hi = int(bed.min()) + 1, int(bed.max()) - 1
+            weights = np.ones(hi - lo + 1)
+            weights[[0, -1]] = 0.5
+            eps = float((alpha[lo:hi + 1] * weights).sum() / weights.sum())
+            length = z[hi] - z[lo]
+            dp_slab = RHO_F * (p_l[sel, lo] - p_l[sel, hi]) - RHO_F * G * length
+            entry["slab"] = {"layers": [lo, hi], "z": [float(z[lo]), float(z[hi])], "voidage": eps,
+                             "dp_per_length": float(dp_slab.mean() / length),
+                             "dp_per_length_std": float(dp_slab.std(ddof=1) / length),
+                             "ergun_per_length": ergun_gradient(eps, u0)}
+            entry["slab"]["ergun_error"] = entry["slab"]["dp_per_length"] / entry["slab"]["ergun_per_length"] - 1
+        levels.append(entry)
+    return {"time": t.tolist(), "dp_bed": dp_bed.tolist(), "levels": levels}
+
+
+def fit_umf(u: np.ndarray, dp: np.ndarray) -> dict[str, Any]:
+    """Intersection of a fixed-bed branch dP = a U + b U^2 with the plateau (mean of the rest).
+
+    The split between the two branches is the one with the least squared residual
+    (at least two levels on each side); no correlation enters the fit.
+    """
+    order = np.argsort(u)
+    u, dp = u[order], dp[order]
+    best = None
+    for k in range(2, len(u) - 1):
+        m = np.column_stack([u[:k], u[:k] ** 2])
+        coef, *_ = np.linalg.lstsq(m, dp[:k], rcond=None)
+        plateau = dp[k:].mean()
+        ssr = float(((m @ coef - dp[:k]) ** 2).sum() + ((dp[k:] - plateau) ** 2).sum())
+        if best is None or ssr < best[0]:
+            best = (ssr, k, coef, plateau)
+    assert best is not None, "need at least 4 levels"
+    _, k, (a, b), plateau = best
+    umf = (-a + math.sqrt(a * a + 4 * b * plateau)) / (2 * b) if b > 0 else plateau / a
+    return {"umf": float(umf), "packed_levels": int(k), "a": float(a), "b": float(b), "plateau": float(plateau)}
+
+
+@contextlib.contextmanager
+def _simple_decomposition() -> Iterator[None]:
+    """Decompose with ``method simple`` instead of the orchestrator's ``scotch``.
+
+    Debian's OpenFOAM v1912 ships only the dummy ``libscotchDecomp.so`` (it stops
+    with "Attempted to use <scotch> without the scotchDecomp library loaded"), so
+    ``prepare_cfd`` of ``bgkcfd._coupled`` cannot decompose. While this context is
+    active its ``prepare_cfd`` does the serial preparation (mesh once,
+    ``couplingRun``, old processor folders removed) and then decomposes into
+    slabs across y (n = 1 N 1): each LIGGGHTS rank (split across x by
+    ``processors * 1 1``) then has parcels in every OpenFOAM sub-domain.
+    """
+    original = _coupled.prepare_cfd
+
+    def prepare(case: _coupled.CoupledCase, endpoint: str) -> None:
+        original(dataclasses.replace(case, cfd_ranks=1), endpoint)
+        if case.cfd_ranks > 1:
+            (case.cfd_case / "system" / "decomposeParDict").write_text(
+                "FoamFile { version 2.0; format ascii; class dictionary; object decomposeParDict; }\n"
+                f"// written by the gas-fluidized-bed driver\nnumberOfSubdomains {case.cfd_ranks};\n"
+                f"method simple;\ncoeffs {{ n (1 {case.cfd_ranks} 1); }}\n")
+            _coupled._run_checked("decomposePar -force", case.cfd_case, case.cfd_case / "log.decomposePar")
+
+    _coupled.prepare_cfd = prepare
+    try:
+        yield
+    finally:
+        _coupled.prepare_cfd = original
+
+
+def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = None,
+        quiet: bool = False) -> dict[str, Any]:
+    """Run the variants; write ``results/results.json`` and ``results/gas-fluidized-bed.png``."""
+    out, res_dir = case_dir / "output", case_dir / "results"
+    out.mkdir(exist_ok=True)
+    res_dir.mkdir(exist_ok=True)
+    umf_wy, weight = wen_yu_umf(), weight_per_area()
+    results: dict[str, Any] = {
+        "case": "gas-fluidized-bed", "quick": quick,
+        "particles": {"n": N_PARTICLES, "d": D, "rho": RHO_P, "parcel_count": 1, **DEM},
+        "gas": {"rho": RHO_F, "nu": NU, "mu": MU}, "column": {"width": WIDTH, "height": HEIGHT, "cells": list(CELLS),
+                                                              "distributor_z": Z_DIST, "periodic": "x y"},
+        "dem_dt": DEM_DT, "cfd_dt": CFD_DT, "coupling_interval": INTERVAL, "drag": "Gidaspow",
+        "void_fraction_model": "centre", "wen_yu_umf": umf_wy, "weight_per_area": weight,
+        "archimedes": RHO_F * (RHO_P - RHO_F) * G * D**3 / MU**2, "variants": {}}
+    for k, (name, v) in enumerate(_variants(quick).items()):
+        if variants and name not in variants:
+            continue
+        runs = []
+        for dem_ranks, cfd_ranks in v["ranks"]:
+            run_dir = out / (name if (dem_ranks, cfd_ranks) == (1, 1) else f"{name}-{cfd_ranks}x{dem_ranks}")
+            spans = _write_variant(case_dir, run_dir, v, seed=15485863)
+            start = time.monotonic()
+            with _simple_decomposition():
+                run_coupled(run_dir, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks,
+                            progress=None if quiet else sys.stderr)
+            wall = time.monotonic() - start
+            res = analyse(run_dir, spans)
+            _, snap = read_dump(run_dir / "dem" / "final.txt")[-1]
+            if len(snap["id"]) != N_PARTICLES:
+                raise RuntimeError(f"{name}: {len(snap['id'])} of {N_PARTICLES} particles left in the DEM box")
+            th = read_thermo(run_dir / "dem" / "log.liggghts")[-1]
+            res.update(dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, wall_time=wall,
+                       outside_mesh_max=int(np.max(th["cfd[10]"])), outside_mesh_mean=float(np.mean(th["cfd[10]"])))
+            runs.append(res)
+        entry: dict[str, Any] = {"levels_schedule": [list(x) for x in v["levels"]], "runs": runs}
+        main = runs[0]
+        if name == "packed-bed":
+            errs = [lv["slab"]["ergun_error"] for lv in main["levels"]]
+            entry["ergun_errors"] = errs
+            entry["ergun_max_abs_error"] = float(np.max(np.abs(errs)))
+            entry["dp_bed_over_weight"] = [lv["dp_bed"]["mean"] / weight for lv in main["levels"]]
+        elif name == "sweep":
+            u = np.array([lv["u0"] for lv in main["levels"]])
+            dp = np.array([lv["dp_bed"]["mean"] for lv in main["levels"]])
+            fit = fit_umf(u, dp)
+            entry["fit"] = fit
+            entry["umf_measured"] = fit["umf"]
+            entry["umf_wen_yu_error"] = fit["umf"] / umf_wy - 1
+            fluid = [lv for lv in main["levels"] if lv["u0"] >= 1.2 * fit["umf"]]
+            entry["fluidized_levels"] = [lv["u0"] for lv in fluid]
+            entry["weight_errors"] = [lv["dp_bed"]["mean"] / weight - 1 for lv in fluid]
+            entry["weight_max_abs_error"] = float(np.max(np.abs(entry["weight_errors"]))) if fluid else float("nan")
+            # the model's own prediction: Ergun's U_mf at the voidage of the defluidized bed interior
+            packed = [lv for lv in main["levels"] if lv["u0"] < fit["umf"] and "slab" in lv]
+            if packed:
+                eps_mf = float(max(packed, key=lambda lv: lv["u0"])["slab"]["voidage"])
+                entry["voidage_mf"] = eps_mf
+                entry["ergun_umf_at_voidage_mf"] = ergun_umf(eps_mf)
+                entry["umf_ergun_error"] = fit["umf"] / ergun_umf(eps_mf) - 1
+        elif name == "parallel":
+            s, p = (r["levels"][0]["dp_bed"] for r in runs)
+            noise = math.sqrt(s["sem"] ** 2 + p["sem"] ** 2)
+            entry["dp_serial"], entry["dp_parallel"] = s["mean"], p["mean"]
+            entry["difference"] = p["mean"] - s["mean"]
+            entry["noise_sem_combined"] = noise
+            entry["difference_over_noise"] = abs(entry["difference"]) / noise
+            entry["serial_vs_parallel_relative_error"] = entry["difference"] / s["mean"]
+            entry["weight_errors"] = [s["mean"] / weight - 1, p["mean"] / weight - 1]
+        results["variants"][name] = entry
+    (res_dir / "results.json").write_text(json.dumps(results, indent=1))
+    plot(results, res_dir / "gas-fluidized-bed.png")
+    return results
+
+
+def plot(results: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    vs = results["variants"]
+    weight, umf_wy = results["weight_per_area"], results["wen_yu_umf"]
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    if "packed-bed" in vs:
+        ax = axes[0]
+        lv = vs["packed-bed"]["runs"][0]["levels"]
+        u = np.array([x["u0"] for x in lv])
+        ax.plot(u, [x["slab"]["dp_per_length"] / 1e3 for x in lv], "o", label="bgkParcelFoam + LIGGGHTS")
+        uu = np.linspace(0, u.max() * 1.05, 50)
+        eps = np.mean([x["slab"]["voidage"] for x in lv])
+        ax.plot(uu, [ergun_gradient(eps, x) / 1e3 for x in uu], "k:", label=f"Ergun, voidage {eps:.3f}")
+        ax.set(xlabel="U0 [m/s]", ylabel="-dp/dz in the bed [kPa/m]",
+               title=f"packed bed: max |error| {vs['packed-bed']['ergun_max_abs_error'] * 100:.2f} %")
+        ax.legend(fontsize=8)
+    if "sweep" in vs:
+        ax = axes[1]
+        sw = vs["sweep"]
+        lv = sw["runs"][0]["levels"]
+        u = np.array([x["u0"] for x in lv])
+        ax.errorbar(u, [x["dp_bed"]["mean"] for x in lv], yerr=[x["dp_bed"]["std"] for x in lv], fmt="o",
+                    capsize=3, label="dP bed (mean, +- std)")
+        f = sw["fit"]
+        uu = np.linspace(0, f["umf"], 50)
+        ax.plot(uu, f["a"] * uu + f["b"] * uu**2, "C1-", label="fixed-bed fit")
+        ax.axhline(weight, color="k", ls=":", label="buoyant weight / area")
+        ax.axvline(f["umf"], color="C1", ls="--", label=f"U_mf measured {f['umf']:.3f} m/s")
+        ax.axvline(umf_wy, color="k", ls="-.", label=f"U_mf Wen-Yu {umf_wy:.3f} m/s")
+        ax.set(xlabel="U0 [m/s] (decreasing sweep)", ylabel="dP bed [Pa]",
+               title=f"sweep: U_mf {sw['umf_wen_yu_error'] * 100:+.1f} % vs Wen-Yu, "
+                     f"plateau {sw['weight_max_abs_error'] * 100:.2f} %")
+        ax.legend(fontsize=7)
+    if "parallel" in vs:
+        ax = axes[2]
+        pa = vs["parallel"]
+        for r in pa["runs"]:
+            ax.plot(r["time"], r["dp_bed"], lw=0.7,
+                    label=f"{r['cfd_ranks']} OpenFOAM x {r['dem_ranks']} LIGGGHTS: mean "
+                          f"{r['levels'][0]['dp_bed']['mean']:.1f} Pa")
+        ax.axhline(weight, color="k", ls=":", label="buoyant weight / area")
+        ax.axvline(pa["runs"][0]["levels"][0]["average_from"], color="grey", ls="--", lw=0.8)
+        ax.set(xlabel="t [s]", ylabel="dP bed [Pa]", ylim=(0, 2 * weight),
+               title=f"serial vs 2x2: diff {pa['difference']:.2f} Pa = {pa['difference_over_noise']:.2f} x noise")
+        ax.legend(fontsize=7)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
