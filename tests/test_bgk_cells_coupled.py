@@ -30,10 +30,12 @@ def run(tmp_path, cells, nprocs=1, coupling=""):
     text = scene().commands(tmp_path) + coupling
     text += f"fix bgk all bgk/collision {cells} {MODEL}\nfix integr all nve/sphere\ntimestep 2e-5\n"
     text += "thermo_style custom step f_bgk[1] f_bgk[6] f_bgk[8] f_bgk[9]\nthermo_modify format float %.17g\n"
-    text += "thermo 10\n" + dump_commands("d", 60, "dump.txt", COLUMNS) + "run 60\n"
+    # compared at step 60; one more step, because the coupling defers the exchange of a
+    # run's last step (there, coupled cells are those of the step before)
+    text += "thermo 10\n" + dump_commands("d", 60, "dump.txt", COLUMNS) + "run 61\n"
     (tmp_path / "in.scene").write_text(text)
     run_liggghts(tmp_path / "in.scene", nprocs=nprocs, timeout=120)
-    return read_dump(tmp_path / "dump.txt")[-1][1], read_thermo(tmp_path / "log.liggghts")[-1]
+    return dict(read_dump(tmp_path / "dump.txt"))[60], read_thermo(tmp_path / "log.liggghts")[-1]
 
 
 @pytest.mark.parametrize("nprocs", [1, pytest.param(2, marks=pytest.mark.mpi)])

@@ -12,7 +12,7 @@ Examples
 ('BYE', 5)
 """
 
-from ._channel import Channel, tag_changes
+from ._channel import Channel, serve_cfd, tag_changes
 from ._codec import (
     HEADER_SIZE,
     SCHEMA_VERSION,
@@ -53,6 +53,7 @@ __all__ = [
     "HEADER_SIZE",
     "SCHEMA_VERSION",
     "Channel",
+    "serve_cfd",
     "ChecksumError",
     "CouplingError",
     "FieldMismatchError",

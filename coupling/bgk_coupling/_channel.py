@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 import platform
 from types import TracebackType
-from typing import Literal, Mapping
+from typing import Callable, Literal, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -411,3 +411,31 @@ class Channel:
         if exc is not None and not isinstance(exc, CouplingError):
             self.abort(f"{exc_type.__name__ if exc_type else 'error'}: {exc}")
         self.close()
+
+
+def serve_cfd(channels: Sequence[Channel], answer: Callable[[Message], Mapping[str, npt.ArrayLike]]) -> int:
+    """Answer every request on the CFD-side ``channels`` until each DEM says BYE.
+
+    Parameters
+    ----------
+    channels
+        Hand-shaken CFD-side channels (one per DEM rank served).
+    answer
+        Maps a DEM_TO_CFD message to the CFD_TO_DEM arrays (tag first).
+
+    Returns
+    -------
+    int
+        The number of requests answered.
+    """
+    served = 0
+    open_channels = list(channels)
+    while open_channels:
+        for ch in list(open_channels):
+            request = ch.recv_parcels()
+            if request is None:
+                open_channels.remove(ch)
+                continue
+            ch.send_parcels(request.step, request.time, answer(request))
+            served += 1
+    return served

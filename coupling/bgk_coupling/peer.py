@@ -11,9 +11,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Sequence
+from typing import Mapping, Sequence
 
-from ._channel import Channel, tag_changes
+import numpy.typing as npt
+
+from ._channel import Channel, serve_cfd, tag_changes
+from ._codec import Message
 from ._errors import CouplingError
 from ._transport import RecordingTransport, ReplayTransport, Transport, ZmqTransport, channel_endpoint
 from .testing import cfd_reply, count_mismatches, dem_parcels
@@ -84,16 +87,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 summary["exchanges"] += 1
                 summary["parcels"] += req["tag"].size
         else:
-            open_chans = list(chans)
-            while open_chans:
-                for ch in list(open_chans):
-                    msg = ch.recv_parcels()
-                    if msg is None:
-                        open_chans.remove(ch)
-                        continue
-                    ch.send_parcels(msg.step, msg.time, cfd_reply(msg.arrays))
-                    summary["exchanges"] += 1
-                    summary["parcels"] += msg.parcel_count
+            def answer(msg: Message) -> Mapping[str, npt.ArrayLike]:
+                summary["parcels"] += msg.parcel_count
+                return cfd_reply(msg.arrays)
+
+            summary["exchanges"] += serve_cfd(chans, answer)
         for ch in chans:
             ch.close()
     except CouplingError as exc:

@@ -35,26 +35,17 @@ def main(argv: list[str]) -> int:
                                 coupling_interval=a.interval, timeout=a.timeout, software="grid_cfd_peer"))
     for ch in chans:
         ch.handshake()
-    open_chans = list(chans)
-    while open_chans:
-        for ch in list(open_chans):
-            req = ch.recv_parcels()
-            if req is None:
-                open_chans.remove(ch)
-                continue
-            r = req.arrays
-            k = r["tag"].size
-            # the same cell rule as fix bgk/collision's grid: floor, wrapped into the periodic box
-            ijk = np.floor(r["position"] / a.box * n).astype(np.int64) % n
-            cell = ijk[:, 0] + n[0] * (ijk[:, 1] + n[1] * ijk[:, 2])
-            ch.send_parcels(req.step, req.time, {
-                "tag": r["tag"],
-                "ksl": np.zeros(k),
-                "gas_velocity": np.zeros((k, 3)),
-                "explicit_force": np.zeros((k, 3)),
-                "cell_id": cell.astype(np.int64),
-                "cell_volume": np.full(k, volume),
-            })
+    def answer(request: bc.Message) -> dict[str, np.ndarray]:
+        r = request.arrays
+        k = r["tag"].size
+        # the same cell rule as fix bgk/collision's grid: floor, wrapped into the periodic box
+        ijk = np.floor(r["position"] / a.box * n).astype(np.int64) % n
+        cell = ijk[:, 0] + n[0] * (ijk[:, 1] + n[1] * ijk[:, 2])
+        return {"tag": r["tag"], "ksl": np.zeros(k), "gas_velocity": np.zeros((k, 3)),
+                "explicit_force": np.zeros((k, 3)), "cell_id": cell.astype(np.int64),
+                "cell_volume": np.full(k, volume)}
+
+    bc.serve_cfd(chans, answer)
     for ch in chans:
         ch.close()
     return 0

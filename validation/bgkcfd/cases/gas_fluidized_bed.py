@@ -86,7 +86,8 @@ def _variants(quick: bool) -> dict[str, dict[str, Any]]:
             "sweep": dict(levels=fluid + [(u, 0.2, 0.1) for u in (0.6, 0.5, 0.4, 0.3)], ranks=[(1, 1)]),
             "parallel": dict(levels=[(1.0, 1.0, 0.7)], ranks=[(1, 1), (2, 2)]),
         }
-    fluid = [(1.2, 1.5, 1.0)] + [(u, 1.2, 1.0) for u in (1.1, 1.0, 0.9, 0.8, 0.7)]
+    # not above 1.1 m/s: at 1.3 m/s the bed reaches the lid at 80 mm and is pinned there
+    fluid = [(1.1, 1.5, 1.0)] + [(u, 1.2, 1.0) for u in (1.0, 0.9, 0.8, 0.7)]
     return {
         "packed-bed": dict(levels=[(u, 0.2, 0.1) for u in (0.1, 0.2, 0.3, 0.4)], ranks=[(1, 1)]),
         "sweep": dict(levels=fluid + [(u, 0.4, 0.2) for u in (0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3, 0.2)],
