@@ -11,6 +11,7 @@
 
 #include "atom.h"
 #include "comm.h"
+#include "domain.h"
 #include "error.h"
 #include "fix_property_atom.h"
 #include "memory.h"
@@ -278,6 +279,17 @@ void FixCfdCoupling::apply_force(double dt_kick)
   }
 }
 
+// Atoms may sit outside a periodic box until LIGGGHTS re-neighbors; the CFD
+// mesh covers the box only, so positions are sent wrapped into it.
+double FixCfdCoupling::wrapped(double x, int d) const
+{
+  const int periodic[3] = {domain->xperiodic, domain->yperiodic, domain->zperiodic};
+  if (!periodic[d]) return x;
+  if (x < domain->boxlo[d]) return x + domain->prd[d];
+  if (x >= domain->boxhi[d]) return x - domain->prd[d];
+  return x;
+}
+
 /* ----------------------------------------------------------------------
    One exchange on this rank's channel: the handshake first time, then the
    parcels of the group out and their CFD data back, matched by tag.
@@ -325,7 +337,7 @@ void FixCfdCoupling::exchange()
       const int i = local[k];
       c_tag[k] = tag[i];
       for (int d = 0; d < 3; d++) {
-        c_x[3 * k + d] = x[i][d];
+        c_x[3 * k + d] = wrapped(x[i][d], d);
         c_v[3 * k + d] = v[i][d];
       }
       c_r[k] = radius[i];

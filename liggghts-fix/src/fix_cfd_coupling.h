@@ -109,6 +109,7 @@ class FixCfdCoupling : public Fix {
 
   void apply_force(double dt_kick);
   void exchange();
+  double wrapped(double x, int d) const;  // coordinate d wrapped into a periodic box
   void open_channel();
   [[noreturn]] void fail_local(const std::string &msg);
 };

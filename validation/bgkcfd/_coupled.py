@@ -20,6 +20,7 @@ OpenFOAM case::
     case = "cfd"
     ranks = 1
     prepare = ["blockMesh"]  # run once, before decomposePar
+    split = "z"              # more than one rank: slabs across this axis (method simple)
     [coupling]
     interval = 10            # DEM steps per exchange
     timeout = 60             # s, both sides
@@ -68,6 +69,7 @@ class CoupledCase:
     prepare: list[str]
     interval: int
     timeout: float
+    split_axis: str = "z"
     cfd_dt: float = 0.0
     end_time: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
@@ -126,8 +128,11 @@ def load_case(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
         prepare=list(cfd.get("prepare", ["blockMesh"])),
         interval=_positive(cpl.get("interval", 0), "coupling.interval", int),
         timeout=_positive(cpl.get("timeout", 60), "coupling.timeout", float),
+        split_axis=str(cfd.get("split", "z")),
         extra=cfg.get("case", {}),
     )
+    if case.split_axis not in ("x", "y", "z"):
+        raise CoupledRunError(f"coupled.toml: cfd.split = {case.split_axis!r}: expected 'x', 'y' or 'z'")
     for path, what in ((case.dem_input, "DEM input"), (case.cfd_case / "system" / "controlDict", "CFD controlDict")):
         if not path.exists():
             raise CoupledRunError(f"{what} {path} does not exist")
@@ -181,9 +186,13 @@ def prepare_cfd(case: CoupledCase, endpoint: str) -> None:
     for d in cfd.glob("processor*"):
         shutil.rmtree(d)
     if case.cfd_ranks > 1:
+        # slabs across one axis: Debian's OpenFOAM v1912 has only a dummy scotch library
+        n = ["1", "1", "1"]
+        n["xyz".index(case.split_axis)] = str(case.cfd_ranks)
         (cfd / "system" / "decomposeParDict").write_text(
             "FoamFile { version 2.0; format ascii; class dictionary; object decomposeParDict; }\n"
-            f"// written by bgkcfd run-coupled\nnumberOfSubdomains {case.cfd_ranks};\nmethod scotch;\n")
+            f"// written by bgkcfd run-coupled\nnumberOfSubdomains {case.cfd_ranks};\n"
+            f"method simple;\ncoeffs {{ n ({' '.join(n)}); }}\n")
         _run_checked("decomposePar -force", cfd, cfd / "log.decomposePar")
 
 

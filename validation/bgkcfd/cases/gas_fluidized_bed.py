@@ -19,8 +19,6 @@ rho_f (p_lo - p_hi) - rho_f g (z_hi - z_lo), from cross-section means of p
 
 from __future__ import annotations
 
-import contextlib
-import dataclasses
 import json
 import math
 import re
@@ -28,11 +26,10 @@ import shutil
 import sys
 import time
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
-from .. import _coupled
 from .._coupled import run_coupled
 from .._liggghts import read_dump, read_thermo
 
@@ -258,36 +255,6 @@ def fit_umf(u: np.ndarray, dp: np.ndarray) -> dict[str, Any]:
     return {"umf": float(umf), "packed_levels": int(k), "a": float(a), "b": float(b), "plateau": float(plateau)}
 
 
-@contextlib.contextmanager
-def _simple_decomposition() -> Iterator[None]:
-    """Decompose with ``method simple`` instead of the orchestrator's ``scotch``.
-
-    Debian's OpenFOAM v1912 ships only the dummy ``libscotchDecomp.so`` (it stops
-    with "Attempted to use <scotch> without the scotchDecomp library loaded"), so
-    ``prepare_cfd`` of ``bgkcfd._coupled`` cannot decompose. While this context is
-    active its ``prepare_cfd`` does the serial preparation (mesh once,
-    ``couplingRun``, old processor folders removed) and then decomposes into
-    slabs across y (n = 1 N 1): each LIGGGHTS rank (split across x by
-    ``processors * 1 1``) then has parcels in every OpenFOAM sub-domain.
-    """
-    original = _coupled.prepare_cfd
-
-    def prepare(case: _coupled.CoupledCase, endpoint: str) -> None:
-        original(dataclasses.replace(case, cfd_ranks=1), endpoint)
-        if case.cfd_ranks > 1:
-            (case.cfd_case / "system" / "decomposeParDict").write_text(
-                "FoamFile { version 2.0; format ascii; class dictionary; object decomposeParDict; }\n"
-                f"// written by the gas-fluidized-bed driver\nnumberOfSubdomains {case.cfd_ranks};\n"
-                f"method simple;\ncoeffs {{ n (1 {case.cfd_ranks} 1); }}\n")
-            _coupled._run_checked("decomposePar -force", case.cfd_case, case.cfd_case / "log.decomposePar")
-
-    _coupled.prepare_cfd = prepare
-    try:
-        yield
-    finally:
-        _coupled.prepare_cfd = original
-
-
 def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = None,
         quiet: bool = False) -> dict[str, Any]:
     """Run the variants; write ``results/results.json`` and ``results/gas-fluidized-bed.png``."""
@@ -311,9 +278,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
             run_dir = out / (name if (dem_ranks, cfd_ranks) == (1, 1) else f"{name}-{cfd_ranks}x{dem_ranks}")
             spans = _write_variant(case_dir, run_dir, v, seed=15485863)
             start = time.monotonic()
-            with _simple_decomposition():
-                run_coupled(run_dir, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks,
-                            progress=None if quiet else sys.stderr)
+            run_coupled(run_dir, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, progress=None if quiet else sys.stderr)
             wall = time.monotonic() - start
             res = analyse(run_dir, spans)
             _, snap = read_dump(run_dir / "dem" / "final.txt")[-1]
