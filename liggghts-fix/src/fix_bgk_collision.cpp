@@ -100,7 +100,7 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
     parse.fail("expected 'grid nx ny nz' or 'cells coupled FIX-ID' after the style name, got '" + cells_kw + "'");
   }
 
-  bool species_given = false, thermal_given = false;
+  bool thermal_given = false;
   std::vector<std::string> thermal_args;
   while (iarg < narg) {
     const std::string key = arg[iarg];
@@ -149,7 +149,6 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
         const std::string what = "species " + name + " density";
         film_density.push_back(parse.real(what.c_str(), arg[iarg + 3 + 2 * s], BGK::kPositive));
       }
-      species_given = true;
       iarg += 2 + 2 * nspecies;
     } else if (key == "thermal") {
       // values are read once NS is known: 'species' may come later
@@ -183,7 +182,6 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
   if (solid_density < 0.0) parse.fail("keyword 'solid_density rho_s' is required");
   if (coupled() && !output_prefix.empty())
     parse.fail("output: per-cell VTK files need 'grid' cells; with 'cells coupled' write the CFD side's fields");
-  (void)species_given;
   if (thermal_given) {
     if (nspecies == 0) parse.fail("thermal needs at least one film species ('species NS ...')");
     if (int(thermal_args.size()) != nspecies) {
