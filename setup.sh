@@ -50,9 +50,11 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
 fi
 
 # 3. liggghts-bgk: the launcher with fix bgk/collision (build cached outside the repo).
-build="$cache/liggghts-fix-build"
+# one build tree per checkout, so that two clones never build each other's sources
+build="$cache/liggghts-fix-build-$(printf '%s' "$root" | sha1sum | cut -c1-8)"
 if [ ! -f "$build/CMakeCache.txt" ]; then
   say "configuring liggghts-fix in $build"
+  mkdir -p "$build"
   cmake -S "$root/liggghts-fix" -B "$build" -DCMAKE_BUILD_TYPE=Release > "$build.configure.log" 2>&1 ||
     { cat "$build.configure.log"; exit 1; }
 fi
