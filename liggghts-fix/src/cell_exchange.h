@@ -36,10 +36,11 @@ class CellExchange {
   // planned slot by the total over all ranks.
   void complete(double *sums, int stride, int nvalues);
 
-  // Doubles sent plus received by this rank in the last complete() calls
-  // since reset_traffic(), for benchmarks.
+  // Doubles sent plus received by this rank in the complete() calls since
+  // reset_traffic(), and cells it sent to owners in the last plan().
   double traffic() const { return traffic_; }
   void reset_traffic() { traffic_ = 0.0; }
+  int shared_cells() const { return int(send_slots_.size()); }
 
  private:
   MPI_Comm world_;

@@ -213,13 +213,16 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
   restart_global = 1;
   time_depend = 1;
   vector_flag = 1;
-  size_vector = nspecies + 8;
+  size_vector = nspecies + 11;
   global_freq = 1;
   extvector = -1;
   extlist = new int[size_vector];
   for (int k = 0; k < size_vector; k++) extlist[k] = 1;
   extlist[nspecies + 5] = 0;  // mean sigma-hat
   extlist[nspecies + 6] = 0;  // occupied cells
+  extlist[nspecies + 8] = 0;  // exchange traffic (a count, not a per-atom sum)
+  extlist[nspecies + 9] = 0;
+  extlist[nspecies + 10] = 0;
   peratom_flag = 1;
   size_peratom_cols = kCellInfoCols;
   peratom_freq = collide_every;
@@ -412,6 +415,7 @@ void FixBGKCollision::setup(int)
   if (!(update->dt > 0.0)) fail("the time step must be > 0");
   check_parcel_data();
   diag_step = -1;
+  exchange_seconds = 0.0;  // per run
 }
 
 /* ---------------------------------------------------------------------- */
@@ -452,6 +456,7 @@ void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_fil
     grid.update(domain, comm);
     bin_and_accumulate();
   }
+  const double t_exchange = MPI_Wtime();
   if (comm->nprocs > 1) {
     exchange->plan(active, slot_cell, slot_owner, [this](BGK::CellId id) {
       if (coupled()) return coupled_slot(id);
@@ -461,12 +466,21 @@ void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_fil
     });
     exchange->complete(sums.data(), nsums, nsums);
   }
+  double exchange_wall = MPI_Wtime() - t_exchange;
   cell_equilibria();
   accumulate_fluctuations(pass == Pass::Measure);
-  if (comm->nprocs > 1) exchange->complete(fluct.data(), F_N, F_N);
+  if (comm->nprocs > 1) {
+    const double t0 = MPI_Wtime();
+    exchange->complete(fluct.data(), F_N, F_N);
+    exchange_wall += MPI_Wtime() - t0;
+  }
   cell_weights(dt);
   if (pass == Pass::Collide) {
     relax_parcels();
+    exchange_traffic = exchange->traffic();
+    exchange_cells = comm->nprocs > 1 ? exchange->shared_cells() : 0;
+    exchange->reset_traffic();
+    exchange_seconds += exchange_wall;
   } else {
     measure_globals();
     if (cell_file) write_cells(*cell_file);
@@ -878,6 +892,9 @@ void FixBGKCollision::reset_cells()
    NS+5       mean sigma-hat (Eq. 62), weighted by cell film mass
    NS+6       occupied cells
    NS+7       particle mass                      sum N M_p
+   NS+8       doubles the cell exchange moved in the last collision step (all ranks)
+   NS+9       cells shared across ranks in the last collision step (sent to owners)
+   NS+10      wall time in the cell exchange during this run, mean over ranks [s]
 ------------------------------------------------------------------------- */
 
 void FixBGKCollision::measure_globals()
@@ -903,6 +920,9 @@ void FixBGKCollision::measure_globals()
     if (thermal) local[nspecies + 3] += n * enthalpy * temp[i];
     local[nspecies + 7] += nm;
   }
+  local[nspecies + 8] = exchange_traffic;
+  local[nspecies + 9] = exchange_cells;
+  local[nspecies + 10] = exchange_seconds / comm->nprocs;  // mean over ranks
   // cell sums once per cell: by its owner
   double spread_sum = 0.0, film_sum = 0.0;
   for (int slot : active) {

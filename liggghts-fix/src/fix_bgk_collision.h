@@ -105,6 +105,9 @@ class FixBGKCollision : public Fix {
   // ---- diagnostics (compute_vector), measured on demand
   bigint diag_step;
   std::vector<double> diag;
+  double exchange_traffic = 0.0;      // doubles moved by the cell exchange, last collision step
+  double exchange_cells = 0.0;        // cells sent to their owners, last collision step
+  double exchange_seconds = 0.0;      // wall time in the cell exchange, all collision steps
 
   BGK::FilmView film_view() const;
   void find_properties();

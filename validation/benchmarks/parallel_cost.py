@@ -1,0 +1,108 @@
+"""fix bgk/collision on 1 and 2 MPI ranks: parallel efficiency and cell-exchange traffic.
+
+    python validation/benchmarks/parallel_cost.py [--parcels 1000000] [--steps 100]
+
+For each rank count and two grids (about 20 and 2 parcels per cell), one
+LIGGGHTS run alternates a run with only nve/sphere and a run with the fix
+(one species, isothermal); the fix's cost is the difference. Reported: ns per
+parcel-step of the fix, its parallel efficiency T1 / (2 T2), the share of the
+fix's time spent in the cell exchange (global value NS+11), and the doubles
+and cells the exchange moved per collision step (NS+9, NS+10), next to the
+number of cells. Writes parallel_cost.json next to this script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import re
+import subprocess
+import tempfile
+from pathlib import Path
+
+from bgkcfd import read_thermo, run_liggghts
+
+HERE = Path(__file__).resolve().parent
+
+
+def deck(n: int, steps: int, grid: int) -> str:
+    side = round(n ** (1 / 3))
+    a = 0.0005
+    box = side * a
+    return f"""
+atom_style granular
+atom_modify map array sort 1000 {2 * a}
+boundary p p p
+newton off
+communicate single vel yes
+units si
+processors * 1 1
+region box block 0 {box} 0 {box} 0 {box} units box
+create_box 1 box
+lattice sc {a}
+create_atoms 1 box
+displace_atoms all random {a / 2} {a / 2} {a / 2} 15485863
+neighbor {a} bin
+neigh_modify delay 0
+pair_style none
+set group all diameter 0.0002 density 2500
+fix pc all property/atom parcelCount scalar yes no no 5
+fix ms all property/atom solidMass scalar yes no no 1.0471975511965976e-08
+fix mf all property/atom filmMass scalar yes no no 1e-9
+run 0
+variable vx atom 2*random(0,1,49979687)-1
+variable vy atom 2*random(0,1,49979687)-1
+variable vz atom 2*random(0,1,49979687)-1
+set group all vx v_vx vy v_vy vz v_vz
+fix integr all nve/sphere
+timestep 1e-6
+thermo {steps}
+print "BENCH baseline"
+run {steps}
+fix bgk all bgk/collision grid {grid} {grid} {grid} solid_density 2500 species 1 water 1000
+thermo_style custom step f_bgk[10] f_bgk[11] f_bgk[12]
+thermo_modify format float %.10g
+print "BENCH fix"
+run {steps}
+"""
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--parcels", type=int, default=1000000)
+    p.add_argument("--steps", type=int, default=100)
+    a = p.parse_args()
+    cpu = subprocess.run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo"], capture_output=True, text=True)
+    result = {"command": f"python validation/benchmarks/parallel_cost.py --parcels {a.parcels} --steps {a.steps}",
+              "machine": platform.node(), "cpu": cpu.stdout.split(":")[-1].strip(), "runs": []}
+    for grid in (round((a.parcels / 20) ** (1 / 3)), round((a.parcels / 2) ** (1 / 3))):
+        for ranks in (1, 2):
+            with tempfile.TemporaryDirectory() as tmp:
+                path = Path(tmp) / "in.bench"
+                path.write_text(deck(a.parcels, a.steps, grid))
+                out = run_liggghts(path, nprocs=ranks, timeout=3600).output
+                th = read_thermo(Path(tmp) / "log.liggghts")[-1]
+            loops = [float(x) for x in re.findall(r"Loop time of ([0-9.eE+-]+) on", out)]
+            natoms = int(re.findall(r"with (\d+) atoms", out)[-1])
+            base, with_fix = loops[-2], loops[-1]
+            fix_s = with_fix - base
+            run = {"ranks": ranks, "grid": grid, "cells": grid**3, "parcels": natoms, "steps": a.steps,
+                   "integrator_ns": base / (natoms * a.steps) * 1e9,
+                   "fix_ns": fix_s / (natoms * a.steps) * 1e9,
+                   "exchange_share_of_fix": float(th["bgk[12]"][-1]) / fix_s if fix_s > 0 else None,
+                   "exchange_doubles_per_step": float(th["bgk[10]"][-1]),
+                   "exchange_cells_per_step": float(th["bgk[11]"][-1])}
+            result["runs"].append(run)
+            print(json.dumps(run))
+    for r in result["runs"]:
+        if r["ranks"] == 2:
+            one = next(x for x in result["runs"] if x["ranks"] == 1 and x["grid"] == r["grid"])
+            r["fix_parallel_efficiency"] = one["fix_ns"] / (2 * r["fix_ns"])
+            r["integrator_parallel_efficiency"] = one["integrator_ns"] / (2 * r["integrator_ns"])
+    (HERE / "parallel_cost.json").write_text(json.dumps(result, indent=1))
+    print(json.dumps(result["runs"], indent=1))
+
+
+if __name__ == "__main__":
+    main()
