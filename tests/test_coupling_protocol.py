@@ -176,8 +176,8 @@ def test_channel_endpoint_and_owner_rule() -> None:
 # -- C++ unit tests -------------------------------------------------------------
 def test_cpp_unit_tests(build_dir: Path) -> None:
     exe = build_dir / "bgk-coupling-unittests"
-    if not exe.exists():
-        pytest.skip("GoogleTest not found at configure time (libgtest-dev)")
+    # libgtest-dev is in coupling/DEBIAN-PACKAGES: a missing test binary is a failed set-up
+    assert exe.exists(), f"{exe} was not built (GoogleTest, libgtest-dev, missing at configure time?)"
     out = subprocess.run([str(exe)], capture_output=True, text=True, timeout=PROC_TIMEOUT)
     assert out.returncode == 0, out.stdout[-3000:]
     assert "[  PASSED  ]" in out.stdout

@@ -31,17 +31,21 @@ SETUPS = {
 }
 
 
-def deck(n: int, steps: int, repeat: int, cells_per_side: int) -> str:
+def parcel_lattice(n: int, *, extra: str = "", steps: int = 200) -> str:
+    """LIGGGHTS commands: about n parcels on a jittered lattice (0.5 mm, pair none),
+    N_p = 5, solid cores of 100 um radius, random velocities, nve/sphere.
+    `extra` goes before create_box (e.g. a processors command)."""
     side = round(n ** (1 / 3))
     spacing = 0.0005
     box = side * spacing
-    lines = f"""
+    return f"""
 atom_style granular
 atom_modify map array sort 1000 {spacing * 2}
 boundary p p p
 newton off
 communicate single vel yes
 units si
+{extra}
 region box block 0 {box} 0 {box} 0 {box} units box
 create_box 1 box
 lattice sc {spacing}
@@ -63,6 +67,10 @@ fix integr all nve/sphere
 timestep 1e-6
 thermo {steps}
 """
+
+
+def deck(n: int, steps: int, repeat: int, cells_per_side: int) -> str:
+    lines = parcel_lattice(n, steps=steps)
     grid = f"grid {cells_per_side} {cells_per_side} {cells_per_side} solid_density 2500"
     for r in range(repeat):
         lines += f'print "BENCH baseline {r}"\nrun {steps}\n'

@@ -18,46 +18,21 @@ import json
 import platform
 import re
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
 from bgkcfd import read_thermo, run_liggghts
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from fix_cost import parcel_lattice  # noqa: E402  (the shared parcel scene)
+
 HERE = Path(__file__).resolve().parent
 
 
 def deck(n: int, steps: int, grid: int) -> str:
-    side = round(n ** (1 / 3))
-    a = 0.0005
-    box = side * a
-    return f"""
-atom_style granular
-atom_modify map array sort 1000 {2 * a}
-boundary p p p
-newton off
-communicate single vel yes
-units si
-processors * 1 1
-region box block 0 {box} 0 {box} 0 {box} units box
-create_box 1 box
-lattice sc {a}
-create_atoms 1 box
-displace_atoms all random {a / 2} {a / 2} {a / 2} 15485863
-neighbor {a} bin
-neigh_modify delay 0
-pair_style none
-set group all diameter 0.0002 density 2500
-fix pc all property/atom parcelCount scalar yes no no 5
-fix ms all property/atom solidMass scalar yes no no 1.0471975511965976e-08
+    return parcel_lattice(n, extra="processors * 1 1", steps=steps) + f"""
 fix mf all property/atom filmMass scalar yes no no 1e-9
-run 0
-variable vx atom 2*random(0,1,49979687)-1
-variable vy atom 2*random(0,1,49979687)-1
-variable vz atom 2*random(0,1,49979687)-1
-set group all vx v_vx vy v_vy vz v_vz
-fix integr all nve/sphere
-timestep 1e-6
-thermo {steps}
 print "BENCH baseline"
 run {steps}
 fix bgk all bgk/collision grid {grid} {grid} {grid} solid_density 2500 species 1 water 1000
