@@ -24,24 +24,24 @@ void CellExchange::plan(const std::vector<int> &active, const std::vector<CellId
   const int nsend = send_displs_[nprocs_ - 1] + send_counts_[nprocs_ - 1];
 
   send_slots_.resize(nsend);
-  std::vector<CellId> send_ids(nsend);
-  std::vector<int> fill(send_displs_);
+  send_ids_.resize(nsend);
+  fill_.assign(send_displs_.begin(), send_displs_.end());
   for (int s : active) {
     const int p = slot_owner[s];
     if (p == me_) continue;
-    send_slots_[fill[p]] = s;
-    send_ids[fill[p]++] = slot_cell[s];
+    send_slots_[fill_[p]] = s;
+    send_ids_[fill_[p]++] = slot_cell[s];
   }
 
   MPI_Alltoall(send_counts_.data(), 1, MPI_INT, recv_counts_.data(), 1, MPI_INT, world_);
   std::exclusive_scan(recv_counts_.begin(), recv_counts_.end(), recv_displs_.begin(), 0);
   const int nrecv = recv_displs_[nprocs_ - 1] + recv_counts_[nprocs_ - 1];
-  std::vector<CellId> recv_ids(nrecv);
-  MPI_Alltoallv(send_ids.data(), send_counts_.data(), send_displs_.data(), MPI_INT64_T, recv_ids.data(),
+  recv_ids_.resize(nrecv);
+  MPI_Alltoallv(send_ids_.data(), send_counts_.data(), send_displs_.data(), MPI_INT64_T, recv_ids_.data(),
                 recv_counts_.data(), recv_displs_.data(), MPI_INT64_T, world_);
 
   recv_slots_.resize(nrecv);
-  for (int r = 0; r < nrecv; r++) recv_slots_[r] = slot_for_cell(recv_ids[r]);
+  for (int r = 0; r < nrecv; r++) recv_slots_[r] = slot_for_cell(recv_ids_[r]);
 }
 
 void CellExchange::complete(double *sums, int stride, int nvalues)

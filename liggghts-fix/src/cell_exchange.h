@@ -50,6 +50,8 @@ class CellExchange {
   // cells this rank owns and receives contributions for, grouped by source
   std::vector<int> recv_slots_, recv_counts_, recv_displs_;
   std::vector<double> send_buf_, recv_buf_;
+  std::vector<CellId> send_ids_, recv_ids_;  // cell ids of the plan (kept: no per-step allocation)
+  std::vector<int> fill_;
   std::vector<int> counts_scaled_a_, displs_scaled_a_, counts_scaled_b_, displs_scaled_b_;
   double traffic_ = 0.0;
 };

@@ -76,13 +76,6 @@ class CellWindow {
   {
     return (ijk[0] - lo[0]) + size[0] * ((ijk[1] - lo[1]) + size[1] * (ijk[2] - lo[2]));
   }
-  void indices(int slot, int ijk[3]) const
-  {
-    ijk[0] = lo[0] + slot % size[0];
-    slot /= size[0];
-    ijk[1] = lo[1] + slot % size[1];
-    ijk[2] = lo[2] + slot / size[1];
-  }
   void set(const int new_lo[3], const int new_hi[3])
   {
     for (int d = 0; d < 3; d++) {

@@ -62,8 +62,6 @@ struct RealRange {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 const RealRange kPositive{0.0, kInf, true, true};
-const RealRange kNonNegative{0.0, kInf, false, true};
-const RealRange kAnyFinite{-kInf, kInf, true, true};
 
 class ArgParser {
  public:
@@ -107,7 +105,6 @@ class ArgParser {
     return v;
   }
 
-  const std::string &command() const { return command_; }
 
  private:
   LAMMPS_NS::Error *error_;
