@@ -3,10 +3,10 @@ contacts + bgkParcelFoam, two-way, real sockets.
 
 * packed bed below U_mf: -dp/dz in the bed interior within 5 % of Ergun;
 * decreasing U0 sweep: U_mf within 15 % of Wen & Yu; above U_mf the bed's
-  pressure drop plus the distributor's force on the bed equals the buoyant
-  weight per area within 3 %. The pressure drop alone is 6-8 % below the
-  weight in this narrow (8 d) slugging column, because the distributor carries
-  that share (see the case README); it is checked to 10 %, NOT to the issue's 3 %;
+  pressure drop equals the buoyant weight per area within 3 % (all fluidized
+  levels pooled; each level within 3 % plus twice its standard error: the
+  quick variant averages over 0.4 s of a bubbling bed), and the pressure drop
+  plus the distributor's force on the bed equals the weight within 3 %;
 * serial and 2 OpenFOAM x 2 LIGGGHTS ranks: the same time-mean bed pressure
   drop within 3 standard errors (batch means) of their difference.
 """
@@ -62,8 +62,9 @@ def test_packed_bed_and_fluidization_sweep(tmp_path):
     sweep = res["variants"]["sweep"]
     assert len(sweep["fluidized_levels"]) >= 3
     assert abs(sweep["umf_wen_yu_error"]) < 0.15, sweep["umf_measured"]
-    # the issue asks for 3 %; measured 6-8 % low, the distributor carries the rest (README)
-    assert sweep["weight_max_abs_error"] < 0.10, sweep["weight_errors"]
+    assert abs(sweep["weight_error_pooled"]) < 0.03, sweep["weight_errors"]
+    for err, sem in zip(sweep["weight_errors"], sweep["weight_error_sems"]):
+        assert abs(err) < 0.03 + 2 * sem, (sweep["weight_errors"], sweep["weight_error_sems"])
     for lv in sweep["runs"][0]["levels"]:
         assert min(lv["alpha_layers"]) > 0.33  # theta <= theta_cp everywhere
         if lv["u0"] in sweep["fluidized_levels"]:
@@ -81,6 +82,6 @@ def test_serial_and_2x2_ranks_agree(tmp_path):
     assert par["noise_sem_combined"] > 0
     assert par["difference_over_noise"] < 3.0, par
     for err in par["weight_errors"]:
-        assert abs(err) < 0.10  # see the sweep test: 6-8 % carried by the distributor
+        assert abs(err) < 0.03 + 2 * par["noise_sem_combined"] / res["weight_per_area"]
     for r in par["runs"]:
         assert abs(r["levels"][0]["balance_error"]) < 0.03

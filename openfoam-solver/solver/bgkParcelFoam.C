@@ -80,26 +80,15 @@ int main(int argc, char *argv[])
         alphacf = fvc::interpolate(alphac);
         alphaPhic = alphacf*phic;
 
-        // Exchange coefficients from the current gas state; semi-implicit
-        // source, explicit part moved to the fluxes (as DPMFoam)
-        coupling.computeKsl(Uc, alphac);
+        // Exchange coefficients and the gas velocity the parcels see, from
+        // the current gas state
+        coupling.computeKsl(alphaPhic, alphac);
 
-        fvVectorMatrix cloudSU(coupling.SU(Uc));
-        volVectorField cloudVolSUSu
-        (
-            IOobject
-            (
-                "cloudVolSUSu",
-                runTime.timeName(),
-                mesh
-            ),
-            mesh,
-            dimensionedVector(cloudSU.dimensions()/dimVolume, Zero),
-            zeroGradientFvPatchVectorField::typeName
-        );
-        cloudVolSUSu.primitiveFieldRef() = -cloudSU.source()/mesh.V();
-        cloudVolSUSu.correctBoundaryConditions();
-        cloudSU.source() = Zero;
+        // Drag on the gas, kinematic: Ksl (U_p - Ugas), the exact reaction
+        // of the parcels' drag; made implicit through Ksl at the faces
+        // (UcEqn.H)
+        const volScalarField KslByRho("KslByRho", coupling.Ksl()/rhoc);
+        const volVectorField dragByRho("dragByRho", coupling.dragOnGas()/rhoc);
 
         // --- Pressure-velocity PIMPLE corrector loop
         while (pimple.loop())
@@ -114,7 +103,7 @@ int main(int argc, char *argv[])
         }
 
         // Per-parcel results with the new gas state; momentum balance
-        coupling.evaluate(Uc, p);
+        coupling.evaluate(alphaPhic, alphac, p);
 
         runTime.write();
         coupling.write();

@@ -4,14 +4,33 @@
 {
     volVectorField HbyA(constrainHbyA(rAUc*UcEqn.H(), Uc, p));
 
-    surfaceScalarField phiHbyA
+    const surfaceScalarField phicDdtCorr
     (
-        "phiHbyA",
-        (
-           fvc::flux(HbyA)
-         + alphacf*rAUcf*fvc::ddtCorr(Uc, phic)
-        )
+        alphacf*rAUcf*fvc::ddtCorr(Uc, phic)
     );
+    surfaceScalarField phiHbyA("phiHbyA", fvc::flux(HbyA) + phicDdtCorr);
+
+    // Internal and coupled (processor, cyclic) faces: H interpolated, then
+    // divided by the face diagonal, as for the drag (UcEqn.H).
+    // fvc::flux(rAUc*H) would hand the face next to a drag-free cell
+    // (plenum, freeboard, bubble) that cell's velocity for free and the bed's
+    // pressure drop would miss part of the drag.  Other boundary faces keep
+    // the constrained HbyA.
+    {
+        const surfaceScalarField phiHbyAFaces
+        (
+            rAUcf*fvc::flux(UcEqn.H()) + phicDdtCorr
+        );
+        phiHbyA.primitiveFieldRef() = phiHbyAFaces.primitiveField();
+        forAll(phiHbyA.boundaryField(), patchi)
+        {
+            if (phiHbyA.boundaryField()[patchi].coupled())
+            {
+                phiHbyA.boundaryFieldRef()[patchi] =
+                    phiHbyAFaces.boundaryField()[patchi];
+            }
+        }
+    }
 
     if (p.needReference())
     {
@@ -51,6 +70,15 @@
     }
 
     alphaPhic = alphacf*phic;
+
+    // Cell velocity from the conservative fluxes (the superficial velocity
+    // over the cell's gas fraction, as the parcels see it), not from the
+    // cell momentum balance: in drag-dominated cells next to a jump of Ksl
+    // the latter departs from the face fluxes (alphac*Uc 40 % below the
+    // superficial velocity in the bottom layer of a packed bed), and that
+    // error would return through H and the time derivative.
+    Uc = fvc::reconstruct(alphaPhic)/alphac;
+    Uc.correctBoundaryConditions();
 }
 
 #include "continuityErrs.H"

@@ -5,6 +5,7 @@
 #include "parcelCoupling.H"
 #include "checkedRead.H"
 #include "fvcGrad.H"
+#include "fvcReconstruct.H"
 #include "fvmSup.H"
 
 // * * * * * * * * * * * * Private Member Functions  * * * * * * * * * * * //
@@ -120,6 +121,20 @@ Foam::parcelCoupling::parcelCoupling
         ),
         mesh,
         dimensionedVector(dimDensity*dimVelocity/dimTime, Zero),
+        zeroGradientFvPatchVectorField::typeName
+    ),
+    Ugas_
+    (
+        IOobject
+        (
+            "Ugas",
+            mesh.time().timeName(),
+            mesh,
+            IOobject::NO_READ,
+            IOobject::AUTO_WRITE
+        ),
+        mesh,
+        dimensionedVector(dimVelocity, Zero),
         zeroGradientFvPatchVectorField::typeName
     )
 {
@@ -253,12 +268,26 @@ void Foam::parcelCoupling::update()
 }
 
 
-void Foam::parcelCoupling::computeKsl
+void Foam::parcelCoupling::updateGasVelocity
 (
-    const volVectorField& Uc,
+    const surfaceScalarField& alphaPhic,
     const volScalarField& alphac
 )
 {
+    Ugas_.primitiveFieldRef() =
+        fvc::reconstruct(alphaPhic)().primitiveField()/alphac.primitiveField();
+    Ugas_.correctBoundaryConditions();
+}
+
+
+void Foam::parcelCoupling::computeKsl
+(
+    const surfaceScalarField& alphaPhic,
+    const volScalarField& alphac
+)
+{
+    updateGasVelocity(alphaPhic, alphac);
+
     const scalar rho = rhoc_.value();
     const scalar mu = rho*nuc_.value();
     const scalarField& V = mesh_.V();
@@ -280,7 +309,7 @@ void Foam::parcelCoupling::computeKsl
 
         // Kernel values are convex combinations of limited cell values
         p.alphac = max(atParcel(i, alphac.primitiveField()), alphaMin_);
-        p.Ugas = atParcel(i, Uc.primitiveField());
+        p.Ugas = atParcel(i, Ugas_.primitiveField());
 
         scalar betaHat = drag_->betaHat
         (
@@ -310,23 +339,21 @@ void Foam::parcelCoupling::computeKsl
 }
 
 
-Foam::tmp<Foam::fvVectorMatrix> Foam::parcelCoupling::SU
-(
-    const volVectorField& Uc
-) const
+Foam::tmp<Foam::volVectorField> Foam::parcelCoupling::dragOnGas() const
 {
-    // Force density on the gas / rhoc:  (Ksl U_p - Ksl U)/rhoc,
-    // implicit in U
-    return KslUp_/rhoc_ - fvm::Sp(Ksl_/rhoc_, Uc);
+    return KslUp_ - Ksl_*Ugas_;
 }
 
 
 void Foam::parcelCoupling::evaluate
 (
-    const volVectorField& Uc,
+    const surfaceScalarField& alphaPhic,
+    const volScalarField& alphac,
     const volScalarField& p
 )
 {
+    updateGasVelocity(alphaPhic, alphac);
+
     const scalar rho = rhoc_.value();
     const volVectorField gradp(fvc::grad(p));
 
@@ -342,7 +369,7 @@ void Foam::parcelCoupling::evaluate
             pc.Fexplicit = Zero;
             continue;
         }
-        pc.Ugas = atParcel(i, Uc.primitiveField());
+        pc.Ugas = atParcel(i, Ugas_.primitiveField());
         pc.Fexplicit = -pc.volume()*rho*atParcel(i, gradp.primitiveField());
 
         sumDrag += pc.dragForce();
@@ -357,9 +384,8 @@ void Foam::parcelCoupling::evaluate
     const label nOutsideAll = returnReduce(nOutside_, sumOp<label>());
     const label nLimitedAll = returnReduce(nLimited_, sumOp<label>());
 
-    // Force on the gas from the very operator used in the gas equation
-    const tmp<volVectorField> tsu(SU(Uc) & Uc);
-    const vector Fgas = rho*gSum(tsu().primitiveField()*mesh_.V());
+    // Force on the gas from the very field the gas equation uses
+    const vector Fgas = gSum(dragOnGas()().primitiveField()*mesh_.V());
 
     if (balanceFile_.valid())
     {

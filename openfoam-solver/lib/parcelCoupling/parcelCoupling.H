@@ -19,20 +19,32 @@ Description
     Per CFD time step the solver calls, in this order:
       update()              receive parcels, locate them (seeded by their
                             previous cell), build kernels and theta
-      computeKsl(Uc,alphac) per-parcel Ksl from the current gas state;
-                            cell fields Ksl and KslUp
-      SU(Uc)                the semi-implicit momentum source for the gas
-                            (kinematic: divided by rhoc)
+      computeKsl(alphaPhic, alphac)
+                            gas velocity seen by the parcels, per-parcel
+                            Ksl from the current gas state; cell fields Ksl
+                            and KslUp
+      dragOnGas()           Ksl (U_p - Ugas): the exact reaction of the
+                            parcels' drag, for the gas equation
       ... gas solve ...
-      evaluate(Uc, p)       per-parcel gas velocity, drag, grad(p) force;
+      evaluate(alphaPhic, alphac, p)
+                            per-parcel gas velocity, drag, grad(p) force;
                             balance written; results sent to the source
+
+    Gas velocity seen by the parcels: the superficial velocity reconstructed
+    from the conservative face fluxes alphaPhic, divided by the cell's gas
+    fraction (field Ugas).  The solver's cell velocity Uc averages the face
+    interstitial velocities phic = alphaPhic/interpolate(alphac); next to a
+    jump of alphac (distributor, bed surface) that average is far from the
+    flux divided by the cell's own gas fraction (measured: alphac*Uc 40 %
+    below the superficial velocity in the bottom bed layer of a packed bed),
+    so drag on the parcels there would be too small.
 
     Fields (written at write times): thetaParcels (solid fraction),
     Ksl [kg/(m^3 s)] (sum over parcels of the kernel-weighted Ksl_p/V).
 
     Diagnostics: postProcessing/bgkParcelCoupling/<startTime>/coupling.dat
-    with the force the particle source exerts on the gas (integrated from
-    the fvMatrix SU(Uc) & Uc) and the sum of per-parcel drag forces.
+    with the force the particles exert on the gas (the integral of
+    dragOnGas()) and the sum of per-parcel drag forces.
 
     Parallel: each rank couples the parcels its parcelSource hands it
     (parcels located in the local subdomain); the sums written to the
@@ -125,6 +137,9 @@ class parcelCoupling
         //- Cell sum_p w Ksl_p U_p / V [kg/(m^2 s^2)]
         volVectorField KslUp_;
 
+        //- Interstitial gas velocity seen by the parcels [m/s]
+        volVectorField Ugas_;
+
         //- Diagnostics file
         autoPtr<OFstream> balanceFile_;
 
@@ -137,6 +152,13 @@ class parcelCoupling
 
         //- Open the diagnostics file
         void openBalanceFile();
+
+        //- Ugas = reconstruct(alphaPhic)/alphac
+        void updateGasVelocity
+        (
+            const surfaceScalarField& alphaPhic,
+            const volScalarField& alphac
+        );
 
 public:
 
@@ -153,17 +175,28 @@ public:
         scalar alphaMin() const { return alphaMin_; }
         const volScalarField& theta() const { return theta_; }
         const volScalarField& Ksl() const { return Ksl_; }
+        const volVectorField& Ugas() const { return Ugas_; }
         const UList<couplingParcel>& parcels() const { return parcels_; }
 
     // Steps (see class description)
 
         void update();
 
-        void computeKsl(const volVectorField& Uc, const volScalarField& alphac);
+        void computeKsl
+        (
+            const surfaceScalarField& alphaPhic,
+            const volScalarField& alphac
+        );
 
-        tmp<fvVectorMatrix> SU(const volVectorField& Uc) const;
+        //- Drag force density on the gas [kg/(m^2 s^2)]
+        tmp<volVectorField> dragOnGas() const;
 
-        void evaluate(const volVectorField& Uc, const volScalarField& p);
+        void evaluate
+        (
+            const surfaceScalarField& alphaPhic,
+            const volScalarField& alphac,
+            const volScalarField& p
+        );
 
         //- Per-parcel output at write times (fields are AUTO_WRITE)
         void write() const;

@@ -40,8 +40,8 @@ MU = RHO_F * NU
 # particles and column (shared by all variants)
 D, RHO_P = 1.0e-3, 2500.0
 N_PARTICLES = 2000
-WIDTH, HEIGHT = 8e-3, 80e-3          # periodic in x and y; 2 x 2 x 20 cells of 4 mm = 4 d
-CELLS = (2, 2, 20)
+WIDTH, HEIGHT = 8e-3, 160e-3         # periodic in x and y; 2 x 2 x 40 cells of 4 mm = 4 d
+CELLS = (2, 2, 40)                   # tall enough that the bubbling bed never reaches the lid
 Z_DIST = 4e-3                        # distributor plate: one empty cell layer (plenum) below the bed
 DEM = dict(youngs=1e6, poisson=0.3, rest=0.9, fric=0.3)
 DEM_DT, CFD_DT, INTERVAL = 2e-5, 1e-3, 50
@@ -55,7 +55,7 @@ def wen_yu_umf() -> float:
     return (math.sqrt(33.7**2 + 0.0408 * ar) - 33.7) * MU / (RHO_F * D)
 
 
-def ergun_gradient(eps: float, u0: float) -> float:
+def ergun_gradient(eps: Any, u0: float) -> Any:
     """Ergun's -dp/dz [Pa/m] at voidage eps and superficial velocity u0."""
     return (150.0 * MU * u0 * (1 - eps) ** 2 / (eps**3 * D**2)
             + 1.75 * RHO_F * u0 * abs(u0) * (1 - eps) / (eps**3 * D))
@@ -77,13 +77,12 @@ def weight_per_area() -> float:
 def _variants(quick: bool) -> dict[str, dict[str, Any]]:
     """Inlet schedules: levels (U0 [m/s], hold [s], averaging window at the end of the hold [s])."""
     if quick:
-        fluid = [(1.1, 0.5, 0.3), (1.0, 0.4, 0.3), (0.9, 0.4, 0.3), (0.8, 0.4, 0.3)]
+        fluid = [(1.1, 0.6, 0.4), (1.0, 0.5, 0.4), (0.9, 0.5, 0.4), (0.8, 0.5, 0.4)]
         return {
             "packed-bed": dict(levels=[(0.15, 0.1, 0.05), (0.30, 0.1, 0.05), (0.40, 0.1, 0.05)], ranks=[(1, 1)]),
             "sweep": dict(levels=fluid + [(u, 0.2, 0.1) for u in (0.6, 0.5, 0.4, 0.3)], ranks=[(1, 1)]),
             "parallel": dict(levels=[(1.0, 1.0, 0.7)], ranks=[(1, 1), (2, 2)]),
         }
-    # not above 1.1 m/s: at 1.3 m/s the bed reaches the lid at 80 mm and is pinned there
     fluid = [(1.1, 1.5, 1.0)] + [(u, 1.2, 1.0) for u in (1.0, 0.9, 0.8, 0.7)]
     return {
         "packed-bed": dict(levels=[(u, 0.2, 0.1) for u in (0.1, 0.2, 0.3, 0.4)], ranks=[(1, 1)]),
@@ -212,10 +211,11 @@ def analyse(run_dir: Path, spans: list[tuple[float, ...]]) -> dict[str, Any]:
         alpha = a_l[sel].mean(axis=0)
         bed = np.nonzero(alpha < 0.9)[0]
         f_plate = float(f_dist[sel_dem].mean()) / WIDTH**2
+        f_lid = float(th["flid"][sel_dem].mean()) / WIDTH**2   # <= 0: pushes the bed down
         entry: dict[str, Any] = {"u0": u0, "t_start": start, "t_end": stop, "average_from": stop - average,
                                  "dp_bed": _stats(dp_bed[sel]), "alpha_layers": alpha.tolist(),
-                                 "distributor_force_per_area": f_plate,
-                                 "balance_error": (float(dp_bed[sel].mean()) + f_plate) / weight_per_area() - 1,
+                                 "distributor_force_per_area": f_plate, "lid_force_per_area": f_lid,
+                                 "balance_error": (float(dp_bed[sel].mean()) + f_plate + f_lid) / weight_per_area() - 1,
                                  "bed_layers": [int(bed.min()), int(bed.max())] if len(bed) else None}
         if len(bed) >= 4:
             lo, hi = int(bed.min()) + 1, int(bed.max()) - 1
@@ -227,7 +227,11 @@ def analyse(run_dir: Path, spans: list[tuple[float, ...]]) -> dict[str, Any]:
             entry["slab"] = {"layers": [lo, hi], "z": [float(z[lo]), float(z[hi])], "voidage": eps,
                              "dp_per_length": float(dp_slab.mean() / length),
                              "dp_per_length_std": float(dp_slab.std(ddof=1) / length),
-                             "ergun_per_length": ergun_gradient(eps, u0)}
+                             # Ergun applied layer by layer (the bed is not uniform), trapezoid
+                             # rule between the layer centres as the measured drop
+                             "ergun_per_length": float((ergun_gradient(alpha[lo:hi + 1], u0) * weights).sum()
+                                                       / weights.sum()),
+                             "ergun_per_length_at_mean_voidage": ergun_gradient(eps, u0)}
             entry["slab"]["ergun_error"] = entry["slab"]["dp_per_length"] / entry["slab"]["ergun_per_length"] - 1
         levels.append(entry)
     return {"time": t.tolist(), "dp_bed": dp_bed.tolist(), "levels": levels}
@@ -306,6 +310,12 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
             entry["fluidized_levels"] = [lv["u0"] for lv in fluid]
             entry["weight_errors"] = [lv["dp_bed"]["mean"] / weight - 1 for lv in fluid]
             entry["weight_max_abs_error"] = float(np.max(np.abs(entry["weight_errors"]))) if fluid else float("nan")
+            # statistical noise of each level's mean (batch means), relative to the weight
+            entry["weight_error_sems"] = [lv["dp_bed"]["sem"] / weight for lv in fluid]
+            # all fluidized levels together, weighted by their averaging windows
+            windows = np.array([lv["t_end"] - lv["average_from"] for lv in fluid])
+            means = np.array([lv["dp_bed"]["mean"] for lv in fluid])
+            entry["weight_error_pooled"] = float((windows * means).sum() / windows.sum() / weight - 1) if fluid else float("nan")
             # the model's own prediction: Ergun's U_mf at the voidage of the defluidized bed interior
             packed = [lv for lv in main["levels"] if lv["u0"] < fit["umf"] and "slab" in lv]
             if packed:
