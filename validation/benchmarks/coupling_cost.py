@@ -36,6 +36,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--parcels", type=int, default=20000)
     p.add_argument("--windows", type=int, default=20)
+    p.add_argument("--out", default=str(HERE / "coupling_cost"), help="prefix of the JSON file")
     a = p.parse_args()
     side = round(a.parcels ** (1 / 3))
     spacing = 2e-4
@@ -78,7 +79,7 @@ def main() -> None:
         "dem_step_ns_per_parcel": loop / (steps * n) * 1e9,
     }
     result["ratio"] = result["exchange_ns_per_parcel"] / result["dem_step_ns_per_parcel"]
-    (HERE / "coupling_cost.json").write_text(json.dumps(result, indent=1))
+    Path(a.out + ".json").write_text(json.dumps(result, indent=1))
     print(json.dumps(result, indent=1))
     shutil.rmtree(tmp, ignore_errors=True)
 

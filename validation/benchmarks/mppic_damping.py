@@ -322,6 +322,7 @@ def main() -> int:
     p.add_argument("--attribute", action="store_true", help="also isotropy-only and packing-only runs")
     p.add_argument("--timeout", type=float, default=180, help="wall-time limit of one solver run [s]")
     p.add_argument("--keep", action="store_true", help="keep the run folders (printed)")
+    p.add_argument("--out", default=str(OUT), help="JSON file to write")
     a = p.parse_args()
     if a.steps % a.window or a.steps < 2 * a.window:
         p.error("--steps must be a multiple of --window and at least two windows")
@@ -367,7 +368,7 @@ def main() -> int:
         "cloud_solve_ns_per_parcel": {v: spread(of(v, "cloud_ns")) for v in order},
         "added_ns_per_parcel_step": extra,
     }
-    OUT.write_text(json.dumps(result, indent=2) + "\n")
+    Path(a.out).write_text(json.dumps(result, indent=2) + "\n")
     d = extra["relaxation"]
     print(f"damping (relaxation - none), {a.repeats} pairs: "
           f"{d['step_cpu_ns']['mean']:.0f} ns/parcel-step from ExecutionTime "
@@ -380,7 +381,7 @@ def main() -> int:
     for variant in order[2:]:
         print(f"{variant} alone adds {extra[variant]['step_cpu_ns']['mean']:.0f} ns/parcel-step "
               f"(cloud::solve {extra[variant]['cloud_ns']['mean']:.0f})")
-    print(f"wrote {OUT}" + (f"; run folders in {tmp}" if a.keep else ""))
+    print(f"wrote {a.out}" + (f"; run folders in {tmp}" if a.keep else ""))
     if not a.keep:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

@@ -47,6 +47,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--parcels", type=int, default=1000000)
     p.add_argument("--steps", type=int, default=100)
+    p.add_argument("--out", default=str(HERE / "parallel_cost"), help="prefix of the JSON file")
     a = p.parse_args()
     cpu = subprocess.run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo"], capture_output=True, text=True)
     result = {"command": f"python validation/benchmarks/parallel_cost.py --parcels {a.parcels} --steps {a.steps}",
@@ -75,7 +76,7 @@ def main() -> None:
             one = next(x for x in result["runs"] if x["ranks"] == 1 and x["grid"] == r["grid"])
             r["fix_parallel_efficiency"] = one["fix_ns"] / (2 * r["fix_ns"])
             r["integrator_parallel_efficiency"] = one["integrator_ns"] / (2 * r["integrator_ns"])
-    (HERE / "parallel_cost.json").write_text(json.dumps(result, indent=1))
+    Path(a.out + ".json").write_text(json.dumps(result, indent=1))
     print(json.dumps(result["runs"], indent=1))
 
 

@@ -1,0 +1,319 @@
+"""Harness of the channel-injection scene: centreline profiles, liquid bookkeeping, plots, slices.
+
+What a run of ``cases/channel-injection`` leaves in its folder (``dem/``):
+
+* ``column.<step>.txt``: the parcels of the centreline cell column (``dump
+  custom``: id type x y z vx vy vz f_pc f_ms f_mf radius mass f_bgk[1..5]
+  f_cfd[8]); ``f_bgk[1]`` is the CFD cell the collision step used, ``f_bgk[2]``
+  its tau_coll, ``f_bgk[3..5]`` its u_eq;
+* ``slice.<step>.txt``: the parcels of a thin slice through the jet axis;
+* ``log.liggghts``: one ``OUTFLOW step S parcels N liquid L`` line per chunk
+  (parcels past the outlet, counted then deleted) after the chunk's thermo
+  block (``liq`` = liquid in the DEM box, ``insj[1]`` = jet parcels inserted).
+
+Cell quantities are those of the paper, computed per snapshot from the
+parcels the fix put in each cell (Eq. 4 u_eq, Eq. 14 u_rms, Eq. 62 sigma-hat,
+Eq. 15 theta_p), then averaged over the snapshots of the averaging window.
+"""
+
+from __future__ import annotations
+
+import math
+import platform
+import re
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._liggghts import read_dump, read_thermo
+
+QUANTITIES = ("u_liquid", "u_jet", "u_eq", "u_rms", "tau_coll", "sigma_hat", "jet_liquid_fraction", "theta_p",
+              "film_mass", "parcels")
+
+
+@dataclass(frozen=True)
+class Column:
+    """The centreline cells of a uniform block mesh (cell id = i + nx (j + ny k))."""
+
+    cells: tuple[int, int, int]
+    length: tuple[float, float, float]
+
+    @property
+    def ids(self) -> np.ndarray:
+        """CFD cell ids of the column, from the inlet to the outlet."""
+        nx, ny, nz = self.cells
+        return np.arange(nx) + nx * (ny // 2 + ny * (nz // 2))
+
+    @property
+    def x(self) -> np.ndarray:
+        """Distance of the cell centres from the inlet [m]."""
+        dx = self.length[0] / self.cells[0]
+        return (np.arange(self.cells[0]) + 0.5) * dx
+
+    @property
+    def cell_volume(self) -> float:
+        return float(np.prod(np.array(self.length) / np.array(self.cells)))
+
+
+def machine() -> dict[str, str]:
+    """Host name, platform and CPU model (from /proc/cpuinfo)."""
+    cpu = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"machine": platform.node(), "platform": platform.platform(), "cpu": cpu}
+
+
+def cell_snapshot(snap: dict[str, np.ndarray], column: Column, rho_s: float, rho_l: float) -> dict[str, np.ndarray]:
+    """Cell quantities of one snapshot, per centreline cell (NaN where undefined).
+
+    Parameters
+    ----------
+    snap
+        Columns of one ``column.*.txt`` snapshot.
+    column
+        The centreline cells.
+    rho_s, rho_l
+        Solid and liquid densities (for theta_p).
+
+    Returns
+    -------
+    dict
+        ``u_liquid`` (film-mass weighted x velocity), ``u_jet`` (mass weighted x
+        velocity of the jet's parcels, type 2), ``u_eq`` (x component, Eq. 4),
+        ``u_rms`` (Eq. 14), ``tau_coll`` (the fix's, -1 = no collisions),
+        ``sigma_hat`` (Eq. 62), ``jet_liquid_fraction`` (share of the cell's liquid
+        still on the jet's parcels), ``theta_p`` (Eq. 15), ``film_mass`` and
+        ``parcels``; plus ``u_eq_fix_error``: the largest |u_eq - u_eq of the
+        fix| of the snapshot (momentum is conserved by the collision step, so
+        they agree to round-off when the dump holds every parcel of the cells).
+    """
+    ids = column.ids  # consecutive: ids[0] + i
+    slot = snap["f_bgk[1]"].astype(int) - int(ids[0])
+    sel = (snap["f_bgk[1]"] >= 0) & (slot >= 0) & (slot < len(ids))
+    s, n_p = slot[sel], snap["f_pc"][sel]
+    m, ms, mf = snap["mass"][sel], snap["f_ms"][sel], snap["f_mf"][sel]
+    v = np.column_stack([snap["vx"][sel], snap["vy"][sel], snap["vz"][sel]])
+    jet = snap["type"][sel] == 2
+    nc = len(ids)
+
+    def total(w: np.ndarray) -> np.ndarray:
+        return np.bincount(s, weights=w, minlength=nc)
+
+    count = np.bincount(s, minlength=nc).astype(float)
+    mass = total(n_p * m)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ueq = np.column_stack([total(n_p * m * v[:, d]) / mass for d in range(3)])
+        du2 = ((v - ueq[s]) ** 2).sum(axis=1)
+        urms = np.sqrt(total(n_p * m * du2) / mass)
+        film = total(n_p * mf)
+        solid = total(np.where(ms > 0, n_p * ms, 0.0))
+        phi = np.where(solid > 0, film / solid, 0.0)
+        spread = np.sqrt(total(n_p * (mf - phi[s] * ms) ** 2))
+        sigma = np.where(film > 0, spread / film, np.nan)
+        u_liquid = np.where(film > 0, total(n_p * mf * v[:, 0]) / film, np.nan)
+        jet_liquid = np.where(film > 0, total(np.where(jet, n_p * mf, 0.0)) / film, np.nan)
+        jet_mass = total(np.where(jet, n_p * m, 0.0))
+        u_jet = np.where(jet_mass > 0, total(np.where(jet, n_p * m * v[:, 0], 0.0)) / jet_mass, np.nan)
+        volume = total(n_p * 4.0 / 3.0 * math.pi * snap["radius"][sel] ** 3)
+    tau = np.full(nc, np.nan)
+    tau[s] = snap["f_bgk[2]"][sel]
+    fix_ueq = np.column_stack([snap[f"f_bgk[{3 + d}]"][sel] for d in range(3)])
+    err = np.abs(fix_ueq - ueq[s]).max() if sel.any() else 0.0
+    empty = count == 0
+    for a in (urms, u_liquid, u_jet, sigma, jet_liquid):
+        a[empty] = np.nan
+    urms[count < 2] = np.nan
+    return {"u_liquid": u_liquid, "u_jet": u_jet, "u_eq": np.where(empty, np.nan, ueq[:, 0]), "u_rms": urms,
+            "tau_coll": tau, "sigma_hat": sigma, "jet_liquid_fraction": jet_liquid, "theta_p": volume / column.cell_volume, "film_mass": film,
+            "parcels": count, "u_eq_fix_error": np.array(err)}
+
+
+def batch_stats(series: np.ndarray, batches: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Time mean, standard error (from batch means) and number of defined samples, per cell.
+
+    Parameters
+    ----------
+    series
+        [snapshot, cell] values, NaN where undefined.
+    batches
+        Consecutive batches for the standard error (the snapshots are correlated).
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # cells without any defined value
+        mean = np.nanmean(series, axis=0)
+        means = np.array([np.nanmean(g, axis=0) for g in np.array_split(series, batches, axis=0)])
+        ok = np.isfinite(means).sum(axis=0)
+        sem = np.nanstd(means, axis=0, ddof=1) / np.sqrt(np.maximum(ok, 1))
+    sem[ok < 2] = np.nan
+    return mean, sem, np.isfinite(series).sum(axis=0)
+
+
+def centreline_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float, rho_s: float,
+                        rho_l: float) -> dict[str, Any]:
+    """Time-averaged centreline profiles over the snapshots with t >= t_from.
+
+    tau_coll is averaged as a collision frequency (1/tau, 0 where the fix
+    found no collisions) and reported as 1/<1/tau>, so that rare huge
+    values of tau do not dominate the mean.
+
+    Returns
+    -------
+    dict
+        ``x`` [m], per quantity ``{"mean", "sem", "samples"}`` lists, the
+        snapshot times used, and ``u_eq_fix_max_error``.
+    """
+    files = sorted(dem_dir.glob("column.*.txt"), key=lambda p: int(p.name.split(".")[1]))
+    steps = np.array([int(p.name.split(".")[1]) for p in files])
+    use = [f for f, st in zip(files, steps) if st * dt >= t_from - 1e-9]
+    if len(use) < 5:
+        raise RuntimeError(f"{dem_dir}: {len(use)} column snapshots after t = {t_from} s (need >= 5)")
+    per = [cell_snapshot(read_dump(f)[0][1], column, rho_s, rho_l) for f in use]
+    out: dict[str, Any] = {"x": column.x.tolist(), "times": [int(f.name.split(".")[1]) * dt for f in use],
+                           "u_eq_fix_max_error": float(max(float(p["u_eq_fix_error"]) for p in per))}
+    for q in QUANTITIES:
+        series = np.array([p[q] for p in per], dtype=float)
+        if q == "tau_coll":
+            freq = np.where(series > 0, 1.0 / np.where(series > 0, series, 1.0), np.where(series < 0, 0.0, np.nan))
+            mean, sem, samples = batch_stats(freq)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tau = np.where(mean > 0, 1.0 / mean, np.inf)
+                tau_sem = np.where(mean > 0, sem / mean**2, np.nan)
+            out[q] = {"mean": _finite(tau), "sem": _finite(tau_sem), "samples": samples.tolist(),
+                      "frequency_mean": _finite(mean), "frequency_sem": _finite(sem)}
+            continue
+        mean, sem, samples = batch_stats(series)
+        out[q] = {"mean": _finite(mean), "sem": _finite(sem), "samples": samples.tolist()}
+    return out
+
+
+def _finite(a: np.ndarray) -> list[float | None]:
+    """JSON-safe list: NaN and inf become None."""
+    return [float(v) if np.isfinite(v) else None for v in np.asarray(a, dtype=float)]
+
+
+def liquid_balance(log: Path, *, liquid_per_jet_parcel: float) -> dict[str, Any]:
+    """Liquid injected against liquid in the DEM box + liquid that left, at every chunk end.
+
+    Parameters
+    ----------
+    log
+        ``dem/log.liggghts`` of the run.
+    liquid_per_jet_parcel
+        N_p M_f of one jet parcel [kg] (all jet parcels are inserted alike).
+
+    Returns
+    -------
+    dict
+        Per chunk: time, injected, in domain, left (cumulative); the largest
+        |injected - in domain - left| relative to the liquid injected, the
+        parcels that left, and the final values.
+    """
+    text = log.read_text(errors="replace")
+    out = [(int(a), float(b), float(c)) for a, b, c in
+           re.findall(r"^OUTFLOW step (\d+) parcels (\S+) liquid (\S+)", text, re.M)]
+    blocks = read_thermo(log)
+    ends = {int(b["Step"][-1]): b for b in blocks if len(b["Step"])}
+    rows = []
+    left = parcels = 0.0
+    for step, n, liq_out in out:
+        b = ends.get(step)
+        if b is None:
+            raise RuntimeError(f"{log}: no thermo row at step {step} for its OUTFLOW line")
+        in_box = float(b["liq"][-1])  # before this chunk's deletion, past-outlet parcels included
+        left += liq_out
+        parcels += n
+        rows.append((float(b["Time"][-1]), float(b["insj[1]"][-1]) * liquid_per_jet_parcel, in_box - liq_out, left,
+                     parcels))
+    if not rows:
+        raise RuntimeError(f"{log}: no OUTFLOW lines (did the run finish a chunk?)")
+    t, inj, dom, lft, npl = (np.array(c) for c in zip(*rows))
+    scale = max(float(inj.max()), 1e-300)
+    return {"time": t.tolist(), "injected": inj.tolist(), "in_domain": dom.tolist(), "left": lft.tolist(),
+            "parcels_left": npl.tolist(), "max_relative_error": float(np.abs(inj - dom - lft).max() / scale),
+            "final": {"injected": float(inj[-1]), "in_domain": float(dom[-1]), "left": float(lft[-1]),
+                      "parcels_left": float(npl[-1])}}
+
+
+def monotone_toward(values: list[float | None], sems: list[float | None], target: list[float | None], *,
+                    k: float = 3.0) -> dict[str, Any]:
+    """Does values approach target monotonically along the list, within k standard errors?
+
+    The gap g = values - target; a step is a violation when |g| grows by more
+    than k times the combined standard error of the two cells.
+    """
+    g = np.array([np.nan if a is None or b is None else a - b for a, b in zip(values, target)])
+    e = np.array([np.nan if s is None else s for s in sems])
+    ok = np.isfinite(g)
+    g, e = g[ok], np.nan_to_num(e[ok], nan=0.0)
+    growth = np.abs(g[1:]) - np.abs(g[:-1])
+    noise = k * np.sqrt(e[1:] ** 2 + e[:-1] ** 2)
+    bad = np.nonzero(growth > noise)[0]
+    return {"gap": g.tolist(), "violations": int(len(bad)), "worst_excess": float((growth - noise).max()) if len(g) > 1
+            else 0.0, "first_gap": float(g[0]) if len(g) else float("nan"),
+            "last_gap": float(g[-1]) if len(g) else float("nan")}
+
+
+def decreasing(values: list[float | None], sems: list[float | None], *, k: float = 3.0) -> dict[str, Any]:
+    """Does the profile decrease along the list, within k standard errors per step?"""
+    v = np.array([np.nan if a is None else a for a in values])
+    e = np.array([np.nan if s is None else s for s in sems])
+    ok = np.isfinite(v)
+    v, e = v[ok], np.nan_to_num(e[ok], nan=0.0)
+    growth = v[1:] - v[:-1]
+    noise = k * np.sqrt(e[1:] ** 2 + e[:-1] ** 2)
+    return {"violations": int((growth > noise).sum()), "first": float(v[0]) if len(v) else float("nan"),
+            "last": float(v[-1]) if len(v) else float("nan"), "cells": int(len(v))}
+
+
+def equilibrium_distance(x: list[float], u: list[float | None], ueq: list[float | None], *,
+                         gap0: float, fraction: float = 0.05) -> float | None:
+    """First distance from the inlet where u - u_eq < fraction * gap0 (None if never)."""
+    for xi, a, b in zip(x, u, ueq):
+        if a is not None and b is not None and a - b < fraction * gap0:
+            return float(xi)
+    return None
+
+
+def render_slice(slice_file: Path, png: Path, *, length: tuple[float, float, float], title: str,
+                 vmax: float) -> int:
+    """Picture of the parcels of a thin slice, coloured by speed (pyvista, off screen).
+
+    Returns the number of parcels drawn.
+    """
+    import pyvista as pv
+
+    pv.OFF_SCREEN = True
+    _, snap = read_dump(slice_file)[-1]
+    inside = snap["x"] <= length[0]
+    pts = np.column_stack([snap["x"][inside], snap["y"][inside], np.zeros(int(inside.sum()))])
+    speed = np.sqrt(snap["vx"] ** 2 + snap["vy"] ** 2 + snap["vz"] ** 2)[inside]
+    cloud = pv.PolyData(pts)
+    cloud["speed [m/s]"] = speed
+    width, height = 1600, 600
+    plotter = pv.Plotter(off_screen=True, window_size=(width, height))
+    plotter.set_background("white")
+    plotter.add_mesh(cloud, scalars="speed [m/s]", clim=(0.0, vmax), cmap="turbo", point_size=3,
+                     render_points_as_spheres=False,
+                     scalar_bar_args={"color": "black", "vertical": False, "position_x": 0.3, "position_y": 0.04,
+                                      "height": 0.06, "width": 0.4, "title_font_size": 16, "label_font_size": 14})
+    outline = pv.Box(bounds=(0.0, length[0], 0.0, length[1], 0.0, 0.0))
+    plotter.add_mesh(outline, style="wireframe", color="black")
+    plotter.add_text(title, font_size=11, color="black")
+    plotter.enable_parallel_projection()
+    # the duct fills 88 % of the width, a little above the centre (the colour bar is below)
+    shown_width = length[0] / 0.88
+    plotter.camera.focal_point = (0.5 * length[0], 0.5 * length[1] - 0.06 * shown_width * height / width, 0.0)
+    plotter.camera.position = (0.5 * length[0], plotter.camera.focal_point[1], 1.0)
+    plotter.camera.up = (0.0, 1.0, 0.0)
+    plotter.camera.parallel_scale = 0.5 * shown_width * height / width
+    plotter.screenshot(str(png))
+    plotter.close()
+    return int(inside.sum())

@@ -1,0 +1,514 @@
+"""cases/channel-injection: a liquid or solid jet into a dense gas-solid channel flow (paper section 6).
+
+A 60 x 15 x 9 cm duct; air and dry solids enter the inlet face uniformly, the
+outlet is a pressure boundary, the other faces are walls. At t = 0.5 s a jet
+starts at the centre of the inlet face in the flow direction: droplets of the
+feed particles' radius on a very small solid core (Cases 1-4, their film
+tracked by ``fix bgk/collision``) or dry particles (Case 5). LIGGGHTS carries
+the parcels (no contacts), bgkParcelFoam the gas, two-way.
+
+Runs (one coupled run each, in ``output/<grid>-case<N>``): the five cases of
+Table 1 on a grid of ``GRIDS``: ``coarse`` (the default, minutes each on 2
+cores), ``paper`` (40 x 15 x 9 cells), ``fine`` (75 x 25 x 15, the paper's
+resolution check) and ``smoke`` (``--quick``: a reduced coarse run of Cases 1
+and 5 for CI).
+
+Measured, after the flow is established (snapshots from ``average_from``):
+time-averaged profiles along the jet centreline of the mean liquid velocity,
+u_eq, u_rms, tau_coll and sigma-hat (Eq. 62); the liquid bookkeeping
+(injected = in the domain + left through the outlet); a slice of the particle
+field through the jet axis coloured by speed (pyvista).
+
+Command line (other grids than the default)::
+
+    python -m bgkcfd.cases.channel_injection cases/channel-injection --grid paper --cases 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import shutil
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._channel import (Column, centreline_profiles, decreasing, equilibrium_distance, liquid_balance, machine,
+                        monotone_toward, render_slice)
+from .._coupled import run_coupled
+from .._liggghts import read_thermo
+
+# the scene (cases.md section 1)
+LENGTH = (0.60, 0.15, 0.09)         # duct: x (flow), y (height), z (width) [m]
+RHO_S, RHO_L = 1000.0, 1000.0       # solid and water densities [kg/m^3]
+GAS_SUPERFICIAL = 1.0               # gas volume flux at the inlet [m/s]
+K_S, K_L, R_RATIO, CLOSEPACK = 0.01, 0.1, 4.0, 0.58
+T_JET = 0.5                         # s
+CORE_RADIUS_RATIO = 0.1             # droplet core radius / droplet radius ("a very small solid core")
+OUTLET_MARGIN = 0.10                # DEM box beyond the outlet: parcels there are counted and deleted [m]
+INLET_MARGIN = 0.01                 # DEM box behind the inlet [m]
+WALL_RANGE = 5e-4                   # range of the harmonic side walls [m]
+
+
+@dataclass(frozen=True)
+class Case:
+    """One row of Table 1."""
+
+    number: int
+    injected: str          # "liquid" or "solid"
+    radius: float          # particle (and droplet) radius [m]
+    feed_fraction: float   # theta_p of the feed
+    jet_speed: float       # [m/s]
+    jet_mass_flow: float   # [kg/s]
+    flux_ratio: float      # jet mass flux / bulk solid mass flux
+
+    @property
+    def feed_speed(self) -> float:
+        """Solids (and interstitial gas) speed of the feed: gas superficial 1 m/s over 1 - theta."""
+        return GAS_SUPERFICIAL / (1.0 - self.feed_fraction)
+
+    @property
+    def bulk_mass_flux(self) -> float:
+        """Solid mass flux of the feed [kg/m^2/s]."""
+        return self.feed_fraction * RHO_S * self.feed_speed
+
+    @property
+    def nozzle_area(self) -> float:
+        """Area that carries the jet's mass flow at flux_ratio x the bulk solid mass flux [m^2]."""
+        return self.jet_mass_flow / (self.flux_ratio * self.bulk_mass_flux)
+
+    @property
+    def jet_fraction(self) -> float:
+        """Volume fraction of the jet at the nozzle (its mass flux over density x speed)."""
+        return self.flux_ratio * self.bulk_mass_flux / (RHO_L * self.jet_speed)
+
+
+CASES: dict[int, Case] = {
+    1: Case(1, "liquid", 50e-6, 0.2, 5.0, 0.02, 1.0),
+    2: Case(2, "liquid", 100e-6, 0.2, 5.0, 0.02, 1.0),
+    3: Case(3, "liquid", 50e-6, 0.4, 5.0, 0.04, 1.0),
+    4: Case(4, "liquid", 50e-6, 0.2, 10.0, 0.04, 2.0),
+    5: Case(5, "solid", 50e-6, 0.2, 5.0, 0.02, 1.0),
+}
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Mesh, time steps, parcel weights and schedule of one resolution."""
+
+    name: str
+    cells: tuple[int, int, int]
+    dem_dt: float            # [s]
+    interval: int            # DEM steps per coupling window = per CFD step
+    parcels_per_cell: float  # bulk parcels per cell at the feed fraction (sets N_p of the feed)
+    jet_parcel_rate: float   # jet parcels per second (sets N_p of the jet)
+    end: float               # [s]
+    average_from: float      # [s]
+    chunk_windows: int       # windows per LIGGGHTS run between two outlet deletions
+    dump_every: int          # windows between two centreline snapshots
+    slice_every: int         # windows between two slice snapshots
+    cases: tuple[int, ...] = (1, 2, 3, 4, 5)
+    jet_start: float = T_JET  # [s]
+
+    @property
+    def cfd_dt(self) -> float:
+        return self.dem_dt * self.interval
+
+    @property
+    def smoothing_length(self) -> float:
+        """Radius of the volume-fraction kernel of bgkParcelFoam's divided model [m]: 0.9 x the smallest cell."""
+        return round(0.9 * min(a / n for a, n in zip(LENGTH, self.cells)), 6)
+
+
+GRIDS: dict[str, Grid] = {
+    # 3 x 1.67 x 1.8 cm cells; the jet axis is the centre of a cell column on every grid (odd ny, nz)
+    # end and averaging: the jet, slowed to ~1.3 m/s within 10 cm, reaches the outlet ~0.95 s
+    "coarse": Grid("coarse", (20, 9, 5), 2e-4, 10, 30.0, 1.0e4, 1.2, 1.0, 4, 5, 50),
+    "paper": Grid("paper", (40, 15, 9), 1e-4, 10, 25.0, 2.0e4, 1.2, 1.0, 10, 10, 100),
+    "fine": Grid("fine", (75, 25, 15), 5e-5, 10, 20.0, 4.0e4, 1.2, 1.0, 20, 20, 200),
+    # CI: the coarse grid, the jet from 0.2 s into the channel half filled, Cases 1 and 5
+    "smoke": Grid("smoke", (20, 9, 5), 2e-4, 10, 30.0, 1.0e4, 0.44, 0.34, 4, 5, 40, cases=(1, 5), jet_start=0.2),
+}
+
+
+def parcel_setup(case: Case, grid: Grid) -> dict[str, float]:
+    """Parcel weights, insertion rates, nozzle and jet data of a case on a grid (all SI)."""
+    r = case.radius
+    vp = 4.0 / 3.0 * math.pi * r**3
+    cell_volume = float(np.prod(np.array(LENGTH) / np.array(grid.cells)))
+    n_bulk = case.feed_fraction * cell_volume / vp / grid.parcels_per_cell
+    inlet = (LENGTH[1] - 2 * WALL_RANGE) * (LENGTH[2] - 2 * WALL_RANGE)  # the feed avoids the walls' range
+    rate_bulk = case.bulk_mass_flux * inlet / (RHO_S * vp * n_bulk)
+    if case.injected == "liquid":
+        v_core = CORE_RADIUS_RATIO**3 * vp
+        m_core, m_film = RHO_S * v_core, RHO_L * (vp - v_core)
+    else:
+        m_core, m_film = RHO_S * vp, 0.0
+    m_jet = m_core + m_film
+    n_jet = case.jet_mass_flow / (m_jet * grid.jet_parcel_rate)
+    side = math.sqrt(case.nozzle_area)
+    return {"particle_volume": vp, "parcel_count_bulk": n_bulk, "parcel_rate_bulk": rate_bulk,
+            "parcel_count_jet": n_jet, "parcel_rate_jet": grid.jet_parcel_rate, "jet_core_mass": m_core,
+            "jet_film_mass": m_film, "jet_particle_mass": m_jet, "liquid_per_jet_parcel": n_jet * m_film,
+            "nozzle_side": side, "nozzle_area": case.nozzle_area, "jet_fraction": case.jet_fraction,
+            "jet_template_density": m_core / vp, "feed_speed": case.feed_speed,
+            "bulk_mass_flux": case.bulk_mass_flux, "bulk_mass_flow": case.bulk_mass_flux * inlet}
+
+
+def dem_variables(case: Case, grid: Grid) -> dict[str, float]:
+    """The -var values of dem/in.dem for a case on a grid."""
+    p = parcel_setup(case, grid)
+    if grid.chunk_windows % 2:
+        raise ValueError(f"grid {grid.name}: chunk_windows = {grid.chunk_windows}: expected an even number")
+    lx, ly, lz = LENGTH
+    nx, ny, nz = grid.cells
+    dy, dz = ly / ny, lz / nz
+    yc, zc, h = 0.5 * ly, 0.5 * lz, 0.5 * p["nozzle_side"]
+    window = grid.interval * grid.dem_dt
+    # harmonic side walls: omega dt = 1 for the feed particle's mass (velocity Verlet is stable
+    # below 2); range 0.5 mm: parcels up to omega * range (2.5 m/s at dt = 2e-4 s) are reflected
+    omega = 1.0 / grid.dem_dt
+    wall_k = 0.5 * RHO_S * p["particle_volume"] * omega**2
+    return dict(
+        lx=lx, ly=ly, lz=lz, xlo=-INLET_MARGIN, xhi=lx + OUTLET_MARGIN, blo=-0.001, byhi=ly + 0.001, bzhi=lz + 0.001,
+        dx0=-INLET_MARGIN - 1.0, dx1=lx + OUTLET_MARGIN + 1.0, skin=0.005, sortbin=0.01,
+        r=case.radius, rhos=RHO_S, rhol=RHO_L,
+        npb=p["parcel_count_bulk"], rateb=p["parcel_rate_bulk"], us=case.feed_speed,
+        slabb=case.feed_speed * 2 * window, iy0=WALL_RANGE, iy1=ly - WALL_RANGE, iz0=WALL_RANGE, iz1=lz - WALL_RANGE,
+        npj=p["parcel_count_jet"], ratej=p["parcel_rate_jet"], uj=case.jet_speed, slabj=case.jet_speed * 2 * window,
+        rhojt=p["jet_template_density"], mfilm=p["jet_film_mass"],
+        ny0=yc - h, ny1=yc + h, nz0=zc - h, nz1=zc + h,
+        ks=K_S, kl=K_L, rr=R_RATIO, closepack=CLOSEPACK, wallk=wall_k, wallrc=WALL_RANGE,
+        # insertion at odd exchange steps (see dem/in.dem and README, "Insertion")
+        insevery=2 * grid.interval, insstart=grid.interval, jetstart=round(grid.jet_start / grid.dem_dt) + grid.interval,
+        chunk=grid.chunk_windows * grid.interval, nchunks=round(grid.end / (grid.chunk_windows * window)),
+        dumpevery=grid.dump_every * grid.interval, sliceevery=grid.slice_every * grid.interval,
+        # centreline column with a 3 mm margin (the fix's cell is that of the last exchange)
+        cy0=yc - 0.5 * dy - 0.003, cy1=yc + 0.5 * dy + 0.003, cz0=zc - 0.5 * dz - 0.003, cz1=zc + 0.5 * dz + 0.003,
+        sz0=zc - 0.002, sz1=zc + 0.002,
+    )
+
+
+def write_run(case_dir: Path, run_dir: Path, case: Case, grid: Grid) -> None:
+    """One copy of the templates for a case on a grid: mesh, controlDict, inlet, coupled.toml."""
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    shutil.copytree(case_dir, run_dir, ignore=shutil.ignore_patterns("output", "results", "README.md"))
+    cfd = run_dir / "cfd"
+    (lx, ly, lz), (nx, ny, nz) = LENGTH, grid.cells
+    (cfd / "system" / "blockMeshDict").write_text(
+        "FoamFile { version 2.0; format ascii; class dictionary; object blockMeshDict; }\n"
+        f"vertices ((0 0 0) ({lx} 0 0) ({lx} {ly} 0) (0 {ly} 0) (0 0 {lz}) ({lx} 0 {lz}) ({lx} {ly} {lz}) (0 {ly} {lz}));\n"
+        f"blocks (hex (0 1 2 3 4 5 6 7) ({nx} {ny} {nz}) simpleGrading (1 1 1));\n"
+        "boundary (\n  inlet { type patch; faces ((0 4 7 3)); }\n  outlet { type patch; faces ((1 2 6 5)); }\n"
+        "  walls { type wall; faces ((0 1 5 4) (3 7 6 2) (0 3 2 1) (4 5 6 7)); }\n);\n")
+    (cfd / "system" / "controlDict").write_text(
+        "FoamFile { version 2.0; format ascii; class dictionary; object controlDict; }\n"
+        "application bgkParcelFoam;\nstartFrom startTime;\nstartTime 0;\nstopAt endTime;\n"
+        f"endTime {grid.end};\ndeltaT {grid.cfd_dt!r};\nwriteControl runTime;\nwriteInterval {grid.end};\n"
+        "purgeWrite 0;\nwriteFormat ascii;\nwritePrecision 10;\nwriteCompression off;\ntimeFormat general;\n"
+        "timePrecision 6;\nrunTimeModifiable false;\nadjustTimeStep no;\n")
+    props = cfd / "constant" / "couplingProperties"
+    props.write_text(props.read_text().replace("SMOOTHING_LENGTH", repr(grid.smoothing_length)))
+    u_file = cfd / "0" / "U"
+    u_file.write_text(u_file.read_text().replace("U_INLET", repr(case.feed_speed)))
+    variables = dem_variables(case, grid)
+    toml = (run_dir / "coupled.toml").read_text()
+    toml = toml.replace("[dem]\n", "[dem]\nvariables = { %s }\n" % ", ".join(
+        f"{k} = {v!r}" for k, v in variables.items()))
+    toml = re.sub(r"timestep = .*", f"timestep = {grid.dem_dt!r}", toml)
+    toml = re.sub(r"interval = .*", f"interval = {grid.interval}", toml)
+    (run_dir / "coupled.toml").write_text(toml)
+
+
+def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
+    """Profiles, invariants and derived numbers of a finished run."""
+    setup = parcel_setup(case, grid)
+    column = Column(grid.cells, LENGTH)
+    dem = run_dir / "dem"
+    prof = centreline_profiles(dem, column, dt=grid.dem_dt, t_from=grid.average_from, rho_s=RHO_S, rho_l=RHO_L)
+    velocity = "u_liquid" if case.injected == "liquid" else "u_jet"
+    res: dict[str, Any] = {"case": asdict(case), "grid": {**asdict(grid), "cfd_dt": grid.cfd_dt,
+                                                          "smoothing_length": grid.smoothing_length},
+                           "setup": setup, "profiles": prof, "jet_velocity_profile": velocity}
+    # the cells that held jet parcels in >= 90 % of the snapshots (all of them once the flow is
+    # established; liquid alone is no sign: the collision step spreads 1e-30 kg films ahead of the jet)
+    reached = np.array(prof["u_jet"]["samples"]) >= 0.9 * len(prof["times"])
+    res["jet_reached_cells"] = int(reached.sum())
+
+    def sel(q: str, key: str = "mean") -> list[float | None]:
+        return [v for v, ok in zip(prof[q][key], reached) if ok]
+
+    u, ueq = sel(velocity), sel("u_eq")
+    res["approach_to_u_eq"] = monotone_toward(u, sel(velocity, "sem"), ueq)
+    gap0 = case.jet_speed - case.feed_speed
+    res["equilibrium_distance"] = equilibrium_distance([x for x, ok in zip(prof["x"], reached) if ok], u, ueq,
+                                                       gap0=gap0)
+    res["equilibrium_criterion"] = "first cell centre where u_jet - u_eq < 0.05 (U_jet - u_feed)"
+    if case.injected == "liquid":
+        res["sigma_hat_decrease"] = decreasing(sel("sigma_hat"), sel("sigma_hat", "sem"))
+        res["jet_liquid_fraction_decrease"] = decreasing(sel("jet_liquid_fraction"), sel("jet_liquid_fraction", "sem"))
+        res["liquid_balance"] = liquid_balance(dem / "log.liggghts",
+                                               liquid_per_jet_parcel=setup["liquid_per_jet_parcel"])
+    th = read_thermo(dem / "log.liggghts")
+    last = th[-1]
+    res["jet_mass_flow_measured"] = (float(last["insj[1]"][-1]) * setup["parcel_count_jet"] * setup["jet_particle_mass"]
+                                     / (float(last["Time"][-1]) - grid.jet_start))
+    res["parcels_final"] = int(last["Atoms"][-1])
+    res["jet_parcels_inserted"] = int(last["insj[1]"][-1])
+    res["bulk_parcels_inserted"] = int(last["insb[1]"][-1])
+    res["outside_mesh_max"] = int(max(float(b["cfd[10]"].max()) for b in th if "cfd[10]" in b))
+    res["history"] = {"time": [float(b["Time"][-1]) for b in th], "parcels": [float(b["Atoms"][-1]) for b in th],
+                      "liquid": [float(b["liq"][-1]) for b in th]}
+    return res
+
+
+def run_one(case_dir: Path, res_dir: Path, case: Case, grid: Grid, *, quiet: bool = False,
+            analyse_only: bool = False) -> dict[str, Any]:
+    """Write, run and analyse one case on one grid; render its slice.
+
+    With ``analyse_only`` the run in ``output/`` is analysed again (its wall
+    time is taken from the previous results JSON).
+    """
+    name = f"{grid.name}-case{case.number}"
+    run_dir = case_dir / "output" / name
+    if analyse_only:
+        old = res_dir / f"{name}.json"
+        wall = json.loads(old.read_text())["wall_time"] if old.exists() else float("nan")
+    else:
+        write_run(case_dir, run_dir, case, grid)
+        start = time.monotonic()
+        run_coupled(run_dir, progress=None if quiet else sys.stderr)
+        wall = time.monotonic() - start
+    res = analyse(run_dir, case, grid)
+    res["wall_time"] = wall
+    res["run_dir"] = str(run_dir.relative_to(case_dir))
+    slices = sorted((run_dir / "dem").glob("slice.*.txt"), key=lambda p: int(p.name.split(".")[1]))
+    png = res_dir / f"slice-{name}.png"
+    res["slice_picture"] = png.name
+    res["slice_time"] = int(slices[-1].name.split(".")[1]) * grid.dem_dt
+    res["slice_parcels"] = render_slice(
+        slices[-1], png, length=LENGTH, vmax=case.jet_speed,
+        title=f"Case {case.number} ({case.injected} jet), {grid.name} grid {grid.cells}, "
+              f"t = {res['slice_time']:.2f} s, slice |z - 4.5 cm| < 2 mm")
+    return res
+
+
+def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: list[int] | None = None,
+        quiet: bool = False, command: str | None = None, analyse_only: bool = False) -> dict[str, Any]:
+    """Run the cases on a grid; write results JSON per run, the merged results.json and the plots.
+
+    Parameters
+    ----------
+    case_dir
+        The case folder (templates; runs go to ``output/``).
+    quick
+        The smoke-sized runs (grid ``smoke``); results in ``results/quick``.
+    grid
+        ``coarse`` (default), ``paper`` or ``fine``; ignored with ``quick``.
+    cases
+        Table 1 case numbers (default: the grid's).
+    command
+        The command recorded in the JSON (default: the ``bgkcfd run-case`` line).
+    analyse_only
+        Analyse the runs already in ``output/`` again (no new runs).
+    """
+    g = GRIDS["smoke" if quick else (grid or "coarse")]
+    res_dir = case_dir / "results" / ("quick" if quick else "")
+    res_dir.mkdir(parents=True, exist_ok=True)
+    (case_dir / "output").mkdir(exist_ok=True)
+    cmd = command or f"bgkcfd run-case cases/{case_dir.name}" + (" --quick" if quick else "")
+    merged_path = res_dir / "results.json"
+    merged: dict[str, Any] = json.loads(merged_path.read_text()) if merged_path.exists() else {}
+    merged.setdefault("runs", {})
+    merged.update({"case": "channel-injection", "quick": quick, **machine()})
+    for n in cases or list(g.cases):
+        c = CASES[n]
+        res = run_one(case_dir, res_dir, c, g, quiet=quiet, analyse_only=analyse_only)
+        if analyse_only and (res_dir / f"{g.name}-case{n}.json").exists():
+            cmd_run = json.loads((res_dir / f"{g.name}-case{n}.json").read_text()).get("command", cmd)
+            res.update(command=cmd_run, analysed_by=cmd, **machine())
+        else:
+            res.update(command=cmd, **machine())
+        name = f"{g.name}-case{n}"
+        (res_dir / f"{name}.json").write_text(json.dumps(res, indent=1))
+        merged["runs"][name] = res
+        merged["variants"] = {name: summary(r) for name, r in merged["runs"].items()}
+        merged_path.write_text(json.dumps(merged, indent=1))
+        plot_all(merged, res_dir)
+    return merged
+
+
+def summary(res: dict[str, Any]) -> dict[str, float]:
+    """The few numbers printed by ``bgkcfd run-case`` (keys ending in _error, _rate ...)."""
+    out = {"approach_violations_error": float(res["approach_to_u_eq"]["violations"]),
+           "u_eq_fix_error": res["profiles"]["u_eq_fix_max_error"]}
+    if "liquid_balance" in res:
+        out["liquid_balance_relative_error"] = res["liquid_balance"]["max_relative_error"]
+        out["sigma_hat_violations_error"] = float(res["sigma_hat_decrease"]["violations"])
+    return out
+
+
+def plot_all(merged: dict[str, Any], res_dir: Path) -> None:
+    """Per grid: velocity (Figs. 3, 5, 7), tau_coll (4, 6), sigma_hat (8), jet_liquid, history; grids-case<N>, slices."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = merged["runs"]
+    by_grid: dict[str, list[str]] = {}
+    for name in runs:
+        by_grid.setdefault(name.split("-case")[0], []).append(name)
+    for gname, names in by_grid.items():
+        names.sort(key=lambda s: int(s.split("case")[1]))
+        _plot_velocity(plt, runs, names, res_dir / f"velocity-{gname}.png")
+        _plot_family(plt, runs, names, "tau_coll", "tau_coll [s]", res_dir / f"tau_coll-{gname}.png", log=True)
+        liquid = [n for n in names if runs[n]["case"]["injected"] == "liquid"]
+        if liquid:
+            _plot_family(plt, runs, liquid, "sigma_hat", "sigma-hat (Eq. 62)", res_dir / f"sigma_hat-{gname}.png",
+                         log=True)
+            _plot_family(plt, runs, liquid, "jet_liquid_fraction", "share of the liquid still on droplets",
+                         res_dir / f"jet_liquid-{gname}.png", log=False)
+        _plot_history(plt, runs, names, res_dir / f"history-{gname}.png")
+    # resolution: the same case on every grid that ran it
+    for n in sorted({r["case"]["number"] for r in runs.values()}):
+        names = [name for name in runs if runs[name]["case"]["number"] == n]
+        if len(names) > 1:
+            _plot_grids(plt, runs, names, res_dir / f"grids-case{n}.png")
+    _plot_slices(plt, runs, res_dir)
+
+
+def _label(r: dict[str, Any]) -> str:
+    c = r["case"]
+    return (f"Case {c['number']}: {c['injected']}, r = {c['radius'] * 1e6:.0f} um, feed {c['feed_fraction']}, "
+            f"U_jet {c['jet_speed']:g} m/s")
+
+
+def _arr(values: list[float | None], run: dict[str, Any] | None = None) -> np.ndarray:
+    """Profile as an array; with ``run``, NaN in the cells the jet did not reach (< 90 % of the snapshots)."""
+    a = np.array([np.nan if v is None else v for v in values], dtype=float)
+    if run is not None:
+        p = run["profiles"]
+        a[np.array(p["u_jet"]["samples"]) < 0.9 * len(p["times"])] = np.nan
+    return a
+
+
+def _plot_velocity(plt: Any, runs: dict[str, Any], names: list[str], path: Path) -> None:
+    fig, axes = plt.subplots(1, len(names), figsize=(4.0 * len(names), 3.8), squeeze=False, sharey=True)
+    for ax, name in zip(axes[0], names):
+        r = runs[name]
+        p, x = r["profiles"], np.array(r["profiles"]["x"]) * 100
+        vel = r["jet_velocity_profile"]
+        lab = "mean liquid velocity" if vel == "u_liquid" else "mean jet-particle velocity"
+        ax.errorbar(x, _arr(p[vel]["mean"], r), yerr=_arr(p[vel]["sem"]), fmt="o-", ms=3, capsize=2, label=lab)
+        ax.plot(x, _arr(p["u_eq"]["mean"], r), "s-", ms=3, label="u_eq (x)")
+        ax.plot(x, _arr(p["u_rms"]["mean"], r), "^-", ms=3, label="u_rms")
+        xe = r.get("equilibrium_distance")
+        if xe is not None:
+            ax.axvline(xe * 100, color="grey", ls=":", lw=1)
+        ax.set(xlabel="distance from inlet [cm]", title=_label(r).replace(", r", "\nr"), xlim=(0, LENGTH[0] * 100))
+        ax.title.set_fontsize(8)
+        ax.grid(True, alpha=0.3)
+    axes[0][0].set_ylabel("velocity on the jet centreline [m/s]")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_family(plt: Any, runs: dict[str, Any], names: list[str], q: str, ylabel: str, path: Path, *,
+                 log: bool) -> None:
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for name in names:
+        r = runs[name]
+        x = np.array(r["profiles"]["x"]) * 100
+        ax.errorbar(x, _arr(r["profiles"][q]["mean"], r), yerr=_arr(r["profiles"][q]["sem"]), fmt="o-", ms=3,
+                    capsize=2, label=_label(r))
+    if log:
+        ax.set_yscale("log")
+    ax.set(xlabel="distance from inlet [cm]", ylabel=ylabel, xlim=(0, LENGTH[0] * 100), title=f"{q} on the jet centreline ({names[0].split('-case')[0]} grid)")
+    ax.grid(True, alpha=0.3, which="both")
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_history(plt: Any, runs: dict[str, Any], names: list[str], path: Path) -> None:
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.6))
+    for name in names:
+        h = runs[name]["history"]
+        a1.plot(h["time"], h["parcels"], label=f"Case {runs[name]['case']['number']}")
+        a2.plot(h["time"], np.array(h["liquid"]) * 1e3, label=f"Case {runs[name]['case']['number']}")
+    for ax in (a1, a2):
+        ax.axvline(runs[names[0]]["grid"]["jet_start"], color="grey", ls=":")
+        ax.axvline(runs[names[0]]["grid"]["average_from"], color="grey", ls="--")
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("t [s]")
+    a1.set_ylabel("parcels in the DEM box")
+    a2.set_ylabel("liquid in the DEM box [g]")
+    a1.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_grids(plt: Any, runs: dict[str, Any], names: list[str], path: Path) -> None:
+    qs = [(runs[names[0]]["jet_velocity_profile"], "jet velocity [m/s]", False), ("u_eq", "u_eq [m/s]", False),
+          ("u_rms", "u_rms [m/s]", False), ("tau_coll", "tau_coll [s]", True), ("sigma_hat", "sigma-hat", True)]
+    if runs[names[0]]["case"]["injected"] != "liquid":
+        qs = qs[:4]
+    fig, axes = plt.subplots(1, len(qs), figsize=(3.6 * len(qs), 3.5))
+    for ax, (q, lab, log) in zip(axes, qs):
+        for name in names:
+            r = runs[name]
+            ax.plot(np.array(r["profiles"]["x"]) * 100, _arr(r["profiles"][q]["mean"], r), "o-", ms=3,
+                    label=f"{name.split('-case')[0]} {tuple(r['grid']['cells'])}")
+        if log:
+            ax.set_yscale("log")
+        ax.set(xlabel="distance from inlet [cm]", ylabel=lab, xlim=(0, LENGTH[0] * 100))
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(_label(runs[names[0]]), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_slices(plt: Any, runs: dict[str, Any], res_dir: Path) -> None:
+    """All slice pictures of the runs, stacked (Fig. 2: the same case on several grids side by side)."""
+    pics = [(name, res_dir / r["slice_picture"]) for name, r in runs.items() if (res_dir / r["slice_picture"]).exists()]
+    if not pics:
+        return
+    fig, axes = plt.subplots(len(pics), 1, figsize=(12, 3.9 * len(pics)), squeeze=False)
+    for ax, (name, png) in zip(axes[:, 0], pics):
+        ax.imshow(plt.imread(png))
+        ax.set_axis_off()
+    fig.tight_layout()
+    fig.savefig(res_dir / "slices.png", dpi=90)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("case_dir", type=Path)
+    parser.add_argument("--grid", choices=["coarse", "paper", "fine"], default="coarse")
+    parser.add_argument("--cases", type=int, nargs="+", choices=sorted(CASES))
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--analyse-only", action="store_true", help="analyse the runs in output/ again")
+    args = parser.parse_args(argv)
+    command = "python -m bgkcfd.cases.channel_injection " + " ".join(argv if argv is not None else sys.argv[1:])
+    run(args.case_dir.resolve(), quick=args.quick, grid=args.grid, cases=args.cases, command=command,
+        analyse_only=args.analyse_only)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
