@@ -70,7 +70,8 @@ inline double efficiency_sum(double k_solid, double k_liquid, double phi)
 
 // Cube root of x > 0 by Halley's iteration from a nearby guess (the parcel's
 // old radius): cubic convergence takes 1-3 iterations where libm's cbrt costs
-// several times more. Falls back to std::cbrt for a poor or invalid guess.
+// several times more; a guess within 1e-6 needs one. Falls back to std::cbrt
+// for a poor or invalid guess.
 inline double cbrt_near(double x, double guess)
 {
   if (guess > 0.0) {
@@ -78,7 +79,9 @@ inline double cbrt_near(double x, double guess)
     for (int it = 0; it < 4; it++) {
       const double y3 = y * y * y;
       const double next = y * (y3 + 2.0 * x) / (2.0 * y3 + x);
-      if (std::fabs(next - y) <= 1e-15 * next) return next;
+      // A step turns a relative error e of y into (2/3) e^3: from |e| < 1e-6
+      // (|y^3 - x| < 3e-6 x) one step reaches round-off, with no second step to confirm.
+      if (std::fabs(y3 - x) < 3e-6 * x || std::fabs(next - y) <= 1e-15 * next) return next;
       y = next;
     }
   }

@@ -50,6 +50,13 @@ int RegularCellGrid::outside(int i, int d) const
   return std::min(std::max(i, 0), n_[d] - 1);
 }
 
+int RegularCellGrid::outside_floor(double f, int d) const
+{
+  int i = static_cast<int>(f);
+  i -= (f < i);  // floor for negative f
+  return (i < 0 || i >= n_[d]) ? outside(i, d) : i;
+}
+
 void RegularCellGrid::indices(CellId id, int ijk[3]) const
 {
   ijk[0] = static_cast<int>(id % n_[0]);

@@ -52,10 +52,13 @@ class RegularCellGrid {
   double cell_volume() const { return h_[0] * h_[1] * h_[2]; }
   double origin(int d) const { return lo_[d]; }
   double spacing(int d) const { return h_[d]; }
+  double inv_spacing(int d) const { return inv_h_[d]; }
+
+  int outside(int i, int d) const;  // wrap or clamp an index outside [0, n)
+  // as locate() for f = (x - lo) / h, out of line: for parcels outside the box
+  [[gnu::cold]] int outside_floor(double f, int d) const;
 
  private:
-  int outside(int i, int d) const;  // wrap or clamp an index outside [0, n)
-
   int n_[3];
   double lo_[3] = {0, 0, 0}, h_[3] = {1, 1, 1}, inv_h_[3] = {1, 1, 1};
   bool periodic_[3] = {false, false, false};
@@ -85,8 +88,55 @@ class CellWindow {
     }
   }
   long nslots() const { return long(size[0]) * size[1] * size[2]; }
+  // cell indices of a slot (the inverse of slot())
+  void indices(int slot, int ijk[3]) const
+  {
+    ijk[0] = lo[0] + slot % size[0];
+    slot /= size[0];
+    ijk[1] = lo[1] + slot % size[1];
+    ijk[2] = lo[2] + slot / size[1];
+  }
 
   int lo[3] = {0, 0, 0}, hi[3] = {-1, -1, -1}, size[3] = {0, 0, 0};
+};
+
+// Window slot of a position: RegularCellGrid::locate, CellWindow::contains
+// and CellWindow::slot in one step. It copies the parameters of both, so a
+// per-parcel loop holding it as a local keeps them in registers (members
+// reached through a pointer are reloaded after every store into the
+// per-cell sums, which the compiler cannot prove unrelated).
+class SlotLocator {
+ public:
+  SlotLocator(const RegularCellGrid &grid, const CellWindow &window) : grid_(&grid)
+  {
+    for (int d = 0; d < 3; d++) {
+      lo_[d] = grid.origin(d);
+      inv_h_[d] = grid.inv_spacing(d);
+      n_[d] = grid.n(d);
+      window_lo_[d] = window.lo[d];
+      window_size_[d] = window.size[d];
+    }
+  }
+
+  // Slot of the cell containing x, or -1 if that cell is outside the window.
+  int slot(const double *x) const
+  {
+    int slot = 0;
+    for (int d = 2; d >= 0; d--) {
+      const double f = (x[d] - lo_[d]) * inv_h_[d];
+      int i = static_cast<int>(f);  // floor(f) for f >= 0, the common case
+      if (!(f >= 0.0) || i >= n_[d]) i = grid_->outside_floor(f, d);
+      const int w = i - window_lo_[d];
+      if (unsigned(w) >= unsigned(window_size_[d])) return -1;
+      slot = slot * window_size_[d] + w;
+    }
+    return slot;
+  }
+
+ private:
+  const RegularCellGrid *grid_;
+  double lo_[3], inv_h_[3];
+  int n_[3], window_lo_[3], window_size_[3];
 };
 
 }  // namespace BGK

@@ -41,9 +41,9 @@ constexpr int kRestartValues = 7;
 enum : int {
   S_COUNT,      // computational parcels
   S_NM,         // sum N M_p                     (M_tot)
-  S_NMU,        // sum N M_p u (3)              (Eq. 4)
+  S_NMU,        // sum N M_p u (3)              (Eq. 4), from the sums about u_0 (F_*)
   S_NV = 5,     // sum N V_p                     (Eq. 15)
-  S_NVS,        // sum N M_s / rho_s             (Eq. 18)
+  S_NVS,        // sum N M_s / rho_s             (Eq. 18), from S_NMS or (dry) S_NM
   S_NR2,        // sum N r^2                     (Eq. 19)
   S_NR3,        // sum N r^3
   S_DRY_END,    // end of the part every scene needs
@@ -51,13 +51,30 @@ enum : int {
   S_NMF_ALL,    // sum N M_f over all parcels (Eq. 62 denominator)
   S_FILM        // sum N M_f,i over film-exchanging parcels, then the thermal pair
 };
-enum : int { F_NMDU2, F_SPREAD, F_N };  // per-slot fluctuation sums
-// per-slot cell state (tau values as written to outputs: -1 = infinite)
+// per-slot fluctuation sums: F_NMDU2 and F_SPREAD are cell totals; the rest
+// are this rank's parcels about a reference velocity u_0 (its first parcel in
+// the cell), from which F_NMDU2 follows without a second pass over the parcels
 enum : int {
-  Q_UEQ, Q_BN = 3, Q_BT, Q_FILM, Q_TEQ, Q_TAU, Q_TAUU, Q_TAUT, Q_URMS, Q_THP, Q_THS, Q_THCP, Q_SKIP, Q_CELL, Q_PHI
+  F_NMDU2,      // sum N M_p |u - u_eq|^2        (Eq. 14)
+  F_SPREAD,     // sum N (M_f - phi M_s)^2       (Eq. 62, diagnostics only)
+  F_TOTALS,     // end of the part completed across ranks
+  F_U0 = F_TOTALS,  // u_0 (3)
+  F_NMD = F_U0 + 3, // sum N M_p (u - u_0) (3)
+  F_NMD2 = F_NMD + 3, // sum N M_p |u - u_0|^2
+  F_NM,         // sum N M_p (set by local_sums)
+  F_N
 };
+// per-slot cell state (tau values as written to outputs: -1 = infinite);
+// it starts with the per-atom output row (cell id, tau_coll, u_eq), copied as one block
+enum : int {
+  Q_CELL, Q_TAU, Q_UEQ, Q_BN = 5, Q_BT, Q_FILM, Q_TEQ, Q_TAUU, Q_TAUT, Q_URMS, Q_THP, Q_THS, Q_THCP, Q_SKIP, Q_PHI
+};
+static_assert(Q_CELL == 0 && Q_TAU == 1 && Q_UEQ == 2, "the per-atom output row leads the cell state");
 
 constexpr double kNewParcel = -2.0;  // cell_info[i][0] of a parcel inserted during a run
+
+// min(x, 1) as std::fmin(1.0, x) (NaN gives 1), which compilers call out of line
+inline double at_most_one(double x) { return x < 1.0 ? x : 1.0; }
 
 // tau as written to outputs: -1 stands for "no collisions" (tau = inf)
 double tau_out(double tau) { return std::isinf(tau) ? -1.0 : tau; }
@@ -415,6 +432,7 @@ void FixBGKCollision::setup(int)
   if (!(update->dt > 0.0)) fail("the time step must be > 0");
   check_parcel_data();
   diag_step = -1;
+  new_parcels = 0;  // check_parcel_data made every present parcel explicit
   exchange_seconds = 0.0;  // per run
 }
 
@@ -456,22 +474,24 @@ void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_fil
     grid.update(domain, comm);
     bin_and_accumulate();
   }
+  local_sums();
   const double t_exchange = MPI_Wtime();
   if (comm->nprocs > 1) {
     exchange->plan(active, slot_cell, slot_owner, [this](BGK::CellId id) {
       if (coupled()) return coupled_slot(id);
       int ijk[3];
       grid.indices(id, ijk);
-      return activate(window.slot(ijk), ijk);
+      return activate(window.slot(ijk));
     });
     exchange->complete(sums.data(), nsums, nsums);
   }
   double exchange_wall = MPI_Wtime() - t_exchange;
   cell_equilibria();
-  accumulate_fluctuations(pass == Pass::Measure);
+  velocity_fluctuations();
+  if (pass == Pass::Measure && nspecies > 0) film_spread();
   if (comm->nprocs > 1) {
     const double t0 = MPI_Wtime();
-    exchange->complete(fluct.data(), F_N, F_N);
+    exchange->complete(fluct.data(), F_N, F_TOTALS);
     exchange_wall += MPI_Wtime() - t0;
   }
   cell_weights(dt);
@@ -552,9 +572,11 @@ void FixBGKCollision::reallocate_window(const int lo[3], const int hi[3])
 }
 
 // Marks a slot as holding parcels this pass (idempotent).
-int FixBGKCollision::activate(int slot, const int ijk[3])
+int FixBGKCollision::activate(int slot)
 {
   if (slot_cell[slot] < 0) {
+    int ijk[3];
+    window.indices(slot, ijk);
     slot_cell[slot] = grid.id(ijk);
     slot_owner[slot] = grid.owner(ijk);
     active.push_back(slot);
@@ -637,8 +659,12 @@ template <int NS, bool THERMAL, bool COUPLED> bool FixBGKCollision::accumulate_t
   const double *cp = film_cp.data();
   const int stride = nsums, film0 = s_film, cap0 = s_cap;
   double *sum = sums.data();
+  double *fl = fluct.data();
   int *slots = atom_slot.data();
   double *masses = atom_mass.data();
+  const BGK::SlotLocator locator(grid, window);
+  // only parcels inserted since the last pass can need adopting
+  const bool adopting = new_parcels > 0;
 
   for (int i = 0; i < nlocal; i++) {
     if (!(mask[i] & bit)) {
@@ -654,27 +680,28 @@ template <int NS, bool THERMAL, bool COUPLED> bool FixBGKCollision::accumulate_t
       }
       slot = coupled_slot(BGK::CellId(id));
       sum = sums.data();  // coupled_slot may have grown the arrays
+      fl = fluct.data();
       sum[size_t(slot) * stride + s_volume] += cfd[i][FixCfdCoupling::CELL_VOLUME];
     } else {
-      int ijk[3];
-      grid.locate(x[i], ijk);
-      if (!window.contains(ijk)) return false;
-      slot = window.slot(ijk);
-      if (slot_cell[slot] < 0) activate(slot, ijk);
+      slot = locator.slot(x[i]);
+      if (slot < 0) return false;
+      if (slot_cell[slot] < 0) activate(slot);
     }
     slots[i] = slot;
     double *s = sum + size_t(slot) * stride;
-    if (cell_info[i][0] == kNewParcel) adopt_new_parcel(i);
+    if (adopting && cell_info[i][0] == kNewParcel) adopt_new_parcel(i);
     const double n = count[i], ms = solid[i];
     double mass = ms, volume = ms * inv_rho_s;
     if (NS != 0) {
       const double *f = NS == 1 ? film_scalar + i : film_rows[i];
+      // mass summed in the order of sync_parcel's callers, so that an
+      // unchanged parcel is recognised by rmass == mass below
       double film_mass = 0.0;
       for (int k = 0; k < ns; k++) {
         film_mass += f[k];
+        mass += f[k];
         volume += f[k] * inv_rho_f[k];
       }
-      mass += film_mass;
       s[S_NMF_ALL] += n * film_mass;
       if (ms > 0.0) {  // parcels without a core keep their film (README)
         s[S_NMS] += n * ms;
@@ -693,16 +720,22 @@ template <int NS, bool THERMAL, bool COUPLED> bool FixBGKCollision::accumulate_t
     if (rmass[i] != mass) sync_parcel(i, mass, volume);
     masses[i] = mass;
     const double r = radius[i], nm = n * mass, nr2 = n * r * r;
+    const double *vi = v[i];
+    double *f = fl + size_t(slot) * F_N;
+    if (s[S_COUNT] == 0.0)
+      for (int d = 0; d < 3; d++) f[F_U0 + d] = vi[d];
+    const double dx = vi[0] - f[F_U0], dy = vi[1] - f[F_U0 + 1], dz = vi[2] - f[F_U0 + 2];
+    f[F_NMD] += nm * dx;
+    f[F_NMD + 1] += nm * dy;
+    f[F_NMD + 2] += nm * dz;
+    f[F_NMD2] += nm * (dx * dx + dy * dy + dz * dz);
     s[S_COUNT] += 1.0;
     s[S_NM] += nm;
-    s[S_NMU] += nm * v[i][0];
-    s[S_NMU + 1] += nm * v[i][1];
-    s[S_NMU + 2] += nm * v[i][2];
-    s[S_NV] += n * volume;
-    s[S_NVS] += n * ms * inv_rho_s;
+    if (NS != 0) s[S_NV] += n * volume;  // dry: from S_NM in local_sums
     s[S_NR2] += nr2;
     s[S_NR3] += nr2 * r;
   }
+  new_parcels = 0;
   return true;
 }
 
@@ -720,32 +753,63 @@ void FixBGKCollision::cell_equilibria()
   }
 }
 
-// sum N M |u - u_eq|^2 (Eq. 14) and, for diagnostics, the film spread of Eq. 62.
-void FixBGKCollision::accumulate_fluctuations(bool with_spread)
+// Totals of this rank's parcels that follow from others, per cell rather
+// than per parcel: momentum (Eq. 4) from the sums about u_0,
+// sum N M u = S_1 + M u_0; solid volume from solid mass (all solids have
+// density rho_s; S_NMS leaves out only parcels without a core); and, for dry
+// parcels (M_p = M_s), the parcel volume. The mass is kept for
+// velocity_fluctuations (the exchange replaces S_NM by the cell total).
+void FixBGKCollision::local_sums()
+{
+  const double inv_rho_s = 1.0 / solid_density;
+  for (int slot : active) {
+    double *s = &sums[size_t(slot) * nsums];
+    double *f = &fluct[size_t(slot) * F_N];
+    for (int d = 0; d < 3; d++) s[S_NMU + d] = f[F_NMD + d] + s[S_NM] * f[F_U0 + d];
+    s[S_NVS] = (nspecies > 0 ? s[S_NMS] : s[S_NM]) * inv_rho_s;
+    if (nspecies == 0) s[S_NV] = s[S_NVS];
+    f[F_NM] = s[S_NM];
+  }
+}
+
+// sum N M |u - u_eq|^2 (Eq. 14) of this rank's parcels, from their sums about
+// u_0: with e = u_0 - u_eq, sum N M |(u - u_0) + e|^2 = S_2 + 2 e.S_1 + M |e|^2.
+// u_0 is the velocity of one of the cell's parcels, so the terms are of the
+// size of the spread, not of |u|^2 (no cancellation when the cell moves fast).
+void FixBGKCollision::velocity_fluctuations()
+{
+  for (int slot : active) {
+    const double *q = &state[size_t(slot) * nstate];
+    double *f = &fluct[size_t(slot) * F_N];
+    double cross = 0.0, e2 = 0.0;
+    for (int d = 0; d < 3; d++) {
+      const double e = f[F_U0 + d] - q[Q_UEQ + d];
+      cross += e * f[F_NMD + d];
+      e2 += e * e;
+    }
+    f[F_NMDU2] = std::fmax(0.0, f[F_NMD2] + 2.0 * cross + f[F_NM] * e2);  // >= 0 also after round-off
+  }
+}
+
+// Film spread of Eq. 62 for the diagnostics: a second pass, as it needs phi_i.
+void FixBGKCollision::film_spread()
 {
   const int nlocal = atom->nlocal;
-  double **v = atom->v;
   const double *count = fix_count->vector_atom;
   const double *solid = fix_solid->vector_atom;
   const BGK::FilmView film = film_view();
-  const bool spread = with_spread && nspecies > 0;
 
   for (int i = 0; i < nlocal; i++) {
     const int slot = atom_slot[i];
     if (slot < 0) continue;
     const double *q = &state[size_t(slot) * nstate];
-    double *f = &fluct[size_t(slot) * F_N];
-    const double dx = v[i][0] - q[Q_UEQ], dy = v[i][1] - q[Q_UEQ + 1], dz = v[i][2] - q[Q_UEQ + 2];
-    f[F_NMDU2] += count[i] * atom_mass[i] * (dx * dx + dy * dy + dz * dz);
-    if (spread) {
-      double film_mass = 0.0, phi = 0.0;
-      for (int k = 0; k < nspecies; k++) {
-        film_mass += film[i][k];
-        phi += q[q_phi + k];
-      }
-      const double dev = film_mass - phi * solid[i];
-      f[F_SPREAD] += count[i] * dev * dev;
+    double film_mass = 0.0, phi = 0.0;
+    for (int k = 0; k < nspecies; k++) {
+      film_mass += film[i][k];
+      phi += q[q_phi + k];
     }
+    const double dev = film_mass - phi * solid[i];
+    fluct[size_t(slot) * F_N + F_SPREAD] += count[i] * dev * dev;
   }
 }
 
@@ -837,11 +901,7 @@ template <int NS, bool THERMAL> void FixBGKCollision::relax_parcels_for()
       continue;
     }
     const double *q = cell_state + size_t(slot) * stride;
-    info[0] = q[Q_CELL];
-    info[1] = q[Q_TAU];
-    info[2] = q[Q_UEQ];
-    info[3] = q[Q_UEQ + 1];
-    info[4] = q[Q_UEQ + 2];
+    for (int c = 0; c < kCellInfoCols; c++) info[c] = q[c];  // Q_CELL, Q_TAU, Q_UEQ
     if (q[Q_SKIP] > 0.0) continue;
 
     double a = q[Q_BN];  // Eq. 59-60
@@ -849,9 +909,11 @@ template <int NS, bool THERMAL> void FixBGKCollision::relax_parcels_for()
       const double beta_t = q[Q_BT], old_mass = masses[i], ms = solid[i];
       double *f = NS == 1 ? film_scalar + i : film_rows[i];
       double mass = ms, volume = ms * inv_rho_s, cap_old = 0.0, cap_new = 0.0;
+      bool film_changed = false;
       for (int k = 0; k < ns; k++) {
         const double m_old = f[k];
         const double m_new = m_old + beta_t * (q[phi0 + k] * ms - m_old);  // Eq. 55
+        film_changed |= (m_new != m_old);
         f[k] = m_new;
         mass += m_new;
         volume += m_new * inv_rho_f[k];
@@ -860,15 +922,23 @@ template <int NS, bool THERMAL> void FixBGKCollision::relax_parcels_for()
           cap_new += cp[k] * m_new;
         }
       }
-      a = std::fmin(1.0, a * old_mass / mass);  // Eq. 56 / 60
-      if (THERMAL && cap_new > 0.0) {          // Eq. 57 with h_i = c_i T
-        const double w = std::fmin(1.0, (1.0 - beta_t) * cap_old / cap_new);
+      // A film already at its equilibrium share keeps its masses: then M_p,
+      // rmass and radius stay and a needs no mass ratio, which saves a
+      // division and a cube root per parcel (T_f still relaxes below).
+      if (film_changed) {
+        a = at_most_one(a * old_mass / mass);  // Eq. 56 / 60
+        sync_parcel(i, mass, volume);
+      }
+      if (THERMAL && cap_new > 0.0) {  // Eq. 57 with h_i = c_i T
+        const double w = at_most_one((1.0 - beta_t) * cap_old / cap_new);
         temp[i] = q[Q_TEQ] + w * (temp[i] - q[Q_TEQ]);
       }
-      sync_parcel(i, mass, volume);
     }
+    const double ux = q[Q_UEQ], uy = q[Q_UEQ + 1], uz = q[Q_UEQ + 2];  // loaded before the stores to v
     double *vi = v[i];
-    for (int d = 0; d < 3; d++) vi[d] = q[Q_UEQ + d] + a * (vi[d] - q[Q_UEQ + d]);
+    vi[0] = ux + a * (vi[0] - ux);
+    vi[1] = uy + a * (vi[1] - uy);
+    vi[2] = uz + a * (vi[2] - uz);
   }
 }
 
@@ -1075,6 +1145,7 @@ void FixBGKCollision::grow_arrays(int nmax)
 void FixBGKCollision::set_arrays(int i)
 {
   cell_info[i][0] = kNewParcel;
+  new_parcels++;
   cell_info[i][1] = -1.0;
   cell_info[i][2] = cell_info[i][3] = cell_info[i][4] = 0.0;
 }
@@ -1093,6 +1164,7 @@ int FixBGKCollision::pack_exchange(int i, double *buf)
 int FixBGKCollision::unpack_exchange(int nlocal, double *buf)
 {
   for (int c = 0; c < kCellInfoCols; c++) cell_info[nlocal][c] = buf[c];
+  if (buf[0] == kNewParcel) new_parcels++;  // inserted on another rank, not yet adopted
   return kCellInfoCols;
 }
 

@@ -86,6 +86,7 @@ class FixBGKCollision : public Fix {
   double **cell_info;
   int nmax_old = 0;                   // rows of cell_info
   static constexpr int kCellInfoCols = 5;
+  int new_parcels = 0;                // parcels marked by set_arrays/unpack_exchange since the last pass
 
   // ---- work data of one pass, sized once and reused
   std::unique_ptr<BGK::CellExchange> exchange;
@@ -93,7 +94,7 @@ class FixBGKCollision : public Fix {
   std::vector<int> atom_slot;         // window slot per local atom
   std::vector<double> atom_mass;      // M_p per local atom
   std::vector<double> sums;           // per slot: totals of Eqs. 4-19 (layout S_*)
-  std::vector<double> fluct;          // per slot: sum N M |u-u_eq|^2 and film spread
+  std::vector<double> fluct;          // per slot: sum N M |u-u_eq|^2, film spread (layout F_*)
   std::vector<double> state;          // per slot: equilibrium and weights (layout Q_*)
   std::vector<int> active;            // slots with parcels this pass
   std::vector<BGK::CellId> slot_cell; // global cell id of each active slot
@@ -117,14 +118,16 @@ class FixBGKCollision : public Fix {
   void run_pass(Pass pass, double dt, const std::string *cell_file = nullptr);
   void bin_and_accumulate();
   void reallocate_window(const int lo[3], const int hi[3]);
-  int activate(int slot, const int ijk[3]);
+  int activate(int slot);
   bool accumulate_totals();
   template <int NS, bool THERMAL, bool COUPLED> bool accumulate_totals_for();
   void accumulate_coupled();
   int coupled_slot(BGK::CellId id);
   bool coupled() const { return !coupled_fix_id.empty(); }
   void cell_equilibria();
-  void accumulate_fluctuations(bool with_spread);
+  void local_sums();
+  void velocity_fluctuations();
+  void film_spread();
   void cell_weights(double dt);
   void relax_parcels();
   template <int NS, bool THERMAL> void relax_parcels_for();
