@@ -1,0 +1,41 @@
+"""validation/benchmarks/coupling_interval.py on one parcel: the error of v(t) grows with the coupling window.
+
+Real LIGGGHTS + bgkParcelFoam runs (one 150 um parcel, Re ~ 10, Wen-Yu,
+0.6 s of fall, CFD dt = window). Within a window the parcel keeps the Ksl of
+the last exchange, so a window of ~2 tau_p holds the Ksl of a much slower
+parcel for a large part of the transient; the check fails if the window did
+not matter or if a short window were not close to the reference.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.openfoam
+
+_SCRIPT = Path(__file__).resolve().parents[1] / "validation" / "benchmarks" / "coupling_interval.py"
+_spec = importlib.util.spec_from_file_location("coupling_interval", _SCRIPT)
+assert _spec is not None and _spec.loader is not None
+ci = importlib.util.module_from_spec(_spec)
+sys.modules["coupling_interval"] = ci
+_spec.loader.exec_module(ci)
+
+
+def test_velocity_error_grows_with_the_window(tmp_path: Path) -> None:
+    tau = ci.tau_p()
+    assert 0.09 < tau < 0.11  # m / Ksl of the drag law at terminal slip, 150 um in air
+    runs = {w: ci.run_one(tmp_path / f"w{w:g}", "parcel", w, w, seed=1) for w in (2e-3, 2e-2, 0.2)}
+    ref = runs[2e-3]
+    # the reference reaches the drag law's terminal velocity
+    assert abs(-ref["vz"][-1] / ci.settling.terminal_slip("WenYu", 1.0, 150e-6, 2500.0) - 1.0) < 0.005
+    short, long = ci.errors(runs[2e-2], ref), ci.errors(runs[0.2], ref)
+    assert short["v_rms"] < 0.01
+    assert long["v_max"] > 0.02
+    assert long["v_rms"] > 5 * short["v_rms"]
+    assert long["v_max"] > 5 * short["v_max"]
+    # the DEM spends less time in exchanges with fewer of them
+    assert runs[0.2]["exchanges"] < runs[2e-2]["exchanges"] < ref["exchanges"]
