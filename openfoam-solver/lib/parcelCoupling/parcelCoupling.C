@@ -7,6 +7,9 @@
 #include "fvcGrad.H"
 #include "fvcReconstruct.H"
 #include "fvmSup.H"
+#include "fvcSnGrad.H"
+#include "fvcSurfaceIntegrate.H"
+#include "surfaceInterpolate.H"
 
 // * * * * * * * * * * * * Private Member Functions  * * * * * * * * * * * //
 
@@ -49,6 +52,161 @@ void Foam::parcelCoupling::openBalanceFile()
 }
 
 
+void Foam::parcelCoupling::openPackingFile()
+{
+    if (!Pstream::master())
+    {
+        return;
+    }
+    const fileName dir
+    (
+        mesh_.time().globalPath()/"postProcessing"/"bgkParcelCoupling"
+       /mesh_.time().timeName()
+    );
+    mkDir(dir);
+    packingFile_.reset(new OFstream(dir/"packing.dat"));
+    OFstream& os = packingFile_();
+    os.precision(12);
+    os  << "# time maxTheta maxTauPacking[Pa] maxDTauDTheta[Pa]"
+        << " sumPackingForce_x _y _z[N] stableWindow[s] nAccelerationCapped"
+        << nl;
+}
+
+
+void Foam::parcelCoupling::updatePackingStress
+(
+    scalar& maxTheta,
+    scalar& maxTau,
+    scalar& maxStiffness
+)
+{
+    volScalarField& tau = tauPacking_();
+    const scalarField& theta = theta_.primitiveField();
+    scalarField& tauI = tau.primitiveFieldRef();
+    maxTheta = 0;
+    maxTau = 0;
+    maxStiffness = 0;
+    forAll(tauI, c)
+    {
+        tauI[c] = packing_->tau(theta[c]);
+        maxTheta = max(maxTheta, theta[c]);
+        maxTau = max(maxTau, tauI[c]);
+        maxStiffness = max(maxStiffness, packing_->dTauDTheta(theta[c]));
+    }
+    tau.correctBoundaryConditions();
+    reduce(maxTheta, maxOp<scalar>());
+    reduce(maxTau, maxOp<scalar>());
+    reduce(maxStiffness, maxOp<scalar>());
+
+    gradTau_.reset(new volVectorField("gradTauPacking", fvc::grad(tau)));
+
+    // Face gradient: compact normal part snGrad(tau), tangential part
+    // interpolated; its Gauss divergence (1/V) sum_f S_f g_f is the
+    // gradient of grad(tau) in the cell.  Unlike grad(grad(tau)) it sees
+    // odd-even modes of tau.
+    const surfaceVectorField n(mesh_.Sf()/mesh_.magSf());
+    surfaceVectorField gf(fvc::interpolate(gradTau_()));
+    gf += n*(fvc::snGrad(tau) - (n & gf));
+    // On walls/inlets/outlets the face value is the cell's gradient
+    // (one-sided): with zeroGradient tau the wall snGrad is 0, which would
+    // leave the parcels next to a wall without support
+    surfaceVectorField::Boundary& gfb = gf.boundaryFieldRef();
+    forAll(gfb, patchi)
+    {
+        if (!gfb[patchi].coupled())
+        {
+            gfb[patchi] = gradTau_().boundaryField()[patchi].patchInternalField();
+        }
+    }
+    gradGradTau_.reset
+    (
+        new volTensorField
+        (
+            "gradGradTauPacking",
+            fvc::surfaceIntegrate(mesh_.Sf()*gf)
+        )
+    );
+}
+
+
+Foam::vector Foam::parcelCoupling::packingForce(const label i)
+{
+    const couplingParcel& pc = parcels_[i];
+
+    // Stress gradient at the parcel: kernel interpolation of the cell
+    // gradient (as grad p) plus its linear variation inside the parcel's
+    // cell
+    const vector g =
+        atParcel(i, gradTau_().primitiveField())
+      + ((pc.position - mesh_.C()[pc.cell]) & gradGradTau_()[pc.cell]);
+
+    // theta at the parcel includes the parcel's own volume, so it is > 0;
+    // the floor only guards against round-off in a dilute kernel
+    const scalar thetaP =
+        max(atParcel(i, theta_.primitiveField()), scalar(1e-6));
+    vector F = -pc.volume()*g/thetaP;
+
+    // Acceleration cap (lone parcels next to a dense cell)
+    const scalar Fmax = packing_->maxAcceleration()*pc.volume()*pc.density;
+    const scalar magF = mag(F);
+    if (magF > Fmax)
+    {
+        F *= Fmax/magF;
+        ++nPackingLimited_;
+    }
+    return F;
+}
+
+
+void Foam::parcelCoupling::writePacking
+(
+    const vector& sumPacking,
+    scalar maxTheta,
+    scalar maxTau,
+    scalar maxStiffness,
+    scalar rhoMin
+)
+{
+    // Compression waves of the parcel phase, c = sqrt(dtau/dtheta/rho_p),
+    // must be resolved by the coupling window: T < dx/c
+    reduce(rhoMin, minOp<scalar>());
+    const label nCapped = returnReduce(nPackingLimited_, sumOp<label>());
+    const scalar dx = Foam::cbrt(gMin(mesh_.V()));
+    const scalar windowNow =
+        dx*Foam::sqrt(rhoMin/max(maxStiffness, VSMALL));
+
+    if (!packingWindowReported_ && rhoMin < GREAT)
+    {
+        packingWindowReported_ = true;
+        const scalar windowCap =
+            dx*Foam::sqrt(rhoMin/max(packing_->maxStiffness(), VSMALL));
+        Info<< "bgkParcelCoupling: packing force is explicit and held over"
+            << " a coupling window T; stable for T < dx/c with"
+            << " c = sqrt(dtau/dtheta/rho_p): dx " << dx << " m, rho_p "
+            << rhoMin << " kg/m^3, T < " << windowCap
+            << " s for theta <= alphaPacked" << endl;
+        if (mesh_.time().deltaTValue() > windowCap)
+        {
+            WarningInFunction
+                << "CFD deltaT " << mesh_.time().deltaTValue()
+                << " s (a lower bound of the coupling window) exceeds the"
+                << " stable window " << windowCap << " s of the packing"
+                << " force; reduce deltaT/couplingInterval or raise eps"
+                << endl;
+        }
+    }
+
+    if (packingFile_.valid())
+    {
+        packingFile_()
+            << mesh_.time().timeName() << ' ' << maxTheta << ' ' << maxTau
+            << ' ' << maxStiffness << ' ' << sumPacking.x() << ' '
+            << sumPacking.y() << ' ' << sumPacking.z() << ' ' << windowNow
+            << ' ' << nCapped << endl;
+    }
+}
+
+
 // * * * * * * * * * * * * * * * * Constructor  * * * * * * * * * * * * * * //
 
 Foam::parcelCoupling::parcelCoupling
@@ -77,6 +235,7 @@ Foam::parcelCoupling::parcelCoupling
     source_(),
     voidFraction_(),
     drag_(),
+    packing_(),
     locator_(mesh),
     parcels_(),
     nOutside_(0),
@@ -136,7 +295,14 @@ Foam::parcelCoupling::parcelCoupling
         mesh,
         dimensionedVector(dimVelocity, Zero),
         zeroGradientFvPatchVectorField::typeName
-    )
+    ),
+    tauPacking_(),
+    balanceFile_(),
+    packingFile_(),
+    packingWindowReported_(false),
+    gradTau_(),
+    gradGradTau_(),
+    nPackingLimited_(0)
 {
     if (!(rhoc_.value() > 0) || !(nuc_.value() > 0))
     {
@@ -154,14 +320,27 @@ Foam::parcelCoupling::parcelCoupling
     source_ = parcelSource::New(mesh, dict_);
     voidFraction_ = voidFractionModel::New(dict_);
     drag_ = dragModel::New(dict_);
+    packing_ = packingModel::New(dict_);
 
     Info<< "    voidFractionModel ";
     voidFraction_->describe(Info);
     Info<< nl << "    dragModel         ";
     drag_->describe(Info);
+    Info<< nl << "    packingModel      ";
+    packing_->describe(Info);
     Info<< nl << endl;
 
     openBalanceFile();
+
+    if (packing_->active())
+    {
+        // Same patch types as thetaParcels (zeroGradient; constraint
+        // patches such as cyclic keep their own type)
+        tauPacking_.reset(new volScalarField("tauPacking", theta_));
+        tauPacking_().writeOpt() = IOobject::AUTO_WRITE;
+        tauPacking_().dimensions().reset(dimPressure);
+        openPackingFile();
+    }
 }
 
 
@@ -357,8 +536,16 @@ void Foam::parcelCoupling::evaluate
     const scalar rho = rhoc_.value();
     const volVectorField gradp(fvc::grad(p));
 
-    vector sumDrag(Zero), sumExplicit(Zero);
+    vector sumDrag(Zero), sumExplicit(Zero), sumPacking(Zero);
     scalar solidVolume = 0;
+
+    // Particle stress (packingModel); none: nothing computed
+    scalar maxTheta = 0, maxTau = 0, maxStiffness = 0, rhoMin = GREAT;
+    nPackingLimited_ = 0;
+    if (packing_->active())
+    {
+        updatePackingStress(maxTheta, maxTau, maxStiffness);
+    }
 
     forAll(parcels_, i)
     {
@@ -371,12 +558,27 @@ void Foam::parcelCoupling::evaluate
         }
         pc.Ugas = atParcel(i, Ugas_.primitiveField());
         pc.Fexplicit = -pc.volume()*rho*atParcel(i, gradp.primitiveField());
+        if (gradTau_.valid())
+        {
+            // Particle-particle force: to the parcel only, not to the gas
+            const vector Fpack = packingForce(i);
+            pc.Fexplicit += Fpack;
+            sumPacking += Fpack;
+            rhoMin = min(rhoMin, pc.density);
+        }
 
         sumDrag += pc.dragForce();
         sumExplicit += pc.Fexplicit;
         solidVolume += pc.volume();
     }
 
+    if (gradTau_.valid())
+    {
+        reduce(sumPacking, sumOp<vector>());
+        writePacking(sumPacking, maxTheta, maxTau, maxStiffness, rhoMin);
+        gradTau_.clear();
+        gradGradTau_.clear();
+    }
     reduce(sumDrag, sumOp<vector>());
     reduce(sumExplicit, sumOp<vector>());
     reduce(solidVolume, sumOp<scalar>());

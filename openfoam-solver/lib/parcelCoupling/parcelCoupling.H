@@ -14,6 +14,7 @@ Description
     dragModel           Gidaspow;           // WenYu | Gidaspow | DiFelice
     alphaMin            0.3;                // lower limit of gas fraction
     maxKsl              1e9;                // upper limit of beta [kg/m^3/s]
+    packingModel        none;               // none (default) | HarrisCrighton
     \endverbatim
 
     Per CFD time step the solver calls, in this order:
@@ -27,8 +28,22 @@ Description
                             parcels' drag, for the gas equation
       ... gas solve ...
       evaluate(alphaPhic, alphac, p)
-                            per-parcel gas velocity, drag, grad(p) force;
-                            balance written; results sent to the source
+                            per-parcel gas velocity, drag, grad(p) force
+                            and packing force; balance written; results
+                            sent to the source
+
+    Packing (packingModel, see packingModel.H): with a particle stress
+    tau_p(theta) from the cell solid fraction thetaParcels, each parcel's
+    Fexplicit gains -N_p V_p grad(tau_p)/theta, grad(tau_p) (Gauss, the
+    gradSchemes default) and theta interpolated with the parcel's kernel
+    like grad(p), plus the linear variation of grad(tau_p) inside the
+    parcel's cell (compact face gradients; against odd-even collapse);
+    theta at the parcel is floored at 1e-6 and the packing acceleration
+    capped at maxAcceleration (see packingModel.H).  This is a
+    particle-particle force: it is not added to the gas equation, which
+    gets only the drag reaction.  Written when active: field tauPacking
+    [Pa] and postProcessing/bgkParcelCoupling/<t0>/packing.dat (max theta,
+    max tau, sum of packing forces, stable coupling window).
 
     Gas velocity seen by the parcels: the superficial velocity reconstructed
     from the conservative face fluxes alphaPhic, divided by the cell's gas
@@ -66,6 +81,7 @@ Description
 #include "parcelSource.H"
 #include "dragModel.H"
 #include "voidFractionModel.H"
+#include "packingModels/packingModel.H"
 
 namespace Foam
 {
@@ -100,6 +116,9 @@ class parcelCoupling
 
         //- Drag law
         autoPtr<dragModel> drag_;
+
+        //- Particle stress for parcels without contacts (none: inactive)
+        autoPtr<packingModel> packing_;
 
         //- Point location helper
         cellLocator locator_;
@@ -140,8 +159,24 @@ class parcelCoupling
         //- Interstitial gas velocity seen by the parcels [m/s]
         volVectorField Ugas_;
 
+        //- Particle stress tau_p(theta) [Pa] (only if packing is active)
+        autoPtr<volScalarField> tauPacking_;
+
         //- Diagnostics file
         autoPtr<OFstream> balanceFile_;
+
+        //- Packing diagnostics file (only if packing is active)
+        autoPtr<OFstream> packingFile_;
+
+        //- Stable-window message printed already
+        bool packingWindowReported_;
+
+        //- grad(tauPacking) and its gradient, valid during evaluate()
+        autoPtr<volVectorField> gradTau_;
+        autoPtr<volTensorField> gradGradTau_;
+
+        //- Parcels whose packing acceleration was capped in this step
+        label nPackingLimited_;
 
 
     // Private Member Functions
@@ -152,6 +187,33 @@ class parcelCoupling
 
         //- Open the diagnostics file
         void openBalanceFile();
+
+        //- Open the packing diagnostics file
+        void openPackingFile();
+
+        //- tauPacking from theta, its cell gradient and the gradient of
+        //  that from the compact face gradients; sets the largest cell
+        //  theta, tau and dtau/dtheta of this step
+        void updatePackingStress
+        (
+            scalar& maxTheta,
+            scalar& maxTau,
+            scalar& maxStiffness
+        );
+
+        //- Packing force -N_p V_p grad(tau_p)/theta on located parcel i
+        //  [N], acceleration capped; counts capped parcels
+        vector packingForce(const label i);
+
+        //- Write packing.dat; print the stable coupling window once
+        void writePacking
+        (
+            const vector& sumPacking,
+            scalar maxTheta,
+            scalar maxTau,
+            scalar maxStiffness,
+            scalar rhoMin
+        );
 
         //- Ugas = reconstruct(alphaPhic)/alphac
         void updateGasVelocity
@@ -173,6 +235,7 @@ public:
     // Access
 
         scalar alphaMin() const { return alphaMin_; }
+        const packingModel& packing() const { return packing_(); }
         const volScalarField& theta() const { return theta_; }
         const volScalarField& Ksl() const { return Ksl_; }
         const volVectorField& Ugas() const { return Ugas_; }
