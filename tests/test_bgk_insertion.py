@@ -68,3 +68,37 @@ def test_inserted_parcels_get_consistent_data(tmp_path):
     done = th["Atoms"] == 500
     np.testing.assert_allclose(th["bgk[9]"][done], 5 * (500 * M_CORE + 200 * 2e-9), rtol=1e-13)
     assert th["bgk[7]"][-1] > 0
+
+
+def test_parcels_inserted_between_exchanges_with_coupled_cells(tmp_path):
+    """`cells coupled`: a parcel inserted between two exchanges has no CFD cell yet;
+    it must still get its core from the template (it used to keep solidMass 0,
+    and rmass = radius = 0 made the velocities NaN at its first exchange)."""
+    import subprocess
+    import sys
+    import uuid
+    from pathlib import Path
+
+    peer_script = Path(__file__).resolve().parent / "peers" / "grid_cfd_peer.py"
+    endpoint = f"ipc:///tmp/bgki-{uuid.uuid4().hex[:8]}-ch{{channel}}"
+    # exchanges every 20 steps; insertions every 50 steps: steps 50, 150, 250, 350 fall between
+    deck = DECK.replace("fix bgk all bgk/collision grid 2 2 2",
+                        f"fix cfd all cfd/coupling every 20 endpoint {endpoint} timeout 20\n"
+                        "fix bgk all bgk/collision cells coupled cfd")
+    (tmp_path / "in.ins").write_text(deck)
+    peer = subprocess.Popen([sys.executable, str(peer_script), "--endpoint", endpoint, "--interval", "20",
+                             "--box", "0.01", "--grid", "2", "2", "2", "--dem-ranks", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        run_liggghts(tmp_path / "in.ins", timeout=120)
+        assert peer.wait(timeout=30) == 0, peer.stdout.read()
+    finally:
+        peer.kill()
+    th = read_thermo(tmp_path / "log.liggghts")[-1]
+    (_, snap), = read_dump(tmp_path / "final.txt")
+    assert len(snap["id"]) == 500
+    np.testing.assert_allclose(snap["f_ms"], M_CORE, rtol=1e-15)
+    np.testing.assert_allclose(snap["mass"], snap["f_ms"] + snap["f_mf"], rtol=1e-15)
+    assert np.isfinite(th["bgk[9]"]).all() and np.isfinite(th["bgk[1]"]).all()
+    np.testing.assert_allclose(th["bgk[1]"][-1], 200 * 5 * 2e-9, rtol=1e-13)  # film conserved
+    assert np.count_nonzero(snap["f_mf"]) > 200  # and spread by collisions in coupled cells

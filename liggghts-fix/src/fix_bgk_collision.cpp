@@ -671,6 +671,8 @@ template <int NS, bool THERMAL, bool COUPLED> bool FixBGKCollision::accumulate_t
       slots[i] = -1;
       continue;
     }
+    // before any skip: a parcel not yet in a cell must still get its core
+    if (adopting && cell_info[i][0] == kNewParcel) adopt_new_parcel(i);
     int slot;
     if (COUPLED) {
       const double id = cfd[i][FixCfdCoupling::CELL_ID];
@@ -689,7 +691,6 @@ template <int NS, bool THERMAL, bool COUPLED> bool FixBGKCollision::accumulate_t
     }
     slots[i] = slot;
     double *s = sum + size_t(slot) * stride;
-    if (adopting && cell_info[i][0] == kNewParcel) adopt_new_parcel(i);
     const double n = count[i], ms = solid[i];
     double mass = ms, volume = ms * inv_rho_s;
     if (NS != 0) {
