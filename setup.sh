@@ -8,7 +8,9 @@
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
-cache=${BGK_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/bgk-cfdem}
+# one cache root for every component (builds, unpacked OpenFOAM source)
+export BGK_CFDEM_CACHE=${BGK_CFDEM_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/bgk-cfdem}
+cache=$BGK_CFDEM_CACHE
 run_case=1
 for arg in "$@"; do
   case "$arg" in

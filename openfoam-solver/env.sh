@@ -7,7 +7,7 @@
 # while it runs and restored afterwards.
 _bgk_opts="$(set +o)"
 set +eu +o pipefail
-_bgk_cache="${BGK_CFDEM_CACHE:-$HOME/.cache/bgk-cfdem}"
+_bgk_cache="${BGK_CFDEM_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/bgk-cfdem}"
 if [ -f /usr/share/openfoam/etc/bashrc ]; then
     # shellcheck disable=SC1091
     source /usr/share/openfoam/etc/bashrc > /dev/null 2>&1 || true

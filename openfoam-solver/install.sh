@@ -18,7 +18,7 @@
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
-cache="${BGK_CFDEM_CACHE:-$HOME/.cache/bgk-cfdem}"
+cache="${BGK_CFDEM_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/bgk-cfdem}"
 srcRoot="$cache/openfoam-src"
 buildRoot="$cache/openfoam-build"
 ofVersion="1912.200626"
