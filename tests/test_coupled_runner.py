@@ -99,8 +99,10 @@ def test_ctrl_c_stops_both(tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = run_dir / "cfd" / "log.bgkParcelFoam"
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not (log.exists() and "Time = 0.1" in log.read_text(errors="replace")):
-        time.sleep(0.2)
+    # interrupt as soon as the CFD has taken a step (the parcel leaves the 1 m column
+    # after about 1 s of simulated time, so waiting longer under load can end the run)
+    while time.monotonic() < deadline and not (log.exists() and "\nTime = " in log.read_text(errors="replace")):
+        time.sleep(0.1)
     assert processes_in(run_dir), "both codes should be running"
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)

@@ -89,3 +89,18 @@ alphac.oldTime();
 
 surfaceScalarField alphacf("alphacf", fvc::interpolate(alphac));
 surfaceScalarField alphaPhic("alphaPhic", alphacf*phic);
+
+// pEqn.H writes the face time derivative for the Euler scheme (the full ddt
+// correction of the face flux); refuse any other scheme
+{
+    ITstream& is = mesh.ddtScheme("ddt(" + alphac.name() + ',' + Uc.name() + ')');
+    const word scheme(is);
+    is.rewind();
+    if (scheme != "Euler")
+    {
+        FatalErrorInFunction
+            << "ddtSchemes: bgkParcelFoam needs Euler for ddt("
+            << alphac.name() << ',' << Uc.name() << "), got '" << scheme
+            << "'" << exit(FatalError);
+    }
+}

@@ -4,9 +4,28 @@
 {
     volVectorField HbyA(constrainHbyA(rAUc*UcEqn.H(), Uc, p));
 
+    // Face time derivative from the face fluxes: alphac (phic - phic^o)/dt.
+    // Uc is reconstructed from the fluxes (below), so flux(Uc^o) differs
+    // from phic^o by O(1) even at steady state (3x3 column: 74 % of the
+    // lateral flux); fvc::ddtCorr's coefficient 1 - |phiCorr|/|phic| then
+    // drops to ~0.45 there and leaves (1 - c)(phic^o - flux(Uc^o))/dt, a
+    // damping of the face flux that grows as 1/dt.  Hence the full
+    // correction (coefficient 1) on internal and coupled faces, none on the
+    // other boundary faces.
+    surfaceScalarField phiCorr0
+    (
+        phic.oldTime() - fvc::flux(Uc.oldTime())
+    );
+    forAll(phiCorr0.boundaryField(), patchi)
+    {
+        if (!phiCorr0.boundaryField()[patchi].coupled())
+        {
+            phiCorr0.boundaryFieldRef()[patchi] = 0;
+        }
+    }
     const surfaceScalarField phicDdtCorr
     (
-        alphacf*rAUcf*fvc::ddtCorr(Uc, phic)
+        alphacf*rAUcf*phiCorr0/runTime.deltaT()
     );
     surfaceScalarField phiHbyA("phiHbyA", fvc::flux(HbyA) + phicDdtCorr);
 
