@@ -94,13 +94,15 @@ def test_failing_cfd_stops_the_dem(tmp_path):
 
 
 def test_ctrl_c_stops_both(tmp_path):
-    run_dir = variant(tmp_path, "finite-re", end=20.0)  # long enough to be interrupted
+    # a 5 um parcel settles at 2 mm/s: it stays in the 40 mm column for the whole 5 s,
+    # which takes minutes of wall time (the finite-Re parcel left its column after 1 s of
+    # simulated time, about 1 s of wall time, before a loaded machine could interrupt it)
+    run_dir = variant(tmp_path, "stokes", end=5.0)
     proc = subprocess.Popen([sys.executable, "-m", "bgkcfd.cli", "run-coupled", str(run_dir)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = run_dir / "cfd" / "log.bgkParcelFoam"
     deadline = time.monotonic() + 60
-    # interrupt as soon as the CFD has taken a step (the parcel leaves the 1 m column
-    # after about 1 s of simulated time, so waiting longer under load can end the run)
+    # interrupt once the CFD has taken a step
     while time.monotonic() < deadline and not (log.exists() and "\nTime = " in log.read_text(errors="replace")):
         time.sleep(0.1)
     assert processes_in(run_dir), "both codes should be running"
