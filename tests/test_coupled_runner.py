@@ -94,10 +94,10 @@ def test_failing_cfd_stops_the_dem(tmp_path):
 
 
 def test_ctrl_c_stops_both(tmp_path):
-    # a 5 um parcel settles at 2 mm/s: it stays in the 40 mm column for the whole 5 s,
-    # which takes minutes of wall time (the finite-Re parcel left its column after 1 s of
-    # simulated time, about 1 s of wall time, before a loaded machine could interrupt it)
-    run_dir = variant(tmp_path, "stokes", end=5.0)
+    # a run that cannot end by itself before it is interrupted: a 5 um parcel settling at
+    # 2 mm/s for 200 s in a 1 m column (a minute or more of wall time); shorter runs ended
+    # on their own (finite-Re: the parcel left its column; 5 s of Stokes: 3.4 s wall)
+    run_dir = variant(tmp_path, "stokes", end=200.0, height=1.0)
     proc = subprocess.Popen([sys.executable, "-m", "bgkcfd.cli", "run-coupled", str(run_dir)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = run_dir / "cfd" / "log.bgkParcelFoam"
