@@ -98,8 +98,11 @@ def test_ctrl_c_stops_both(tmp_path):
     # 2 mm/s for 200 s in a 1 m column (a minute or more of wall time); shorter runs ended
     # on their own (finite-Re: the parcel left its column; 5 s of Stokes: 3.4 s wall)
     run_dir = variant(tmp_path, "stokes", end=200.0, height=1.0)
+    # as from a terminal: SIGINT at its default, even when this test runs in a background
+    # job of a non-interactive shell (which starts children with SIGINT ignored)
     proc = subprocess.Popen([sys.executable, "-m", "bgkcfd.cli", "run-coupled", str(run_dir)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     log = run_dir / "cfd" / "log.bgkParcelFoam"
     deadline = time.monotonic() + 60
     # interrupt once the CFD has taken a step
