@@ -36,7 +36,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import platform
 import re
 import shutil
 import sys
@@ -47,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from bgkcfd._machine import machine_info
 from bgkcfd import read_dump, read_thermo, run_coupled
 from bgkcfd.cases import settling
 
@@ -209,14 +209,6 @@ def plot(results: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
-def machine() -> dict[str, str]:
-    """Host name, platform and CPU model."""
-    cpu = ""
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            cpu = line.split(":", 1)[1].strip()
-            break
-    return {"node": platform.node(), "platform": platform.platform(), "cpu": cpu}
 
 
 def run_scene(tmp: Path, name: str, windows: list[float], fixed: tuple[float, list[float]] | None,
@@ -287,7 +279,7 @@ def main() -> None:
     if a.out != str(HERE / "coupling_interval"):
         command += f" --out {a.out}"
     results: dict[str, Any] = {
-        "command": command, "machine": machine(), "tau_p": tau_p(), "dem_dt": DEM_DT, "end": END,
+        "command": command, "machine": machine_info(), "tau_p": tau_p(), "dem_dt": DEM_DT, "end": END,
         "base": {k: (list(v) if isinstance(v, tuple) else v) for k, v in BASE.items()
                  if k not in ("cfd_dt", "interval", "n", "np")},
         "terminal_slip_single": settling.terminal_slip(BASE["drag"], 1.0, BASE["d"], BASE["rho"]),

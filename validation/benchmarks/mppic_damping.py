@@ -37,7 +37,6 @@ import argparse
 import json
 import math
 import os
-import platform
 import re
 import resource
 import shutil
@@ -52,6 +51,7 @@ import numpy as np
 
 from bgkcfd._coupled import OPENFOAM_ENV
 from bgkcfd._liggghts import mpi_environment
+from bgkcfd._machine import machine_info
 
 HERE = Path(__file__).resolve().parent
 TEMPLATE = HERE / "mppic-damping-case"
@@ -298,14 +298,6 @@ def measure(case: Path, *, parcels: int, window: int, timeout: float) -> dict[st
     }
 
 
-def machine() -> dict[str, str]:
-    """Host name, platform and CPU model (from /proc/cpuinfo)."""
-    cpu = ""
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            cpu = line.split(":", 1)[1].strip()
-            break
-    return {"node": platform.node(), "platform": platform.platform(), "cpu": cpu}
 
 
 def spread(values: list[float]) -> dict[str, float]:
@@ -356,7 +348,7 @@ def main() -> int:
             for key in ("step_cpu_ns", "step_clock_ns", "cloud_ns")}
     command = "python validation/benchmarks/mppic_damping.py " + " ".join(sys.argv[1:])
     result = {
-        "command": command.strip(), "machine": machine(),
+        "command": command.strip(), "machine": machine_info(),
         "openfoam": "Debian OpenFOAM v1912, /usr/bin/MPPICFoam, 1 rank",
         "case": {"box_side_m": SIDE, "cells": CELLS**3, "dt_s": DT, "parcels": a.parcels,
                  "particle_diameter_m": DIAMETER, "particle_density": RHO, "mean_solid_fraction": ALPHA_P,

@@ -1,0 +1,16 @@
+"""The machine a benchmark ran on, for its results JSON."""
+
+from __future__ import annotations
+
+import platform
+from pathlib import Path
+
+
+def machine_info() -> dict[str, str]:
+    """Host name, platform and CPU model (from /proc/cpuinfo; empty if not found)."""
+    cpu = ""
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            cpu = line.split(":", 1)[1].strip()
+            break
+    return {"node": platform.node(), "platform": platform.platform(), "cpu": cpu}
