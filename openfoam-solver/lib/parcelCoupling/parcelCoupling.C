@@ -31,11 +31,15 @@ Type Foam::parcelCoupling::atParcel
 }
 
 
-void Foam::parcelCoupling::openBalanceFile()
+Foam::autoPtr<Foam::OFstream> Foam::parcelCoupling::openDiagnosticsFile
+(
+    const word& name,
+    const string& header
+) const
 {
     if (!Pstream::master())
     {
-        return;
+        return nullptr;
     }
     const fileName dir
     (
@@ -43,33 +47,10 @@ void Foam::parcelCoupling::openBalanceFile()
        /mesh_.time().timeName()
     );
     mkDir(dir);
-    balanceFile_.reset(new OFstream(dir/"coupling.dat"));
-    OFstream& os = balanceFile_();
-    os.precision(12);
-    os  << "# time nParcels nOutside nLimited solidVolume[m3]"
-        << " FgasFromParticles_x _y _z[N] sumParcelDrag_x _y _z[N]"
-        << " sumParcelFexplicit_x _y _z[N]" << nl;
-}
-
-
-void Foam::parcelCoupling::openPackingFile()
-{
-    if (!Pstream::master())
-    {
-        return;
-    }
-    const fileName dir
-    (
-        mesh_.time().globalPath()/"postProcessing"/"bgkParcelCoupling"
-       /mesh_.time().timeName()
-    );
-    mkDir(dir);
-    packingFile_.reset(new OFstream(dir/"packing.dat"));
-    OFstream& os = packingFile_();
-    os.precision(12);
-    os  << "# time maxTheta maxTauPacking[Pa] maxDTauDTheta[Pa]"
-        << " sumPackingForce_x _y _z[N] stableWindow[s] nAccelerationCapped"
-        << nl;
+    autoPtr<OFstream> file(new OFstream(dir/name));
+    file().precision(12);
+    file() << "# " << header.c_str() << nl;
+    return file;
 }
 
 
@@ -330,7 +311,13 @@ Foam::parcelCoupling::parcelCoupling
     packing_->describe(Info);
     Info<< nl << endl;
 
-    openBalanceFile();
+    balanceFile_ = openDiagnosticsFile
+    (
+        "coupling.dat",
+        "time nParcels nOutside nLimited solidVolume[m3]"
+        " FgasFromParticles_x _y _z[N] sumParcelDrag_x _y _z[N]"
+        " sumParcelFexplicit_x _y _z[N]"
+    );
 
     if (packing_->active())
     {
@@ -339,7 +326,12 @@ Foam::parcelCoupling::parcelCoupling
         tauPacking_.reset(new volScalarField("tauPacking", theta_));
         tauPacking_().writeOpt() = IOobject::AUTO_WRITE;
         tauPacking_().dimensions().reset(dimPressure);
-        openPackingFile();
+        packingFile_ = openDiagnosticsFile
+        (
+            "packing.dat",
+            "time maxTheta maxTauPacking[Pa] maxDTauDTheta[Pa]"
+            " sumPackingForce_x _y _z[N] stableWindow[s] nAccelerationCapped"
+        );
     }
 }
 

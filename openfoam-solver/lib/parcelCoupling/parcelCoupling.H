@@ -185,11 +185,13 @@ class parcelCoupling
         template<class Type>
         Type atParcel(const label i, const UList<Type>& cellField) const;
 
-        //- Open the diagnostics file
-        void openBalanceFile();
-
-        //- Open the packing diagnostics file
-        void openPackingFile();
+        //- Diagnostics file postProcessing/bgkParcelCoupling/<time>/name
+        //  with a comment header (master only; null on the other ranks)
+        autoPtr<OFstream> openDiagnosticsFile
+        (
+            const word& name,
+            const string& header
+        ) const;
 
         //- tauPacking from theta, its cell gradient and the gradient of
         //  that from the compact face gradients; sets the largest cell
