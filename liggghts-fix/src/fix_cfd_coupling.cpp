@@ -37,6 +37,10 @@ const char *const kCommand = "fix cfd/coupling";
 // "invalid" marker of the tag column: no data from an exchange
 constexpr double kNoTag = -1.0;
 
+// global restart record: version, simulated time, its step
+constexpr double kRestartVersion = 1.0;
+constexpr int kRestartValues = 3;
+
 void clear_row(double *row)
 {
   for (int c = 0; c < LAMMPS_NS::FixCfdCoupling::NCOLS; c++) row[c] = 0.0;
@@ -107,6 +111,7 @@ FixCfdCoupling::FixCfdCoupling(LAMMPS *lmp, int narg, char **arg) :
   nevery = interval;  // end_of_step: exchange steps only
   time_depend = 1;
   create_attribute = 1;
+  restart_global = 1;
   restart_peratom = 1;
   vector_flag = 1;
   size_vector = kVectorSize;
@@ -461,6 +466,32 @@ int FixCfdCoupling::unpack_exchange(int nlocal, double *buf)
 {
   for (int c = 0; c < kStored; c++) data[nlocal][c] = buf[c];
   return kStored;
+}
+
+/* ----------------------------------------------------------------------
+   Global restart: the simulated time. LIGGGHTS 3.8's restart files keep
+   the step but not the time (update->atime), so a restarted run would send
+   time 0 at step N and the CFD side, restarted at N dt, would refuse it.
+------------------------------------------------------------------------- */
+
+void FixCfdCoupling::write_restart(FILE *fp)
+{
+  if (comm->me != 0) return;
+  const double list[kRestartValues] = {kRestartVersion, update->get_cur_time(), double(update->ntimestep)};
+  int size = kRestartValues * sizeof(double);
+  fwrite(&size, sizeof(int), 1, fp);
+  fwrite(list, sizeof(double), kRestartValues, fp);
+}
+
+void FixCfdCoupling::restart(char *buf)
+{
+  const double *list = reinterpret_cast<const double *>(buf);
+  if (list[0] != kRestartVersion)
+    BGK::ArgParser(error, kCommand).fail("restart file written by an incompatible version of this fix");
+  // the time at the restart step (the same step unless the restart file was
+  // read after other runs), and LIGGGHTS' clock set to it
+  update->atime = list[1] + double(update->ntimestep - bigint(list[2])) * update->dt;
+  update->atimestep = update->ntimestep;
 }
 
 int FixCfdCoupling::pack_restart(int i, double *buf)

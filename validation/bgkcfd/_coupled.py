@@ -28,6 +28,24 @@ OpenFOAM case::
 End time and CFD time step come from ``cfd/system/controlDict``. The run
 checks before starting that the coupling window (interval x DEM dt) is a whole
 number of CFD steps and that the end time is a whole number of windows.
+
+Checkpoints and restart. The DEM input also gets ``${checkpoint}``, the DEM
+steps between two CFD writes (``writeInterval``, 0 when the CFD does not write
+at fixed simulated times), ``${restart}`` (0 or 1) and ``${restartfile}``; an
+input that checkpoints says::
+
+    if "${restart} == 0" then "read_data parcels.data" else "read_restart ${restartfile}"
+    ...
+    restart ${checkpoint} restart.*
+
+so that it writes ``dem/restart.<step>`` whenever the CFD writes a time
+directory. ``run_coupled(folder, restart=True)`` continues from the latest
+time that has both (a CFD time directory and the DEM restart file of the same
+step): the CFD starts from it (``startFrom startTime``, ``startTime`` set in
+the controlDict), the DEM reads the restart file and runs the remaining steps
+to ``endTime``; the logs of the earlier runs are kept as ``log.<code>.1``,
+``.2``, ... The first exchange is checked on the CFD side to be at its start
+time.
 """
 
 from __future__ import annotations
@@ -72,6 +90,10 @@ class CoupledCase:
     split_axis: str = "z"
     cfd_dt: float = 0.0
     end_time: float = 0.0
+    write_interval: float = 0.0
+    start_time: float = 0.0
+    start_name: str = "0"
+    restart_file: Path | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -80,7 +102,16 @@ class CoupledCase:
 
     @property
     def dem_steps(self) -> int:
-        return round(self.end_time / self.dem_dt)
+        """DEM steps of this run: from the start (0 or the restart time) to the end time."""
+        return round((self.end_time - self.start_time) / self.dem_dt)
+
+    @property
+    def checkpoint_steps(self) -> int:
+        """DEM steps between two CFD writes (0: the CFD does not write at fixed times)."""
+        if self.write_interval <= 0:
+            return 0
+        steps = self.write_interval / self.dem_dt
+        return round(steps) if abs(steps - round(steps)) <= 1e-6 * steps else 0
 
 
 def _positive(value: Any, what: str, kind: type) -> Any:
@@ -90,15 +121,30 @@ def _positive(value: Any, what: str, kind: type) -> Any:
     return kind(value)
 
 
-def _control(case: Path, key: str) -> float:
+def _control_word(case: Path, key: str) -> str | None:
     text = (case / "system" / "controlDict").read_text()
     m = re.search(rf"^\s*{key}\s+([^;\s]+)\s*;", text, re.M)
-    if not m:
+    return m.group(1) if m else None
+
+
+def _control(case: Path, key: str) -> float:
+    word = _control_word(case, key)
+    if word is None:
         raise CoupledRunError(f"{case}/system/controlDict: no '{key}' entry")
     try:
-        return float(m.group(1))
+        return float(word)
     except ValueError:
-        raise CoupledRunError(f"{case}/system/controlDict: {key} = '{m.group(1)}': expected a number") from None
+        raise CoupledRunError(f"{case}/system/controlDict: {key} = '{word}': expected a number") from None
+
+
+def _write_interval(case: Path, cfd_dt: float) -> float:
+    """Simulated time between CFD writes, 0 if the CFD writes on wall-clock or CPU time."""
+    control = _control_word(case, "writeControl") or "timeStep"
+    if control in ("runTime", "adjustableRunTime"):
+        return _control(case, "writeInterval")
+    if control == "timeStep":
+        return _control(case, "writeInterval") * cfd_dt
+    return 0.0
 
 
 def load_case(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
@@ -138,6 +184,7 @@ def load_case(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
             raise CoupledRunError(f"{what} {path} does not exist")
     case.cfd_dt = _control(case.cfd_case, "deltaT")
     case.end_time = _control(case.cfd_case, "endTime")
+    case.write_interval = _write_interval(case.cfd_case, case.cfd_dt)
     ratio = case.window / case.cfd_dt
     if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
         raise CoupledRunError(
@@ -193,7 +240,86 @@ def prepare_cfd(case: CoupledCase, endpoint: str) -> None:
             "FoamFile { version 2.0; format ascii; class dictionary; object decomposeParDict; }\n"
             f"// written by bgkcfd run-coupled\nnumberOfSubdomains {case.cfd_ranks};\n"
             f"method simple;\ncoeffs {{ n ({' '.join(n)}); }}\n")
-        _run_checked("decomposePar -force", cfd, cfd / "log.decomposePar")
+        times = f" -time {case.start_name}" if case.start_time > 0 else ""
+        _run_checked(f"decomposePar -force{times}", cfd, cfd / "log.decomposePar")
+
+
+def _time_dirs(path: Path) -> dict[float, str]:
+    """Time directories (name by value) of an OpenFOAM case or processor directory that hold a U field."""
+    out: dict[float, str] = {}
+    if path.is_dir():
+        for d in path.iterdir():
+            try:
+                t = float(d.name)
+            except ValueError:
+                continue
+            if (d / "U").exists():
+                out[t] = d.name
+    return out
+
+
+def _dem_restarts(dem_dir: Path) -> dict[int, Path]:
+    """DEM restart files ``restart.<step>`` by step."""
+    return {int(f.name.split(".", 1)[1]): f for f in dem_dir.glob("restart.*") if f.name.split(".", 1)[1].isdigit()}
+
+
+def latest_checkpoint(case: CoupledCase) -> tuple[float, str, Path]:
+    """The latest time with both a CFD time directory and the DEM restart file of the same step.
+
+    Returns
+    -------
+    (time, CFD time-directory name, DEM restart file)
+
+    Raises
+    ------
+    CoupledRunError
+        No such pair (the times found on each side are named).
+    """
+    cfd = {**_time_dirs(case.cfd_case / "processor0"), **_time_dirs(case.cfd_case)}
+    dem = _dem_restarts(case.dem_input.parent)
+    pairs = [(t, name, dem[round(t / case.dem_dt)]) for t, name in cfd.items()
+             if t > 0 and round(t / case.dem_dt) in dem and abs(round(t / case.dem_dt) * case.dem_dt - t) <= 1e-6 * case.window]
+    if not pairs:
+        raise CoupledRunError(
+            f"{case.folder}: nothing to restart from: CFD times {sorted(t for t in cfd if t > 0)} s, DEM restart "
+            f"steps {sorted(dem)} (x {case.dem_dt} s); a restart needs both written at the same time (the DEM "
+            "input's 'restart ${checkpoint} restart.*' and the CFD's writeInterval)")
+    return max(pairs)
+
+
+def _prepare_restart(case: CoupledCase) -> None:
+    """Start both sides from the latest checkpoint: the CFD time (reconstructed if only its processor
+    directories have it) set as startTime, the DEM restart file, the logs of the earlier runs kept."""
+    t, name, dem_file = latest_checkpoint(case)
+    if t >= case.end_time - 1e-9 * case.window:
+        raise CoupledRunError(f"{case.folder}: the latest checkpoint is at {name} s, not before endTime "
+                              f"{case.end_time} s: raise endTime in {case.cfd_case}/system/controlDict to continue")
+    cfd = case.cfd_case
+    if not (cfd / name / "U").exists():
+        _run_checked(f"reconstructPar -time {name}", cfd, cfd / "log.reconstructPar")
+    control = cfd / "system" / "controlDict"
+    text = control.read_text()
+    for key, value in (("startFrom", "startTime"), ("startTime", name)):
+        text, n = re.subn(rf"^(\s*{key}\s+)[^;\s]+(\s*;)", rf"\g<1>{value}\g<2>", text, flags=re.M)
+        if n != 1:
+            raise CoupledRunError(f"{control}: expected one '{key}' entry to set for the restart, found {n}")
+    control.write_text(text)
+    case.start_time, case.start_name, case.restart_file = t, name, dem_file
+    for log in (cfd / "log.bgkParcelFoam", case.dem_input.parent / "log.liggghts",
+                case.dem_input.parent / "screen.liggghts"):
+        if log.exists():
+            k = 1
+            while log.with_name(f"{log.name}.{k}").exists():
+                k += 1
+            log.rename(log.with_name(f"{log.name}.{k}"))
+
+
+def run_logs(log: str | os.PathLike[str]) -> list[Path]:
+    """The logs of a run and of the runs it restarted from, oldest first (``log.X.1``, ``log.X.2``, ..., ``log.X``)."""
+    log = Path(log)
+    older = sorted((f for f in log.parent.glob(log.name + ".*") if f.name[len(log.name) + 1:].isdigit()),
+                   key=lambda f: int(f.name[len(log.name) + 1:]))
+    return older + ([log] if log.exists() else [])
 
 
 def _kill(p: subprocess.Popen[bytes] | None, grace: float = 5.0) -> None:
@@ -213,7 +339,8 @@ def _kill(p: subprocess.Popen[bytes] | None, grace: float = 5.0) -> None:
 
 
 def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None, cfd_ranks: int | None = None,
-                progress: TextIO | None = sys.stderr, every_seconds: float = 5.0) -> CoupledCase:
+                restart: bool = False, progress: TextIO | None = sys.stderr,
+                every_seconds: float = 5.0) -> CoupledCase:
     """Run a coupled case: prepare the CFD case, start both codes, watch them.
 
     Parameters
@@ -221,7 +348,11 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
     folder
         The case folder (with ``coupled.toml``).
     dem_ranks, cfd_ranks
-        Override the rank counts of ``coupled.toml``.
+        Override the rank counts of ``coupled.toml`` (a restart may use other counts).
+    restart
+        Continue from the latest checkpoint to the controlDict's endTime (module docstring).
+        Without it, a folder whose DEM side holds restart files is refused, so that a
+        fresh start never mixes with the checkpoints of an earlier run.
     progress
         Where progress lines (simulated time, wall time, ETA) go; None = quiet.
 
@@ -238,6 +369,12 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
         stopped. Ctrl-C stops both and re-raises KeyboardInterrupt.
     """
     case = load_case(folder, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks)
+    if restart:
+        _prepare_restart(case)
+    elif _dem_restarts(case.dem_input.parent):
+        raise CoupledRunError(
+            f"{case.dem_input.parent} holds restart files of an earlier run ({', '.join(sorted(f.name for f in _dem_restarts(case.dem_input.parent).values()))}): "
+            "continue it with restart=True (bgkcfd run-coupled --restart), or remove them for a fresh start")
     sock_dir = Path(tempfile.mkdtemp(prefix="bgkcfd-"))
     endpoint = f"ipc://{sock_dir}/ch{{channel}}"
     prepare_cfd(case, endpoint)
@@ -249,7 +386,9 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
     try:
         cfd = _bash(f"exec {parallel}", case.cfd_case, cfd_log)
         variables = {"endpoint": endpoint, "interval": str(case.interval), "timeout": repr(case.timeout),
-                     "dt": repr(case.dem_dt), "steps": str(case.dem_steps), **case.dem_variables}
+                     "dt": repr(case.dem_dt), "steps": str(case.dem_steps), "checkpoint": str(case.checkpoint_steps),
+                     "restart": "1" if case.restart_file else "0",
+                     "restartfile": str(case.restart_file) if case.restart_file else "none", **case.dem_variables}
         cmd = [str(find_launcher()), "-in", str(case.dem_input), "-log", str(dem_log)]
         for k, v in variables.items():
             cmd += ["-var", k, v]
@@ -276,7 +415,8 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
                 last = now
                 t = _cfd_time(cfd_log)
                 wall = now - start
-                eta = wall / t * (case.end_time - t) if t > 0 else float("nan")
+                done = t - case.start_time
+                eta = wall / done * (case.end_time - t) if done > 0 else float("nan")
                 progress.write(f"[{case.folder.name}] t = {t:.4g} / {case.end_time:.4g} s  wall {wall:6.1f} s  "
                                f"ETA {eta:6.1f} s\n")
                 progress.flush()

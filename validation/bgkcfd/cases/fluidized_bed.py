@@ -1,14 +1,23 @@
-"""cases/fluidized-bed: the bubbling FCC bed of O'Rourke, Zhao & Snider (2009) section 7, before injection.
+"""cases/fluidized-bed: a horizontal ethanol jet into the bubbling FCC bed of O'Rourke, Zhao & Snider (2009) section 7.
 
-Stage 1 of the case (cases/fluidized-bed/README.md): the bed of Ariyapadi et
-al. (2003), 9.3 kg of FCC (70 um, 1500 kg/m^3) in a 20 x 20 x 65 cm column,
-fluidized by air at the L3 velocity (4.2 cm/s) from a warm start: MP-PIC
-parcels in LIGGGHTS (``pair_style none``, ``fix bgk/collision`` dry on the CFD
-cells) + bgkParcelFoam (model A, Wen-Yu drag, HarrisCrighton packing).
+The bed of Ariyapadi et al. (2003), 9.3 kg of FCC (70 um, 1500 kg/m^3) in a
+20 x 20 x 65 cm column: MP-PIC parcels in LIGGGHTS (``pair_style none``,
+``fix bgk/collision`` on the CFD cells with one liquid, ethanol) +
+bgkParcelFoam (model A, Wen-Yu drag, HarrisCrighton packing), two-way.
 
-Harness numbers: the bed's mean pressure drop (against its buoyant weight per
-area) and the expanded bed height, both time means once fluidized; the
-largest cell solid fraction (CFD side, every exchange) against alphaPacked.
+Procedure (cases.md; the paper's): fluidize from a warm start at the L3 gas
+velocity (4.2 cm/s) to ``startup`` (24 s in the ``full`` variant); from that
+state (a coupled restart, shared by both tests) L3 injects at once for
+``inject`` seconds, L1 first runs ``l1_delay`` seconds at 5.6 cm/s, then
+injects. One run folder per stage in ``output/<variant>-{startup,L3,L1}``.
+
+Harness numbers: before injection, the bed's mean pressure drop (against its
+buoyant weight per area) and height, the largest cell solid fraction; during
+injection, the jet penetration length (per liquid snapshot, the distance from
+the nozzle within which 95 % of the liquid still on the jet's droplets lies,
+averaged over the snapshots), the liquid-fraction field in a thin slice
+through the nozzle axis at the end of injection (picture), and the liquid
+bookkeeping (injected = in the column; nothing leaves).
 
 Pressure: bgkParcelFoam's p is kinematic (p_static/rho_f) and contains the
 gas hydrostatics, so the bed's pressure drop between the plenum cell layer
@@ -24,13 +33,15 @@ import re
 import shutil
 import sys
 import time
+import tomllib
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .._channel import machine
-from .._coupled import run_coupled
+from .._coupled import latest_checkpoint, load_case, run_coupled, run_logs
 from .._liggghts import read_dump, read_thermo
 from .gas_fluidized_bed import _stats, read_probes
 
@@ -54,13 +65,27 @@ RAMP = 0.2                                  # s: inlet from 0 to U0 (linear)
 KERNEL_RADIUS, KERNEL_DIVISIONS = 0.5, 3      # divided kernel: radius / cell size, sub-cubes per axis
 SURFACE_THETA = (0.15, 0.05)                # layer solid fractions defining the bed surface
 
+# the jet (cases.md section 2): ethanol, droplets of 0.42 mm from a point source pointing +x,
+# 4 cm above the distributor, 4 cm from the left wall, 10 cm from the front wall
+RHO_L = 800.0
+D_DROP = 0.42e-3
+CORE_RADIUS_RATIO = 0.1                     # droplet core radius / droplet radius ("a very small solid core")
+NOZZLE = (0.04, 0.10, 0.04)                 # x, y from the walls; z above the distributor [m]
+NOZZLE_HALF_WIDTH = 1e-3                    # half side of the square insertion slab (point source) [m]
+TESTS = {"L1": dict(flow=2.9e-3, speed=6.6, u0=U_L1), "L3": dict(flow=6.0e-3, speed=13.9, u0=U_L3)}
+PENETRATION_QUANTILE = 0.95                 # of the liquid still on the droplets (module docstring)
+
 VARIANTS: dict[str, dict[str, Any]] = {
-    # coarse: 2 x 2 x 2.03 cm cells, 12 parcels per filled cell (~9 per cell once expanded)
-    "coarse": dict(cells=(10, 10, 32), per_cell=12, end=3.0, average_from=1.5, alpha_every=50, p_every=2,
-                   snap_every=1.0),
+    # the paper's procedure on the coarse grid: 24 s start-up, L1 6 s at its gas velocity before injecting
+    "full": dict(cells=(10, 10, 32), per_cell=12, startup=24.0, average_from=12.0, l1_delay=6.0, inject=10.0,
+                 jet_rate=1000.0, alpha_every=50, p_every=2, snap_every=1.0, liquid_every=0.1, checkpoint=2.0),
+    # coarse (under an hour on 2 cores, L1 and L3 side by side): 2 x 2 x 2.03 cm cells, 12 parcels per
+    # filled cell; shortened start-up and L1 delay
+    "coarse": dict(cells=(10, 10, 32), per_cell=12, startup=4.0, average_from=2.0, l1_delay=1.0, inject=10.0,
+                   jet_rate=1000.0, alpha_every=50, p_every=2, snap_every=1.0, liquid_every=0.1, checkpoint=2.0),
     # quick (smoke test): 4 x 4 x 4.06 cm cells
-    "quick": dict(cells=(5, 5, 16), per_cell=24, end=2.5, average_from=1.25, alpha_every=20, p_every=1,
-                  snap_every=0.5),
+    "quick": dict(cells=(5, 5, 16), per_cell=24, startup=1.5, average_from=0.75, l1_delay=0.25, inject=0.75,
+                  jet_rate=1000.0, alpha_every=20, p_every=1, snap_every=0.25, liquid_every=0.05, checkpoint=0.5),
 }
 
 
@@ -115,7 +140,7 @@ def _parcels(cells: tuple[int, int, int], per_cell: int, layers: int, seed: int)
 
 def _write_data(path: Path, pos: np.ndarray) -> None:
     """LIGGGHTS data file (atom_style granular: id type diameter density x y z)."""
-    head = (f"FCC parcels, warm start (cases/fluidized-bed)\n\n{len(pos)} atoms\n1 atom types\n\n"
+    head = (f"FCC parcels, warm start (cases/fluidized-bed)\n\n{len(pos)} atoms\n2 atom types\n\n"
             f"0 {WIDTH!r} xlo xhi\n0 {WIDTH!r} ylo yhi\n0 {HEIGHT!r} zlo zhi\n\nAtoms\n\n")
     rows = np.column_stack([np.arange(1, len(pos) + 1), np.ones(len(pos)), np.full(len(pos), D),
                             np.full(len(pos), RHO_P), pos])
@@ -139,8 +164,30 @@ def _probes(name: str, field: str, every: int, pts: np.ndarray) -> str:
             f"        probeLocations\n        (\n{locs}\n        );\n    }}\n")
 
 
+def droplet() -> dict[str, float]:
+    """One jet droplet (0.42 mm): its ethanol mass, its core's mass and the template density [SI]."""
+    v = math.pi / 6 * D_DROP**3
+    v_core = CORE_RADIUS_RATIO**3 * v
+    return {"film": RHO_L * (v - v_core), "core": RHO_P * v_core, "template_density": RHO_P * v_core / v}
+
+
+def jet_settings(test: str, parcel_rate: float, zdist: float, start: float) -> dict[str, Any]:
+    """DEM variables of the jet of a test (in.jet): N_p from the liquid flow, the insertion slab, the start step."""
+    d, t = droplet(), TESTS[test]
+    slab = t["speed"] * INTERVAL * DEM_DT        # one insertion period of travel: a uniform stream
+    x, y, z = NOZZLE[0], NOZZLE[1], zdist + NOZZLE[2]
+    h = NOZZLE_HALF_WIDTH
+    start_step = round(start / DEM_DT)
+    if start_step % INTERVAL:
+        raise ValueError(f"jet start {start} s is not at an exchange step (interval {INTERVAL} x {DEM_DT} s)")
+    return dict(jet=1, npj=t["flow"] / (parcel_rate * d["film"]), ratej=parcel_rate, uj=t["speed"],
+                rhojt=d["template_density"], rjet=D_DROP / 2, mfilm=d["film"], jx0=x, jx1=x + slab,
+                jy0=y - h, jy1=y + h, jz0=z - h, jz1=z + h, insevery=INTERVAL, jetstart=start_step)
+
+
 def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], u0: float, seed: int) -> dict[str, Any]:
-    """Copy the templates to run_dir and fill in mesh, probes, inlet, packing, parcels, DEM variables."""
+    """The start-up stage: copy the templates to run_dir and fill in mesh, probes, inlet, packing, parcels,
+    DEM variables (no jet)."""
     if run_dir.exists():
         shutil.rmtree(run_dir)
     shutil.copytree(case_dir, run_dir, ignore=shutil.ignore_patterns("output", "results", "README.md"))
@@ -154,19 +201,18 @@ def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], u0: float, 
         f"blocks (hex (0 1 2 3 4 5 6 7) ({nx} {ny} {nz}) simpleGrading (1 1 1));\n"
         "boundary (\n  inlet { type patch; faces ((0 3 2 1)); }\n  outlet { type patch; faces ((4 5 6 7)); }\n"
         "  walls { type wall; faces ((0 4 7 3) (1 2 6 5) (0 1 5 4) (3 7 6 2)); }\n);\n")
-    end = v["end"]
+    end = v["startup"]
+    # ascii at 17 digits: a restart continues from the written doubles exactly
     (cfd / "system" / "controlDict").write_text(
         "FoamFile { version 2.0; format ascii; class dictionary; object controlDict; }\n"
         "application bgkParcelFoam;\nstartFrom startTime;\nstartTime 0;\nstopAt endTime;\n"
-        f"endTime {end};\ndeltaT {CFD_DT};\nwriteControl runTime;\nwriteInterval {end};\n"
-        "purgeWrite 0;\nwriteFormat ascii;\nwritePrecision 10;\nwriteCompression off;\ntimeFormat general;\n"
-        "timePrecision 6;\nrunTimeModifiable false;\nadjustTimeStep no;\nfunctions\n{\n"
+        f"endTime {end};\ndeltaT {CFD_DT};\nwriteControl runTime;\nwriteInterval {min(end, v['checkpoint'])};\n"
+        "purgeWrite 0;\nwriteFormat ascii;\nwritePrecision 17;\nwriteCompression off;\ntimeFormat general;\n"
+        "timePrecision 8;\nrunTimeModifiable false;\nadjustTimeStep no;\nfunctions\n{\n"
         + _probes("probesP", "p", v["p_every"], _centres(cells, [0, nz - 1]))
         + _probes("probesAlpha", "alpha.air", v["alpha_every"], _centres(cells)) + "}\n")
     u_file = cfd / "0" / "U"
-    table = [(0.0, 0.0), (RAMP, u0)] + ([(end, u0)] if end > RAMP else [])
-    u_file.write_text(u_file.read_text().replace(
-        "INLET_TABLE", "\n".join(f"            ({t!r} (0 0 {u!r}))" for t, u in table)))
+    u_file.write_text(u_file.read_text().replace("INLET_TABLE", _inlet_table([(0.0, 0.0), (RAMP, u0)])))
     props = cfd / "constant" / "couplingProperties"
     text = props.read_text()
     for key, val in PACKING.items():
@@ -175,17 +221,51 @@ def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], u0: float, 
     text = text.replace("SMOOTHING", repr(KERNEL_RADIUS * min(WIDTH / nx, WIDTH / ny, lay["dz"])))
     props.write_text(text.replace("NDIV", str(KERNEL_DIVISIONS)))
     m = particle_mass()
-    variables = dict(np=lay["np"], ms=m, rho=RHO_P, width=w, height=h, zdist=lay["zdist"], ztop=h,
+    variables = dict(np=lay["np"], ms=m, rho=RHO_P, rhol=RHO_L, width=w, height=h, zdist=lay["zdist"], ztop=h,
                      wallk=0.5 * m * WALL_OMEGA**2, wallrc=WALL_RANGE, skin=1e-3, closepack=CLOSEPACK,
                      ks=RATE[0], kl=RATE[1], rr=RATE[2], thermoevery=INTERVAL * 10,
-                     snapevery=round(v["snap_every"] / DEM_DT))
+                     snapevery=round(v["snap_every"] / DEM_DT), liqevery=round(v["liquid_every"] / DEM_DT),
+                     jet=0, npj=1.0)
     toml = (run_dir / "coupled.toml").read_text()
-    toml = toml.replace("[dem]\n", "[dem]\nvariables = { %s }\n" % ", ".join(f"{k} = {val!r}" for k, val in variables.items()))
+    toml = toml.replace("[dem]\n", "[dem]\n" + _toml_variables(variables) + "\n")
     toml = re.sub(r"timestep = .*", f"timestep = {DEM_DT!r}", toml)
     toml = re.sub(r"interval = .*", f"interval = {INTERVAL}", toml)
     (run_dir / "coupled.toml").write_text(toml)
     _write_data(run_dir / "dem" / "parcels.data", _parcels(cells, v["per_cell"], lay["layers"], seed))
     return lay
+
+
+def _inlet_table(points: list[tuple[float, float]]) -> str:
+    """Entries of the inlet's uniformValue table: (time (0 0 U0)), held constant after the last."""
+    return "\n".join(f"            ({t!r} (0 0 {u!r}))" for t, u in points)
+
+
+def _toml_variables(variables: dict[str, Any]) -> str:
+    return "variables = { %s }" % ", ".join(f"{k} = {val!r}" for k, val in variables.items())
+
+
+def _fork(src: Path, dst: Path, *, end: float, checkpoint: float, jet: dict[str, Any],
+          inlet: list[tuple[float, float]] | None, restart_time: str) -> None:
+    """A stage that continues from the checkpoint of src: copy (without its dumps), new end time, the jet's
+    DEM variables, optionally a new inlet table (set in the restart time's U, which the CFD reads)."""
+    if dst.exists():
+        shutil.rmtree(dst)
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("processor*", "snap.*", "liquid.*"))
+    control = dst / "cfd" / "system" / "controlDict"
+    text = re.sub(r"^endTime .*;", f"endTime {end!r};", control.read_text(), flags=re.M)
+    control.write_text(re.sub(r"^writeInterval .*;", f"writeInterval {checkpoint!r};", text, flags=re.M))
+    toml_path = dst / "coupled.toml"
+    toml = tomllib.loads(toml_path.read_text())
+    variables = {**toml["dem"]["variables"], **jet}
+    toml_path.write_text(re.sub(r"^variables = .*$", _toml_variables(variables).replace("\\", "\\\\"),
+                                toml_path.read_text(), count=1, flags=re.M))
+    if inlet is not None:
+        u_file = dst / "cfd" / restart_time / "U"
+        text, n = re.subn(r"uniformValue\s+table[^;]*;", "uniformValue    table\n        (\n"
+                          + _inlet_table(inlet) + "\n        );", u_file.read_text(), count=1)
+        if n != 1:
+            raise RuntimeError(f"{u_file}: no inlet uniformValue table to change")
+        u_file.write_text(text)
 
 
 def bed_surface(theta_layers: np.ndarray, z: np.ndarray, threshold: float) -> np.ndarray:
@@ -208,7 +288,7 @@ def bed_surface(theta_layers: np.ndarray, z: np.ndarray, threshold: float) -> np
 
 
 def analyse(run_dir: Path, v: dict[str, Any], lay: dict[str, Any]) -> dict[str, Any]:
-    """Bed pressure drop and height (time means from average_from), solid-fraction profile, max theta."""
+    """Start-up: bed pressure drop and height (time means from average_from), solid-fraction profile, max theta."""
     nx, ny, nz = v["cells"]
     post = run_dir / "cfd" / "postProcessing"
     tp, p = read_probes(post / "probesP" / "0" / "p")
@@ -252,14 +332,100 @@ def analyse(run_dir: Path, v: dict[str, Any], lay: dict[str, Any]) -> dict[str, 
         res["bed_cells"] = {"layers": [int(inner.min()), int(inner.max())], "theta_mean": float(c.mean()),
                             "theta_std": float(c.std()), "theta_min": float(c.min()),
                             "fraction_below_0.2": float((c < 0.2).mean())}
-    snaps = read_dump(run_dir / "dem" / "snap.txt")
+    snaps = read_dump(_snapshots(run_dir / "dem", "snap")[-1][1])
     res["dem_final_z_max"] = float(snaps[-1][1]["z"].max())
     return res
 
 
+def _snapshots(dem_dir: Path, prefix: str) -> list[tuple[int, Path]]:
+    """Dump files ``<prefix>.<step>.txt`` by step."""
+    files = [(int(f.name.split(".")[1]), f) for f in dem_dir.glob(f"{prefix}.*.txt") if f.name.split(".")[1].isdigit()]
+    return sorted(files)
+
+
+def _weighted_quantile(x: np.ndarray, w: np.ndarray, q: float) -> float:
+    order = np.argsort(x)
+    c = np.cumsum(w[order])
+    return float(x[order][np.searchsorted(c, q * c[-1])])
+
+
+def liquid_slice(snap: dict[str, np.ndarray], cells: tuple[int, int, int], y: float) -> np.ndarray:
+    """Liquid volume fraction [z, x] on the CFD cells of x and z, in a slab one cell thick in y centred at y."""
+    nx, ny, nz = cells
+    dx, dy, dz = WIDTH / nx, WIDTH / ny, HEIGHT / nz
+    sel = np.abs(snap["y"] - y) < dy / 2
+    volume = snap["pc"][sel] * snap["mf"][sel] / RHO_L
+    ix = np.clip((snap["x"][sel] / dx).astype(int), 0, nx - 1)
+    iz = np.clip((snap["z"][sel] / dz).astype(int), 0, nz - 1)
+    field = np.zeros((nz, nx))
+    np.add.at(field, (iz, ix), volume)
+    return field / (dx * dy * dz)
+
+
+def analyse_jet(run_dir: Path, v: dict[str, Any], lay: dict[str, Any], jet: dict[str, Any],
+                t_inject: float) -> dict[str, Any]:
+    """Liquid bookkeeping, penetration length per liquid snapshot and its mean, the liquid-fraction slice at
+    the end of injection."""
+    dem = run_dir / "dem"
+    th = read_thermo(run_logs(dem / "log.liggghts")[-1])[-1]
+    injected = th["injected"] * jet["npj"] * jet["mfilm"]
+    x0 = NOZZLE[0]
+    series: dict[str, list[float]] = {"t": [], **{f"q{round(q * 100)}": [] for q in (0.9, PENETRATION_QUANTILE, 0.99)},
+                                      "on_droplets": [], "liquid": []}
+    last = None
+    for step, f in _snapshots(dem, "liquid"):
+        snaps = read_dump(f)
+        if not snaps or step < jet["jetstart"]:
+            continue
+        c = snaps[0][1]
+        if not len(c.get("id", [])):
+            continue
+        c = {k.replace("f_", ""): val for k, val in c.items()}
+        last = (step, c)
+        drop = c["type"] == 2
+        w = c["pc"] * c["mf"]
+        series["t"].append(step * DEM_DT)
+        series["liquid"].append(float(w.sum()))
+        series["on_droplets"].append(float(w[drop].sum() / w.sum()) if w.sum() > 0 else 0.0)
+        for q in (0.9, PENETRATION_QUANTILE, 0.99):
+            series[f"q{round(q * 100)}"].append(_weighted_quantile(c["x"][drop], w[drop], q) - x0
+                                                if w[drop].sum() > 0 else 0.0)
+    t = np.array(series["t"])
+    settled = t >= t_inject + 0.1 * v["inject"] - 1e-9     # the first tenth: the jet establishing itself
+    pen = {k: _stats(np.array(series[k])[settled]) for k in series if k.startswith("q")}
+    if last is None:
+        raise RuntimeError(f"{dem}: no liquid snapshot during injection")
+    slice_field = liquid_slice(last[1], v["cells"], NOZZLE[1])
+    res: dict[str, Any] = {
+        "jet": jet, "injection_start": t_inject, "injection_end": th["Time"][-1],
+        "liquid_injected": float(injected[-1]), "liquid_in_column": float(th["liq"][-1]),
+        "liquid_balance_error": float((th["liq"][-1] - injected[-1]) / injected[-1]),
+        "liquid_balance_max_error": float(np.max(np.abs(th["liq"] - injected)) / injected[-1]),
+        "mass_flow": float(injected[-1] / (th["Time"][-1] - t_inject)),
+        "jet_parcels": int(th["injected"][-1]), "parcels_end": int(th["Atoms"][-1]),
+        "outside_mesh_max": int(np.max(th["cfd[10]"])),
+        "finite": bool(all(np.all(np.isfinite(col)) for col in th.values())),
+        "penetration": {**pen, "definition": f"per snapshot, the distance from the nozzle exit within which "
+                        f"{PENETRATION_QUANTILE:.0%} of the liquid still on the jet's droplets lies; mean over the "
+                        f"snapshots after the first tenth of the injection"},
+        "penetration_mean": pen[f"q{round(PENETRATION_QUANTILE * 100)}"]["mean"],
+        "liquid_on_droplets_end": series["on_droplets"][-1],
+        "slice": {"time": last[0] * DEM_DT, "y": NOZZLE[1], "thickness": WIDTH / v["cells"][1],
+                  "max": float(slice_field.max()), "field": slice_field.tolist()},
+        "series": series,
+    }
+    return res
+
+
+def _run_stage(run_dir: Path, *, restart: bool, quiet: bool) -> float:
+    start = time.monotonic()
+    run_coupled(run_dir, restart=restart, progress=None if quiet else sys.stderr)
+    return time.monotonic() - start
+
+
 def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = None,
-        quiet: bool = False, analyse_only: bool = False) -> dict[str, Any]:
-    """Run the bed before injection; write ``results/results[-quick].json`` and ``results/fluidized-bed[-quick].png``.
+        quiet: bool = False, analyse_only: bool = False, tests: tuple[str, ...] = ("L3", "L1")) -> dict[str, Any]:
+    """Run the start-up and the injection tests; write ``results/results[-quick].json`` and the pictures.
 
     Parameters
     ----------
@@ -268,55 +434,82 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
     quick
         Run the ``quick`` variant (smoke test) instead of ``coarse``.
     variants
-        Explicit variant names (overrides ``quick``).
+        Explicit variant names (overrides ``quick``; ``full`` is the paper's procedure).
     quiet
         No progress lines.
     analyse_only
-        Analyse the existing ``output/<variant>`` again (no run; the wall time is taken
-        from the previous results file).
+        Analyse the existing ``output/<variant>-*`` again (no run; wall times from the previous results).
+    tests
+        The injection tests to run from the start-up; they run side by side (each coupled run is lock-step,
+        about one core).
     """
     names = variants or (["quick"] if quick else ["coarse"])
-    tag = "-quick" if names == ["quick"] else ""
+    tag = "" if names == ["coarse"] else "-" + "-".join(names)
     out, res_dir = case_dir / "output", case_dir / "results"
     out.mkdir(exist_ok=True)
     res_dir.mkdir(exist_ok=True)
-    u0 = U_L3
+    old = json.loads((res_dir / f"results{tag}.json").read_text()) if analyse_only else None
     results: dict[str, Any] = {
-        "case": "fluidized-bed", "stage": "bed before injection (L3 start-up)", "quick": quick,
+        "case": "fluidized-bed", "quick": quick,
         "command": f"bgkcfd run-case cases/{case_dir.name}" + (" --quick" if quick else ""), **machine(),
         "particles": {"d": D, "rho": RHO_P, "inventory": INVENTORY, "closepack": CLOSEPACK},
-        "gas": {"rho": RHO_F, "nu": NU, "u0": u0, "inlet_ramp": RAMP}, "column": {"width": WIDTH, "height": HEIGHT},
-        "drag": "WenYu", "void_fraction_model": "centre", "packing": {"model": "HarrisCrighton", **PACKING},
-        "collision": {"rate": list(RATE), "species": 0}, "dem_dt": DEM_DT, "cfd_dt": CFD_DT,
+        "liquid": {"name": "ethanol", "rho": RHO_L, "droplet_diameter": D_DROP, **droplet()},
+        "nozzle": {"x": NOZZLE[0], "y": NOZZLE[1], "height_above_distributor": NOZZLE[2]},
+        "tests": TESTS, "gas": {"rho": RHO_F, "nu": NU, "u0_startup": U_L3, "inlet_ramp": RAMP},
+        "column": {"width": WIDTH, "height": HEIGHT}, "drag": "WenYu",
+        "void_fraction_model": {"model": "divided", "nDivisions": KERNEL_DIVISIONS, "radius_over_cell": KERNEL_RADIUS},
+        "packing": {"model": "HarrisCrighton", **PACKING},
+        "collision": {"rate": list(RATE), "species": ["ethanol"]}, "dem_dt": DEM_DT, "cfd_dt": CFD_DT,
         "coupling_interval": INTERVAL, "weight_per_area": weight_per_area(), "wen_yu_umf": wen_yu_umf(),
-        "homogeneous_voidage_wen_yu": homogeneous_voidage(u0),
-        "homogeneous_bed_height": INVENTORY / (RHO_P * WIDTH**2 * (1 - homogeneous_voidage(u0))),
+        "homogeneous_voidage_wen_yu": homogeneous_voidage(U_L3),
+        "homogeneous_bed_height": INVENTORY / (RHO_P * WIDTH**2 * (1 - homogeneous_voidage(U_L3))),
         "variants": {}}
+    if old is not None:
+        results["command"] = old["command"]
+        results["analysed_by"] = "bgkcfd.cases.fluidized_bed.run(..., analyse_only=True)"
     for name in names:
         v = VARIANTS[name]
-        run_dir = out / name
-        if analyse_only:
-            lay = layout(v["cells"], v["per_cell"])
-            old = json.loads((res_dir / f"results{tag}.json").read_text())
-            wall = old["variants"][name]["wall_time"]
-            results["command"] = old["command"]
-            results["analysed_by"] = f"bgkcfd.cases.fluidized_bed.run(..., analyse_only=True)"
+        lay = layout(v["cells"], v["per_cell"])
+        startup_dir = out / f"{name}-startup"
+        stage_dirs = {test: out / f"{name}-{test}" for test in tests}
+        t_s = v["startup"]
+        # L3 from the first exchange after the restart (an insertion fix cannot insert at a run's first step)
+        inject_at = {"L3": t_s + INTERVAL * DEM_DT, "L1": t_s + v["l1_delay"]}
+        jets = {test: jet_settings(test, v["jet_rate"], lay["zdist"], inject_at[test]) for test in tests}
+        if old is not None:
+            walls = old["variants"][name]["wall_time"]
         else:
-            lay = _write_variant(case_dir, run_dir, v, u0, seed=15485863)
-            start = time.monotonic()
-            run_coupled(run_dir, progress=None if quiet else sys.stderr)
-            wall = time.monotonic() - start
-        res = analyse(run_dir, v, lay)
-        res.update(settings={k: val for k, val in v.items()}, layout=lay, wall_time=wall,
-                   weight_error=res["dp_bed_over_weight"] - 1)
+            _write_variant(case_dir, startup_dir, v, U_L3, seed=15485863)
+            walls = {"startup": _run_stage(startup_dir, restart=False, quiet=quiet)}
+            restart_time = latest_checkpoint(load_case(startup_dir))[1]
+            for test in tests:
+                end = inject_at[test] + v["inject"]
+                inlet = None
+                if TESTS[test]["u0"] != U_L3:   # L1: its gas velocity from the restart on
+                    inlet = [(0.0, 0.0)] + ([(RAMP, U_L3)] if RAMP < t_s else []) + [
+                        (t_s, U_L3 * min(1.0, t_s / RAMP)), (t_s + RAMP, TESTS[test]["u0"])]
+                _fork(startup_dir, stage_dirs[test], end=end, checkpoint=v["checkpoint"], jet=jets[test],
+                      inlet=inlet, restart_time=restart_time)
+            with ThreadPoolExecutor(max_workers=len(tests)) as pool:
+                futures = {test: pool.submit(_run_stage, stage_dirs[test], restart=True, quiet=quiet) for test in tests}
+                walls.update({test: f.result() for test, f in futures.items()})
+        res: dict[str, Any] = {"settings": dict(v), "layout": lay, "wall_time": walls,
+                               "startup": analyse(startup_dir, v, lay)}
+        res["weight_error"] = res["startup"]["dp_bed_over_weight"] - 1
+        for test in tests:
+            res[test] = analyse_jet(stage_dirs[test], v, lay, jets[test], inject_at[test])
+            res[f"{test}_penetration_mean"] = res[test]["penetration_mean"]
+            res[f"{test}_liquid_balance_error"] = res[test]["liquid_balance_error"]
         results["variants"][name] = res
     (res_dir / f"results{tag}.json").write_text(json.dumps(results, indent=1))
     plot(results, res_dir / f"fluidized-bed{tag}.png")
+    if tests:
+        plot_jet(results, res_dir / f"jet{tag}.png")
     return results
 
 
 def plot(results: dict[str, Any], path: Path) -> None:
-    """Pressure drop and bed height against time, time-mean solid-fraction profile."""
+    """Start-up: pressure drop and bed height against time, time-mean solid-fraction profile."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -324,11 +517,12 @@ def plot(results: dict[str, Any], path: Path) -> None:
 
     weight = results["weight_per_area"]
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
-    for name, r in results["variants"].items():
+    for name, rv in results["variants"].items():
+        r = rv["startup"]
         s = r["series"]
-        t0 = r["settings"]["average_from"]
+        t0 = rv["settings"]["average_from"]
         axes[0].plot(s["t_p"], s["dp_bed"], lw=0.6, label=f"{name}: mean {r['dp_bed']['mean']:.0f} Pa "
-                     f"({r['weight_error'] * 100:+.1f} %)")
+                     f"({rv['weight_error'] * 100:+.1f} %)")
         for k in SURFACE_THETA:
             hh = r["bed_height"][f"theta_{k}"]
             axes[1].plot(s["t_alpha"], np.array(s[f"height_theta_{k}"]) * 100, lw=0.8,
@@ -340,7 +534,7 @@ def plot(results: dict[str, Any], path: Path) -> None:
             ax.axvline(t0, color="grey", ls="--", lw=0.8)
     axes[0].axhline(weight, color="k", ls=":", label="buoyant weight / area")
     axes[0].set(xlabel="t [s]", ylabel="dP bed [Pa]", ylim=(0, 2 * weight),
-                title=f"bed pressure drop, U0 = {results['gas']['u0'] * 100:.1f} cm/s")
+                title=f"start-up: bed pressure drop, U0 = {results['gas']['u0_startup'] * 100:.1f} cm/s")
     axes[1].axhline(40, color="k", ls=":", label="experiment ~40 cm")
     axes[1].set(xlabel="t [s]", ylabel="bed height above distributor [cm]", title="bed surface (layer theta)")
     axes[2].axvline(results["packing"]["alphaPacked"], color="k", ls=":", label="alphaPacked")
@@ -348,6 +542,47 @@ def plot(results: dict[str, Any], path: Path) -> None:
     for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_jet(results: dict[str, Any], path: Path) -> None:
+    """Penetration length against time (top) and the liquid-fraction slices at the end of injection (below)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+
+    runs = [(name, test, rv[test]) for name, rv in results["variants"].items() for test in TESTS if test in rv]
+    fig = plt.figure(figsize=(4.5 * max(2, len(runs)), 9))
+    grid = fig.add_gridspec(2, max(2, len(runs)), height_ratios=(1, 1.6))
+    ax = fig.add_subplot(grid[0, :])
+    q = f"q{round(PENETRATION_QUANTILE * 100)}"
+    for name, test, r in runs:
+        s = r["series"]
+        t = np.array(s["t"]) - r["injection_start"]
+        line, = ax.plot(t, np.array(s[q]) * 100, lw=0.8, label=f"{name} {test}: mean {r['penetration_mean'] * 100:.1f} cm")
+        ax.plot(t, np.array(s["q90"]) * 100, lw=0.5, ls=":", color=line.get_color())
+        ax.plot(t, np.array(s["q99"]) * 100, lw=0.5, ls="--", color=line.get_color())
+    ax.set(xlabel="time since injection start [s]", ylabel="penetration [cm]",
+           title=f"jet penetration: {PENETRATION_QUANTILE:.0%} of the liquid on the droplets (dotted 90 %, dashed 99 %)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    vmax = max(max(r["slice"]["max"] for _, _, r in runs), 1e-12)
+    for k, (name, test, r) in enumerate(runs):
+        a = fig.add_subplot(grid[1, k])
+        field = np.array(r["slice"]["field"])
+        nz, nx = field.shape
+        im = a.pcolormesh(np.linspace(0, WIDTH, nx + 1) * 100, np.linspace(0, HEIGHT, nz + 1) * 100,
+                          np.where(field > 0, field, np.nan), norm=LogNorm(vmin=vmax * 1e-4, vmax=vmax), cmap="viridis")
+        a.plot(NOZZLE[0] * 100, (r["jet"]["jz0"] + r["jet"]["jz1"]) / 2 * 100, "r>", ms=6)
+        a.set(aspect="equal", xlabel="x [cm]", ylabel="z [cm]", ylim=(0, 50),
+              title=f"{name} {test}: liquid fraction, y = {r['slice']['y'] * 100:.0f} ± "
+                    f"{r['slice']['thickness'] * 50:.0f} cm,\n{r['slice']['time'] - r['injection_start']:.2f} s "
+                    "after injection start")
+        fig.colorbar(im, ax=a, shrink=0.8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

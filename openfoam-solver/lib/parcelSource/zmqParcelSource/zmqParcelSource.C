@@ -242,14 +242,32 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
         return;
     }
 
-    // Step/time of the exchange must advance by one coupling window
+    // Step/time of the exchange must advance by one coupling window; the
+    // first one is at the CFD start time (a restart pair written at
+    // different times would otherwise run on silently out of step)
     for (const ownedChannel& oc : channels_)
     {
         const long long step = oc.request->step;
         const scalar t = oc.request->time;
-        if (prevStep_ != std::numeric_limits<long long>::min())
+        const scalar window = couplingInterval_*demTimeStep_;
+        if (prevStep_ == std::numeric_limits<long long>::min())
         {
-            const scalar window = couplingInterval_*demTimeStep_;
+            const scalar t0 = mesh_.time().value();
+            if (mag(t - t0) > 1e-6*window)
+            {
+                fail
+                (
+                    "channel " + std::to_string(oc.channel) + ": first"
+                    " exchange at DEM step " + std::to_string(step)
+                  + ", time " + bc::format_g(t) + ", but the CFD starts at"
+                    " time " + bc::format_g(t0) + ": both sides must start"
+                    " from the same time (for a restart, a DEM restart file"
+                    " and a CFD time directory written at the same time)"
+                );
+            }
+        }
+        else
+        {
             if
             (
                 step - prevStep_ != couplingInterval_
