@@ -68,8 +68,11 @@ parcelCoupling coupling(mesh, rhoc, nuc);
 
 const scalar alphacMin(coupling.alphaMin());
 
-// Gas volume fraction: from the parcels (the old-time level of the
-// first step is the initial parcel state)
+// Gas volume fraction: from the parcels. On a restart, the gas fraction
+// written at the start time instead: it is the one the uninterrupted run
+// had at this time (that of the previous exchange), and it becomes the old
+// time level of the first step, so that the first d(alpha)/dt is the
+// uninterrupted run's and not zero
 coupling.update();
 
 volScalarField alphac
@@ -85,6 +88,22 @@ volScalarField alphac
     max(1.0 - coupling.theta(), alphacMin),
     zeroGradientFvPatchScalarField::typeName
 );
+{
+    IOobject alphaWritten
+    (
+        alphac.name(),
+        runTime.timeName(),
+        mesh,
+        IOobject::MUST_READ,
+        IOobject::NO_WRITE
+    );
+    if (alphaWritten.typeHeaderOk<volScalarField>(true))
+    {
+        Info<< "Reading " << alphac.name() << " of the start time (restart)"
+            << nl << endl;
+        alphac = volScalarField(alphaWritten, mesh);
+    }
+}
 alphac.oldTime();
 
 surfaceScalarField alphacf("alphacf", fvc::interpolate(alphac));
