@@ -23,7 +23,8 @@ add_executable(liggghts-bgk
   src/cell_exchange.cpp
   src/vtk_cell_writer.cpp
   src/fix_bgk_collision.cpp
-  src/fix_cfd_coupling.cpp)
+  src/fix_cfd_coupling.cpp
+  src/fix_wall_reflect.cpp)
 target_include_directories(liggghts-bgk PRIVATE src ${LIGGGHTS_INCLUDE_DIR} ${BGK_COUPLING_INCLUDE_DIR})
 target_link_libraries(liggghts-bgk PRIVATE ${LIGGGHTS_LIBRARY} MPI::MPI_CXX cppzmq)
 # No -ffast-math: the relaxation weights rely on IEEE infinities (Eqs. 53-54

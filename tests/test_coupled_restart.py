@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bgkcfd import CoupledRunError, read_dump, read_thermo, run_coupled
-from bgkcfd._coupled import run_logs
+from bgkcfd import CoupledRunError, read_dump, read_thermo, run_coupled, run_logs
+
 from bgkcfd.cases import fluidized_bed as fb
 
 pytestmark = pytest.mark.openfoam

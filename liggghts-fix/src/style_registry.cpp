@@ -14,6 +14,7 @@
 
 #include "fix_bgk_collision.h"
 #include "fix_cfd_coupling.h"
+#include "fix_wall_reflect.h"
 #include "lammps.h"
 #include "modify.h"
 
@@ -50,4 +51,6 @@ void BGK::register_styles(LAMMPS *lmp)
   FixMap &fix_map = *(lmp->modify->*member_pointer(ModifyFixMapTag()));
   fix_map["bgk/collision"] = &create_fix<FixBGKCollision>;
   fix_map["cfd/coupling"] = &create_fix<FixCfdCoupling>;
+  // LAMMPS has it, LIGGGHTS 3.8 does not: same name and syntax
+  fix_map["wall/reflect"] = &create_fix<FixWallReflect>;
 }

@@ -15,11 +15,13 @@ read_cells
 ParcelScene
     A closed set of parcels written as a LIGGGHTS input.
 run_coupled, load_case, CoupledRunError
-    Run a coupled LIGGGHTS + OpenFOAM case folder (``coupled.toml``).
+    Run a coupled LIGGGHTS + OpenFOAM case folder (``coupled.toml``), or restart it.
+latest_checkpoint, run_logs
+    The checkpoint a restart continues from; the logs of a run and the runs before it.
 """
 
 from ._cells import read_cells
-from ._coupled import CoupledRunError, load_case, run_coupled
+from ._coupled import CoupledRunError, latest_checkpoint, load_case, run_coupled, run_logs
 from ._liggghts import LiggghtsError, LiggghtsRun, find_launcher, read_dump, read_thermo, run_liggghts
 from ._scene import ParcelScene
 
@@ -29,10 +31,12 @@ __all__ = [
     "LiggghtsRun",
     "ParcelScene",
     "find_launcher",
+    "latest_checkpoint",
     "load_case",
     "read_cells",
     "read_dump",
     "read_thermo",
     "run_coupled",
     "run_liggghts",
+    "run_logs",
 ]

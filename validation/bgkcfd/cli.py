@@ -39,12 +39,15 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("case_dir", type=Path)
     c.add_argument("--dem-ranks", type=int, help="MPI ranks of LIGGGHTS (default: coupled.toml)")
     c.add_argument("--cfd-ranks", type=int, help="MPI ranks of OpenFOAM (default: coupled.toml)")
+    c.add_argument("--restart", action="store_true",
+                   help="continue from the latest checkpoint (CFD time + DEM restart file) to endTime")
     args = parser.parse_args(argv)
     if args.command == "run-case":
         return run_case(args.case_dir, quick=args.quick)
     if args.command == "run-coupled":
         try:
-            case = run_coupled(args.case_dir, dem_ranks=args.dem_ranks, cfd_ranks=args.cfd_ranks)
+            case = run_coupled(args.case_dir, dem_ranks=args.dem_ranks, cfd_ranks=args.cfd_ranks,
+                               restart=args.restart)
         except CoupledRunError as e:
             print(f"bgkcfd: {e}", file=sys.stderr)
             return 1

@@ -59,7 +59,7 @@ CLOSEPACK = 0.58
 RATE = (0.01, 0.1, 4.0)
 PACKING = dict(alphaPacked=CLOSEPACK, pSolid=100.0, beta=2.0, eps=0.03, maxAcceleration=1000.0)
 THETA_FILL = 0.45                           # warm start: solid fraction of the filled layers
-WALL_OMEGA, WALL_RANGE = 2000.0, 2e-3       # harmonic walls: 1/s of one particle, range [m]
+FILL_MARGIN = 2e-3                          # warm start: no parcel closer to a wall [m]
 DEM_DT, CFD_DT, INTERVAL = 2.5e-4, 1e-3, 4  # window 1 ms = one CFD step (README: coupling stability)
 RAMP = 0.2                                  # s: inlet from 0 to U0 (linear)
 KERNEL_RADIUS, KERNEL_DIVISIONS = 0.5, 3      # divided kernel: radius / cell size, sub-cubes per axis
@@ -126,15 +126,15 @@ def layout(cells: tuple[int, int, int], per_cell: int) -> dict[str, Any]:
 
 def _parcels(cells: tuple[int, int, int], per_cell: int, layers: int, seed: int) -> np.ndarray:
     """Centres: the same number of parcels in every cell of the filled layers, uniform inside each
-    cell, none within the walls' range."""
+    cell, none within FILL_MARGIN of a wall."""
     nx, ny, nz = cells
     dx, dy, dz = WIDTH / nx, WIDTH / ny, HEIGHT / nz
     rng = np.random.default_rng(seed)
     k, j, i = np.meshgrid(np.arange(1, layers + 1), np.arange(ny), np.arange(nx), indexing="ij")
     lo = np.repeat(np.column_stack([i.ravel() * dx, j.ravel() * dy, k.ravel() * dz]), per_cell, axis=0)
     hi = lo + np.array([dx, dy, dz])
-    lo = np.maximum(lo, [WALL_RANGE, WALL_RANGE, dz + WALL_RANGE])
-    hi = np.minimum(hi, [WIDTH - WALL_RANGE, WIDTH - WALL_RANGE, HEIGHT])
+    lo = np.maximum(lo, [FILL_MARGIN, FILL_MARGIN, dz + FILL_MARGIN])
+    hi = np.minimum(hi, [WIDTH - FILL_MARGIN, WIDTH - FILL_MARGIN, HEIGHT])
     return lo + rng.random(lo.shape) * (hi - lo)
 
 
@@ -221,8 +221,7 @@ def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], u0: float, 
     text = text.replace("SMOOTHING", repr(KERNEL_RADIUS * min(WIDTH / nx, WIDTH / ny, lay["dz"])))
     props.write_text(text.replace("NDIV", str(KERNEL_DIVISIONS)))
     m = particle_mass()
-    variables = dict(np=lay["np"], ms=m, rho=RHO_P, rhol=RHO_L, width=w, height=h, zdist=lay["zdist"], ztop=h,
-                     wallk=0.5 * m * WALL_OMEGA**2, wallrc=WALL_RANGE, skin=1e-3, closepack=CLOSEPACK,
+    variables = dict(np=lay["np"], ms=m, rho=RHO_P, rhol=RHO_L, zdist=lay["zdist"], skin=1e-3, closepack=CLOSEPACK,
                      ks=RATE[0], kl=RATE[1], rr=RATE[2], thermoevery=INTERVAL * 10,
                      snapevery=round(v["snap_every"] / DEM_DT), liqevery=round(v["liquid_every"] / DEM_DT),
                      jet=0, npj=1.0)
@@ -314,7 +313,9 @@ def analyse(run_dir: Path, v: dict[str, Any], lay: dict[str, Any]) -> dict[str, 
                            if (pk[:, 1] > PACKING["alphaPacked"]).any() else None},
         "packing_stable_window_min": float(pk[:, 7].min()), "packing_capped_parcels_mean": float(pk[:, 8].mean()),
         "packing_force_z_over_weight": float(pk[sel_k, 6].mean() / (INVENTORY * G)),
-        "wall_force_z_over_weight": float(-lay["np"] * th["walls[3]"][th["Time"] > t0].mean() / (INVENTORY * G)),
+        # the walls' output is the momentum they gave the particles: its slope is their mean force
+        "wall_force_z_over_weight": float(np.polyfit(th["Time"][th["Time"] > t0], th["walls[3]"][th["Time"] > t0], 1)[0]
+                                          / (INVENTORY * G)),
         "outside_mesh_max": int(np.max(th["cfd[10]"])), "parcels_end": int(th["Atoms"][-1]),
         "finite": bool(np.all(np.isfinite(p)) and np.all(np.isfinite(a)) and np.all(np.isfinite(pk))
                        and all(np.all(np.isfinite(col)) for col in th.values())),
