@@ -160,7 +160,7 @@ def _check_against_static(case: Path, static_ref: Path, dem_ranks: int, p_rtol: 
         a = _answers(case, ch)
         rows = ref[np.arange(n) % dem_ranks == ch]
         last = EXCHANGES - 1
-        assert int(a[f"k{last}_step"]) == EXCHANGES * INTERVAL
+        assert int(a[f"k{last}_step"]) == (EXCHANGES - 1) * INTERVAL
         assert np.array_equal(a[f"k{last}_tag"], rows[:, 0].astype(np.int64))
         # cell ids of the undecomposed mesh, whatever the decomposition
         assert np.array_equal(a[f"k{last}_cell_id"], rows[:, 1].astype(np.int64))

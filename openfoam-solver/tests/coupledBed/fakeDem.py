@@ -93,7 +93,7 @@ def main() -> int:
         ch.handshake()
         print(f"fakeDem {a.channel}: connected to {ch.peer_entries.get('software')}", flush=True)
         for k in range(a.exchanges):
-            step = (k + 1) * a.interval
+            step = k * a.interval   # as fix cfd/coupling: the first exchange at the run's first step
             snap = _snapshot(base, k, a)
             ch.send_parcels(step, step * a.dt, snap)
             if k == a.die_after:

@@ -14,8 +14,9 @@ injects. One run folder per stage in ``output/<variant>-{startup,L3,L1}``.
 Harness numbers: before injection, the bed's mean pressure drop (against its
 buoyant weight per area) and height, the largest cell solid fraction; during
 injection, the jet penetration length (per liquid snapshot, the distance from
-the nozzle within which 95 % of the liquid still on the jet's droplets lies,
-averaged over the snapshots), the liquid-fraction field in a thin slice
+the nozzle within which 95 % of the liquid carried by the droplets still
+moving with the jet lies (vx above 10 % of the jet speed), averaged over the
+snapshots), the liquid-fraction field in a thin slice
 through the nozzle axis at the end of injection (picture), and the liquid
 bookkeeping (injected = in the column; nothing leaves).
 
@@ -27,6 +28,7 @@ and the top cell layer is rho_f (p_0 - p_top) - rho_f g (z_top - z_0)
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import re
@@ -73,7 +75,9 @@ CORE_RADIUS_RATIO = 0.1                     # droplet core radius / droplet radi
 NOZZLE = (0.04, 0.10, 0.04)                 # x, y from the walls; z above the distributor [m]
 NOZZLE_HALF_WIDTH = 1e-3                    # half side of the square insertion slab (point source) [m]
 TESTS = {"L1": dict(flow=2.9e-3, speed=6.6, u0=U_L1), "L3": dict(flow=6.0e-3, speed=13.9, u0=U_L3)}
-PENETRATION_QUANTILE = 0.95                 # of the liquid still on the droplets (module docstring)
+PENETRATION_QUANTILE = 0.95                 # of the liquid on the moving droplets (module docstring)
+MOVING = 0.1                                # a droplet moves with the jet while vx > MOVING x jet speed
+MOVING_SENSITIVITY = (0.05, 0.2)
 
 VARIANTS: dict[str, dict[str, Any]] = {
     # the paper's procedure on the coarse grid: 24 s start-up, L1 6 s at its gas velocity before injecting
@@ -365,57 +369,67 @@ def liquid_slice(snap: dict[str, np.ndarray], cells: tuple[int, int, int], y: fl
 
 def analyse_jet(run_dir: Path, v: dict[str, Any], lay: dict[str, Any], jet: dict[str, Any],
                 t_inject: float) -> dict[str, Any]:
-    """Liquid bookkeeping, penetration length per liquid snapshot and its mean, the liquid-fraction slice at
-    the end of injection."""
+    """Liquid bookkeeping, penetration length per liquid snapshot and its mean, the droplets' velocity along
+    the jet, the liquid-fraction slice at the end of injection."""
     dem = run_dir / "dem"
     th = read_thermo(run_logs(dem / "log.liggghts")[-1])[-1]
     injected = th["injected"] * jet["npj"] * jet["mfilm"]
-    x0 = NOZZLE[0]
-    series: dict[str, list[float]] = {"t": [], **{f"q{round(q * 100)}": [] for q in (0.9, PENETRATION_QUANTILE, 0.99)},
-                                      "on_droplets": [], "liquid": []}
+    x0, u_jet = NOZZLE[0], jet["uj"]
+    measures = {"moving": MOVING, **{f"moving_{f}": f for f in MOVING_SENSITIVITY}, "all_droplets": None}
+    series: dict[str, list[float]] = {"t": [], **{k: [] for k in measures}, "on_droplets": [], "liquid": []}
+    edges = np.linspace(0.0, WIDTH - x0, 17)
+    profile_w, profile_wv = np.zeros(len(edges) - 1), np.zeros(len(edges) - 1)
     last = None
     for step, f in _snapshots(dem, "liquid"):
         snaps = read_dump(f)
-        if not snaps or step < jet["jetstart"]:
+        if not snaps or step < jet["jetstart"] or not len(snaps[0][1].get("id", [])):
             continue
-        c = snaps[0][1]
-        if not len(c.get("id", [])):
-            continue
-        c = {k.replace("f_", ""): val for k, val in c.items()}
+        c = {k.replace("f_", ""): val for k, val in snaps[0][1].items()}
         last = (step, c)
         drop = c["type"] == 2
         w = c["pc"] * c["mf"]
-        series["t"].append(step * DEM_DT)
+        t = step * DEM_DT
+        series["t"].append(t)
         series["liquid"].append(float(w.sum()))
         series["on_droplets"].append(float(w[drop].sum() / w.sum()) if w.sum() > 0 else 0.0)
-        for q in (0.9, PENETRATION_QUANTILE, 0.99):
-            series[f"q{round(q * 100)}"].append(_weighted_quantile(c["x"][drop], w[drop], q) - x0
-                                                if w[drop].sum() > 0 else 0.0)
-    t = np.array(series["t"])
-    settled = t >= t_inject + 0.1 * v["inject"] - 1e-9     # the first tenth: the jet establishing itself
-    pen = {k: _stats(np.array(series[k])[settled]) for k in series if k.startswith("q")}
+        for name, fraction in measures.items():
+            sel = drop if fraction is None else drop & (c["vx"] > fraction * u_jet)
+            series[name].append(_weighted_quantile(c["x"][sel], w[sel], PENETRATION_QUANTILE) - x0
+                                if w[sel].sum() > 0 else 0.0)
+        if t >= t_inject + 0.1 * v["inject"] - 1e-9:
+            k = np.digitize(c["x"][drop] - x0, edges) - 1
+            ok = (k >= 0) & (k < len(profile_w))
+            np.add.at(profile_w, k[ok], w[drop][ok])
+            np.add.at(profile_wv, k[ok], (w[drop] * c["vx"][drop])[ok])
     if last is None:
         raise RuntimeError(f"{dem}: no liquid snapshot during injection")
+    t = np.array(series["t"])
+    settled = t >= t_inject + 0.1 * v["inject"] - 1e-9     # the first tenth: the jet establishing itself
+    pen = {k: {**_stats(np.array(series[k])[settled]), "moving_fraction_of_jet_speed": f}
+           for k, f in measures.items()}
     slice_field = liquid_slice(last[1], v["cells"], NOZZLE[1])
-    res: dict[str, Any] = {
-        "jet": jet, "injection_start": t_inject, "injection_end": th["Time"][-1],
+    return {
+        "jet": jet, "injection_start": t_inject, "injection_end": float(th["Time"][-1]),
         "liquid_injected": float(injected[-1]), "liquid_in_column": float(th["liq"][-1]),
         "liquid_balance_error": float((th["liq"][-1] - injected[-1]) / injected[-1]),
         "liquid_balance_max_error": float(np.max(np.abs(th["liq"] - injected)) / injected[-1]),
-        "mass_flow": float(injected[-1] / (th["Time"][-1] - t_inject)),
         "jet_parcels": int(th["injected"][-1]), "parcels_end": int(th["Atoms"][-1]),
         "outside_mesh_max": int(np.max(th["cfd[10]"])),
         "finite": bool(all(np.all(np.isfinite(col)) for col in th.values())),
         "penetration": {**pen, "definition": f"per snapshot, the distance from the nozzle exit within which "
-                        f"{PENETRATION_QUANTILE:.0%} of the liquid still on the jet's droplets lies; mean over the "
-                        f"snapshots after the first tenth of the injection"},
-        "penetration_mean": pen[f"q{round(PENETRATION_QUANTILE * 100)}"]["mean"],
+                        f"{PENETRATION_QUANTILE:.0%} of the liquid on the droplets moving with the jet (vx > "
+                        f"{MOVING} x jet speed) lies; mean over the snapshots after the first tenth of the "
+                        "injection. moving_F: other speed fractions F; all_droplets: the liquid on every droplet"},
+        "penetration_mean": pen["moving"]["mean"],
         "liquid_on_droplets_end": series["on_droplets"][-1],
+        "droplet_velocity_profile": {"distance": (0.5 * (edges[1:] + edges[:-1])).tolist(),
+                                     "vx": np.where(profile_w > 0, profile_wv / np.maximum(profile_w, 1e-300),
+                                                    np.nan).tolist(),
+                                     "liquid_share": (profile_w / profile_w.sum()).tolist()},
         "slice": {"time": last[0] * DEM_DT, "y": NOZZLE[1], "thickness": WIDTH / v["cells"][1],
                   "max": float(slice_field.max()), "field": slice_field.tolist()},
         "series": series,
     }
-    return res
 
 
 def _run_stage(run_dir: Path, *, restart: bool, quiet: bool) -> float:
@@ -424,8 +438,8 @@ def _run_stage(run_dir: Path, *, restart: bool, quiet: bool) -> float:
     return time.monotonic() - start
 
 
-def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = None,
-        quiet: bool = False, analyse_only: bool = False, tests: tuple[str, ...] = ("L3", "L1")) -> dict[str, Any]:
+def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = None, quiet: bool = False,
+        analyse_only: bool = False, tests: tuple[str, ...] = ("L3", "L1"), command: str | None = None) -> dict[str, Any]:
     """Run the start-up and the injection tests; write ``results/results[-quick].json`` and the pictures.
 
     Parameters
@@ -443,6 +457,8 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
     tests
         The injection tests to run from the start-up; they run side by side (each coupled run is lock-step,
         about one core).
+    command
+        The command recorded in the JSON (default: the ``bgkcfd run-case`` line).
     """
     names = variants or (["quick"] if quick else ["coarse"])
     tag = "" if names == ["coarse"] else "-" + "-".join(names)
@@ -452,7 +468,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
     old = json.loads((res_dir / f"results{tag}.json").read_text()) if analyse_only else None
     results: dict[str, Any] = {
         "case": "fluidized-bed", "quick": quick,
-        "command": f"bgkcfd run-case cases/{case_dir.name}" + (" --quick" if quick else ""), **machine(),
+        "command": command or f"bgkcfd run-case cases/{case_dir.name}" + (" --quick" if quick else ""), **machine(),
         "particles": {"d": D, "rho": RHO_P, "inventory": INVENTORY, "closepack": CLOSEPACK},
         "liquid": {"name": "ethanol", "rho": RHO_L, "droplet_diameter": D_DROP, **droplet()},
         "nozzle": {"x": NOZZLE[0], "y": NOZZLE[1], "height_above_distributor": NOZZLE[2]},
@@ -559,16 +575,27 @@ def plot_jet(results: dict[str, Any], path: Path) -> None:
     runs = [(name, test, rv[test]) for name, rv in results["variants"].items() for test in TESTS if test in rv]
     fig = plt.figure(figsize=(4.5 * max(2, len(runs)), 9))
     grid = fig.add_gridspec(2, max(2, len(runs)), height_ratios=(1, 1.6))
-    ax = fig.add_subplot(grid[0, :])
-    q = f"q{round(PENETRATION_QUANTILE * 100)}"
+    ax = fig.add_subplot(grid[0, : max(2, len(runs)) // 2])
     for name, test, r in runs:
         s = r["series"]
         t = np.array(s["t"]) - r["injection_start"]
-        line, = ax.plot(t, np.array(s[q]) * 100, lw=0.8, label=f"{name} {test}: mean {r['penetration_mean'] * 100:.1f} cm")
-        ax.plot(t, np.array(s["q90"]) * 100, lw=0.5, ls=":", color=line.get_color())
-        ax.plot(t, np.array(s["q99"]) * 100, lw=0.5, ls="--", color=line.get_color())
+        line, = ax.plot(t, np.array(s["moving"]) * 100, lw=0.8,
+                        label=f"{name} {test}: mean {r['penetration_mean'] * 100:.1f} cm")
+        ax.plot(t, np.array(s["all_droplets"]) * 100, lw=0.5, ls=":", color=line.get_color())
+    ax.axhline((WIDTH - NOZZLE[0]) * 100, color="k", lw=0.8, ls="--", label="opposite wall")
     ax.set(xlabel="time since injection start [s]", ylabel="penetration [cm]",
-           title=f"jet penetration: {PENETRATION_QUANTILE:.0%} of the liquid on the droplets (dotted 90 %, dashed 99 %)")
+           title=f"penetration: {PENETRATION_QUANTILE:.0%} of the liquid on moving droplets\n"
+                 f"(vx > {MOVING} u_jet; dotted: on all droplets)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax = fig.add_subplot(grid[0, max(2, len(runs)) // 2:])
+    for name, test, r in runs:
+        pr = r["droplet_velocity_profile"]
+        ax.plot(np.array(pr["distance"]) * 100, np.array(pr["vx"]) / r["jet"]["uj"], "o-", ms=3,
+                label=f"{name} {test} (u_jet {r['jet']['uj']} m/s)")
+    ax.axhline(MOVING, color="k", lw=0.8, ls=":", label="moving threshold")
+    ax.set(xlabel="distance from the nozzle [cm]", ylabel="vx / u_jet (liquid-weighted, droplets)",
+           title="droplet velocity along the jet (time mean)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     vmax = max(max(r["slice"]["max"] for _, _, r in runs), 1e-12)
@@ -587,3 +614,21 @@ def plot_jet(results: dict[str, Any], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m bgkcfd.cases.fluidized_bed CASE_DIR [--variant full] [--tests L3] [--analyse-only]``."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("case_dir", type=Path)
+    parser.add_argument("--variant", choices=sorted(VARIANTS), default="coarse")
+    parser.add_argument("--tests", nargs="+", choices=sorted(TESTS), default=["L3", "L1"])
+    parser.add_argument("--analyse-only", action="store_true", help="analyse the runs in output/ again")
+    args = parser.parse_args(argv)
+    command = "python -m bgkcfd.cases.fluidized_bed " + " ".join(argv if argv is not None else sys.argv[1:])
+    run(args.case_dir.resolve(), variants=[args.variant], tests=tuple(args.tests), command=command,
+        analyse_only=args.analyse_only)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
