@@ -124,3 +124,38 @@ def test_bounds_and_energy_decay(tmp_path, nspecies, thermal, tau):
                 t_old, t_new = old.temp[mask], new.temp[mask]
                 assert (t_new >= np.minimum(t_old, s["t_eq"]) - 1e-10).all()
                 assert (t_new <= np.maximum(t_old, s["t_eq"]) + 1e-10).all()
+
+
+def test_film_temperature_relaxes_when_films_are_at_equilibrium(tmp_path):
+    """Films already at the cell's equilibrium share (M_f,i = phi_i M_s in every parcel) but film
+    temperatures that differ: the films must not change, the temperatures must relax as Eq. 57 says
+    (the reference), and the film enthalpy is conserved. The fix skips film work when nothing
+    changes; this is the case where the masses stay but the temperatures do not."""
+    rng = np.random.default_rng(11)
+    base = scene(7, 2, True, n=600)
+    phi = np.array([0.12, 0.05])                      # the same liquid/solid ratios everywhere
+    sc = ParcelScene(box_lo=base.box_lo, box_hi=base.box_hi, positions=base.positions,
+                     velocities=base.velocities, parcel_count=base.parcel_count,
+                     solid_mass=base.solid_mass * (1 + rng.random(base.n)),   # different cores
+                     film_mass=np.zeros((base.n, 2)), film_temp=300.0 + 60.0 * rng.random(base.n))
+    sc.film_mass = sc.solid_mass[:, None] * phi[None, :]
+    dt = 2e-4
+    run = run_scene(tmp_path, sc, fix_args(2, True), steps=1, dt=dt, dump_every=1)
+    (_, before), (_, after) = run.dumps
+    old, new = parcels(before, 2, True), parcels(after, 2, True)
+    np.testing.assert_allclose(new.film, old.film, rtol=1e-14)
+    m = model(2, True)
+    cells = cells_of(before)
+    spread_before = spread_after = 0.0
+    for c in np.unique(cells):
+        mask = cells == c
+        ref = step_cell(subset(old, mask), m, dt, CELL_VOLUME)
+        np.testing.assert_allclose(new.temp[mask], ref.temp, rtol=1e-13)
+        spread_before = max(spread_before, np.ptp(old.temp[mask]))
+        spread_after = max(spread_after, np.ptp(new.temp[mask]))
+    # they did move (one step of dt/tau_t < 1 moves them a little), toward each other
+    assert np.abs(new.temp - old.temp).max() > 0.05 and spread_after < spread_before
+    cp = np.array([4180.0, 2440.0])
+    h_old = (old.count * (old.film @ cp) * old.temp).sum()
+    h_new = (new.count * (new.film @ cp) * new.temp).sum()
+    assert h_new == pytest.approx(h_old, rel=1e-13)
