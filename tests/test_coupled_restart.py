@@ -117,7 +117,7 @@ def test_mismatched_pair_is_refused_by_the_cfd(runs, tmp_path) -> None:
     with pytest.raises(CoupledRunError) as err:
         run_coupled(run_dir, restart=True, progress=None)
     message = str(err.value)
-    assert "OpenFOAM exited" in message and "first exchange at DEM step 400, time 0.1, but the CFD starts at time 0.15" in message
+    assert "OpenFOAM exited" in message and "first exchange at DEM step 400, time 0.1, but the CFD restarts at time 0.15" in message
 
 
 def test_refusals_before_anything_runs(runs, tmp_path) -> None:

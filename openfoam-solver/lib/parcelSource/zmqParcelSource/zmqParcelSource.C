@@ -242,9 +242,11 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
         return;
     }
 
-    // Step/time of the exchange must advance by one coupling window; the
-    // first one is at the CFD start time (a restart pair written at
-    // different times would otherwise run on silently out of step)
+    // Step/time of the exchange must advance by one coupling window. A CFD
+    // run that starts from a later time than 0 is a restart: its first
+    // exchange must then be at that time (a restart pair written at
+    // different times would otherwise run on silently out of step). From
+    // time 0 the DEM may have run alone before the coupling started.
     for (const ownedChannel& oc : channels_)
     {
         const long long step = oc.request->step;
@@ -253,16 +255,16 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
         if (prevStep_ == std::numeric_limits<long long>::min())
         {
             const scalar t0 = mesh_.time().value();
-            if (mag(t - t0) > 1e-6*window)
+            if (t0 > 0.5*window && mag(t - t0) > 1e-6*window)
             {
                 fail
                 (
                     "channel " + std::to_string(oc.channel) + ": first"
                     " exchange at DEM step " + std::to_string(step)
-                  + ", time " + bc::format_g(t) + ", but the CFD starts at"
-                    " time " + bc::format_g(t0) + ": both sides must start"
-                    " from the same time (for a restart, a DEM restart file"
-                    " and a CFD time directory written at the same time)"
+                  + ", time " + bc::format_g(t) + ", but the CFD restarts at"
+                    " time " + bc::format_g(t0) + ": both sides must restart"
+                    " from the same time (a DEM restart file and a CFD time"
+                    " directory written at the same time)"
                 );
             }
         }
