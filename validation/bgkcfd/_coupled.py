@@ -44,8 +44,8 @@ time that has both (a CFD time directory and the DEM restart file of the same
 step): the CFD starts from it (``startFrom startTime``, ``startTime`` set in
 the controlDict), the DEM reads the restart file and runs the remaining steps
 to ``endTime``; the logs of the earlier runs are kept as ``log.<code>.1``,
-``.2``, ... The first exchange is checked on the CFD side to be at its start
-time.
+``.2``, ... A CFD restarted from a time after 0 checks that its first exchange
+is at that time.
 """
 
 from __future__ import annotations
@@ -277,8 +277,9 @@ def latest_checkpoint(case: CoupledCase) -> tuple[float, str, Path]:
     """
     cfd = {**_time_dirs(case.cfd_case / "processor0"), **_time_dirs(case.cfd_case)}
     dem = _dem_restarts(case.dem_input.parent)
-    pairs = [(t, name, dem[round(t / case.dem_dt)]) for t, name in cfd.items()
-             if t > 0 and round(t / case.dem_dt) in dem and abs(round(t / case.dem_dt) * case.dem_dt - t) <= 1e-6 * case.window]
+    steps = {t: round(t / case.dem_dt) for t in cfd if t > 0}
+    pairs = [(t, cfd[t], dem[step]) for t, step in steps.items()
+             if step in dem and abs(step * case.dem_dt - t) <= 1e-6 * case.window]
     if not pairs:
         raise CoupledRunError(
             f"{case.folder}: nothing to restart from: CFD times {sorted(t for t in cfd if t > 0)} s, DEM restart "
@@ -307,11 +308,8 @@ def _prepare_restart(case: CoupledCase) -> None:
     case.start_time, case.start_name, case.restart_file = t, name, dem_file
     for log in (cfd / "log.bgkParcelFoam", case.dem_input.parent / "log.liggghts",
                 case.dem_input.parent / "screen.liggghts"):
-        if log.exists():
-            k = 1
-            while log.with_name(f"{log.name}.{k}").exists():
-                k += 1
-            log.rename(log.with_name(f"{log.name}.{k}"))
+        if log.exists():  # it becomes the newest of the numbered ones
+            log.rename(log.with_name(f"{log.name}.{len(run_logs(log))}"))
 
 
 def run_logs(log: str | os.PathLike[str]) -> list[Path]:
@@ -369,11 +367,12 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
         stopped. Ctrl-C stops both and re-raises KeyboardInterrupt.
     """
     case = load_case(folder, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks)
+    old_restarts = sorted(f.name for f in _dem_restarts(case.dem_input.parent).values())
     if restart:
         _prepare_restart(case)
-    elif _dem_restarts(case.dem_input.parent):
+    elif old_restarts:
         raise CoupledRunError(
-            f"{case.dem_input.parent} holds restart files of an earlier run ({', '.join(sorted(f.name for f in _dem_restarts(case.dem_input.parent).values()))}): "
+            f"{case.dem_input.parent} holds restart files of an earlier run ({', '.join(old_restarts)}): "
             "continue it with restart=True (bgkcfd run-coupled --restart), or remove them for a fresh start")
     sock_dir = Path(tempfile.mkdtemp(prefix="bgkcfd-"))
     endpoint = f"ipc://{sock_dir}/ch{{channel}}"

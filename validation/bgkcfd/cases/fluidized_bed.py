@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from .._channel import machine
-from .._coupled import latest_checkpoint, load_case, run_coupled, run_logs
+from .._coupled import latest_checkpoint, load_case, run_coupled
 from .._liggghts import read_dump, read_thermo
 from .gas_fluidized_bed import _stats, read_probes
 
@@ -176,7 +176,8 @@ def droplet() -> dict[str, float]:
 
 
 def jet_settings(test: str, parcel_rate: float, zdist: float, start: float) -> dict[str, Any]:
-    """DEM variables of the jet of a test (in.jet): N_p from the liquid flow, the insertion slab, the start step."""
+    """DEM variables of the jet of a test (in.dem's jet block): N_p from the liquid flow, the insertion slab, the
+    start step."""
     d, t = droplet(), TESTS[test]
     slab = t["speed"] * INTERVAL * DEM_DT        # one insertion period of travel: a uniform stream
     x, y, z = NOZZLE[0], NOZZLE[1], zdist + NOZZLE[2]
@@ -367,12 +368,11 @@ def liquid_slice(snap: dict[str, np.ndarray], cells: tuple[int, int, int], y: fl
     return field / (dx * dy * dz)
 
 
-def analyse_jet(run_dir: Path, v: dict[str, Any], lay: dict[str, Any], jet: dict[str, Any],
-                t_inject: float) -> dict[str, Any]:
+def analyse_jet(run_dir: Path, v: dict[str, Any], jet: dict[str, Any], t_inject: float) -> dict[str, Any]:
     """Liquid bookkeeping, penetration length per liquid snapshot and its mean, the droplets' velocity along
     the jet, the liquid-fraction slice at the end of injection."""
     dem = run_dir / "dem"
-    th = read_thermo(run_logs(dem / "log.liggghts")[-1])[-1]
+    th = read_thermo(dem / "log.liggghts")[-1]     # this stage's run (the earlier ones are log.liggghts.N)
     injected = th["injected"] * jet["npj"] * jet["mfilm"]
     x0, u_jet = NOZZLE[0], jet["uj"]
     measures = {"moving": MOVING, **{f"moving_{f}": f for f in MOVING_SENSITIVITY}, "all_droplets": None}
@@ -494,10 +494,10 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
         inject_at = {"L3": t_s + INTERVAL * DEM_DT, "L1": t_s + v["l1_delay"]}
         jets = {test: jet_settings(test, v["jet_rate"], lay["zdist"], inject_at[test]) for test in tests}
         if old is not None:
-            walls = old["variants"][name]["wall_time"]
+            wall_times = old["variants"][name]["wall_time"]
         else:
             _write_variant(case_dir, startup_dir, v, U_L3, seed=15485863)
-            walls = {"startup": _run_stage(startup_dir, restart=False, quiet=quiet)}
+            wall_times = {"startup": _run_stage(startup_dir, restart=False, quiet=quiet)}
             restart_time = latest_checkpoint(load_case(startup_dir))[1]
             for test in tests:
                 end = inject_at[test] + v["inject"]
@@ -509,12 +509,12 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                       inlet=inlet, restart_time=restart_time)
             with ThreadPoolExecutor(max_workers=len(tests)) as pool:
                 futures = {test: pool.submit(_run_stage, stage_dirs[test], restart=True, quiet=quiet) for test in tests}
-                walls.update({test: f.result() for test, f in futures.items()})
-        res: dict[str, Any] = {"settings": dict(v), "layout": lay, "wall_time": walls,
+                wall_times.update({test: f.result() for test, f in futures.items()})
+        res: dict[str, Any] = {"settings": dict(v), "layout": lay, "wall_time": wall_times,
                                "startup": analyse(startup_dir, v, lay)}
         res["weight_error"] = res["startup"]["dp_bed_over_weight"] - 1
         for test in tests:
-            res[test] = analyse_jet(stage_dirs[test], v, lay, jets[test], inject_at[test])
+            res[test] = analyse_jet(stage_dirs[test], v, jets[test], inject_at[test])
             res[f"{test}_penetration_mean"] = res[test]["penetration_mean"]
             res[f"{test}_liquid_balance_error"] = res[test]["liquid_balance_error"]
         results["variants"][name] = res
