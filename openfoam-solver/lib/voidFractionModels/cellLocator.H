@@ -5,11 +5,17 @@ Class
     Foam::cellLocator
 
 Description
-    Finds the cell containing a point: first the seed cell (the previous
-    cell of the parcel, when known), then its face neighbours and the cells
-    sharing a point with it (face-plane tests), then the mesh's octree
-    search (polyMesh::findCell, tet decomposition).  Returns -1 outside the
-    mesh.
+    Finds the cell containing a point: a point outside the bounding box of
+    this processor's mesh points is outside its mesh; otherwise first the
+    seed cell (the previous cell of the parcel, when known), then its face
+    neighbours and the cells sharing a point with it, each tested once
+    (face-plane tests), then the mesh's octree search (polyMesh::findCell,
+    tet decomposition).  Returns -1 outside the mesh.
+
+    The box test and the single test per neighbour return what the plain
+    search returns (no cell lies outside the box of its points; the first
+    neighbour containing the point is the same), at a fraction of the cost
+    for the sub-points of a smoothing kernel near walls.
 
 \*---------------------------------------------------------------------------*/
 
@@ -17,6 +23,8 @@ Description
 #define bgkCellLocator_H
 
 #include "polyMesh.H"
+#include "boundBox.H"
+#include "FixedList.H"
 
 namespace Foam
 {
@@ -25,12 +33,27 @@ class cellLocator
 {
     const polyMesh& mesh_;
 
+    //- Bounding box of this processor's points (not the global one)
+    const boundBox bounds_;
+
+    //- Neighbours remembered per search so each is tested once; a cell
+    //  with more point neighbours than this tests the rest again (correct)
+    static constexpr label maxTested = 64;
+
 public:
 
-    explicit cellLocator(const polyMesh& mesh) : mesh_(mesh) {}
+    explicit cellLocator(const polyMesh& mesh)
+    :
+        mesh_(mesh),
+        bounds_(mesh.points(), false)
+    {}
 
     label find(const point& p, const label seed = -1) const
     {
+        if (!bounds_.contains(p))
+        {
+            return -1;
+        }
         if (seed >= 0 && seed < mesh_.nCells())
         {
             // Cheap face-plane tests (exact for convex cells) on the seed,
@@ -39,20 +62,34 @@ public:
             {
                 return seed;
             }
+            FixedList<label, maxTested> tested;
+            label nTested = 0;
             for (const label nbr : mesh_.cellCells()[seed])
             {
                 if (inCell(p, nbr))
                 {
                     return nbr;
                 }
+                if (nTested < maxTested)
+                {
+                    tested[nTested++] = nbr;
+                }
             }
             for (const label pti : mesh_.cellPoints()[seed])
             {
                 for (const label c : mesh_.pointCells()[pti])
                 {
-                    if (c != seed && inCell(p, c))
+                    if (c == seed || isTested(c, tested, nTested))
+                    {
+                        continue;
+                    }
+                    if (inCell(p, c))
                     {
                         return c;
+                    }
+                    if (nTested < maxTested)
+                    {
+                        tested[nTested++] = c;
                     }
                 }
             }
@@ -65,6 +102,25 @@ public:
     bool inCell(const point& p, const label celli) const
     {
         return mesh_.pointInCell(p, celli, polyMesh::FACE_PLANES);
+    }
+
+private:
+
+    static bool isTested
+    (
+        const label c,
+        const FixedList<label, maxTested>& tested,
+        const label nTested
+    )
+    {
+        for (label i = 0; i < nTested; ++i)
+        {
+            if (tested[i] == c)
+            {
+                return true;
+            }
+        }
+        return false;
     }
 };
 
