@@ -325,9 +325,7 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
     (case_dir / "output").mkdir(exist_ok=True)
     cmd = command or f"bgkcfd run-case cases/{case_dir.name}" + (" --quick" if quick else "")
     merged_path = res_dir / "results.json"
-    merged: dict[str, Any] = json.loads(merged_path.read_text()) if merged_path.exists() else {}
-    merged.setdefault("runs", {})
-    merged.update({"case": "channel-injection", "quick": quick, **machine()})
+    merged: dict[str, Any] = {}
     for n in cases or list(g.cases):
         c = CASES[n]
         res = run_one(case_dir, res_dir, c, g, quiet=quiet, analyse_only=analyse_only)
@@ -338,6 +336,10 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
             res.update(command=cmd, **machine())
         name = f"{g.name}-case{n}"
         (res_dir / f"{name}.json").write_text(json.dumps(res, indent=1))
+        # read again: runs on other grids may have finished meanwhile (drivers run side by side)
+        merged = json.loads(merged_path.read_text()) if merged_path.exists() else {}
+        merged.setdefault("runs", {})
+        merged.update({"case": "channel-injection", "quick": quick, **machine()})
         merged["runs"][name] = res
         merged["variants"] = {name: summary(r) for name, r in merged["runs"].items()}
         merged_path.write_text(json.dumps(merged, indent=1))
