@@ -10,6 +10,9 @@ What a run of ``cases/channel-injection`` leaves in its folder (``dem/``):
 * ``log.liggghts``: one ``OUTFLOW step S parcels N liquid L`` line per chunk
   (parcels past the outlet, counted then deleted) after the chunk's thermo
   block (``liq`` = liquid in the DEM box, ``insj[1]`` = jet parcels inserted).
+  A restarted run continues in a new ``log.liggghts``; the logs of the runs
+  it restarted from (``log.liggghts.1``, ...) count up to its restart step
+  (``dem_log_runs``).
 
 Cell quantities are those of the paper, computed per snapshot from the
 parcels the fix put in each cell (Eq. 4 u_eq, Eq. 14 u_rms, Eq. 62 sigma-hat,
@@ -28,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from ._coupled import run_logs
 from ._liggghts import read_dump, read_thermo
 
 QUANTITIES = ("u_liquid", "u_jet", "u_eq", "u_rms", "tau_coll", "sigma_hat", "jet_liquid_fraction", "theta_p",
@@ -199,13 +203,38 @@ def _finite(a: np.ndarray) -> list[float | None]:
     return [float(v) if np.isfinite(v) else None for v in np.asarray(a, dtype=float)]
 
 
+def dem_log_runs(log: Path) -> list[tuple[Path, int | None]]:
+    """The DEM logs of a run and of the runs it restarted from, each with the last step it counts for.
+
+    A restarted run starts at the step of its checkpoint, a chunk end; what an
+    earlier run wrote after that step (it was stopped later) is computed again,
+    so each log counts up to the first step of the next one (None: all of it).
+    """
+    logs = run_logs(log)
+    if not logs:
+        raise RuntimeError(f"{log}: no such log")
+    firsts: list[int] = []
+    for f in logs[1:]:
+        blocks = read_thermo(f)
+        if not blocks:
+            raise RuntimeError(f"{f}: no thermo output: the restarted run did not start")
+        firsts.append(int(blocks[0]["Step"][0]))
+    return list(zip(logs, [*firsts, None]))
+
+
+def read_thermo_runs(log: Path) -> list[dict[str, np.ndarray]]:
+    """``read_thermo`` of a run's DEM log and of those it restarted from (``dem_log_runs``), oldest first."""
+    return [b for f, last in dem_log_runs(log) for b in read_thermo(f)
+            if len(b["Step"]) and (last is None or b["Step"][-1] <= last)]
+
+
 def liquid_balance(log: Path, *, liquid_per_jet_parcel: float) -> dict[str, Any]:
     """Liquid injected against liquid in the DEM box + liquid that left, at every chunk end.
 
     Parameters
     ----------
     log
-        ``dem/log.liggghts`` of the run.
+        ``dem/log.liggghts`` of the run (with those it restarted from).
     liquid_per_jet_parcel
         N_p M_f of one jet parcel [kg] (all jet parcels are inserted alike).
 
@@ -216,11 +245,10 @@ def liquid_balance(log: Path, *, liquid_per_jet_parcel: float) -> dict[str, Any]
         |injected - in domain - left| relative to the liquid injected, the
         parcels that left, and the final values.
     """
-    text = log.read_text(errors="replace")
-    out = [(int(a), float(b), float(c)) for a, b, c in
-           re.findall(r"^OUTFLOW step (\d+) parcels (\S+) liquid (\S+)", text, re.M)]
-    blocks = read_thermo(log)
-    ends = {int(b["Step"][-1]): b for b in blocks if len(b["Step"])}
+    out = [(int(a), float(b), float(c)) for f, last in dem_log_runs(log) for a, b, c in
+           re.findall(r"^OUTFLOW step (\d+) parcels (\S+) liquid (\S+)", f.read_text(errors="replace"), re.M)
+           if last is None or int(a) <= last]
+    ends = {int(b["Step"][-1]): b for b in read_thermo_runs(log)}
     rows = []
     left = parcels = 0.0
     for step, n, liq_out in out:

@@ -40,9 +40,8 @@ from typing import Any
 import numpy as np
 
 from .._channel import (Column, centreline_profiles, decreasing, equilibrium_distance, liquid_balance, machine,
-                        monotone_toward, render_slice)
-from .._coupled import run_coupled
-from .._liggghts import read_thermo
+                        monotone_toward, read_thermo_runs, render_slice)
+from .._coupled import run_coupled, run_logs
 
 # the scene (cases.md section 1)
 LENGTH = (0.60, 0.15, 0.09)         # duct: x (flow), y (height), z (width) [m]
@@ -111,6 +110,7 @@ class Grid:
     end: float               # [s]
     average_from: float      # [s]
     chunk_windows: int       # windows per LIGGGHTS run between two outlet deletions
+    checkpoint_chunks: int   # chunks between two checkpoints (CFD write + DEM restart file)
     dump_every: int          # windows between two centreline snapshots
     slice_every: int         # windows between two slice snapshots
     cases: tuple[int, ...] = (1, 2, 3, 4, 5)
@@ -119,6 +119,22 @@ class Grid:
     @property
     def cfd_dt(self) -> float:
         return self.dem_dt * self.interval
+
+    def check_schedule(self) -> None:
+        """Raise ValueError unless the end is a whole number of checkpoints and a chunk an even number of windows.
+
+        (Checkpoints fall on chunk ends; insertions at odd exchange steps never at a chunk end.)
+        """
+        n = self.end / (self.chunk_windows * self.cfd_dt)
+        if abs(n - round(n)) > 1e-9 * n or round(n) % self.checkpoint_chunks or self.chunk_windows % 2:
+            raise ValueError(f"grid {self.name}: end {self.end} s = {n:.6g} chunks of {self.chunk_windows} windows: "
+                             f"expected a whole number of checkpoints of {self.checkpoint_chunks} chunks and an "
+                             "even number of windows per chunk")
+
+    @property
+    def checkpoint_time(self) -> float:
+        """Simulated time between two checkpoints [s]."""
+        return round(self.checkpoint_chunks * self.chunk_windows * self.cfd_dt, 12)
 
     @property
     def smoothing_length(self) -> float:
@@ -129,11 +145,12 @@ class Grid:
 GRIDS: dict[str, Grid] = {
     # 3 x 1.67 x 1.8 cm cells; the jet axis is the centre of a cell column on every grid (odd ny, nz)
     # end and averaging: the jet, slowed to ~1.3 m/s within 10 cm, reaches the outlet ~0.95 s
-    "coarse": Grid("coarse", (20, 9, 5), 2e-4, 10, 30.0, 1.0e4, 1.2, 1.0, 4, 5, 50),
-    "paper": Grid("paper", (40, 15, 9), 1e-4, 10, 25.0, 2.0e4, 1.2, 1.0, 10, 10, 100),
-    "fine": Grid("fine", (75, 25, 15), 5e-5, 10, 20.0, 4.0e4, 1.2, 1.0, 20, 20, 200),
+    # checkpoints every 0.12 / 0.1 / 0.05 s (the fine grid's restart files hold ~110 MB each)
+    "coarse": Grid("coarse", (20, 9, 5), 2e-4, 10, 30.0, 1.0e4, 1.2, 1.0, 4, 15, 5, 50),
+    "paper": Grid("paper", (40, 15, 9), 1e-4, 10, 25.0, 2.0e4, 1.2, 1.0, 10, 10, 10, 100),
+    "fine": Grid("fine", (75, 25, 15), 5e-5, 10, 20.0, 4.0e4, 1.2, 1.0, 20, 5, 20, 200),
     # CI: the coarse grid, the jet from 0.2 s into the channel half filled, Cases 1 and 5
-    "smoke": Grid("smoke", (20, 9, 5), 2e-4, 10, 30.0, 1.0e4, 0.44, 0.34, 4, 5, 40, cases=(1, 5), jet_start=0.2),
+    "smoke": Grid("smoke", (20, 9, 5), 2e-4, 10, 30.0, 1.0e4, 0.44, 0.34, 4, 11, 5, 40, cases=(1, 5), jet_start=0.2),
 }
 
 
@@ -164,8 +181,7 @@ def parcel_setup(case: Case, grid: Grid) -> dict[str, float]:
 def dem_variables(case: Case, grid: Grid) -> dict[str, float]:
     """The -var values of dem/in.dem for a case on a grid."""
     p = parcel_setup(case, grid)
-    if grid.chunk_windows % 2:
-        raise ValueError(f"grid {grid.name}: chunk_windows = {grid.chunk_windows}: expected an even number")
+    grid.check_schedule()
     lx, ly, lz = LENGTH
     nx, ny, nz = grid.cells
     dy, dz = ly / ny, lz / nz
@@ -187,7 +203,7 @@ def dem_variables(case: Case, grid: Grid) -> dict[str, float]:
         ks=K_S, kl=K_L, rr=R_RATIO, closepack=CLOSEPACK, wallk=wall_k, wallrc=WALL_RANGE,
         # insertion at odd exchange steps (see dem/in.dem and README, "Insertion")
         insevery=2 * grid.interval, insstart=grid.interval, jetstart=round(grid.jet_start / grid.dem_dt) + grid.interval,
-        chunk=grid.chunk_windows * grid.interval, nchunks=round(grid.end / (grid.chunk_windows * window)),
+        chunk=grid.chunk_windows * grid.interval,
         dumpevery=grid.dump_every * grid.interval, sliceevery=grid.slice_every * grid.interval,
         # centreline column with a 3 mm margin (the fix's cell is that of the last exchange)
         cy0=yc - 0.5 * dy - 0.003, cy1=yc + 0.5 * dy + 0.003, cz0=zc - 0.5 * dz - 0.003, cz1=zc + 0.5 * dz + 0.003,
@@ -211,7 +227,7 @@ def write_run(case_dir: Path, run_dir: Path, case: Case, grid: Grid) -> None:
     (cfd / "system" / "controlDict").write_text(
         "FoamFile { version 2.0; format ascii; class dictionary; object controlDict; }\n"
         "application bgkParcelFoam;\nstartFrom startTime;\nstartTime 0;\nstopAt endTime;\n"
-        f"endTime {grid.end};\ndeltaT {grid.cfd_dt!r};\nwriteControl runTime;\nwriteInterval {grid.end};\n"
+        f"endTime {grid.end};\ndeltaT {grid.cfd_dt!r};\nwriteControl runTime;\nwriteInterval {grid.checkpoint_time!r};\n"
         "purgeWrite 0;\nwriteFormat ascii;\nwritePrecision 10;\nwriteCompression off;\ntimeFormat general;\n"
         "timePrecision 6;\nrunTimeModifiable false;\nadjustTimeStep no;\n")
     props = cfd / "constant" / "couplingProperties"
@@ -256,7 +272,7 @@ def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
         res["jet_liquid_fraction_decrease"] = decreasing(sel("jet_liquid_fraction"), sel("jet_liquid_fraction", "sem"))
         res["liquid_balance"] = liquid_balance(dem / "log.liggghts",
                                                liquid_per_jet_parcel=setup["liquid_per_jet_parcel"])
-    th = read_thermo(dem / "log.liggghts")
+    th = read_thermo_runs(dem / "log.liggghts")
     last = th[-1]
     res["jet_mass_flow_measured"] = (float(last["insj[1]"][-1]) * setup["parcel_count_jet"] * setup["jet_particle_mass"]
                                      / (float(last["Time"][-1]) - grid.jet_start))
@@ -270,17 +286,22 @@ def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
 
 
 def run_one(case_dir: Path, res_dir: Path, case: Case, grid: Grid, *, quiet: bool = False,
-            analyse_only: bool = False) -> dict[str, Any]:
+            analyse_only: bool = False, restart: bool = False) -> dict[str, Any]:
     """Write, run and analyse one case on one grid; render its slice.
 
     With ``analyse_only`` the run in ``output/`` is analysed again (its wall
-    time is taken from the previous results JSON).
+    time is taken from the previous results JSON). With ``restart`` the run in
+    ``output/`` continues from its latest checkpoint; its wall time is then
+    the sum of the CFD logs' clock times over all its parts.
     """
     name = f"{grid.name}-case{case.number}"
     run_dir = case_dir / "output" / name
     if analyse_only:
         old = res_dir / f"{name}.json"
         wall = json.loads(old.read_text())["wall_time"] if old.exists() else float("nan")
+    elif restart:
+        run_coupled(run_dir, progress=None if quiet else sys.stderr, restart=True)
+        wall = sum(_clock_time(f) for f in run_logs(run_dir / "cfd" / "log.bgkParcelFoam"))
     else:
         write_run(case_dir, run_dir, case, grid)
         start = time.monotonic()
@@ -300,8 +321,15 @@ def run_one(case_dir: Path, res_dir: Path, case: Case, grid: Grid, *, quiet: boo
     return res
 
 
+def _clock_time(log: Path) -> float:
+    """The last ``ClockTime`` of an OpenFOAM log [s] (0 if it has none)."""
+    times = re.findall(r"ClockTime = (\S+) s", log.read_text(errors="replace"))
+    return float(times[-1]) if times else 0.0
+
+
 def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: list[int] | None = None,
-        quiet: bool = False, command: str | None = None, analyse_only: bool = False) -> dict[str, Any]:
+        quiet: bool = False, command: str | None = None, analyse_only: bool = False,
+        restart: bool = False) -> dict[str, Any]:
     """Run the cases on a grid; write results JSON per run, the merged results.json and the plots.
 
     Parameters
@@ -318,6 +346,9 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
         The command recorded in the JSON (default: the ``bgkcfd run-case`` line).
     analyse_only
         Analyse the runs already in ``output/`` again (no new runs).
+    restart
+        Continue the runs in ``output/`` from their latest checkpoints (after
+        an interruption), then analyse them.
     """
     g = GRIDS["smoke" if quick else (grid or "coarse")]
     res_dir = case_dir / "results" / ("quick" if quick else "")
@@ -328,7 +359,7 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
     merged: dict[str, Any] = {}
     for n in cases or list(g.cases):
         c = CASES[n]
-        res = run_one(case_dir, res_dir, c, g, quiet=quiet, analyse_only=analyse_only)
+        res = run_one(case_dir, res_dir, c, g, quiet=quiet, analyse_only=analyse_only, restart=restart)
         if analyse_only and (res_dir / f"{g.name}-case{n}.json").exists():
             cmd_run = json.loads((res_dir / f"{g.name}-case{n}.json").read_text()).get("command", cmd)
             res.update(command=cmd_run, analysed_by=cmd, **machine())
@@ -505,10 +536,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cases", type=int, nargs="+", choices=sorted(CASES))
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--analyse-only", action="store_true", help="analyse the runs in output/ again")
+    parser.add_argument("--restart", action="store_true",
+                        help="continue the runs in output/ from their latest checkpoints, then analyse them")
     args = parser.parse_args(argv)
     command = "python -m bgkcfd.cases.channel_injection " + " ".join(argv if argv is not None else sys.argv[1:])
     run(args.case_dir.resolve(), quick=args.quick, grid=args.grid, cases=args.cases, command=command,
-        analyse_only=args.analyse_only)
+        analyse_only=args.analyse_only, restart=args.restart)
     return 0
 
 

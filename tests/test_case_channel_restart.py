@@ -1,0 +1,113 @@
+"""cases/channel-injection interrupted and continued (`--restart`): real LIGGGHTS + bgkParcelFoam.
+
+The smoke-sized Case 1 runs twice side by side: once whole, once interrupted
+(SIGINT, as Ctrl-C) after it has passed its second checkpoint and continued
+with ``python -m bgkcfd.cases.channel_injection ... --restart``. The continued
+run must count every chunk's outflow once (its first log cut at the restart
+step), keep its liquid balance to round-off, insert the same parcels, and give
+the whole run's jet velocity profile within the noise of a restart (the
+insertion fixes are reseeded: not bitwise).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bgkcfd import run_logs
+from bgkcfd.cases.channel_injection import GRIDS
+
+pytestmark = pytest.mark.openfoam
+CASE = Path(__file__).resolve().parents[1] / "cases" / "channel-injection"
+SMOKE = GRIDS["smoke"]
+CHUNK_STEPS = SMOKE.chunk_windows * SMOKE.interval
+CHECKPOINT_STEPS = SMOKE.checkpoint_chunks * CHUNK_STEPS
+
+
+def _command(case: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "bgkcfd.cases.channel_injection", str(case), "--quick", "--cases", "1", *extra]
+
+
+def _wait_for(path: Path, proc: subprocess.Popen[bytes], timeout: float = 300.0) -> None:
+    end = time.monotonic() + timeout
+    while not path.exists():
+        if proc.poll() is not None:
+            raise AssertionError(f"the run ended (status {proc.returncode}) before {path} appeared")
+        if time.monotonic() > end:
+            raise AssertionError(f"{path} did not appear within {timeout} s")
+        time.sleep(0.1)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("channel-restart")
+    cases = {}
+    for name in ("whole", "parts"):
+        cases[name] = root / name / "channel-injection"
+        shutil.copytree(CASE, cases[name], ignore=shutil.ignore_patterns("output", "results"))
+    whole = subprocess.Popen(_command(cases["whole"]), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    parts = subprocess.Popen(_command(cases["parts"]), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             start_new_session=True)
+    run_dir = cases["parts"] / "output" / "smoke-case1"
+    # past the second checkpoint (and a chunk more, which the continued run computes again)
+    _wait_for(run_dir / "dem" / f"restart.{2 * CHECKPOINT_STEPS}", parts)
+    dump = SMOKE.dump_every * SMOKE.interval
+    _wait_for(run_dir / "dem" / f"column.{-(-(2 * CHECKPOINT_STEPS + CHUNK_STEPS) // dump) * dump}.txt", parts)
+    os.killpg(parts.pid, signal.SIGINT)
+    interrupted = parts.wait(timeout=120)
+    subprocess.run(_command(cases["parts"], "--restart"), check=True, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL, timeout=600)
+    assert whole.wait(timeout=600) == 0
+    res = {name: json.loads((c / "results" / "quick" / "smoke-case1.json").read_text()) for name, c in cases.items()}
+    return res, run_dir, interrupted
+
+
+def test_the_interrupted_run_stopped_early_and_kept_its_logs(runs):
+    _res, run_dir, interrupted = runs
+    assert interrupted != 0
+    assert [f.name for f in run_logs(run_dir / "dem" / "log.liggghts")] == ["log.liggghts.1", "log.liggghts"]
+    assert len(run_logs(run_dir / "cfd" / "log.bgkParcelFoam")) == 2
+    first = (run_dir / "dem" / "log.liggghts.1").read_text()
+    assert "OUTFLOW step" in first and "Total wall time" not in first
+
+
+def test_every_chunk_counted_once_and_liquid_balanced(runs):
+    res, _run_dir, _ = runs
+    n_chunks = round(SMOKE.end / (CHUNK_STEPS * SMOKE.dem_dt))
+    for name in ("whole", "parts"):
+        lb = res[name]["liquid_balance"]
+        t = np.array(lb["time"])
+        assert len(t) == n_chunks, name
+        assert np.all(np.diff(t) > 0), name
+        assert np.allclose(t, SMOKE.cfd_dt * SMOKE.chunk_windows * np.arange(1, n_chunks + 1), rtol=0, atol=1e-9)
+        assert lb["max_relative_error"] < 1e-12, name
+        assert np.all(np.diff(res[name]["history"]["time"]) > 0), name
+
+
+def test_same_parcels_inserted_and_kept(runs):
+    res, _, _ = runs
+    for key in ("jet_parcels_inserted", "bulk_parcels_inserted", "parcels_final"):
+        assert res["parts"][key] == res["whole"][key], key
+    assert res["parts"]["liquid_balance"]["final"]["injected"] == pytest.approx(
+        res["whole"]["liquid_balance"]["final"]["injected"], rel=1e-12)
+
+
+def test_jet_velocity_profile_as_the_whole_run(runs):
+    res, _, _ = runs
+    q = res["whole"]["jet_velocity_profile"]
+    a, b = (np.array([np.nan if v is None else v for v in res[n]["profiles"][q]["mean"]]) for n in ("whole", "parts"))
+    both = ~np.isnan(a) & ~np.isnan(b)
+    assert both.sum() >= 10
+    rel = np.abs(b[both] - a[both]) / a[both]
+    assert rel.max() < 0.1, rel
+    assert rel.mean() < 0.03, rel
+    assert res["parts"]["equilibrium_distance"] == res["whole"]["equilibrium_distance"]
