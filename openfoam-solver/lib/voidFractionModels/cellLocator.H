@@ -6,16 +6,18 @@ Class
 
 Description
     Finds the cell containing a point: a point outside the bounding box of
-    this processor's mesh points is outside its mesh; otherwise first the
-    seed cell (the previous cell of the parcel, when known), then its face
-    neighbours and the cells sharing a point with it, each tested once
-    (face-plane tests), then the mesh's octree search (polyMesh::findCell,
-    tet decomposition).  Returns -1 outside the mesh.
+    this processor's mesh points is outside its mesh; otherwise a walk from
+    the seed cell (the previous cell of the parcel, when known) across the
+    face whose plane the point is farthest outside of, until a cell holds it
+    by the face-plane test; a walk that reaches a boundary face or takes more
+    than maxWalk steps falls back to the mesh's octree search
+    (polyMesh::findCell, tet decomposition).  Returns -1 outside the mesh.
 
-    The box test and the single test per neighbour return what the plain
-    search returns (no cell lies outside the box of its points; the first
-    neighbour containing the point is the same), at a fraction of the cost
-    for the sub-points of a smoothing kernel near walls.
+    The cell found is one that polyMesh::pointInCell (FACE_PLANES, exact for
+    convex cells) accepts, as a search of the seed's neighbours would find;
+    only for a point on a face shared by two cells may the two differ.  The
+    walk tests a few cells where the neighbour search tested up to 27, which
+    matters for the sub-points of a smoothing kernel.
 
 \*---------------------------------------------------------------------------*/
 
@@ -24,7 +26,6 @@ Description
 
 #include "polyMesh.H"
 #include "boundBox.H"
-#include "FixedList.H"
 
 namespace Foam
 {
@@ -36,16 +37,61 @@ class cellLocator
     //- Bounding box of this processor's points (not the global one)
     const boundBox bounds_;
 
-    //- Neighbours remembered per search so each is tested once; a cell
-    //  with more point neighbours than this tests the rest again (correct)
-    static constexpr label maxTested = 64;
+    //- Face area magnitudes (v1912's primitiveMesh does not keep them)
+    const scalarField magSf_;
+
+    //- Longest walk before the octree search takes over
+    static constexpr label maxWalk = 16;
+
+    //- Walk from cell c toward p; the cell holding p, or -1 if the walk
+    //  reached a boundary face or maxWalk steps
+    label walk(const point& p, label c) const
+    {
+        const cellList& cells = mesh_.cells();
+        const vectorField& Cf = mesh_.faceCentres();
+        const vectorField& Sf = mesh_.faceAreas();
+        const labelList& own = mesh_.faceOwner();
+        const labelList& nei = mesh_.faceNeighbour();
+
+        for (label step = 0; step < maxWalk; ++step)
+        {
+            // the face plane p is farthest outside of (outward normal of c);
+            // none: c holds p, as pointInCell(FACE_PLANES) decides
+            label exitFace = -1;
+            scalar exitDistance = 0;
+            for (const label f : cells[c])
+            {
+                scalar d = ((p - Cf[f]) & Sf[f])/magSf_[f];
+                if (own[f] != c)
+                {
+                    d = -d;
+                }
+                if (d > exitDistance)
+                {
+                    exitDistance = d;
+                    exitFace = f;
+                }
+            }
+            if (exitFace < 0)
+            {
+                return c;
+            }
+            if (!mesh_.isInternalFace(exitFace))
+            {
+                return -1;
+            }
+            c = (own[exitFace] == c) ? nei[exitFace] : own[exitFace];
+        }
+        return -1;
+    }
 
 public:
 
     explicit cellLocator(const polyMesh& mesh)
     :
         mesh_(mesh),
-        bounds_(mesh.points(), false)
+        bounds_(mesh.points(), false),
+        magSf_(mag(mesh.faceAreas()))
     {}
 
     label find(const point& p, const label seed = -1) const
@@ -56,71 +102,14 @@ public:
         }
         if (seed >= 0 && seed < mesh_.nCells())
         {
-            // Cheap face-plane tests (exact for convex cells) on the seed,
-            // its face neighbours, then the cells sharing a point with it
-            if (inCell(p, seed))
+            const label c = walk(p, seed);
+            if (c >= 0)
             {
-                return seed;
-            }
-            FixedList<label, maxTested> tested;
-            label nTested = 0;
-            for (const label nbr : mesh_.cellCells()[seed])
-            {
-                if (inCell(p, nbr))
-                {
-                    return nbr;
-                }
-                if (nTested < maxTested)
-                {
-                    tested[nTested++] = nbr;
-                }
-            }
-            for (const label pti : mesh_.cellPoints()[seed])
-            {
-                for (const label c : mesh_.pointCells()[pti])
-                {
-                    if (c == seed || isTested(c, tested, nTested))
-                    {
-                        continue;
-                    }
-                    if (inCell(p, c))
-                    {
-                        return c;
-                    }
-                    if (nTested < maxTested)
-                    {
-                        tested[nTested++] = c;
-                    }
-                }
+                return c;
             }
         }
         // Octree search with tet decomposition (robust, slower)
         return mesh_.findCell(p);
-    }
-
-    //- Face-plane point-in-cell test
-    bool inCell(const point& p, const label celli) const
-    {
-        return mesh_.pointInCell(p, celli, polyMesh::FACE_PLANES);
-    }
-
-private:
-
-    static bool isTested
-    (
-        const label c,
-        const FixedList<label, maxTested>& tested,
-        const label nTested
-    )
-    {
-        for (label i = 0; i < nTested; ++i)
-        {
-            if (tested[i] == c)
-            {
-                return true;
-            }
-        }
-        return false;
     }
 };
 

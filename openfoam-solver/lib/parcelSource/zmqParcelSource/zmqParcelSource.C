@@ -11,6 +11,8 @@
 #include "addToRunTimeSelectionTable.H"
 #include "labelIOList.H"
 #include "PstreamBuffers.H"
+#include "HashSet.H"
+#include "ListOps.H"
 #include "Time.H"
 
 #include <cmath>
@@ -521,7 +523,7 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
     originProc_.setSize(n);
     originChannel_.setSize(n);
     originRow_.setSize(n);
-    HashTable<label, label, Hash<label>> seen(2*n + 1);
+    labelList tags(n);
     for (label i = 0; i < n; ++i)
     {
         const bool isLocal = i < nLocal;
@@ -530,14 +532,30 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
         originProc_[i] = isLocal ? me : importedProc[i - nLocal];
         originChannel_[i] = isLocal ? localChannel[i] : -1;
         originRow_[i] = isLocal ? localRow[i] : importedRow[i - nLocal];
+        tags[i] = p.tag;
         if (p.cell >= 0)
         {
-            tagCell_.set(p.tag, p.cell);
+            // in place: set() would replace the node of a known tag
+            auto iter = tagCell_.find(p.tag);
+            if (iter.found())
+            {
+                *iter = p.cell;
+            }
+            else
+            {
+                tagCell_.insert(p.tag, p.cell);
+            }
         }
-        if (!seen.insert(p.tag, i))
+    }
+
+    // A tag twice on this rank (from two channels): sorted, neighbours equal
+    Foam::sort(tags);
+    for (label i = 1; i < n; ++i)
+    {
+        if (tags[i] == tags[i - 1] && (i == 1 || tags[i - 2] != tags[i]))
         {
             WarningInFunction
-                << "tag " << p.tag << " arrives twice on CFD rank " << me
+                << "tag " << tags[i] << " arrives twice on CFD rank " << me
                 << " (from two channels); both copies are coupled" << endl;
         }
     }
@@ -545,7 +563,8 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
     // Forget tags that are gone (insertion/deletion between exchanges)
     if (tagCell_.size() > 2*n + 1000)
     {
-        tagCell_.retain(seen);
+        labelHashSet current(tags);
+        tagCell_.retain(current);
     }
 }
 
