@@ -46,8 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from bgkcfd._machine import machine_info
-from bgkcfd import read_dump, read_thermo, run_coupled
+from bgkcfd import machine_info, read_dump, read_thermo, run_coupled
 from bgkcfd.cases import settling
 
 HERE = Path(__file__).resolve().parent

@@ -40,7 +40,6 @@ import os
 import re
 import resource
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -49,9 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from bgkcfd._coupled import OPENFOAM_ENV
-from bgkcfd._liggghts import mpi_environment
-from bgkcfd._machine import machine_info
+from bgkcfd import CoupledRunError, machine_info, run_openfoam
 
 HERE = Path(__file__).resolve().parent
 TEMPLATE = HERE / "mppic-damping-case"
@@ -151,38 +148,6 @@ def write_case(dst: Path, *, variant: str, parcels: int, steps: int, window: int
     (dst / "constant" / "kinematicCloudPositions").write_text(positions_file(parcels, SEED))
 
 
-def run_openfoam(case: Path, command: str, *, timeout: float) -> Path:
-    """Run an OpenFOAM command in ``case`` with ``openfoam-solver/env.sh`` sourced.
-
-    Parameters
-    ----------
-    case
-        Case folder.
-    command
-        The command (e.g. ``blockMesh``).
-    timeout
-        Wall-time limit [s]; a run over it (a hung particle tracking, say) is
-        stopped and reported.
-
-    Returns
-    -------
-    Path
-        Its log, ``case/log.<command>``.
-    """
-    log = case / f"log.{command.split()[0]}"
-    with open(log, "wb") as out:
-        try:
-            rc = subprocess.run(["bash", "-c", f'source "{OPENFOAM_ENV}"\nexec {command}'], cwd=case,
-                                env=mpi_environment(), stdout=out, stderr=subprocess.STDOUT,
-                                timeout=timeout).returncode
-        except subprocess.TimeoutExpired:
-            raise BenchmarkError(f"'{command}' in {case} did not finish in {timeout:.0f} s; see {log}") from None
-    if rc != 0:
-        tail = "\n".join(log.read_text(errors="replace").splitlines()[-20:])
-        raise BenchmarkError(f"'{command}' failed (exit {rc}) in {case}:\n{tail}")
-    return log
-
-
 def parse_log(log: Path) -> dict[str, np.ndarray]:
     """Per-step time, CPU time, wall time and parcel count of an MPPICFoam log.
 
@@ -264,10 +229,10 @@ def measure(case: Path, *, parcels: int, window: int, timeout: float) -> dict[st
         its CPU share (CPU time / wall time of the solver process: below 1
         when other processes took the core).
     """
-    run_openfoam(case, "blockMesh", timeout=60)
+    run_openfoam("blockMesh", case, timeout=60)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    log = run_openfoam(case, "MPPICFoam", timeout=timeout)
+    log = run_openfoam("MPPICFoam", case, timeout=timeout)
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
@@ -333,7 +298,7 @@ def main() -> int:
                       f"[{m['run_wall_s']:.0f} s, cpu share {m['run_cpu_share']:.2f}]", flush=True)
                 if not a.keep:
                     shutil.rmtree(case)
-    except BenchmarkError as e:
+    except (BenchmarkError, CoupledRunError) as e:
         print(f"mppic_damping: FAILED: {e}", file=sys.stderr)
         print(f"run folders kept in {tmp}", file=sys.stderr)
         return 1

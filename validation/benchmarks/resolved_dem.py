@@ -48,8 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from bgkcfd import ParcelScene, read_dump, read_thermo, run_liggghts
-from bgkcfd._scene import dump_commands
+from bgkcfd import ParcelScene, dump_commands, read_dump, read_thermo, run_liggghts
 
 HERE = Path(__file__).resolve().parent
 

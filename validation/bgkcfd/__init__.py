@@ -18,25 +18,35 @@ run_coupled, load_case, CoupledRunError
     Run a coupled LIGGGHTS + OpenFOAM case folder (``coupled.toml``), or restart it.
 latest_checkpoint, run_logs
     The checkpoint a restart continues from; the logs of a run and the runs before it.
+run_openfoam, mpi_environment
+    Run an OpenFOAM command in a case; the environment MPI runs need here (root, oversubscription).
+dump_commands, machine_info
+    A full-precision ``dump custom``; the machine a result was measured on (for results JSON).
 """
 
 from ._cells import read_cells
-from ._coupled import CoupledRunError, latest_checkpoint, load_case, run_coupled, run_logs
-from ._liggghts import LiggghtsError, LiggghtsRun, find_launcher, read_dump, read_thermo, run_liggghts
-from ._scene import ParcelScene
+from ._coupled import CoupledRunError, latest_checkpoint, load_case, run_coupled, run_logs, run_openfoam
+from ._liggghts import (LiggghtsError, LiggghtsRun, find_launcher, mpi_environment, read_dump, read_thermo,
+                        run_liggghts)
+from ._machine import machine_info
+from ._scene import ParcelScene, dump_commands
 
 __all__ = [
     "CoupledRunError",
     "LiggghtsError",
     "LiggghtsRun",
     "ParcelScene",
+    "dump_commands",
     "find_launcher",
     "latest_checkpoint",
     "load_case",
+    "machine_info",
+    "mpi_environment",
     "read_cells",
     "read_dump",
     "read_thermo",
     "run_coupled",
     "run_liggghts",
     "run_logs",
+    "run_openfoam",
 ]

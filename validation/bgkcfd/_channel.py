@@ -22,7 +22,6 @@ Eq. 15 theta_p), then averaged over the snapshots of the averaging window.
 from __future__ import annotations
 
 import math
-import platform
 import re
 import warnings
 from dataclasses import dataclass
@@ -60,19 +59,6 @@ class Column:
     @property
     def cell_volume(self) -> float:
         return float(np.prod(np.array(self.length) / np.array(self.cells)))
-
-
-def machine() -> dict[str, str]:
-    """Host name, platform and CPU model (from /proc/cpuinfo)."""
-    cpu = ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"machine": platform.node(), "platform": platform.platform(), "cpu": cpu}
 
 
 def cell_snapshot(snap: dict[str, np.ndarray], column: Column, rho_s: float, rho_l: float) -> dict[str, np.ndarray]:

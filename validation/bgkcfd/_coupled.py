@@ -197,17 +197,53 @@ def load_case(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
     return case
 
 
-def _bash(script: str, cwd: Path, log: Path, *, new_session: bool = True) -> subprocess.Popen[bytes]:
+def _bash(script: str, cwd: Path, log: Path) -> subprocess.Popen[bytes]:
+    """Run a bash script with the OpenFOAM environment, in its own process group (stopped by ``_kill``)."""
     env = mpi_environment()
     with open(log, "wb") as out:
         return subprocess.Popen(["bash", "-c", f'source "{OPENFOAM_ENV}"\n{script}'], cwd=cwd, env=env,
-                                stdout=out, stderr=subprocess.STDOUT, start_new_session=new_session)
+                                stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
 
 
-def _run_checked(script: str, cwd: Path, log: Path) -> None:
-    p = _bash(script, cwd, log, new_session=False)
-    if p.wait() != 0:
-        raise CoupledRunError(f"'{script}' failed in {cwd}; see {log}:\n{_tail(log)}")
+def run_openfoam(command: str, case: str | os.PathLike[str], *, log: str | os.PathLike[str] | None = None,
+                 timeout: float | None = None) -> Path:
+    """Run an OpenFOAM command (``blockMesh``, a solver, ...) in a case with ``openfoam-solver/env.sh`` sourced.
+
+    Parameters
+    ----------
+    command
+        The command line (run by bash).
+    case
+        The case folder (working directory).
+    log
+        Its output (default ``case/log.<first word of command>``).
+    timeout
+        Wall-time limit [s] (None: none); a command over it is stopped.
+
+    Returns
+    -------
+    Path
+        The log.
+
+    Raises
+    ------
+    CoupledRunError
+        It failed (the log's error lines and tail) or ran over ``timeout``.
+    """
+    case = Path(case)
+    log = Path(log) if log is not None else case / f"log.{command.split()[0]}"
+    p = _bash(f"exec {command}", case, log)
+    try:
+        rc = p.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        _kill(p)
+        raise CoupledRunError(f"'{command}' in {case} did not finish in {timeout:.0f} s; see {log}") from None
+    except BaseException:
+        _kill(p)
+        raise
+    if rc != 0:
+        raise CoupledRunError(f"'{command}' failed (exit {rc}) in {case}; see {log}:\n{_tail(log)}")
+    return log
 
 
 def _tail(log: Path, lines: int = 15) -> str:
@@ -224,7 +260,7 @@ def prepare_cfd(case: CoupledCase, endpoint: str) -> None:
     cfd = case.cfd_case
     if not (cfd / "constant" / "polyMesh" / "faces").exists():
         for cmd in case.prepare:
-            _run_checked(cmd, cfd, cfd / f"log.{cmd.split()[0]}")
+            run_openfoam(cmd, cfd)
     (cfd / "constant" / "couplingRun").write_text(
         "// written by bgkcfd run-coupled for this run; included by couplingProperties\n"
         f'transport        zmq;\nendpoint         "{endpoint}";\ndemRanks         {case.dem_ranks};\n'
@@ -241,7 +277,7 @@ def prepare_cfd(case: CoupledCase, endpoint: str) -> None:
             f"// written by bgkcfd run-coupled\nnumberOfSubdomains {case.cfd_ranks};\n"
             f"method simple;\ncoeffs {{ n ({' '.join(n)}); }}\n")
         times = f" -time {case.start_name}" if case.start_time > 0 else ""
-        _run_checked(f"decomposePar -force{times}", cfd, cfd / "log.decomposePar")
+        run_openfoam(f"decomposePar -force{times}", cfd)
 
 
 def _time_dirs(path: Path) -> dict[float, str]:
@@ -297,7 +333,7 @@ def _prepare_restart(case: CoupledCase) -> None:
                               f"{case.end_time} s: raise endTime in {case.cfd_case}/system/controlDict to continue")
     cfd = case.cfd_case
     if not (cfd / name / "U").exists():
-        _run_checked(f"reconstructPar -time {name}", cfd, cfd / "log.reconstructPar")
+        run_openfoam(f"reconstructPar -time {name}", cfd)
     control = cfd / "system" / "controlDict"
     text = control.read_text()
     for key, value in (("startFrom", "startTime"), ("startTime", name)):

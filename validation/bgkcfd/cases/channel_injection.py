@@ -39,9 +39,10 @@ from typing import Any
 
 import numpy as np
 
-from .._channel import (Column, centreline_profiles, decreasing, equilibrium_distance, liquid_balance, machine,
+from .._channel import (Column, centreline_profiles, decreasing, equilibrium_distance, liquid_balance,
                         monotone_toward, read_thermo_runs, render_slice)
 from .._coupled import run_coupled, run_logs
+from .._machine import machine_info
 
 # the scene (cases.md section 1)
 LENGTH = (0.60, 0.15, 0.09)         # duct: x (flow), y (height), z (width) [m]
@@ -362,15 +363,15 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
         res = run_one(case_dir, res_dir, c, g, quiet=quiet, analyse_only=analyse_only, restart=restart)
         if analyse_only and (res_dir / f"{g.name}-case{n}.json").exists():
             cmd_run = json.loads((res_dir / f"{g.name}-case{n}.json").read_text()).get("command", cmd)
-            res.update(command=cmd_run, analysed_by=cmd, **machine())
+            res.update(command=cmd_run, analysed_by=cmd, **machine_info())
         else:
-            res.update(command=cmd, **machine())
+            res.update(command=cmd, **machine_info())
         name = f"{g.name}-case{n}"
         (res_dir / f"{name}.json").write_text(json.dumps(res, indent=1))
         # read again: runs on other grids may have finished meanwhile (drivers run side by side)
         merged = json.loads(merged_path.read_text()) if merged_path.exists() else {}
         merged.setdefault("runs", {})
-        merged.update({"case": "channel-injection", "quick": quick, **machine()})
+        merged.update({"case": "channel-injection", "quick": quick, **machine_info()})
         merged["runs"][name] = res
         merged["variants"] = {name: summary(r) for name, r in merged["runs"].items()}
         merged_path.write_text(json.dumps(merged, indent=1))

@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from .._channel import machine
+from .._machine import machine_info
 from .._coupled import latest_checkpoint, load_case, run_coupled
 from .._liggghts import read_dump, read_thermo
 from .gas_fluidized_bed import _stats, read_probes
@@ -468,7 +468,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
     old = json.loads((res_dir / f"results{tag}.json").read_text()) if analyse_only else None
     results: dict[str, Any] = {
         "case": "fluidized-bed", "quick": quick,
-        "command": command or f"bgkcfd run-case cases/{case_dir.name}" + (" --quick" if quick else ""), **machine(),
+        "command": command or f"bgkcfd run-case cases/{case_dir.name}" + (" --quick" if quick else ""), **machine_info(),
         "particles": {"d": D, "rho": RHO_P, "inventory": INVENTORY, "closepack": CLOSEPACK},
         "liquid": {"name": "ethanol", "rho": RHO_L, "droplet_diameter": D_DROP, **droplet()},
         "nozzle": {"x": NOZZLE[0], "y": NOZZLE[1], "height_above_distributor": NOZZLE[2]},
