@@ -6,6 +6,8 @@ LIGGGHTS through liggghts-bgk:
 * the fix's momentum output equals the total momentum change of the atoms
   (no other force acts), N_p-weighted through parcelCount, the same on 1 and 2
   ranks;
+* a run continued from a restart file continues the momentum sum (written on
+  2 ranks, read on 1 and 2) as the uninterrupted run has it;
 * bad input stops before any step, naming the argument and what was expected.
 """
 
@@ -67,6 +69,42 @@ def test_reflection_and_momentum(tmp_path, nprocs) -> None:
         change = NP * MASS * (th[name] - th[name][0])
         assert np.allclose(th[f"walls[{d + 1}]"], change, rtol=1e-12, atol=1e-18)
     assert np.abs(th["walls[1]"]).max() > 0 and np.abs(th["walls[3]"]).max() > 0
+
+
+def restart_scene(walls: str, *, first: int, second: int) -> tuple[str, str]:
+    """The scene run for ``first`` steps and written to a restart file; its continuation for ``second`` steps."""
+    head = scene(walls, steps=first).replace(f"run {first}\n", f"run {first}\nwrite_restart restart.*\n")
+    cont = "\n".join([
+        "atom_modify map array sort 0 0", "newton off", "communicate single vel yes", "units si",
+        f"read_restart restart.{first}", "neighbor 0.01 bin", "pair_style none",
+        f"fix pc all property/atom parcelCount scalar yes no no {NP}", "timestep 1e-3",
+        "fix integr all nve/sphere", f"fix walls all wall/reflect {walls}",
+        "thermo_style custom step f_walls[1] f_walls[2] f_walls[3]", "thermo_modify format float %.17g",
+        "thermo 100", f"run {second}"]) + "\n"
+    return head, cont
+
+
+@pytest.mark.parametrize("nprocs_after", [1, 2])
+def test_restart_continues_the_momentum_sum(tmp_path, nprocs_after) -> None:
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    whole.mkdir(), part.mkdir()
+    (whole / "in.walls").write_text(scene(WALLS, steps=1000))
+    run_liggghts(whole / "in.walls", nprocs=2)
+    head, cont = restart_scene(WALLS, first=600, second=400)
+    (part / "in.head").write_text(head)
+    (part / "in.cont").write_text(cont)
+    run_liggghts(part / "in.head", nprocs=2)
+    run_liggghts(part / "in.cont", nprocs=nprocs_after, log="log.cont")
+    at_600 = read_thermo(part / "log.liggghts")[-1]
+    after = read_thermo(part / "log.cont")[-1]
+    ref = read_thermo(whole / "log.liggghts")[-1]
+    assert after["Step"][0] == 600 and after["Step"][-1] == 1000
+    for d in (1, 2, 3):
+        name = f"walls[{d}]"
+        # the continued run starts from the sum written at step 600, not from 0
+        assert after[name][0] == pytest.approx(at_600[name][-1], rel=1e-14, abs=1e-20)
+        assert after[name][-1] == pytest.approx(ref[name][-1], rel=1e-12, abs=1e-18)
+    assert np.abs(at_600["walls[1]"][-1]) > 0 and after["walls[1]"][-1] != after["walls[1]"][0]
 
 
 ERRORS = [

@@ -23,6 +23,9 @@ namespace {
 
 const char *const kCommand = "fix wall/reflect";
 const char *const kFaces[6] = {"xlo", "xhi", "ylo", "yhi", "zlo", "zhi"};
+// restart data: version, then the momentum given so far (3)
+const double kRestartVersion = 1.0;
+const int kRestartValues = 4;
 
 }  // namespace
 
@@ -75,6 +78,7 @@ FixWallReflect::FixWallReflect(LAMMPS *lmp, int narg, char **arg) :
         parse.fail(std::string(kFaces[2 * a.dim]) + " = " + BGK::format_real(a.coord) + " must be below " +
                    kFaces[2 * a.dim + 1] + " = " + BGK::format_real(b.coord));
 
+  restart_global = 1;
   vector_flag = 1;
   size_vector = 3;
   global_freq = 1;
@@ -119,6 +123,29 @@ void FixWallReflect::post_integrate()
       }
     }
   }
+  reduced = false;
+}
+
+// Every rank calls write_restart (LIGGGHTS' write_restart: "all procs write
+// fix info"), so the sum over ranks can be taken here; rank 0 writes it.
+void FixWallReflect::write_restart(FILE *fp)
+{
+  double total[3];
+  MPI_Allreduce(momentum_local, total, 3, MPI_DOUBLE, MPI_SUM, world);
+  if (comm->me != 0) return;
+  const double list[kRestartValues] = {kRestartVersion, total[0], total[1], total[2]};
+  int size = kRestartValues * sizeof(double);
+  fwrite(&size, sizeof(int), 1, fp);
+  fwrite(list, sizeof(double), kRestartValues, fp);
+}
+
+// Every rank reads the sum; rank 0 carries it on, so the sum over ranks is kept
+void FixWallReflect::restart(char *buf)
+{
+  const double *list = reinterpret_cast<const double *>(buf);
+  if (list[0] != kRestartVersion)
+    BGK::ArgParser(error, kCommand).fail("restart file written by an incompatible version of this fix");
+  for (int d = 0; d < 3; d++) momentum_local[d] = comm->me == 0 ? list[1 + d] : 0.0;
   reduced = false;
 }
 

@@ -13,7 +13,8 @@
    reversed (elastic, at the atom's centre).
 
    Global vector (f_ID[1..3]): momentum the walls gave the group's physical
-   particles since the fix was defined (a restarted run starts from 0),
+   particles since the fix was defined (kept in restart files: a restarted
+   run continues the sum when it defines the fix with the same ID),
    N_p-weighted when the per-atom property parcelCount exists [kg m/s]; its
    change over a time span divided by that span is the mean wall force.
 ------------------------------------------------------------------------- */
@@ -40,6 +41,8 @@ class FixWallReflect : public Fix {
   void init() override;
   void post_integrate() override;
   double compute_vector(int) override;
+  void write_restart(FILE *) override;
+  void restart(char *) override;
 
  private:
   struct Wall {
