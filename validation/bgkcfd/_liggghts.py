@@ -57,11 +57,15 @@ def find_launcher() -> Path:
 
 
 def mpi_environment() -> dict[str, str]:
-    """Environment for mpirun: allows root (CI runs as root) and oversubscription."""
+    """Environment for mpirun: allows root (CI runs as root) and oversubscription; waiting ranks yield."""
     env = dict(os.environ)
     env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")
     env.setdefault("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
     env.setdefault("OMPI_MCA_rmaps_base_oversubscribe", "1")
+    # a coupled run puts two mpiruns on the same cores in lock step: a rank
+    # waiting in MPI must give its core to the other code (Open MPI does this
+    # by itself only when one mpirun alone oversubscribes)
+    env.setdefault("OMPI_MCA_mpi_yield_when_idle", "1")
     env.setdefault("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
     return env
 

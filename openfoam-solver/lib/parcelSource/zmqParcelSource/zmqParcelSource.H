@@ -149,9 +149,10 @@ class zmqParcelSource
         labelList originChannel_;
         labelList originRow_;
 
-        //- Rows per proc sent away this window (for the answers)
-        labelListList sentRows_;
-        labelListList sentChannels_;
+        //- Rows per proc sent away this window (for the answers); dynamic:
+        //  appended one by one, cleared but not freed between windows
+        List<DynamicList<label>> sentRows_;
+        List<DynamicList<label>> sentChannels_;
 
         //- The DEM ended the run (BYE)
         bool finished_;
