@@ -47,7 +47,7 @@ done
 # products stay out of the repo (the symlink is git-ignored).
 export WM_NCOMPPROCS="${WMAKE_JOBS:-2}"
 [ "$WM_NCOMPPROCS" -le 2 ] || WM_NCOMPPROCS=2
-for d in lib solver; do
+for d in lib solver tests/cellLocatorCheck; do
     objDir="$buildRoot/obj/$d"
     mkdir -p "$objDir"
     link="$here/$d/Make/$WM_OPTIONS"

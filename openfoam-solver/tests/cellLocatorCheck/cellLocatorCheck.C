@@ -1,0 +1,128 @@
+/*---------------------------------------------------------------------------*\
+    bgk-cfdem: OpenFOAM side of the CFD-DEM coupling (OpenFOAM v1912)
+
+Application
+    cellLocatorCheck
+
+Description
+    Test of Foam::cellLocator (libbgkParcelCoupling) against the mesh's own
+    search: random points in and around the mesh's bounding box, each
+    located from a random seed cell, from the cell of the previous point
+    (a walk of a few cells) and without a seed, must give the cell that
+    polyMesh::findCell (octree, tet decomposition) gives, -1 outside.
+
+    A point within "tolerance" (relative to the box) of a face plane of
+    the cell either search found is counted as "on a face" and not
+    compared: there two cells hold it and either answer is right.
+
+Usage
+    cellLocatorCheck [-points N] [-seed S] [-tolerance T]
+
+    Prints one line "checked N points: M mismatches, F on a face, O outside";
+    a FatalError when M > 0.
+
+\*---------------------------------------------------------------------------*/
+
+#include "argList.H"
+#include "Time.H"
+#include "polyMesh.H"
+#include "Random.H"
+#include "cellLocator.H"
+
+using namespace Foam;
+
+namespace
+{
+
+// Distance of p to the nearest face plane of cell c (over the box size)
+scalar nearestFacePlane(const polyMesh& mesh, const point& p, const label c)
+{
+    scalar d = GREAT;
+    for (const label f : mesh.cells()[c])
+    {
+        const vector& S = mesh.faceAreas()[f];
+        d = min(d, mag((p - mesh.faceCentres()[f]) & S)/mag(S));
+    }
+    return d;
+}
+
+} // End anonymous namespace
+
+
+int main(int argc, char *argv[])
+{
+    argList::addNote("Checks bgk-cfdem's cellLocator against polyMesh::findCell");
+    argList::noParallel();
+    argList::addOption("points", "N", "random points (default 20000)");
+    argList::addOption("seed", "S", "random seed (default 1)");
+    argList::addOption("tolerance", "T", "face-plane tolerance / box size (default 1e-9)");
+
+    #include "setRootCase.H"
+    #include "createTime.H"
+    #include "createPolyMesh.H"
+
+    const label nPoints = args.getOrDefault<label>("points", 20000);
+    const label seed = args.getOrDefault<label>("seed", 1);
+    const scalar tol = args.getOrDefault<scalar>("tolerance", 1e-9);
+    if (nPoints < 1)
+    {
+        FatalErrorInFunction
+            << "-points " << nPoints << ": expected a positive count"
+            << exit(FatalError);
+    }
+
+    const cellLocator locator(mesh);
+    const boundBox& bb = mesh.bounds();
+    const vector span = bb.span();
+    const scalar scale = mag(span);
+    Random rnd(seed);
+
+    label mismatches = 0, onFace = 0, outside = 0, previous = -1;
+    for (label i = 0; i < nPoints; ++i)
+    {
+        // the box grown by 10 % on every side: some points are outside
+        const point p = bb.min() - 0.1*span + cmptMultiply(1.2*span, rnd.sample01<vector>());
+        const label expected = mesh.findCell(p);
+        const label seeds[3] = {rnd.position<label>(0, mesh.nCells() - 1), previous, -1};
+        if (expected < 0)
+        {
+            ++outside;
+        }
+        for (const label s : seeds)
+        {
+            const label found = locator.find(p, s);
+            if (found == expected)
+            {
+                continue;
+            }
+            const bool nearFace =
+                (found >= 0 && nearestFacePlane(mesh, p, found) < tol*scale)
+             || (expected >= 0 && nearestFacePlane(mesh, p, expected) < tol*scale);
+            if (nearFace)
+            {
+                ++onFace;
+                continue;
+            }
+            if (++mismatches <= 10)
+            {
+                Info<< "mismatch: point " << p << " seed " << s << ": found "
+                    << found << ", findCell " << expected << nl;
+            }
+        }
+        previous = expected;
+    }
+
+    Info<< "checked " << nPoints << " points: " << mismatches
+        << " mismatches, " << onFace << " on a face, " << outside
+        << " outside" << endl;
+    if (mismatches)
+    {
+        FatalErrorInFunction
+            << mismatches << " of " << nPoints
+            << " points not in the cell polyMesh::findCell gives"
+            << exit(FatalError);
+    }
+
+    Info<< "End" << endl;
+    return 0;
+}
