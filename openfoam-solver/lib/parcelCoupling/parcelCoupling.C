@@ -387,28 +387,13 @@ void Foam::parcelCoupling::update()
                 kernelCells_[i].clear();
                 kernelWeights_[i].clear();
             }
-            // update the tag's entry in place (set() would replace its node)
-            if (iter.found())
-            {
-                cacheEntry& e = iter();
-                e.position = p.position;
-                e.radius = p.radius;
-                e.cell = p.cell;
-                e.cells = kernelCells_[i];
-                e.weights = kernelWeights_[i];
-            }
-            else
-            {
-                cache_.insert
-                (
-                    p.tag,
-                    cacheEntry
-                    {
-                        p.position, p.radius, p.cell,
-                        kernelCells_[i], kernelWeights_[i]
-                    }
-                );
-            }
+            // the tag's entry, updated in place (set() would replace its node)
+            cacheEntry& e = iter.found() ? iter() : cache_(p.tag);
+            e.position = p.position;
+            e.radius = p.radius;
+            e.cell = p.cell;
+            e.cells = kernelCells_[i];
+            e.weights = kernelWeights_[i];
         }
 
         if (p.cell < 0)
