@@ -31,7 +31,7 @@ Description
     {
         alphaPacked     0.6;    // theta_cp, in (0, 1)
         pSolid          10;     // P_s [Pa], > 0
-        beta            2;      // exponent, in [0, 10]
+        beta            2;      // exponent, in [1, 10]
         eps             0.05;   // denominator floor, in (0, 1)
         maxAcceleration 100;    // optional [m/s^2], cap of |F_pack|/m_parcel
     }
