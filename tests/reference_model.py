@@ -1,5 +1,5 @@
 """An independent numpy implementation of one collision step (Eqs. 4-19, 53-57),
-written from shared/spec/bgk-collision-model.md, used as the tests' oracle.
+written from docs/model.md, used as the tests' oracle.
 
 It follows the equations literally (Eq. 55, 56, 57 as written), not the fix's
 rearranged convex-combination form, so agreement checks the algebra too.
@@ -98,7 +98,7 @@ def step_cell(p: Parcels, m: Model, dt: float, cell_volume: float) -> Parcels:
     s = cell_state(p, m, cell_volume)
     beta_n, beta_t = weights(p, m, dt, cell_volume)
     exchange = (p.solid > 0) & (s["solid_total"] > 0)
-    bt = np.where(exchange, beta_t, 0.0)  # no film exchange: film kept (README rule)
+    bt = np.where(exchange, beta_t, 0.0)  # no film exchange: film kept (docs/model.md, section 6)
     phi_ms = s["phi_i"][None, :] * p.solid[:, None]
     film_new = np.where(exchange[:, None], (1 - bt[:, None]) * p.film + bt[:, None] * phi_ms, p.film)  # Eq. 55
     m_old = p.solid + p.film.sum(axis=1)

@@ -1,6 +1,6 @@
 /* ----------------------------------------------------------------------
    Per-cell formulas of the BGK-like collision model of O'Rourke, Zhao &
-   Snider (2009), restated in shared/spec/bgk-collision-model.md. Pure
+   Snider (2009), restated in docs/model.md. Pure
    functions of cell totals, safe for every finite input and for the IEEE
    infinities that Delta t / tau produces when it overflows.
 ------------------------------------------------------------------------- */

@@ -1,5 +1,6 @@
 /* ----------------------------------------------------------------------
-   fix bgk/collision -- see fix_bgk_collision.h and README.md.
+   fix bgk/collision -- see fix_bgk_collision.h, liggghts-fix/doc/fix_bgk_collision.md
+   and docs/model.md.
    Equation numbers are those of O'Rourke, Zhao & Snider (2009).
 ------------------------------------------------------------------------- */
 
@@ -704,7 +705,7 @@ template <int NS, bool THERMAL, bool COUPLED> bool FixBGKCollision::accumulate_t
         volume += f[k] * inv_rho_f[k];
       }
       s[S_NMF_ALL] += n * film_mass;
-      if (ms > 0.0) {  // parcels without a core keep their film (README)
+      if (ms > 0.0) {  // parcels without a core keep their film (docs/model.md, section 6)
         s[S_NMS] += n * ms;
         double capacity = 0.0;
         for (int k = 0; k < ns; k++) {

@@ -5,7 +5,8 @@
    Groups the parcels of each cell of a global grid and relaxes parcel
    velocity, liquid-film species masses and film temperature toward the
    cell's equilibrium with the implicit update of Eqs. 53-57, conserving
-   species mass, momentum and film enthalpy. Documentation: README.md.
+   species mass, momentum and film enthalpy. Documentation:
+   liggghts-fix/doc/fix_bgk_collision.md; the model: docs/model.md.
 ------------------------------------------------------------------------- */
 
 #ifdef FIX_CLASS
