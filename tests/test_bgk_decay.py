@@ -1,6 +1,6 @@
 """Decay in a closed homogeneous cell with `tau fixed` (one cell, no transport).
 
-What the discrete scheme does per step (derived in README.md, "Decay rates"):
+What the discrete scheme does per step (derived in docs/model.md, section 7):
 
 * film spread:  sigma_M^2(n+1) = (1 - beta_t)^2 sigma_M^2(n),  1 - beta_t = 1/(1 + dt/tau_t)
 * dry parcels:  k(n+1) = beta_n^2 k(n),  beta_n = 1/(1 + dt/tau_u + dt/tau_t)

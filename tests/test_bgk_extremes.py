@@ -1,5 +1,5 @@
-"""Extremes, each with its expected outcome (rules in README.md, "Cases the
-paper leaves open"). Never NaN or Inf from finite input."""
+"""Extremes, each with its expected outcome (rules in docs/model.md, section 6,
+"The cases the paper leaves open"). Never NaN or Inf from finite input."""
 
 import numpy as np
 import pytest
@@ -54,7 +54,7 @@ def test_dt_over_tau_range(tmp_path, ratio):
     assert dry["fluct"][1] / dry["fluct"][0] == pytest.approx(beta_n**2, rel=1e-9, abs=1e-30)
     _, wet = one_step(tmp_path / "wet", make_scene(200), args, dt=dt)
     assert wet["sigma"][1] / wet["sigma"][0] == pytest.approx(1 - beta_t, rel=1e-9, abs=1e-15)
-    # wet parcels: beta_n^2 (min M_old/M_new) <= k1/k0 <= beta_n (README, "Decay rates")
+    # wet parcels: beta_n^2 (min M_old/M_new) <= k1/k0 <= beta_n (docs/model.md, section 7)
     assert wet["fluct"][1] <= beta_n * wet["fluct"][0] * (1 + 1e-12)
     assert_conserved(dry)
     assert_conserved(wet)

@@ -72,8 +72,8 @@ def test_inserted_parcels_get_consistent_data(tmp_path):
 
 def test_parcels_inserted_between_exchanges_with_coupled_cells(tmp_path):
     """`cells coupled`: a parcel inserted between two exchanges has no CFD cell yet;
-    it must still get its core from the template (it used to keep solidMass 0,
-    and rmass = radius = 0 made the velocities NaN at its first exchange)."""
+    it must still get its core from the template (with solidMass 0 its rmass and
+    radius would be 0, and its velocity NaN after its first exchange)."""
     import subprocess
     import sys
     import uuid

@@ -47,7 +47,7 @@ DUMP_EVERY = 2000  # DEM steps between snapshots (20 ms)
 
 
 def tau_p(theta: np.ndarray, alphaPacked: float, pSolid: float, beta: float, eps: float) -> np.ndarray:
-    """Harris-Crighton particle stress [Pa], the formula of the brief."""
+    """Harris-Crighton particle stress [Pa], the formula of openfoam-solver/lib/packingModels/packingModel.H."""
     return pSolid * theta**beta / np.maximum(alphaPacked - theta, eps * (1.0 - theta))
 
 
@@ -192,7 +192,7 @@ run ${steps}
 
 
 def write_column(run_dir: Path, model: str) -> None:
-    """The settling case's CFD template as a closed column, our DEM input and pour."""
+    """The settling case's CFD template as a closed column, this test's DEM input and pour."""
     settling._write_variant(SETTLING, run_dir, COLUMN, seed=15485863)
     props = run_dir / "cfd" / "constant" / "couplingProperties"
     props.write_text(props.read_text() + packing_entry(model))

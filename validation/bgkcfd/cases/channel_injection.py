@@ -44,7 +44,7 @@ from .._channel import (Column, centreline_profiles, decreasing, equilibrium_dis
 from .._coupled import run_coupled, run_logs
 from .._machine import machine_info
 
-# the scene (cases.md section 1)
+# the scene (docs/cases.md section 1)
 LENGTH = (0.60, 0.15, 0.09)         # duct: x (flow), y (height), z (width) [m]
 RHO_S, RHO_L = 1000.0, 1000.0       # solid and water densities [kg/m^3]
 GAS_SUPERFICIAL = 1.0               # gas volume flux at the inlet [m/s]

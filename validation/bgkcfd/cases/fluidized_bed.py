@@ -5,7 +5,7 @@ The bed of Ariyapadi et al. (2003), 9.3 kg of FCC (70 um, 1500 kg/m^3) in a
 ``fix bgk/collision`` on the CFD cells with one liquid, ethanol) +
 bgkParcelFoam (model A, Wen-Yu drag, HarrisCrighton packing), two-way.
 
-Procedure (cases.md; the paper's): fluidize from a warm start at the L3 gas
+Procedure (docs/cases.md; the paper's): fluidize from a warm start at the L3 gas
 velocity (4.2 cm/s) to ``startup`` (24 s in the ``full`` variant); from that
 state (a coupled restart, shared by both tests) L3 injects at once for
 ``inject`` seconds, L1 first runs ``l1_delay`` seconds at 5.6 cm/s, then
@@ -51,12 +51,12 @@ G = 9.81
 RHO_F, NU = 1.2, 1.5e-5                     # air, ambient
 MU = RHO_F * NU
 
-# bed (cases.md section 2): FCC, inventory of the paper's simulation, its column
+# bed (docs/cases.md section 2): FCC, inventory of the paper's simulation, its column
 D, RHO_P = 70e-6, 1500.0
 INVENTORY = 9.3                             # kg
 WIDTH, HEIGHT = 0.20, 0.65                  # m; 20 x 20 cm cross-section, 65 cm high
 U_L3, U_L1 = 0.042, 0.056                   # fluidizing gas of L3 and L1 [m/s]
-# collision model (cases.md: K_S, K_L, R) and packing (README: coefficients and why)
+# collision model (docs/cases.md: K_S, K_L, R) and packing (README: coefficients and why)
 CLOSEPACK = 0.58
 RATE = (0.01, 0.1, 4.0)
 PACKING = dict(alphaPacked=CLOSEPACK, pSolid=100.0, beta=2.0, eps=0.03, maxAcceleration=1000.0)
@@ -67,7 +67,7 @@ RAMP = 0.2                                  # s: inlet from 0 to U0 (linear)
 KERNEL_RADIUS, KERNEL_DIVISIONS = 0.5, 3      # divided kernel: radius / cell size, sub-cubes per axis
 SURFACE_THETA = (0.15, 0.05)                # layer solid fractions defining the bed surface
 
-# the jet (cases.md section 2): ethanol, droplets of 0.42 mm from a point source pointing +x,
+# the jet (docs/cases.md section 2): ethanol, droplets of 0.42 mm from a point source pointing +x,
 # 4 cm above the distributor, 4 cm from the left wall, 10 cm from the front wall
 RHO_L = 800.0
 D_DROP = 0.42e-3

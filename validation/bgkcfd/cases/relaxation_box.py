@@ -74,7 +74,7 @@ def run(case_dir: Path, *, quick: bool = False, steps: int = 20000, quiet: bool 
             "momentum_drift": float(np.abs(momentum - momentum[0]).max() / (mass[0] * 1.0)),
         }
         if name == "fixed":
-            # the scheme's dt -> 0 limit (README, "Decay rates"): twice Eqs. 33 and 35
+            # the scheme's dt -> 0 limit (docs/model.md, section 7): twice Eqs. 33 and 35
             entry["k_rate"] = _decay_rate(t, k)
             entry["k_rate_expected"] = 2 * (1 / TAU_FIXED[0] + 1 / TAU_FIXED[1])
             entry["sigma_rate"] = _decay_rate(t, sigma)
