@@ -9,7 +9,8 @@ OpenFOAM case::
       cfd/                 OpenFOAM case for bgkParcelFoam; constant/couplingProperties
                            has  zmqParcelSourceCoeffs { #include "couplingRun" }
 
-``coupled.toml``::
+``coupled.toml`` (every key, with type, default and range: ``bgkcfd._config.SCHEMA``;
+unknown keys, wrong types and non-finite numbers are refused)::
 
     [dem]
     input = "dem/in.dem"
@@ -24,6 +25,7 @@ OpenFOAM case::
     [coupling]
     interval = 10            # DEM steps per exchange
     timeout = 60             # s, both sides
+    endpoint = "ipc"         # or "tcp://127.0.0.1:5600"; other hosts need bind_all_interfaces = true
 
 End time and CFD time step come from ``cfd/system/controlDict``. The run
 checks before starting that the coupling window (interval x DEM dt) is a whole
@@ -46,6 +48,22 @@ the controlDict), the DEM reads the restart file and runs the remaining steps
 to ``endTime``; the logs of the earlier runs are kept as ``log.<code>.1``,
 ``.2``, ... A CFD restarted from a time after 0 checks that its first exchange
 is at that time.
+
+A restart uses the latest checkpoint whose files are complete: a DEM restart
+file is checked first (``bgkcfd._restart``: LIGGGHTS writes it in place, and
+reads a truncated one without noticing), a CFD time directory must hold whole
+files; an incomplete checkpoint is skipped with a `CoupledRunWarning`. CFD
+time directories after the start (of an earlier run, or of a skipped
+checkpoint) are removed before the run, and a parallel CFD run is
+reconstructed at its end (``reconstructPar -newTimes``), so that ``cfd/<time>``
+always holds the run that happened.
+
+Supervision (``bgkcfd._procs``): one runner per folder (the lock file
+``.bgkcfd.lock``); SIGTERM, SIGHUP and Ctrl-C stop both codes; both codes get
+SIGTERM when the runner dies, even by SIGKILL, and a watcher process then
+removes the socket folder and the lock; the socket folder is removed on every
+exit. A failed run shows the ERROR lines of LIGGGHTS (its screen output) and
+the FOAM FATAL ERROR block of OpenFOAM.
 """
 
 from __future__ import annotations
@@ -59,11 +77,16 @@ import sys
 import tempfile
 import time
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from ._config import ConfigError, check_config, check_value, parse_endpoint
+from ._config import key as schema_key
 from ._liggghts import find_launcher, mpi_environment
+from ._procs import FolderLock, FolderLockedError, RunnerSignal, Watch, child_setup, stop_signals
+from ._restart import restart_problem
 
 _REPO = Path(__file__).resolve().parents[2]
 OPENFOAM_ENV = _REPO / "openfoam-solver" / "env.sh"
@@ -71,6 +94,19 @@ OPENFOAM_ENV = _REPO / "openfoam-solver" / "env.sh"
 
 class CoupledRunError(RuntimeError):
     """A coupled run could not start or one of its codes failed."""
+
+
+class CoupledRunWarning(UserWarning):
+    """Something the runner did on its own: a checkpoint skipped, stale results removed, a stale lock taken
+    over, an endpoint open to other machines."""
+
+
+__all__ = ["CoupledCase", "CoupledRunError", "CoupledRunWarning", "RunnerSignal", "latest_checkpoint", "load_case",
+           "prepare_cfd", "run_coupled", "run_logs", "run_openfoam"]
+
+
+def _notice(message: str) -> None:
+    warnings.warn(message, CoupledRunWarning, stacklevel=3)
 
 
 @dataclass
@@ -95,6 +131,8 @@ class CoupledCase:
     start_name: str = "0"
     restart_file: Path | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    endpoint: str = "ipc"
+    bind_all_interfaces: bool = False
 
     @property
     def window(self) -> float:
@@ -112,13 +150,6 @@ class CoupledCase:
             return 0
         steps = self.write_interval / self.dem_dt
         return round(steps) if abs(steps - round(steps)) <= 1e-6 * steps else 0
-
-
-def _positive(value: Any, what: str, kind: type) -> Any:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or value <= 0 or (
-            kind is int and not isinstance(value, int)):
-        raise CoupledRunError(f"coupled.toml: {what} = {value!r}: expected {'an integer' if kind is int else 'a number'} > 0")
-    return kind(value)
 
 
 def _control_word(case: Path, key: str) -> str | None:
@@ -148,42 +179,68 @@ def _write_interval(case: Path, cfd_dt: float) -> float:
 
 
 def load_case(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
-              cfd_ranks: int | None = None) -> CoupledCase:
-    """Read and check ``coupled.toml`` and the CFD controlDict.
+              cfd_ranks: int | None = None, bind_all_interfaces: bool | None = None) -> CoupledCase:
+    """Read and check ``coupled.toml`` (against ``bgkcfd._config.SCHEMA``) and the CFD controlDict.
+
+    Parameters
+    ----------
+    folder
+        The case folder.
+    dem_ranks, cfd_ranks, bind_all_interfaces
+        Override ``dem.ranks``, ``cfd.ranks``, ``coupling.bind_all_interfaces`` (None: the file's).
 
     Raises
     ------
     CoupledRunError
-        A missing file, a bad value, or a coupling window that is not a whole
-        number of CFD steps (named with its values).
+        A missing file, invalid TOML, an unknown key, a bad value (one line each), or a coupling
+        window that is not a whole number of CFD steps (named with its values).
     """
     folder = Path(folder).resolve()
     cfg_path = folder / "coupled.toml"
     if not cfg_path.exists():
         raise CoupledRunError(f"{folder}: no coupled.toml (not a coupled case folder)")
-    cfg = tomllib.loads(cfg_path.read_text())
-    dem, cfd, cpl = cfg.get("dem", {}), cfg.get("cfd", {}), cfg.get("coupling", {})
+    try:
+        cfg = tomllib.loads(cfg_path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise CoupledRunError(f"{cfg_path}: not valid TOML: {e}") from None
+    except UnicodeDecodeError as e:
+        raise CoupledRunError(f"{cfg_path}: not UTF-8 text: {e}") from None
+    try:
+        values = check_config(cfg, str(cfg_path))
+        for name, override, where in (("dem.ranks", dem_ranks, "dem_ranks"), ("cfd.ranks", cfd_ranks, "cfd_ranks"),
+                                      ("coupling.bind_all_interfaces", bind_all_interfaces, "bind_all_interfaces")):
+            if override is not None:
+                values[name] = check_value(schema_key(name), override, where)
+        parse_endpoint(values["coupling.endpoint"], dem_ranks=values["dem.ranks"],
+                       bind_all_interfaces=values["coupling.bind_all_interfaces"],
+                       where=f"{cfg_path}: coupling.endpoint")
+    except ConfigError as e:
+        raise CoupledRunError(str(e)) from None
     case = CoupledCase(
         folder=folder,
-        dem_input=folder / dem.get("input", "dem/in.dem"),
-        dem_ranks=_positive(dem_ranks or dem.get("ranks", 1), "dem.ranks", int),
-        dem_dt=_positive(dem.get("timestep", 0), "dem.timestep", float),
-        dem_variables={k: str(v) for k, v in dem.get("variables", {}).items()},
-        cfd_case=folder / cfd.get("case", "cfd"),
-        cfd_ranks=_positive(cfd_ranks or cfd.get("ranks", 1), "cfd.ranks", int),
-        prepare=list(cfd.get("prepare", ["blockMesh"])),
-        interval=_positive(cpl.get("interval", 0), "coupling.interval", int),
-        timeout=_positive(cpl.get("timeout", 60), "coupling.timeout", float),
-        split_axis=str(cfd.get("split", "z")),
-        extra=cfg.get("case", {}),
+        dem_input=folder / values["dem.input"],
+        dem_ranks=values["dem.ranks"],
+        dem_dt=values["dem.timestep"],
+        dem_variables=values["dem.variables"],
+        cfd_case=folder / values["cfd.case"],
+        cfd_ranks=values["cfd.ranks"],
+        prepare=values["cfd.prepare"],
+        interval=values["coupling.interval"],
+        timeout=values["coupling.timeout"],
+        split_axis=values["cfd.split"],
+        extra=values["case.*"],
+        endpoint=values["coupling.endpoint"],
+        bind_all_interfaces=values["coupling.bind_all_interfaces"],
     )
-    if case.split_axis not in ("x", "y", "z"):
-        raise CoupledRunError(f"coupled.toml: cfd.split = {case.split_axis!r}: expected 'x', 'y' or 'z'")
     for path, what in ((case.dem_input, "DEM input"), (case.cfd_case / "system" / "controlDict", "CFD controlDict")):
-        if not path.exists():
+        if not path.is_file():
             raise CoupledRunError(f"{what} {path} does not exist")
     case.cfd_dt = _control(case.cfd_case, "deltaT")
     case.end_time = _control(case.cfd_case, "endTime")
+    for name, value in (("deltaT", case.cfd_dt), ("endTime", case.end_time)):
+        if not (value > 0 and value < float("inf")):
+            raise CoupledRunError(f"{case.cfd_case}/system/controlDict: {name} = {value!r}: expected a finite "
+                                  "number > 0")
     case.write_interval = _write_interval(case.cfd_case, case.cfd_dt)
     ratio = case.window / case.cfd_dt
     if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
@@ -198,11 +255,13 @@ def load_case(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
 
 
 def _bash(script: str, cwd: Path, log: Path) -> subprocess.Popen[bytes]:
-    """Run a bash script with the OpenFOAM environment, in its own process group (stopped by ``_kill``)."""
+    """Run a bash script with the OpenFOAM environment, in its own process group (stopped by ``_kill``);
+    it gets SIGTERM if this process dies (``bgkcfd._procs.child_setup``)."""
     env = mpi_environment()
     with open(log, "wb") as out:
         return subprocess.Popen(["bash", "-c", f'source "{OPENFOAM_ENV}"\n{script}'], cwd=cwd, env=env,
-                                stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+                                stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
+                                preexec_fn=child_setup())
 
 
 def run_openfoam(command: str, case: str | os.PathLike[str], *, log: str | os.PathLike[str] | None = None,
@@ -228,7 +287,7 @@ def run_openfoam(command: str, case: str | os.PathLike[str], *, log: str | os.Pa
     Raises
     ------
     CoupledRunError
-        It failed (the log's error lines and tail) or ran over ``timeout``.
+        It failed (its FOAM FATAL ERROR block, or the log's tail) or ran over ``timeout``.
     """
     case = Path(case)
     log = Path(log) if log is not None else case / f"log.{command.split()[0]}"
@@ -242,21 +301,90 @@ def run_openfoam(command: str, case: str | os.PathLike[str], *, log: str | os.Pa
         _kill(p)
         raise
     if rc != 0:
-        raise CoupledRunError(f"'{command}' failed (exit {rc}) in {case}; see {log}:\n{_tail(log)}")
+        raise CoupledRunError(f"'{command}' failed (exit {rc}) in {case}; see {log}:\n"
+                              + _excerpt(_lines(log), openfoam_errors(_lines(log))))
     return log
 
 
-def _tail(log: Path, lines: int = 15) -> str:
+def _lines(path: Path) -> list[str]:
     try:
-        text = log.read_text(errors="replace").splitlines()
-    except FileNotFoundError:
-        return "(no log)"
-    errors = [ln for ln in text if "ERROR" in ln or "FATAL" in ln or "Error" in ln]
-    return "\n".join((errors[:5] if errors else []) + text[-lines:])
+        return path.read_text(errors="replace").splitlines()
+    except OSError:
+        return []
+
+
+_FOAM_END = ("FOAM exiting", "FOAM aborting", "FOAM parallel run exiting", "FOAM parallel run aborting")
+_CRASH = re.compile(r"^\s*(\[\d+\]\s*)?(terminate called|what\(\):|#\d+\s+\S|.*(Floating point exception|"
+                    r"Segmentation fault|Bus error))")
+
+
+def openfoam_errors(lines: list[str]) -> list[str]:
+    """The FOAM FATAL (IO) ERROR blocks of an OpenFOAM log, each up to its "FOAM exiting" line (the first two
+    different ones: every MPI rank may print one), else the lines of a crash (an uncaught exception, a
+    signal's stack trace)."""
+    blocks: list[list[str]] = []
+    i = 0
+    while i < len(lines) and len(blocks) < 2:
+        if "FOAM FATAL" not in lines[i]:
+            i += 1
+            continue
+        block, j = [], i
+        while j < len(lines) and j < i + 40:
+            if lines[j].strip():
+                block.append(lines[j].rstrip())
+            if any(end in lines[j] for end in _FOAM_END):
+                break
+            j += 1
+        if block not in blocks:
+            blocks.append(block)
+        i = j + 1
+    if blocks:
+        return [ln for b in blocks for ln in b]
+    return [ln.rstrip() for ln in lines if _CRASH.match(ln)][:12]
+
+
+def liggghts_errors(lines: list[str]) -> list[str]:
+    """The ERROR lines of LIGGGHTS output (``ERROR: ...``, ``ERROR on proc N: ...``), once each; else the lines
+    of a crash."""
+    found = list(dict.fromkeys(ln.rstrip() for ln in lines if ln.startswith("ERROR")))
+    return found or [ln.rstrip() for ln in lines if _CRASH.match(ln)][:12]
+
+
+def _excerpt(lines: list[str], errors: list[str], tail: int = 15) -> str:
+    """The error lines, or the last lines of a log without any."""
+    if errors:
+        return "\n".join(errors)
+    return "\n".join(lines[-tail:]) if lines else "(empty log)"
+
+
+def _code_report(case: CoupledCase, name: str, failed: bool) -> str:
+    """What a code said: its errors (LIGGGHTS: screen output and log; OpenFOAM: its log); a failed code
+    without any, its last lines."""
+    if name == "LIGGGHTS":
+        screen, log = case.dem_input.parent / "screen.liggghts", case.dem_input.parent / "log.liggghts"
+        errors = liggghts_errors(_lines(screen) + _lines(log))
+        shown = screen
+    else:
+        shown = case.cfd_case / "log.bgkParcelFoam"
+        errors = openfoam_errors(_lines(shown))
+    if not errors and not failed:
+        return ""
+    where = shown.relative_to(case.folder) if shown.is_relative_to(case.folder) else shown
+    body = _excerpt(_lines(shown), errors, tail=10)
+    return f"{name} ({where}{'' if errors else ', no error message; its last lines'}):\n" + "\n".join(
+        "  " + ln for ln in body.splitlines())
+
+
+def _failure(case: CoupledCase, name: str, rc: int, other: str, other_rc: int | None, stopped: bool) -> str:
+    """The message of a failed run: who failed first, what became of the other, what each said."""
+    fate = "the other code was stopped" if stopped else f"{other} exited with code {other_rc}"
+    reports = [r for r in (_code_report(case, name, True),
+                           _code_report(case, other, other_rc not in (0, None) and not stopped)) if r]
+    return f"{name} exited with code {rc}; {fate}.\n" + "\n".join(reports)
 
 
 def prepare_cfd(case: CoupledCase, endpoint: str) -> None:
-    """Mesh (once), coupling settings for this run, decomposition."""
+    """Mesh (once), coupling settings for this run (``endpoint``: where the CFD binds), decomposition."""
     cfd = case.cfd_case
     if not (cfd / "constant" / "polyMesh" / "faces").exists():
         for cmd in case.prepare:
@@ -299,8 +427,37 @@ def _dem_restarts(dem_dir: Path) -> dict[int, Path]:
     return {int(f.name.split(".", 1)[1]): f for f in dem_dir.glob("restart.*") if f.name.split(".", 1)[1].isdigit()}
 
 
+_FOAM_FOOTER = b"// ************************************************************************* //"
+
+
+def _cfd_time_problem(case: CoupledCase, name: str) -> str | None:
+    """What is incomplete in a CFD time directory (``cfd/<name>``, else every ``processor*/<name>``): a
+    missing processor directory, or a file without OpenFOAM's closing line (cut while written). None: whole."""
+    cfd = case.cfd_case
+    if (cfd / name / "U").exists():
+        dirs = [cfd / name]
+    else:
+        procs = sorted(cfd.glob("processor[0-9]*"))
+        dirs = [p / name for p in procs]
+        missing = [d.parent.name for d in dirs if not (d / "U").exists()]
+        if missing:
+            return f"has no time {name} in {', '.join(missing)}"
+    for d in dirs:
+        for f in sorted(d.rglob("*")):
+            if not f.is_file() or f.suffix == ".gz":
+                continue
+            with open(f, "rb") as fh:
+                fh.seek(max(0, f.stat().st_size - 200))
+                if not fh.read().rstrip().endswith(_FOAM_FOOTER):
+                    return f"file {f.relative_to(case.folder)} is incomplete (no closing line)"
+    return None
+
+
 def latest_checkpoint(case: CoupledCase) -> tuple[float, str, Path]:
-    """The latest time with both a CFD time directory and the DEM restart file of the same step.
+    """The latest time with both a CFD time directory and the DEM restart file of the same step, both complete.
+
+    A checkpoint with a truncated or corrupt DEM restart file (``bgkcfd._restart.restart_problem``) or an
+    incomplete CFD time directory is skipped, with a `CoupledRunWarning` naming the file and the problem.
 
     Returns
     -------
@@ -309,7 +466,7 @@ def latest_checkpoint(case: CoupledCase) -> tuple[float, str, Path]:
     Raises
     ------
     CoupledRunError
-        No such pair (the times found on each side are named).
+        No such pair (the times found on each side are named), or none of them complete (each problem named).
     """
     cfd = {**_time_dirs(case.cfd_case / "processor0"), **_time_dirs(case.cfd_case)}
     dem = _dem_restarts(case.dem_input.parent)
@@ -321,12 +478,47 @@ def latest_checkpoint(case: CoupledCase) -> tuple[float, str, Path]:
             f"{case.folder}: nothing to restart from: CFD times {sorted(t for t in cfd if t > 0)} s, DEM restart "
             f"steps {sorted(dem)} (x {case.dem_dt} s); a restart needs both written at the same time (the DEM "
             "input's 'restart ${checkpoint} restart.*' and the CFD's writeInterval)")
-    return max(pairs)
+    skipped: list[str] = []
+    for t, name, dem_file in sorted(pairs, reverse=True):
+        problem = restart_problem(dem_file, step=round(t / case.dem_dt))
+        if problem is not None:
+            skipped.append(f"the checkpoint at {name} s is skipped: {dem_file.relative_to(case.folder)} {problem}")
+            continue
+        problem = _cfd_time_problem(case, name)
+        if problem is not None:
+            skipped.append(f"the checkpoint at {name} s is skipped: CFD time {name} {problem}")
+            continue
+        for message in skipped:
+            _notice(f"{case.folder}: {message}; restarting from {name} s")
+        return t, name, dem_file
+    raise CoupledRunError(f"{case.folder}: no complete checkpoint to restart from: " + "; ".join(skipped))
+
+
+def _remove_times_after(case: CoupledCase, start: float, why: str) -> None:
+    """Remove the CFD time directories after ``start`` in the case folder (results of an earlier run that
+    this one does not continue), with a `CoupledRunWarning` naming them."""
+    stale = sorted((t, d) for d in case.cfd_case.iterdir() if d.is_dir()
+                   for t in [_time_value(d.name)] if t is not None and t > start + 1e-9 * case.window)
+    if not stale:
+        return
+    for _, d in stale:
+        shutil.rmtree(d)
+    _notice(f"{case.cfd_case}: removed the time directories {', '.join(d.name for _, d in stale)} of an earlier "
+            f"run ({why} from {start:g} s)")
+
+
+def _time_value(name: str) -> float | None:
+    try:
+        t = float(name)
+    except ValueError:
+        return None
+    return t if t == t and abs(t) != float("inf") else None
 
 
 def _prepare_restart(case: CoupledCase) -> None:
-    """Start both sides from the latest checkpoint: the CFD time (reconstructed if only its processor
-    directories have it) set as startTime, the DEM restart file, the logs of the earlier runs kept."""
+    """Start both sides from the latest complete checkpoint: the CFD time (reconstructed if only its processor
+    directories have it) set as startTime, the DEM restart file, the logs of the earlier runs kept, the CFD
+    times after the checkpoint removed."""
     t, name, dem_file = latest_checkpoint(case)
     if t >= case.end_time - 1e-9 * case.window:
         raise CoupledRunError(f"{case.folder}: the latest checkpoint is at {name} s, not before endTime "
@@ -342,10 +534,16 @@ def _prepare_restart(case: CoupledCase) -> None:
             raise CoupledRunError(f"{control}: expected one '{key}' entry to set for the restart, found {n}")
     control.write_text(text)
     case.start_time, case.start_name, case.restart_file = t, name, dem_file
+    _remove_times_after(case, t, "a restart")
     for log in (cfd / "log.bgkParcelFoam", case.dem_input.parent / "log.liggghts",
                 case.dem_input.parent / "screen.liggghts"):
         if log.exists():  # it becomes the newest of the numbered ones
             log.rename(log.with_name(f"{log.name}.{len(run_logs(log))}"))
+
+
+def _fresh_start_time(case: CoupledCase) -> float:
+    """The time a run without restart starts from: the controlDict's startTime (0 if it has none)."""
+    return _control(case.cfd_case, "startTime") if _control_word(case.cfd_case, "startTime") is not None else 0.0
 
 
 def run_logs(log: str | os.PathLike[str]) -> list[Path]:
@@ -373,8 +571,8 @@ def _kill(p: subprocess.Popen[bytes] | None, grace: float = 5.0) -> None:
 
 
 def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None, cfd_ranks: int | None = None,
-                restart: bool = False, progress: TextIO | None = sys.stderr,
-                every_seconds: float = 5.0) -> CoupledCase:
+                restart: bool = False, progress: TextIO | None = sys.stderr, every_seconds: float = 5.0,
+                bind_all_interfaces: bool | None = None) -> CoupledCase:
     """Run a coupled case: prepare the CFD case, start both codes, watch them.
 
     Parameters
@@ -384,90 +582,143 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
     dem_ranks, cfd_ranks
         Override the rank counts of ``coupled.toml`` (a restart may use other counts).
     restart
-        Continue from the latest checkpoint to the controlDict's endTime (module docstring).
+        Continue from the latest complete checkpoint to the controlDict's endTime (module docstring).
         Without it, a folder whose DEM side holds restart files is refused, so that a
         fresh start never mixes with the checkpoints of an earlier run.
     progress
         Where progress lines (simulated time, wall time, ETA) go; None = quiet.
+    bind_all_interfaces
+        Override ``coupling.bind_all_interfaces``: allow a tcp endpoint reachable from other machines.
 
     Returns
     -------
     CoupledCase
-        The settings used; logs are ``cfd/log.bgkParcelFoam`` and ``dem/log.liggghts``.
+        The settings used; logs are ``cfd/log.bgkParcelFoam``, ``dem/log.liggghts`` and
+        ``dem/screen.liggghts``.
 
     Raises
     ------
     CoupledRunError
-        Bad settings, a failed preparation step, or a code that exited with
-        an error (its message and the tail of its log). The other code is
-        stopped. Ctrl-C stops both and re-raises KeyboardInterrupt.
+        Bad settings, another runner in the folder, a failed preparation step, or a code that exited
+        with an error (the ERROR lines of both codes, else the tail of the failed one's log). The other
+        code is stopped.
+    KeyboardInterrupt, RunnerSignal
+        Ctrl-C, SIGTERM or SIGHUP: both codes are stopped first.
+
+    Warns
+    -----
+    CoupledRunWarning
+        A checkpoint skipped, CFD times of an earlier run removed, a stale lock taken over, an endpoint
+        open to other machines.
     """
-    case = load_case(folder, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks)
+    case = load_case(folder, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, bind_all_interfaces=bind_all_interfaces)
     old_restarts = sorted(f.name for f in _dem_restarts(case.dem_input.parent).values())
-    if restart:
-        _prepare_restart(case)
-    elif old_restarts:
+    if old_restarts and not restart:
         raise CoupledRunError(
             f"{case.dem_input.parent} holds restart files of an earlier run ({', '.join(old_restarts)}): "
             "continue it with restart=True (bgkcfd run-coupled --restart), or remove them for a fresh start")
-    sock_dir = Path(tempfile.mkdtemp(prefix="bgkcfd-"))
-    endpoint = f"ipc://{sock_dir}/ch{{channel}}"
-    prepare_cfd(case, endpoint)
-    cfd_log = case.cfd_case / "log.bgkParcelFoam"
-    dem_log = case.dem_input.parent / "log.liggghts"
-    parallel = f"mpirun -np {case.cfd_ranks} bgkParcelFoam -parallel" if case.cfd_ranks > 1 else "bgkParcelFoam"
-    cfd = dem = None
-    start = time.monotonic()
-    try:
-        cfd = _bash(f"exec {parallel}", case.cfd_case, cfd_log)
-        variables = {"endpoint": endpoint, "interval": str(case.interval), "timeout": repr(case.timeout),
-                     "dt": repr(case.dem_dt), "steps": str(case.dem_steps), "checkpoint": str(case.checkpoint_steps),
-                     "restart": "1" if case.restart_file else "0",
-                     "restartfile": str(case.restart_file) if case.restart_file else "none", **case.dem_variables}
-        cmd = [str(find_launcher()), "-in", str(case.dem_input), "-log", str(dem_log)]
-        for k, v in variables.items():
-            cmd += ["-var", k, v]
-        if case.dem_ranks > 1:
-            cmd = ["mpirun", "-np", str(case.dem_ranks)] + cmd
-        with open(case.dem_input.parent / "screen.liggghts", "wb") as screen:
-            dem = subprocess.Popen(cmd, cwd=case.dem_input.parent, env=mpi_environment(), stdout=screen,
-                                   stderr=subprocess.STDOUT, start_new_session=True)
-        last = 0.0
-        while True:
-            rc_cfd, rc_dem = cfd.poll(), dem.poll()
-            if rc_cfd is not None and rc_dem is not None:
-                break
-            failed = [(n, rc, log) for n, rc, log in (("OpenFOAM", rc_cfd, cfd_log), ("LIGGGHTS", rc_dem, dem_log))
-                      if rc not in (None, 0)]
-            if failed:
-                name, rc, log = failed[0]
-                _kill(dem)
-                _kill(cfd)
-                raise CoupledRunError(f"{name} exited with code {rc}; the other code was stopped. "
-                                      f"{log}:\n{_tail(log)}")
-            now = time.monotonic()
-            if progress is not None and now - last >= every_seconds:
-                last = now
-                t = _cfd_time(cfd_log)
-                wall = now - start
-                done = t - case.start_time
-                eta = wall / done * (case.end_time - t) if done > 0 else float("nan")
-                progress.write(f"[{case.folder.name}] t = {t:.4g} / {case.end_time:.4g} s  wall {wall:6.1f} s  "
-                               f"ETA {eta:6.1f} s\n")
-                progress.flush()
-            time.sleep(0.2)
-        for name, rc, log in (("OpenFOAM", cfd.returncode, cfd_log), ("LIGGGHTS", dem.returncode, dem_log)):
-            if rc != 0:
-                raise CoupledRunError(f"{name} exited with code {rc}. {log}:\n{_tail(log)}")
-    except BaseException:
-        _kill(dem)
-        _kill(cfd)
-        raise
-    finally:
-        shutil.rmtree(sock_dir, ignore_errors=True)
+    with stop_signals() as guard:
+        try:
+            lock = FolderLock(case.folder, _notice)
+        except FolderLockedError as e:
+            raise CoupledRunError(str(e)) from None
+        watch: Watch | None = None
+        sock_dir: Path | None = None
+        cfd = dem = None
+        start = time.monotonic()
+        try:
+            watch = Watch(keep_fds=(lock.fd,))
+            watch.remove_file(lock.path)
+            if restart:
+                _prepare_restart(case)
+            else:
+                _remove_times_after(case, _fresh_start_time(case), "a fresh start")
+            if case.endpoint == "ipc":
+                sock_dir = Path(tempfile.mkdtemp(prefix="bgkcfd-"))
+                watch.remove_folder(sock_dir)
+            ep = parse_endpoint(case.endpoint, dem_ranks=case.dem_ranks, bind_all_interfaces=case.bind_all_interfaces,
+                                ipc_folder=str(sock_dir))
+            if ep.exposed:
+                _notice(f"coupling endpoint {case.endpoint}: the CFD listens on {ep.bind} ({case.dem_ranks} "
+                        "port(s) from there), reachable from other machines: the first one to connect takes a "
+                        "channel (the handshake has no per-run token)")
+            prepare_cfd(case, ep.bind)
+            cfd_log = case.cfd_case / "log.bgkParcelFoam"
+            dem_log = case.dem_input.parent / "log.liggghts"
+            parallel = f"mpirun -np {case.cfd_ranks} bgkParcelFoam -parallel" if case.cfd_ranks > 1 else "bgkParcelFoam"
+            cfd = _bash(f"exec {parallel}", case.cfd_case, cfd_log)
+            watch.stop_group(cfd)
+            variables = {"endpoint": ep.connect, "interval": str(case.interval), "timeout": repr(case.timeout),
+                         "dt": repr(case.dem_dt), "steps": str(case.dem_steps),
+                         "checkpoint": str(case.checkpoint_steps), "restart": "1" if case.restart_file else "0",
+                         "restartfile": str(case.restart_file) if case.restart_file else "none",
+                         **case.dem_variables}
+            cmd = [str(find_launcher()), "-in", str(case.dem_input), "-log", str(dem_log)]
+            for k, v in variables.items():
+                cmd += ["-var", k, v]
+            if case.dem_ranks > 1:
+                cmd = ["mpirun", "-np", str(case.dem_ranks)] + cmd
+            with open(case.dem_input.parent / "screen.liggghts", "wb") as screen:
+                dem = subprocess.Popen(cmd, cwd=case.dem_input.parent, env=mpi_environment(), stdout=screen,
+                                       stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=child_setup())
+            watch.stop_group(dem)
+            _watch_codes(case, cfd, dem, start, progress, every_seconds)
+            if case.cfd_ranks > 1:  # cfd/<time> holds the run that happened
+                run_openfoam("reconstructPar -newTimes", case.cfd_case)
+        except BaseException:
+            guard.quiet()
+            _kill(dem)
+            _kill(cfd)
+            raise
+        finally:
+            guard.quiet()
+            if sock_dir is not None:
+                shutil.rmtree(sock_dir, ignore_errors=True)
+            if watch is not None:
+                watch.close()
+            lock.release()
     if progress is not None:
         progress.write(f"[{case.folder.name}] done in {time.monotonic() - start:.1f} s\n")
     return case
+
+
+def _watch_codes(case: CoupledCase, cfd: subprocess.Popen[bytes], dem: subprocess.Popen[bytes], start: float,
+                 progress: TextIO | None, every_seconds: float) -> None:
+    """Wait for both codes, with progress lines; a code that fails gives the other a moment to end by itself
+    (it may be printing why: an ABORT from its peer), then both are stopped and `CoupledRunError` raised."""
+    cfd_log = case.cfd_case / "log.bgkParcelFoam"
+    last = 0.0
+    while True:
+        rc_cfd, rc_dem = cfd.poll(), dem.poll()
+        if rc_cfd is not None and rc_dem is not None:
+            break
+        failed = [(n, rc) for n, rc in (("OpenFOAM", rc_cfd), ("LIGGGHTS", rc_dem)) if rc not in (None, 0)]
+        if failed:
+            name, rc = failed[0]
+            other, other_name = (dem, "LIGGGHTS") if name == "OpenFOAM" else (cfd, "OpenFOAM")
+            try:
+                other.wait(timeout=3.0)
+            except subprocess.TimeoutExpired:
+                pass
+            stopped = other.poll() is None
+            _kill(dem)
+            _kill(cfd)
+            raise CoupledRunError(_failure(case, name, rc, other_name, other.returncode, stopped))
+        now = time.monotonic()
+        if progress is not None and now - last >= every_seconds:
+            last = now
+            t = _cfd_time(cfd_log)
+            wall = now - start
+            done = t - case.start_time
+            eta = wall / done * (case.end_time - t) if done > 0 else float("nan")
+            progress.write(f"[{case.folder.name}] t = {t:.4g} / {case.end_time:.4g} s  wall {wall:6.1f} s  "
+                           f"ETA {eta:6.1f} s\n")
+            progress.flush()
+        time.sleep(0.2)
+    for name, rc, other_name, other_rc in (("OpenFOAM", cfd.returncode, "LIGGGHTS", dem.returncode),
+                                           ("LIGGGHTS", dem.returncode, "OpenFOAM", cfd.returncode)):
+        if rc != 0:
+            raise CoupledRunError(_failure(case, name, rc, other_name, other_rc, False))
 
 
 def _cfd_time(log: Path) -> float:
