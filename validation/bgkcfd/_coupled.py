@@ -314,8 +314,8 @@ def _lines(path: Path) -> list[str]:
 
 
 _FOAM_END = ("FOAM exiting", "FOAM aborting", "FOAM parallel run exiting", "FOAM parallel run aborting")
-_CRASH = re.compile(r"^\s*(\[\d+\]\s*)?(terminate called|what\(\):|#\d+\s+\S|.*(Floating point exception|"
-                    r"Segmentation fault|Bus error))")
+_CRASH = re.compile(r"^\s*(\[\d+\]\s*)?(terminate called|what\(\):|#\d+\s+(Foam::|\?|\S+\s+(in|at)\s)|"
+                    r".*(Floating point exception \(core dumped\)|Segmentation fault|Bus error|signal \d+ \())")
 
 
 def openfoam_errors(lines: list[str]) -> list[str]:
