@@ -8,7 +8,9 @@
 
 using namespace BGK;
 
-RegularCellGrid::RegularCellGrid(int nx, int ny, int nz) : n_{nx, ny, nz} {}
+RegularCellGrid::RegularCellGrid(int nx, int ny, int nz) : n_{nx, ny, nz}, n_real_{double(nx), double(ny), double(nz)}
+{
+}
 
 void RegularCellGrid::update(const LAMMPS_NS::Domain *domain, const LAMMPS_NS::Comm *comm)
 {
@@ -52,6 +54,7 @@ int RegularCellGrid::outside(int i, int d) const
 
 int RegularCellGrid::outside_floor(double f, int d) const
 {
+  if (!(f >= -n_real_[d] && f < 2.0 * n_real_[d])) return -1;
   int i = static_cast<int>(f);
   i -= (f < i);  // floor for negative f
   return (i < 0 || i >= n_[d]) ? outside(i, d) : i;

@@ -28,16 +28,17 @@ class RegularCellGrid {
 
   // Cell indices of position x. Periodic directions wrap (atoms may sit
   // slightly outside the box between re-neighborings), others clamp.
-  // Inline, with a branch-free floor: this runs once per parcel and step.
-  void locate(const double *x, int ijk[3]) const
+  // False (ijk unset) for a position that is not finite or lies more than
+  // one box length outside the box: no cell holds it.
+  bool locate(const double *x, int ijk[3]) const
   {
     for (int d = 0; d < 3; d++) {
       const double f = (x[d] - lo_[d]) * inv_h_[d];
-      int i = static_cast<int>(f);
-      i -= (f < i);  // floor for negative f
-      if (i < 0 || i >= n_[d]) i = outside(i, d);
+      const int i = (f >= 0.0 && f < n_real_[d]) ? static_cast<int>(f) : outside_floor(f, d);
+      if (i < 0) return false;
       ijk[d] = i;
     }
+    return true;
   }
 
   CellId id(const int ijk[3]) const { return ijk[0] + n_[0] * (CellId(ijk[1]) + CellId(n_[1]) * ijk[2]); }
@@ -55,11 +56,14 @@ class RegularCellGrid {
   double inv_spacing(int d) const { return inv_h_[d]; }
 
   int outside(int i, int d) const;  // wrap or clamp an index outside [0, n)
-  // as locate() for f = (x - lo) / h, out of line: for parcels outside the box
+  // Cell index along d for f = (x - lo) / h outside [0, n), out of line:
+  // for parcels outside the box. -1 if f is not finite or more than one box
+  // length outside (|f| < 2n then also keeps the conversion to int defined).
   [[gnu::cold]] int outside_floor(double f, int d) const;
 
  private:
   int n_[3];
+  double n_real_[3];                 // n_ as doubles (range test before the conversion to int)
   double lo_[3] = {0, 0, 0}, h_[3] = {1, 1, 1}, inv_h_[3] = {1, 1, 1};
   bool periodic_[3] = {false, false, false};
   std::vector<int> proc_coord_[3];   // processor-grid coordinate owning each cell index
@@ -112,21 +116,23 @@ class SlotLocator {
     for (int d = 0; d < 3; d++) {
       lo_[d] = grid.origin(d);
       inv_h_[d] = grid.inv_spacing(d);
-      n_[d] = grid.n(d);
+      n_real_[d] = grid.n(d);
       window_lo_[d] = window.lo[d];
       window_size_[d] = window.size[d];
     }
   }
 
-  // Slot of the cell containing x, or -1 if that cell is outside the window.
+  // Slot of the cell containing x, or -1 if that cell is outside the window
+  // or no cell holds x (RegularCellGrid::locate then says which).
   int slot(const double *x) const
   {
     int slot = 0;
     for (int d = 2; d >= 0; d--) {
       const double f = (x[d] - lo_[d]) * inv_h_[d];
-      int i = static_cast<int>(f);  // floor(f) for f >= 0, the common case
-      if (!(f >= 0.0) || i >= n_[d]) i = grid_->outside_floor(f, d);
-      const int w = i - window_lo_[d];
+      // floor(f) for 0 <= f < n, the common case; tested before the
+      // conversion, which is undefined for NaN and out-of-range values
+      const int i = (f >= 0.0 && f < n_real_[d]) ? static_cast<int>(f) : grid_->outside_floor(f, d);
+      const int w = i - window_lo_[d];  // i = -1: w < 0, outside any window
       if (unsigned(w) >= unsigned(window_size_[d])) return -1;
       slot = slot * window_size_[d] + w;
     }
@@ -135,8 +141,8 @@ class SlotLocator {
 
  private:
   const RegularCellGrid *grid_;
-  double lo_[3], inv_h_[3];
-  int n_[3], window_lo_[3], window_size_[3];
+  double lo_[3], inv_h_[3], n_real_[3];
+  int window_lo_[3], window_size_[3];
 };
 
 }  // namespace BGK

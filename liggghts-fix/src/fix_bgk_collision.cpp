@@ -23,11 +23,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <fstream>
 #include <limits>
+#include <new>
 #include <numeric>
 #include <set>
 #include <sstream>
+#include <sys/stat.h>
+#include <unistd.h>
 
 using namespace LAMMPS_NS;
 using namespace FixConst;
@@ -35,8 +40,14 @@ using namespace FixConst;
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kRestartVersion = 1.0;
-constexpr int kRestartValues = 7;
+// restart record: version, nx, ny, nz, NS, thermal, every (version 1), then
+// (version 2) the property totals: atoms, sum N_p, sum M_s, sum T_f, sum
+// M_f,i (NS values), followed by the property fixes' IDs as C strings
+constexpr double kRestartVersion = 2.0;
+constexpr int kRestartLayout = 7;
+constexpr int kRestartTotals = 4;
+constexpr int kWindowMargin = 2;     // cells around the parcels' bounding box in a new window
+constexpr int kWindowFitEvery = 50;  // passes between comparisons of the window with its use
 
 // per-slot totals (Eqs. 4-19); the film and thermal parts follow S_FILM
 enum : int {
@@ -80,6 +91,64 @@ inline double at_most_one(double x) { return x < 1.0 ? x : 1.0; }
 // tau as written to outputs: -1 stands for "no collisions" (tau = inf)
 double tau_out(double tau) { return std::isinf(tau) ? -1.0 : tau; }
 
+// "1.23 GB"
+std::string gigabytes(double bytes)
+{
+  char buf[32];
+  snprintf(buf, sizeof buf, "%.3g GB", bytes * 1e-9);
+  return buf;
+}
+
+// Memory this process may still allocate [bytes]: MemAvailable, bounded by
+// a cgroup v2 limit (containers, batch jobs); 0 if unknown.
+double available_memory()
+{
+  double avail = 0.0;
+  std::ifstream meminfo("/proc/meminfo");
+  std::string key;
+  double kb;
+  while (meminfo >> key >> kb) {
+    if (key == "MemAvailable:") {
+      avail = kb * 1024.0;
+      break;
+    }
+    meminfo.ignore(256, '\n');
+  }
+  if (!(avail > 0.0)) avail = double(sysconf(_SC_AVPHYS_PAGES)) * double(sysconf(_SC_PAGESIZE));
+  double limit = 0.0, used = 0.0;
+  std::ifstream max("/sys/fs/cgroup/memory.max"), current("/sys/fs/cgroup/memory.current");
+  if (max >> limit && current >> used && limit > used) avail = std::min(avail, limit - used);
+  return avail > 0.0 ? avail : 0.0;
+}
+
+// Modify keeps the records of a restart file protected; a pointer to member
+// formed in a derived class reads them (used only to find this fix's record
+// under another ID, which Modify does not match).
+struct RestartRecords : LAMMPS_NS::Modify {
+  static char **global_id(Modify *m) { return m->*(&RestartRecords::id_restart_global); }
+  static char **global_style(Modify *m) { return m->*(&RestartRecords::style_restart_global); }
+  static char **global_state(Modify *m) { return m->*(&RestartRecords::state_restart_global); }
+  static char **peratom_id(Modify *m) { return m->*(&RestartRecords::id_restart_peratom); }
+  static char **peratom_style(Modify *m) { return m->*(&RestartRecords::style_restart_peratom); }
+  static int *peratom_index(Modify *m) { return m->*(&RestartRecords::index_restart_peratom); }
+};
+
+// Totals agree after a restart: sums in another order (other rank counts) differ by round-off.
+bool same_total(double a, double b)
+{
+  if (std::isnan(a) || std::isnan(b)) return std::isnan(a) && std::isnan(b);
+  return std::fabs(a - b) <= 1e-10 * std::max(std::fabs(a), std::fabs(b));
+}
+
+// a number of atoms etc. as text ("500", not "500.0")
+std::string count_text(double n)
+{
+  std::ostringstream s;
+  s.precision(15);
+  s << n;
+  return s.str();
+}
+
 }  // namespace
 
 /* ---------------------------------------------------------------------- */
@@ -91,6 +160,14 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
     fix_temp(nullptr), cell_info(nullptr), diag_step(-1)
 {
   BGK::ArgParser parse(error, "fix bgk/collision");
+  // densities enter as 1/rho: a subnormal rho passes "> 0" but its inverse overflows
+  auto density = [&parse](const char *what, const char *text) {
+    const double rho = parse.real(what, text, BGK::kPositive);
+    if (rho < std::numeric_limits<double>::min())
+      parse.fail(std::string(what) + " = '" + text + "': expected a real number >= " +
+                 BGK::format_real(std::numeric_limits<double>::min()) + " (1/rho must be finite)");
+    return rho;
+  };
 
   if (!atom->radius_flag || !atom->rmass_flag)
     parse.fail("needs per-atom radius and rmass (atom_style sphere or granular)");
@@ -149,7 +226,7 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
       }
     } else if (key == "solid_density") {
       parse.need(iarg, narg, 1, "solid_density", "rho_s");
-      solid_density = parse.real("solid_density rho_s", arg[iarg + 1], BGK::kPositive);
+      solid_density = density("solid_density rho_s", arg[iarg + 1]);
       iarg += 2;
     } else if (key == "species") {
       parse.need(iarg, narg, 1, "species", "NS name_1 rho_1 ... name_NS rho_NS");
@@ -165,7 +242,7 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
           parse.fail("species: name '" + name + "' must start with a letter (it names output fields)");
         species_names.push_back(name);
         const std::string what = "species " + name + " density";
-        film_density.push_back(parse.real(what.c_str(), arg[iarg + 3 + 2 * s], BGK::kPositive));
+        film_density.push_back(density(what.c_str(), arg[iarg + 3 + 2 * s]));
       }
       iarg += 2 + 2 * nspecies;
     } else if (key == "thermal") {
@@ -247,8 +324,10 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
   diag.assign(size_vector, 0.0);
 
   create_attribute = 1;  // set_arrays() marks parcels inserted during a run
+  restart_peratom = 1;   // the marks of parcels not yet adopted
   grow_arrays(atom->nmax);
   atom->add_callback(0);
+  atom->add_callback(1);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -256,6 +335,7 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
 FixBGKCollision::~FixBGKCollision()
 {
   atom->delete_callback(id, 0);
+  atom->delete_callback(id, 1);
   memory->destroy(cell_info);
   delete[] extlist;
 }
@@ -294,6 +374,11 @@ void FixBGKCollision::find_properties()
       fix_film = find("filmMass", "scalar", 0, "fix mf all property/atom filmMass scalar yes no no 0");
     else
       fix_film = find("filmMass", "vector", nspecies, "fix mf all property/atom filmMass vector yes no no" + zeros);
+    // LIGGGHTS accepts a longer vector; its extra values would be film no species owns
+    if (nspecies > 1 && fix_film->size_peratom_cols != nspecies)
+      fail("per-atom property 'filmMass' (fix " + std::string(fix_film->id) + ") has " +
+           std::to_string(fix_film->size_peratom_cols) + " values per atom, 'species' gives " +
+           std::to_string(nspecies) + ": define it with one value per species");
   }
   if (thermal) fix_temp = find("filmTemp", "scalar", 0, "fix tf all property/atom filmTemp scalar yes no no 300");
 }
@@ -308,6 +393,9 @@ BGK::FilmView FixBGKCollision::film_view() const
 void FixBGKCollision::init()
 {
   find_properties();
+  if (domain->triclinic)
+    fail("does not support triclinic boxes (the box was made triclinic after the fix was defined, "
+         "e.g. by change_box ... triclinic)");
   if (coupled()) {
     coupled_fix = modify->find_fix_id(coupled_fix_id.c_str());
     if (!coupled_fix) fail("cells coupled: no fix with ID '" + coupled_fix_id + "'");
@@ -315,9 +403,162 @@ void FixBGKCollision::init()
       fail("cells coupled: fix '" + coupled_fix_id + "' is a " + coupled_fix->style +
            " fix, expected a cfd/coupling fix");
   }
-  if (output_every > 0 && output_every % collide_every != 0 && comm->me == 0)
-    error->warning(FLERR, "fix bgk/collision: output M is not a multiple of every N; cell files then show "
-                          "states between collision steps");
+  check_fix_order();
+  if (!coupled()) {
+    // Grid cells are laid on the box; a box that moves or resizes during a
+    // run would move the cells with it (cell volumes, hence theta_p and
+    // tau, following the outermost parcels or the deformation). Refused
+    // rather than warned: the results would silently depend on it.
+    if (domain->nonperiodic == 2) {
+      const char kind[] = "pfsm";
+      std::string b;
+      for (int d = 0; d < 3; d++) {
+        b += ' ';
+        b += kind[domain->boundary[d][0]];
+        if (domain->boundary[d][1] != domain->boundary[d][0]) b += kind[domain->boundary[d][1]];
+      }
+      fail("grid: shrink-wrapped boundaries ('boundary" + b + "') re-fit the box to the atoms at every "
+           "re-neighboring, which would move and resize the grid cells; grid cells need a fixed box: "
+           "use boundaries 'p' or 'f' (with walls), or 'cells coupled'");
+    }
+    for (int k = 0; k < modify->nfix; k++) {
+      const Fix *f = modify->fix[k];
+      if (f->box_change_size || f->box_change_shape)
+        fail(std::string("grid: fix ") + f->id + " (" + f->style + ") changes the box during the run, which "
+             "would move and resize the grid cells; grid cells need a fixed box");
+    }
+  }
+  if (output_every > 0) {
+    if (comm->me == 0 && output_every % collide_every != 0)
+      error->warning(FLERR, "fix bgk/collision: output M is not a multiple of every N; cell files then show "
+                            "states between collision steps");
+    // the folder of PREFIX_STEP.vtk must exist now, not at the first output step
+    const size_t slash = output_prefix.rfind('/');
+    const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : output_prefix.substr(0, slash));
+    int ok = 1;
+    if (comm->me == 0) {
+      struct stat st;
+      ok = (stat(dir.c_str(), &st) == 0 && S_ISDIR(st.st_mode) && access(dir.c_str(), W_OK | X_OK) == 0) ? 1 : 0;
+    }
+    MPI_Bcast(&ok, 1, MPI_INT, 0, world);
+    if (!ok)
+      fail("output: folder '" + dir + "' of FILE-PREFIX '" + output_prefix +
+           "' does not exist or is not writable");
+    // MPI counts are int: rank 0 gathers ncells rows of the cell file
+    const double values = double(grid.ncells()) * (1 + cell_file_values());
+    if (values > double(std::numeric_limits<int>::max()))
+      fail("output: per-cell files of " + count_text(double(grid.ncells())) + " cells need " + count_text(values) +
+           " values gathered on one rank, more than MPI's int counts (2147483647) allow: use a coarser grid or "
+           "no 'output'");
+  }
+  if (check_restart) {
+    check_restart = false;  // once, at the first run after read_restart
+    check_restart_totals();
+  }
+}
+
+// Fixes whose order relative to this one changes results. All act in order
+// of definition within a stage; fix nve/sphere (initial/final_integrate) and
+// the property fixes (read at init) are order-free. fix cfd/coupling sends
+// the parcels and receives their CFD cells at end_of_step, as this fix
+// collides: with 'cells coupled' it must come first, else the collisions use
+// the cells of the exchange before.
+void FixBGKCollision::check_fix_order()
+{
+  if (!coupled()) return;
+  int mine = -1, theirs = -1;
+  for (int k = 0; k < modify->nfix; k++) {
+    if (modify->fix[k] == this) mine = k;
+    if (modify->fix[k] == coupled_fix) theirs = k;
+  }
+  if (theirs > mine)
+    fail("cells coupled: fix " + coupled_fix_id + " (cfd/coupling) is defined after this fix " + id +
+         "; both act at the end of each step in the order they are defined, so the collisions would use the "
+         "CFD cells of the exchange before: define fix " + coupled_fix_id + " before fix " + id);
+}
+
+// Grid cells stay on the box of the fix's first run: a box changed since
+// (change_box between runs, or anything during a run) is refused.
+void FixBGKCollision::check_box()
+{
+  const double *lo = domain->boxlo, *hi = domain->boxhi;
+  if (!have_box) {
+    for (int d = 0; d < 3; d++) {
+      fixed_box[d] = lo[d];
+      fixed_box[3 + d] = hi[d];
+    }
+    have_box = true;
+    return;
+  }
+  bool same = true;
+  for (int d = 0; d < 3; d++) same = same && lo[d] == fixed_box[d] && hi[d] == fixed_box[3 + d];
+  if (same) return;
+  auto box = [](const double *l, const double *h) {
+    std::string b;
+    for (int d = 0; d < 3; d++)
+      b += std::string(d ? " x " : "") + "[" + BGK::format_real(l[d]) + ", " + BGK::format_real(h[d]) + "]";
+    return b;
+  };
+  std::ostringstream s;
+  s << "grid: the box changed from " << box(fixed_box, fixed_box + 3) << " (the fix's first run) to "
+    << box(lo, hi) << " at step " << update->ntimestep
+    << "; grid cells are fixed to the box (a change_box or a box-changing fix would move and resize them): "
+       "define the fix again (unfix, fix) to lay a grid over the new box";
+  fail(s.str());
+}
+
+// Values of one cell row in the per-cell files (write_cells' layout).
+int FixBGKCollision::cell_file_values() const
+{
+  return 10 + nspecies + (thermal ? 1 : 0) + (nspecies > 0 ? 1 : 0) + 1;
+}
+
+// Bytes of one window slot: sums, fluct, state, slot_cell, slot_owner.
+double FixBGKCollision::slot_bytes() const
+{
+  return double((nsums + F_N + nstate) * sizeof(double) + sizeof(BGK::CellId) + sizeof(int));
+}
+
+// A grid whose cells do not fit: refused before the first step, with the
+// memory it needs. Each rank stores at least its owned cells densely (plus
+// a margin), rank 0 the whole grid for per-cell files; the ranks of one
+// node share its memory.
+void FixBGKCollision::check_memory()
+{
+  double cells = 1.0;
+  for (int d = 0; d < 3; d++) {
+    const int lo = grid.owned_lo(d), hi = grid.owned_hi(d);
+    if (hi >= lo) cells *= std::min(grid.n(d), hi - lo + 1 + 2 * kWindowMargin);
+  }
+  double bytes = cells * slot_bytes();
+  if (comm->me == 0 && output_every > 0)
+    bytes += double(grid.ncells()) * (2 * cell_file_values() + 1) * sizeof(double);
+
+  MPI_Comm node;
+  MPI_Comm_split_type(world, MPI_COMM_TYPE_SHARED, comm->me, MPI_INFO_NULL, &node);
+  double node_bytes = 0.0;
+  int node_ranks = 0;
+  const int one = 1;
+  MPI_Allreduce(&bytes, &node_bytes, 1, MPI_DOUBLE, MPI_SUM, node);
+  MPI_Allreduce(&one, &node_ranks, 1, MPI_INT, MPI_SUM, node);
+  MPI_Comm_free(&node);
+  const double avail = available_memory();
+
+  struct {
+    double excess;
+    int rank;
+  } mine{avail > 0.0 ? node_bytes / avail : 0.0, comm->me}, worst;
+  MPI_Allreduce(&mine, &worst, 1, MPI_DOUBLE_INT, MPI_MAXLOC, world);
+  if (!(worst.excess > 1.0)) return;
+  double info[5] = {cells, bytes, node_bytes, double(node_ranks), avail};
+  MPI_Bcast(info, 5, MPI_DOUBLE, worst.rank, world);
+  std::ostringstream s;
+  s << "grid " << grid.n(0) << " " << grid.n(1) << " " << grid.n(2) << " (" << count_text(double(grid.ncells()))
+    << " cells) does not fit in memory: rank " << worst.rank << " stores " << count_text(info[0]) << " cells of "
+    << slot_bytes() << " bytes, " << gigabytes(info[1]) << ", and the " << count_text(info[3])
+    << " rank(s) on its node need " << gigabytes(info[2]) << " of the " << gigabytes(info[4])
+    << " available there: use a coarser grid or more nodes";
+  fail(s.str());
 }
 
 /* ----------------------------------------------------------------------
@@ -343,6 +584,11 @@ void FixBGKCollision::check_parcel_data()
   const BGK::FilmView film = film_view();
   const double *temp = fix_temp ? fix_temp->vector_atom : nullptr;
   double **v = atom->v;
+
+  // parcels inserted during an earlier run after its last pass (or read
+  // with their mark from a restart file) get their core now, then the checks
+  for (int i = 0; i < nlocal; i++)
+    if ((mask[i] & groupbit) && cell_info[i][0] == kNewParcel) adopt_core(i);
 
   // the first offending atom of this rank (lowest tag), reported collectively
   tagint bad_tag = std::numeric_limits<tagint>::max();
@@ -372,6 +618,8 @@ void FixBGKCollision::check_parcel_data()
     if (temp && !std::isfinite(temp[i])) complain(i, "filmTemp = " + value(temp[i]) + ": expected a finite number");
     for (int d = 0; d < 3; d++)
       if (!std::isfinite(v[i][d])) complain(i, "velocity component " + std::to_string(d) + " = " + value(v[i][d]));
+    const std::string where = position_problem(i);
+    if (!where.empty()) complain(i, where);
   }
 
   // collective error: the rank holding the lowest bad tag reports it
@@ -389,7 +637,7 @@ void FixBGKCollision::check_parcel_data()
   }
 
   for (int i = 0; i < nlocal; i++) {
-    cell_info[i][0] = -1.0;  // parcels present at the start are explicit: never adopted
+    cell_info[i][0] = -1.0;  // parcels present now are adopted or explicit
     if (!(mask[i] & groupbit)) continue;
     double mass = solid[i], volume = solid[i] / solid_density;
     for (int s = 0; s < nspecies; s++) {
@@ -402,12 +650,20 @@ void FixBGKCollision::check_parcel_data()
 
 // An inserted parcel with solidMass 0 takes its template particle's mass as
 // its core (LIGGGHTS inserts one set_property only, so N_p and films usually
-// come from the property defaults and the core from the template). Its data
-// are checked as at the start of a run.
-void FixBGKCollision::adopt_new_parcel(int i)
+// come from the property defaults and the core from the template). rmass is
+// still the template's: no pass has synced the parcel yet.
+void FixBGKCollision::adopt_core(int i)
 {
   double *solid = fix_solid->vector_atom;
   if (solid[i] == 0.0) solid[i] = atom->rmass[i];
+  cell_info[i][0] = -1.0;
+}
+
+// adopt_core during a run, with the checks of the start of a run.
+void FixBGKCollision::adopt_new_parcel(int i)
+{
+  adopt_core(i);
+  const double *solid = fix_solid->vector_atom;
   const double n = fix_count->vector_atom[i];
   std::string bad;
   if (!(std::isfinite(n) && n > 0.0)) bad = "parcelCount = " + BGK::format_real(n);
@@ -417,7 +673,68 @@ void FixBGKCollision::adopt_new_parcel(int i)
         ": expected a finite number > 0 (set it with the property/atom default or set_property)";
     BGK::fail_one(error, msg);
   }
-  cell_info[i][0] = -1.0;
+}
+
+// Why no cell holds atom i ("" if one does): a position that is not finite,
+// or (grid cells) more than one box length outside the box. LIGGGHTS moves
+// or loses atoms outside the box at its next re-neighboring, so only a
+// broken integration (a non-finite or huge force or velocity) gets there.
+std::string FixBGKCollision::position_problem(int i) const
+{
+  const double *x = atom->x[i];
+  const bool finite = std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]);
+  int ijk[3];
+  if (finite && (coupled() || grid.locate(x, ijk))) return "";
+  std::string box;
+  for (int d = 0; d < 3; d++)
+    box += std::string(d ? " x " : "") + "[" + BGK::format_real(domain->boxlo[d]) + ", " +
+        BGK::format_real(domain->boxhi[d]) + "]";
+  const double *v = atom->v[i];
+  return "position (" + BGK::format_real(x[0]) + ", " + BGK::format_real(x[1]) + ", " + BGK::format_real(x[2]) +
+      (finite ? ") lies more than one box length outside the box " + box : ") is not finite (box " + box + ")") +
+      "; velocity (" + BGK::format_real(v[0]) + ", " + BGK::format_real(v[1]) + ", " + BGK::format_real(v[2]) +
+      "): a non-finite or runaway force or velocity?";
+}
+
+[[noreturn]] void FixBGKCollision::bad_position(int i)
+{
+  std::ostringstream s;
+  s << "fix bgk/collision: atom " << atom->tag[i] << " at step " << update->ntimestep << ": " << position_problem(i);
+  BGK::fail_one(error, s.str());
+}
+
+// A cell whose velocity sums are not finite: name its first parcel with a
+// non-finite velocity (or, if all are finite, the fastest: its |u|^2 overflowed).
+[[noreturn]] void FixBGKCollision::bad_velocity(int slot)
+{
+  double **v = atom->v;
+  int worst = -1;
+  double worst_speed = -1.0;
+  for (int i = 0; i < atom->nlocal; i++) {
+    if (atom_slot[i] != slot) continue;
+    const double speed = std::fabs(v[i][0]) + std::fabs(v[i][1]) + std::fabs(v[i][2]);
+    if (!std::isfinite(speed)) {
+      worst = i;
+      break;
+    }
+    if (speed > worst_speed) {
+      worst = i;
+      worst_speed = speed;
+    }
+  }
+  std::ostringstream s;
+  s << "fix bgk/collision: ";
+  if (worst >= 0) {
+    const double *vi = v[worst];
+    const bool finite = std::isfinite(vi[0]) && std::isfinite(vi[1]) && std::isfinite(vi[2]);
+    s << "atom " << atom->tag[worst] << " at step " << update->ntimestep << ": velocity ("
+      << BGK::format_real(vi[0]) << ", " << BGK::format_real(vi[1]) << ", " << BGK::format_real(vi[2]) << ") "
+      << (finite ? "is too large for the cell sums (their squares overflow)" : "is not finite")
+      << ": a non-finite or runaway force?";
+  } else {
+    s << "internal error: the velocity sums of a cell are not finite at step " << update->ntimestep;
+  }
+  BGK::fail_one(error, s.str());
 }
 
 // rmass, radius and density of one particle of the parcel (Eqs. 5, 16)
@@ -431,6 +748,11 @@ inline void FixBGKCollision::sync_parcel(int i, double mass, double volume)
 void FixBGKCollision::setup(int)
 {
   if (!(update->dt > 0.0)) fail("the time step must be > 0");
+  if (!coupled()) {
+    check_box();
+    grid.update(domain, comm);
+    check_memory();
+  }
   check_parcel_data();
   diag_step = -1;
   new_parcels = 0;  // check_parcel_data made every present parcel explicit
@@ -469,9 +791,13 @@ double FixBGKCollision::compute_vector(int n)
 
 void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_file)
 {
+  // the traffic diagnostic counts this collision step only, not the
+  // measure passes (thermo, output) since the last one
+  if (pass == Pass::Collide) exchange->reset_traffic();
   if (coupled()) {
     accumulate_coupled();
   } else {
+    check_box();
     grid.update(domain, comm);
     bin_and_accumulate();
   }
@@ -500,7 +826,6 @@ void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_fil
     relax_parcels();
     exchange_traffic = exchange->traffic();
     exchange_cells = comm->nprocs > 1 ? exchange->shared_cells() : 0;
-    exchange->reset_traffic();
     exchange_seconds += exchange_wall;
   } else {
     measure_globals();
@@ -538,7 +863,7 @@ void FixBGKCollision::bin_and_accumulate()
   for (int i = 0; i < nlocal; i++) {
     if (!(mask[i] & groupbit)) continue;
     int ijk[3];
-    grid.locate(x[i], ijk);
+    if (!grid.locate(x[i], ijk)) bad_position(i);
     for (int d = 0; d < 3; d++) {
       lo[d] = std::min(lo[d], ijk[d]);
       hi[d] = std::max(hi[d], ijk[d]);
@@ -548,28 +873,82 @@ void FixBGKCollision::bin_and_accumulate()
   if (!accumulate_totals()) fail("internal error: a parcel lies outside the rebuilt cell window");
 }
 
-// A window covering [lo, hi] plus a margin, so that drifting parcels do not
-// re-allocate it every step. Zeroes all per-slot data.
-void FixBGKCollision::reallocate_window(const int lo[3], const int hi[3])
+// The window covering [lo, hi] plus a margin, so that drifting parcels do
+// not re-allocate it every step.
+static void window_bounds(const BGK::RegularCellGrid &grid, const int lo[3], const int hi[3], int new_lo[3],
+                          int new_hi[3])
 {
-  int new_lo[3], new_hi[3];
   for (int d = 0; d < 3; d++) {
     if (hi[d] < lo[d]) {  // no parcels and no owned cells: a single cell
       new_lo[d] = new_hi[d] = 0;
       continue;
     }
-    const int margin = 2;
-    new_lo[d] = std::max(0, lo[d] - margin);
-    new_hi[d] = std::min(grid.n(d) - 1, hi[d] + margin);
+    new_lo[d] = std::max(0, lo[d] - kWindowMargin);
+    new_hi[d] = std::min(grid.n(d) - 1, hi[d] + kWindowMargin);
   }
+}
+
+// A new window for [lo, hi]: zeroes all per-slot data. The old arrays are
+// released first, so that a smaller window returns the memory.
+void FixBGKCollision::reallocate_window(const int lo[3], const int hi[3])
+{
+  int new_lo[3], new_hi[3];
+  window_bounds(grid, lo, hi, new_lo, new_hi);
   window.set(new_lo, new_hi);
   const size_t n = size_t(window.nslots());
-  sums.assign(n * nsums, 0.0);
-  fluct.assign(n * F_N, 0.0);
-  state.assign(n * nstate, 0.0);
-  slot_cell.assign(n, -1);
-  slot_owner.assign(n, -1);
+  std::vector<double>().swap(sums);
+  std::vector<double>().swap(fluct);
+  std::vector<double>().swap(state);
+  std::vector<BGK::CellId>().swap(slot_cell);
+  std::vector<int>().swap(slot_owner);
+  try {
+    sums.assign(n * nsums, 0.0);
+    fluct.assign(n * F_N, 0.0);
+    state.assign(n * nstate, 0.0);
+    slot_cell.assign(n, -1);
+    slot_owner.assign(n, -1);
+  } catch (const std::bad_alloc &) {
+    std::ostringstream s;
+    s << "fix bgk/collision: rank " << comm->me << " cannot allocate its cell window of " << count_text(double(n))
+      << " cells (" << gigabytes(double(n) * slot_bytes()) << ") at step " << update->ntimestep
+      << ": use a coarser grid or more ranks";
+    BGK::fail_one(error, s.str());
+  }
   active.clear();
+  passes_since_fit = 0;
+}
+
+// A window much larger than its cells in use (after parcels wrapped a
+// periodic seam, or left the rank) is rebuilt for them, every
+// kWindowFitEvery passes: true if it was (then all per-slot data are zero).
+// At most one rebuild per kWindowFitEvery passes comes from here, so
+// parcels going back and forth cost little.
+bool FixBGKCollision::fit_window()
+{
+  int lo[3], hi[3];
+  for (int d = 0; d < 3; d++) {
+    lo[d] = grid.owned_lo(d);
+    hi[d] = grid.owned_hi(d);
+    if (hi[d] < lo[d]) {
+      lo[d] = grid.n(d);
+      hi[d] = -1;
+    }
+  }
+  for (int slot : active) {
+    int ijk[3];
+    window.indices(slot, ijk);
+    for (int d = 0; d < 3; d++) {
+      lo[d] = std::min(lo[d], ijk[d]);
+      hi[d] = std::max(hi[d], ijk[d]);
+    }
+  }
+  int new_lo[3], new_hi[3];
+  window_bounds(grid, lo, hi, new_lo, new_hi);
+  double needed = 1.0;
+  for (int d = 0; d < 3; d++) needed *= new_hi[d] - new_lo[d] + 1;
+  if (1.25 * needed >= double(window.nslots())) return false;  // a quarter more than needed is kept
+  reallocate_window(lo, hi);
+  return true;
 }
 
 // Marks a slot as holding parcels this pass (idempotent).
@@ -767,6 +1146,8 @@ void FixBGKCollision::local_sums()
   for (int slot : active) {
     double *s = &sums[size_t(slot) * nsums];
     double *f = &fluct[size_t(slot) * F_N];
+    // a non-finite velocity (or one whose square overflows) makes its cell's sums so
+    if (!std::isfinite(f[F_NMD2])) bad_velocity(slot);
     for (int d = 0; d < 3; d++) s[S_NMU + d] = f[F_NMD + d] + s[S_NM] * f[F_U0 + d];
     s[S_NVS] = (nspecies > 0 ? s[S_NMS] : s[S_NM]) * inv_rho_s;
     if (nspecies == 0) s[S_NV] = s[S_NVS];
@@ -946,6 +1327,10 @@ template <int NS, bool THERMAL> void FixBGKCollision::relax_parcels_for()
 
 void FixBGKCollision::reset_cells()
 {
+  if (!coupled() && ++passes_since_fit >= kWindowFitEvery) {
+    passes_since_fit = 0;
+    if (fit_window()) return;
+  }
   for (int slot : active) {
     std::fill_n(&sums[size_t(slot) * nsums], nsums, 0.0);
     std::fill_n(&fluct[size_t(slot) * F_N], F_N, 0.0);
@@ -1094,35 +1479,184 @@ void FixBGKCollision::write_cells(const std::string &path)
 
 /* ----------------------------------------------------------------------
    Restart: the per-parcel data live in the fix property/atom instances;
-   this fix stores its layout so that a mismatching input is reported.
+   this fix stores its layout, so that a mismatching input is reported, and
+   the totals of those properties, so that a property fix LIGGGHTS did not
+   restore (it matches fixes by ID) is not taken for the restarted data.
+   Per atom it stores the mark of parcels inserted but not yet adopted.
 ------------------------------------------------------------------------- */
 
+// Totals of the per-parcel properties over all atoms (collective).
+FixBGKCollision::PropertyTotals FixBGKCollision::property_totals()
+{
+  const int nlocal = atom->nlocal;
+  const double *count = fix_count->vector_atom;
+  const double *solid = fix_solid->vector_atom;
+  const BGK::FilmView film = film_view();
+  const double *temp = fix_temp ? fix_temp->vector_atom : nullptr;
+  std::vector<double> local(kRestartTotals + nspecies, 0.0), total(local.size());
+  for (int i = 0; i < nlocal; i++) {
+    local[0] += 1.0;
+    local[1] += count[i];
+    local[2] += solid[i];
+    if (temp) local[3] += temp[i];
+    for (int k = 0; k < nspecies; k++) local[kRestartTotals + k] += film[i][k];
+  }
+  MPI_Allreduce(local.data(), total.data(), int(local.size()), MPI_DOUBLE, MPI_SUM, world);
+  PropertyTotals t;
+  t.natoms = total[0];
+  t.count = total[1];
+  t.solid = total[2];
+  t.temp = total[3];
+  t.film.assign(total.begin() + kRestartTotals, total.end());
+  t.id_count = fix_count->id;
+  t.id_solid = fix_solid->id;
+  t.id_film = fix_film ? fix_film->id : "";
+  t.id_temp = fix_temp ? fix_temp->id : "";
+  return t;
+}
+
+// Called on every rank (LIGGGHTS' Modify::write_restart), so the totals are
+// summed here; rank 0 writes.
 void FixBGKCollision::write_restart(FILE *fp)
 {
+  find_properties();
+  const PropertyTotals t = property_totals();
   if (comm->me != 0) return;
-  const double list[kRestartValues] = {kRestartVersion, double(grid.n(0)), double(grid.n(1)), double(grid.n(2)),
-                                       double(nspecies), thermal ? 1.0 : 0.0, double(collide_every)};
-  int size = kRestartValues * sizeof(double);
+  std::vector<double> list = {kRestartVersion,   double(grid.n(0)), double(grid.n(1)),     double(grid.n(2)),
+                              double(nspecies),  thermal ? 1.0 : 0.0, double(collide_every), t.natoms,
+                              t.count,           t.solid,           t.temp};
+  list.insert(list.end(), t.film.begin(), t.film.end());
+  std::string ids;
+  for (const std::string *fid : {&t.id_count, &t.id_solid, &t.id_film, &t.id_temp}) ids += *fid + '\0';
+  const int size = int(list.size() * sizeof(double) + ids.size());
   fwrite(&size, sizeof(int), 1, fp);
-  fwrite(list, sizeof(double), kRestartValues, fp);
+  fwrite(list.data(), sizeof(double), list.size(), fp);
+  fwrite(ids.data(), 1, ids.size(), fp);
 }
 
 void FixBGKCollision::restart(char *buf)
 {
-  const double *list = reinterpret_cast<const double *>(buf);
-  if (list[0] != kRestartVersion) fail("restart file written by an incompatible version of this fix");
-  if (int(list[4]) != nspecies || (list[5] > 0.0) != thermal) {
+  double layout[kRestartLayout];
+  memcpy(layout, buf, sizeof layout);
+  const double version = layout[0];
+  if (version != 1.0 && version != kRestartVersion)
+    fail("restart file written by an incompatible version of this fix (record version " +
+         BGK::format_real(version) + ")");
+  const int ns = int(layout[4]);
+  const bool th = layout[5] > 0.0;
+  if (ns != nspecies || th != thermal) {
     std::ostringstream s;
-    s << "restart file has species " << int(list[4]) << (list[5] > 0.0 ? " with" : " without")
-      << " thermal, this input has species " << nspecies << (thermal ? " with" : " without") << " thermal";
+    s << "restart file has species " << ns << (th ? " with" : " without") << " thermal, this input has species "
+      << nspecies << (thermal ? " with" : " without") << " thermal";
     fail(s.str());
   }
-  if ((int(list[1]) != grid.n(0) || int(list[2]) != grid.n(1) || int(list[3]) != grid.n(2)) && comm->me == 0) {
+  if ((int(layout[1]) != grid.n(0) || int(layout[2]) != grid.n(1) || int(layout[3]) != grid.n(2)) && comm->me == 0) {
     std::ostringstream s;
-    s << "fix bgk/collision: restart file used grid " << int(list[1]) << " " << int(list[2]) << " " << int(list[3])
-      << ", continuing with the grid of this input";
+    s << "fix bgk/collision: restart file used grid " << int(layout[1]) << " " << int(layout[2]) << " "
+      << int(layout[3]) << ", continuing with the grid of this input";
     error->warning(FLERR, s.str().c_str());
   }
+  if (int(layout[6]) != collide_every && comm->me == 0) {
+    std::ostringstream s;
+    s << "fix bgk/collision: restart file used every " << int(layout[6]) << ", this input every " << collide_every
+      << ": the collision step changes from " << int(layout[6]) << " to " << collide_every << " time steps";
+    error->warning(FLERR, s.str().c_str());
+  }
+  if (version == 1.0) return;  // no totals recorded
+
+  std::vector<double> totals(kRestartTotals + nspecies);
+  memcpy(totals.data(), buf + sizeof layout, totals.size() * sizeof(double));
+  restart_totals.natoms = totals[0];
+  restart_totals.count = totals[1];
+  restart_totals.solid = totals[2];
+  restart_totals.temp = totals[3];
+  restart_totals.film.assign(totals.begin() + kRestartTotals, totals.end());
+  const char *ids = buf + sizeof layout + totals.size() * sizeof(double);
+  for (std::string *fid : {&restart_totals.id_count, &restart_totals.id_solid, &restart_totals.id_film,
+                           &restart_totals.id_temp}) {
+    *fid = ids;
+    ids += fid->size() + 1;
+  }
+  check_restart = true;
+}
+
+// After read_restart the property fixes must hold the restarted values: a
+// fix property/atom defined under another ID than in the run that wrote the
+// file holds its defaults (LIGGGHTS restores per-atom data by fix ID).
+void FixBGKCollision::check_restart_totals()
+{
+  const PropertyTotals now = property_totals();
+  const PropertyTotals &then = restart_totals;
+  if (now.natoms != then.natoms) {
+    if (comm->me == 0) {
+      const std::string msg = "fix bgk/collision: " + count_text(now.natoms) + " atoms at the first run after "
+          "read_restart, the restart file had " + count_text(then.natoms) +
+          ": the per-parcel properties are not compared with it";
+      error->warning(FLERR, msg.c_str());
+    }
+    return;
+  }
+  auto compare = [&](const std::string &what, double value, double recorded, const std::string &id,
+                     const std::string &recorded_id) {
+    if (same_total(value, recorded)) return;
+    std::string msg = "after read_restart: per-atom property '" + what + "' (fix " + id + ") sums to " +
+        BGK::format_real(value) + " over the " + count_text(now.natoms) + " atoms, the restart file recorded " +
+        BGK::format_real(recorded) + " (fix " + recorded_id + "). ";
+    if (id != recorded_id)
+      msg += "LIGGGHTS restores per-atom values only into a fix with the ID that wrote them, so fix " + id +
+          " holds its default values: define it as 'fix " + recorded_id + " ...'";
+    else
+      msg += "The values were changed between read_restart and this run; change them after a 'run 0' if intended";
+    fail(msg);
+  };
+  compare("parcelCount", now.count, then.count, now.id_count, then.id_count);
+  compare("solidMass", now.solid, then.solid, now.id_solid, then.id_solid);
+  for (int k = 0; k < nspecies; k++) {
+    const std::string what = nspecies == 1 ? "filmMass" : "filmMass[" + std::to_string(k + 1) + "]";
+    compare(what + " (" + species_names[k] + ")", now.film[k], then.film[k], now.id_film, then.id_film);
+  }
+  if (thermal) compare("filmTemp", now.temp, then.temp, now.id_temp, then.id_temp);
+}
+
+// LIGGGHTS gives a fix the restart records of its ID only. Defined under
+// another ID, this fix takes the record of the bgk/collision fix of the
+// restart file if there is exactly one that no fix of this input claims, so
+// that its layout is still checked and its per-atom marks kept.
+void FixBGKCollision::post_create()
+{
+  if (recent_restart || modify->nfix_restart_global == 0) return;
+  restart_from_other_id();
+}
+
+void FixBGKCollision::restart_from_other_id()
+{
+  char **ids = RestartRecords::global_id(modify), **styles = RestartRecords::global_style(modify);
+  std::vector<int> candidates;
+  for (int r = 0; r < modify->nfix_restart_global; r++)
+    if (strcmp(styles[r], style) == 0 && modify->find_fix(ids[r]) < 0) candidates.push_back(r);
+  if (candidates.empty()) return;
+  if (candidates.size() > 1) {
+    if (comm->me == 0) {
+      std::string names;
+      for (int r : candidates) names += std::string(names.empty() ? "" : ", ") + ids[r];
+      const std::string msg = std::string("fix bgk/collision ") + id + ": the restart file has records of fix "
+          "bgk/collision " + names + ", none with this ID: its layout is not checked (use the ID of the run that "
+          "wrote the file)";
+      error->warning(FLERR, msg.c_str());
+    }
+    return;
+  }
+  const int r = candidates[0];
+  if (comm->me == 0) {
+    const std::string msg = std::string("fix bgk/collision ") + id + ": taking the restart record of fix " + ids[r] +
+        " (same style, another ID)";
+    error->warning(FLERR, msg.c_str());
+  }
+  restart(RestartRecords::global_state(modify)[r]);
+  char **pids = RestartRecords::peratom_id(modify), **pstyles = RestartRecords::peratom_style(modify);
+  for (int q = 0; q < modify->nfix_restart_peratom; q++)
+    if (strcmp(pids[q], ids[r]) == 0 && strcmp(pstyles[q], style) == 0)
+      for (int j = 0; j < atom->nlocal; j++) unpack_restart(j, RestartRecords::peratom_index(modify)[q]);
 }
 
 /* ----------------------------------------------------------------------
@@ -1143,11 +1677,16 @@ void FixBGKCollision::grow_arrays(int nmax)
 }
 
 // A parcel created during a run (fix insert/*): its solid mass is taken from
-// its particle template unless set (see adopt_new_parcel).
+// its particle template unless set (see adopt_new_parcel). Atoms created
+// between runs (create_atoms) are explicit: their data are set by the input.
 void FixBGKCollision::set_arrays(int i)
 {
-  cell_info[i][0] = kNewParcel;
-  new_parcels++;
+  if (update->whichflag != 0) {
+    cell_info[i][0] = kNewParcel;
+    new_parcels++;
+  } else {
+    cell_info[i][0] = -1.0;
+  }
   cell_info[i][1] = -1.0;
   cell_info[i][2] = cell_info[i][3] = cell_info[i][4] = 0.0;
 }
@@ -1168,6 +1707,35 @@ int FixBGKCollision::unpack_exchange(int nlocal, double *buf)
   for (int c = 0; c < kCellInfoCols; c++) cell_info[nlocal][c] = buf[c];
   if (buf[0] == kNewParcel) new_parcels++;  // inserted on another rank, not yet adopted
   return kCellInfoCols;
+}
+
+// per atom in restart files: the count of values (LIGGGHTS' layout), then 1 if marked new
+int FixBGKCollision::pack_restart(int i, double *buf)
+{
+  buf[0] = 2.0;
+  buf[1] = cell_info[i][0] == kNewParcel ? 1.0 : 0.0;
+  return 2;
+}
+
+void FixBGKCollision::unpack_restart(int nlocal, int nth)
+{
+  double **extra = atom->extra;
+  int m = 0;
+  for (int k = 0; k < nth; k++) m += static_cast<int>(extra[nlocal][m]);
+  if (extra[nlocal][m + 1] > 0.0) {
+    cell_info[nlocal][0] = kNewParcel;
+    new_parcels++;
+  }
+}
+
+int FixBGKCollision::size_restart(int)
+{
+  return 2;
+}
+
+int FixBGKCollision::maxsize_restart()
+{
+  return 2;
 }
 
 double FixBGKCollision::memory_usage()

@@ -48,6 +48,7 @@ class FixBGKCollision : public Fix {
   void setup(int) override;
   void end_of_step() override;
   double compute_vector(int) override;
+  void post_create() override;
   void write_restart(FILE *) override;
   void restart(char *) override;
   void grow_arrays(int) override;
@@ -55,11 +56,24 @@ class FixBGKCollision : public Fix {
   void copy_arrays(int, int, int) override;
   int pack_exchange(int, double *) override;
   int unpack_exchange(int, double *) override;
+  int pack_restart(int, double *) override;
+  void unpack_restart(int, int) override;
+  int size_restart(int) override;
+  int maxsize_restart() override;
   double memory_usage() override;
 
  private:
   // what a pass over the cells is for
   enum class Pass { Collide, Measure };
+
+  // Totals of the per-parcel properties over all atoms: stored in the
+  // restart record and compared after read_restart, so that a property fix
+  // that LIGGGHTS did not restore (another ID) is not taken for real data.
+  struct PropertyTotals {
+    double natoms = 0.0, count = 0.0, solid = 0.0, temp = 0.0;
+    std::vector<double> film;                 // per species
+    std::string id_count, id_solid, id_film, id_temp;  // the property fixes' IDs
+  };
 
   // ---- parameters
   BGK::RegularCellGrid grid;          // global collision cells (grid mode)
@@ -89,9 +103,16 @@ class FixBGKCollision : public Fix {
   static constexpr int kCellInfoCols = 5;
   int new_parcels = 0;                // parcels marked by set_arrays/unpack_exchange since the last pass
 
+  // ---- consistency over runs and restarts
+  bool have_box = false;              // grid cells: box of the fix's first run taken
+  double fixed_box[6] = {0, 0, 0, 0, 0, 0};  // that box (lo, hi), the grid's frame
+  bool check_restart = false;         // compare restart_totals at the next init()
+  PropertyTotals restart_totals;      // as recorded in the restart file read
+
   // ---- work data of one pass, sized once and reused
   std::unique_ptr<BGK::CellExchange> exchange;
   BGK::CellWindow window;             // cells stored densely on this rank
+  int passes_since_fit = 0;           // passes since the window size was last compared with its use
   std::vector<int> atom_slot;         // window slot per local atom
   std::vector<double> atom_mass;      // M_p per local atom
   std::vector<double> sums;           // per slot: totals of Eqs. 4-19 (layout S_*)
@@ -113,12 +134,25 @@ class FixBGKCollision : public Fix {
 
   BGK::FilmView film_view() const;
   void find_properties();
+  void check_fix_order();
+  void check_box();
+  void check_memory();
+  PropertyTotals property_totals();
+  void check_restart_totals();
+  void restart_from_other_id();
   void check_parcel_data();
   void sync_parcel(int i, double mass, double volume);
+  void adopt_core(int i);
   void adopt_new_parcel(int i);
+  [[noreturn]] void bad_position(int i);
+  [[noreturn]] void bad_velocity(int slot);
   void run_pass(Pass pass, double dt, const std::string *cell_file = nullptr);
   void bin_and_accumulate();
   void reallocate_window(const int lo[3], const int hi[3]);
+  bool fit_window();
+  double slot_bytes() const;
+  int cell_file_values() const;
+  std::string position_problem(int i) const;
   int activate(int slot);
   bool accumulate_totals();
   template <int NS, bool THERMAL, bool COUPLED> bool accumulate_totals_for();
