@@ -11,10 +11,12 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_package(cppzmq REQUIRED)  # Debian: cppzmq-dev (pulls libzmq3-dev)
+# CRC-32 of the messages: Intel ISA-L (Debian: libisal-dev)
+find_library(ISAL_LIBRARY isal REQUIRED)
 
 add_library(bgkcoupling INTERFACE)
 target_include_directories(bgkcoupling INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include)
-target_link_libraries(bgkcoupling INTERFACE cppzmq)
+target_link_libraries(bgkcoupling INTERFACE cppzmq ${ISAL_LIBRARY})
 target_compile_features(bgkcoupling INTERFACE cxx_std_17)
 add_library(bgkcoupling::bgkcoupling ALIAS bgkcoupling)
 

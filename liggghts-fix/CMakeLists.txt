@@ -14,6 +14,8 @@ find_path(LIGGGHTS_INCLUDE_DIR lammps.h PATHS /usr/include/liggghts REQUIRED)
 find_library(LIGGGHTS_LIBRARY liggghts REQUIRED)
 # fix cfd/coupling: the header-only coupler of ../coupling and ZeroMQ (Debian: cppzmq-dev)
 find_package(cppzmq REQUIRED)
+# its message checksum: Intel ISA-L (Debian: libisal-dev)
+find_library(ISAL_LIBRARY isal REQUIRED)
 set(BGK_COUPLING_INCLUDE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../coupling/cpp/include)
 
 add_executable(liggghts-bgk
@@ -26,7 +28,7 @@ add_executable(liggghts-bgk
   src/fix_cfd_coupling.cpp
   src/fix_wall_reflect.cpp)
 target_include_directories(liggghts-bgk PRIVATE src ${LIGGGHTS_INCLUDE_DIR} ${BGK_COUPLING_INCLUDE_DIR})
-target_link_libraries(liggghts-bgk PRIVATE ${LIGGGHTS_LIBRARY} MPI::MPI_CXX cppzmq)
+target_link_libraries(liggghts-bgk PRIVATE ${LIGGGHTS_LIBRARY} MPI::MPI_CXX cppzmq ${ISAL_LIBRARY})
 # No -ffast-math: the relaxation weights rely on IEEE infinities (Eqs. 53-54
 # at dt/tau -> inf) and on NaN checks of user input. -fno-math-errno only lets
 # sqrt be inlined; it changes no result.

@@ -19,6 +19,7 @@
 #include "update.h"
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <limits>
@@ -296,6 +297,67 @@ double FixCfdCoupling::wrapped(double x, int d) const
 }
 
 /* ----------------------------------------------------------------------
+   Values crossing the coupling are checked on both sides before any
+   arithmetic uses them: a bad one ends the run with ABORT (which names it
+   to the peer too) instead of NaN parcels or a trap in the drag law.
+------------------------------------------------------------------------- */
+
+namespace {
+
+// faster than light is not a parcel or gas velocity: a corrupt or runaway value
+constexpr double kSpeedOfLight = 299792458.0;
+
+bool finite3(const double *v)
+{
+  return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
+}
+
+bool below_light(const double *v)
+{
+  return v[0] * v[0] + v[1] * v[1] + v[2] * v[2] < kSpeedOfLight * kSpeedOfLight;
+}
+
+std::string text3(const double *v)
+{
+  return BGK::format_real(v[0]) + " " + BGK::format_real(v[1]) + " " + BGK::format_real(v[2]);
+}
+
+}  // namespace
+
+void FixCfdCoupling::check_sent(std::size_t, int atom_tag, const double *x, const double *v, double r,
+                                double n_p, double rho)
+{
+  std::string what;
+  if (!finite3(x)) what = "position = " + text3(x) + ", expected finite numbers";
+  else if (!below_light(v)) what = "velocity = " + text3(v) + ", expected finite numbers, slower than light";
+  else if (!(std::isfinite(r) && r > 0.0)) what = "radius = " + BGK::format_real(r) + ", expected a finite number > 0";
+  else if (!(std::isfinite(n_p) && n_p > 0.0))
+    what = "parcelCount = " + BGK::format_real(n_p) + ", expected a finite number > 0";
+  else if (!(std::isfinite(rho) && rho > 0.0))
+    what = "density = " + BGK::format_real(rho) + ", expected a finite number > 0";
+  else return;
+  fail_local("atom " + std::to_string(atom_tag) + " at step " + std::to_string(update->ntimestep) + ": " + what +
+             " (not sent to the CFD side)");
+}
+
+void FixCfdCoupling::check_received(int atom_tag, bigint step, double ksl, const double *uf, const double *fe,
+                                    std::int64_t cell, double volume)
+{
+  std::string what;
+  if (!(std::isfinite(ksl) && ksl >= 0.0)) what = "Ksl = " + BGK::format_real(ksl) + ": expected a finite number >= 0";
+  else if (!(finite3(uf) && below_light(uf)))
+    what = "gas_velocity = " + text3(uf) + ": expected finite numbers, slower than light";
+  else if (!finite3(fe)) what = "explicit_force = " + text3(fe) + ": expected finite numbers";
+  else if (cell < -1) what = "cell_id = " + std::to_string(cell) + ": expected -1 (outside) or a cell index >= 0";
+  else if (cell >= 0 && !(std::isfinite(volume) && volume > 0.0))
+    what = "cell_volume = " + BGK::format_real(volume) + " for cell " + std::to_string(cell) +
+           ": expected a finite number > 0";
+  else return;
+  fail_local("the CFD peer sent " + what + " for atom " + std::to_string(atom_tag) + " at step " +
+             std::to_string(step));
+}
+
+/* ----------------------------------------------------------------------
    One exchange on this rank's channel: the handshake first time, then the
    parcels of the group out and their CFD data back, matched by tag.
 ------------------------------------------------------------------------- */
@@ -348,6 +410,7 @@ void FixCfdCoupling::exchange()
       c_r[k] = radius[i];
       c_np[k] = count ? count[i] : 1.0;
       c_rho[k] = density ? density[i] : rmass[i] / (4.0 / 3.0 * kPi * radius[i] * radius[i] * radius[i]);
+      check_sent(k, tag[i], &c_x[3 * k], &c_v[3 * k], c_r[k], c_np[k], c_rho[k]);
     }
     c_np_sent.assign(c_np.begin(), c_np.end());
     channel->send_parcels(std::move(m));
@@ -375,10 +438,7 @@ void FixCfdCoupling::exchange()
       row[CELL_VOLUME] = r_vol[k];
       row[NCOLS] = double(tag[local[k]]);
       if (r_cell[k] < 0) outside += 1.0;
-      if (!(std::isfinite(r_ksl[k]) && r_ksl[k] >= 0.0))
-        fail_local("the CFD peer sent Ksl = " + BGK::format_real(r_ksl[k]) + " for atom " +
-                   std::to_string(tag[local[k]]) + " at step " + std::to_string(step) +
-                   ": expected a finite number >= 0");
+      check_received(tag[local[k]], step, r_ksl[k], &r_uf[3 * k], &r_fe[3 * k], r_cell[k], r_vol[k]);
     }
     local_counts[0] = double(n);
     local_counts[1] = outside;

@@ -43,6 +43,7 @@ FixStyle(cfd/coupling,FixCfdCoupling)
 
 #include "fix.h"
 
+#include <cstdint>
 #include <memory>
 #include <vector>
 #include <string>
@@ -112,6 +113,10 @@ class FixCfdCoupling : public Fix {
   void apply_force(double dt_kick);
   void exchange();
   double wrapped(double x, int d) const;  // coordinate d wrapped into a periodic box
+  // one parcel about to be sent, one answer received: finite and in range, else fail_local
+  void check_sent(std::size_t k, int atom_tag, const double *x, const double *v, double r, double n_p, double rho);
+  void check_received(int atom_tag, bigint step, double ksl, const double *uf, const double *fe, std::int64_t cell,
+                      double volume);
   void open_channel();
   [[noreturn]] void fail_local(const std::string &msg);
 };

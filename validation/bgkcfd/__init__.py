@@ -20,15 +20,16 @@ latest_checkpoint, run_logs
     The checkpoint a restart continues from; the logs of a run and the runs before it.
 run_openfoam, mpi_environment
     Run an OpenFOAM command in a case; the environment MPI runs need here (root, oversubscription).
-dump_commands, machine_info
-    A full-precision ``dump custom``; the machine a result was measured on (for results JSON).
+dump_commands, machine_info, provenance
+    A full-precision ``dump custom``; the machine a result was measured on; what made a results file
+    (command, commit, machine, load) for its JSON.
 """
 
 from ._cells import read_cells
 from ._coupled import CoupledRunError, latest_checkpoint, load_case, run_coupled, run_logs, run_openfoam
 from ._liggghts import (LiggghtsError, LiggghtsRun, find_launcher, mpi_environment, read_dump, read_thermo,
                         run_liggghts)
-from ._machine import machine_info
+from ._machine import machine_info, provenance
 from ._scene import ParcelScene, dump_commands
 
 __all__ = [
@@ -42,6 +43,7 @@ __all__ = [
     "load_case",
     "machine_info",
     "mpi_environment",
+    "provenance",
     "read_cells",
     "read_dump",
     "read_thermo",

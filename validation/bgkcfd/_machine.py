@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import platform
+import subprocess
 from pathlib import Path
 
 
@@ -17,3 +18,31 @@ def machine_info() -> dict[str, str]:
     except OSError:
         pass
     return {"node": platform.node(), "platform": platform.platform(), "cpu": cpu}
+
+
+def provenance(command: str) -> dict[str, object]:
+    """What made a results file: the command, the git commit of the checkout (and
+    whether its tracked files differed from it), the machine and its load average.
+
+    Parameters
+    ----------
+    command
+        The command line that produced the results, as a user would type it.
+    """
+    root = Path(__file__).resolve().parents[2]
+
+    def git(*args: str) -> str:
+        try:
+            out = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=30)
+        except (OSError, subprocess.TimeoutExpired):
+            return ""
+        return out.stdout.strip() if out.returncode == 0 else ""
+
+    commit = git("rev-parse", "HEAD")
+    dirty = bool(git("status", "--porcelain", "--untracked-files=no")) if commit else None
+    try:
+        load = [float(x) for x in Path("/proc/loadavg").read_text().split()[:3]]
+    except OSError:
+        load = []
+    return {"command": command, "commit": commit or "unknown", "dirty": dirty, "machine": machine_info(),
+            "load_average": load}

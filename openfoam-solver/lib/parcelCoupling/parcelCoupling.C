@@ -21,11 +21,9 @@ Type Foam::parcelCoupling::atParcel
 ) const
 {
     Type v = Zero;
-    const labelList& cells = kernelCells_[i];
-    const scalarList& w = kernelWeights_[i];
-    forAll(cells, k)
+    for (label k = kernelStart_[i]; k < kernelStart_[i + 1]; ++k)
     {
-        v += w[k]*cellField[cells[k]];
+        v += kernelWeights_[k]*cellField[kernelCells_[k]];
     }
     return v;
 }
@@ -343,57 +341,62 @@ void Foam::parcelCoupling::update()
     source_->receive(parcels_);
 
     const label n = parcels_.size();
-    kernelCells_.setSize(n);
-    kernelWeights_.setSize(n);
     nOutside_ = 0;
 
     const scalarField& V = mesh_.V();
     scalarField& theta = theta_.primitiveFieldRef();
     theta = 0;
 
+    // The kernels of the last update, to copy from for unchanged parcels;
+    // both buffers keep their memory from one update to the next
+    kernelStart_.swap(lastStart_);
+    kernelCells_.swap(lastCells_);
+    kernelWeights_.swap(lastWeights_);
+    const labelList& lastStart = lastStart_;
+    const DynamicList<label>& lastCells = lastCells_;
+    const DynamicList<scalar>& lastWeights = lastWeights_;
+    kernelStart_.setSize(n + 1);
+    kernelCells_.clear();
+    kernelWeights_.clear();
+
     DynamicList<label> cells;
     DynamicList<scalar> weights;
+    const bool located = source_->locatesParcels();
 
     forAll(parcels_, i)
     {
         couplingParcel& p = parcels_[i];
+        kernelStart_[i] = kernelCells_.size();
 
-        auto iter = cache_.find(p.tag);
         if
         (
-            iter.found()
-         && iter().position == p.position
-         && iter().radius == p.radius
+            i < lastTag_.size()
+         && lastTag_[i] == p.tag
+         && lastPosition_[i] == p.position
+         && lastRadius_[i] == p.radius
         )
         {
-            // Unchanged parcel: reuse location and kernel
-            p.cell = iter().cell;
-            kernelCells_[i] = iter().cells;
-            kernelWeights_[i] = iter().weights;
+            // Unchanged parcel: its location and kernel stay
+            p.cell = lastCell_[i];
+            for (label k = lastStart[i]; k < lastStart[i + 1]; ++k)
+            {
+                kernelCells_.append(lastCells[k]);
+                kernelWeights_.append(lastWeights[k]);
+            }
         }
         else
         {
-            // Seed: the cached cell of the tag, else the source's hint
-            const label seed = iter.found() ? iter().cell : p.cell;
-            p.cell = locator_.find(p.position, seed);
+            // The cell the source found, or a search seeded by its hint
+            if (!located)
+            {
+                p.cell = locator_.find(p.position, p.cell);
+            }
             if (p.cell >= 0)
             {
                 voidFraction_->kernel(locator_, p, p.cell, cells, weights);
-                kernelCells_[i] = cells;
-                kernelWeights_[i] = weights;
+                kernelCells_.append(cells);
+                kernelWeights_.append(weights);
             }
-            else
-            {
-                kernelCells_[i].clear();
-                kernelWeights_[i].clear();
-            }
-            // the tag's entry, updated in place (set() would replace its node)
-            cacheEntry& e = iter.found() ? iter() : cache_(p.tag);
-            e.position = p.position;
-            e.radius = p.radius;
-            e.cell = p.cell;
-            e.cells = kernelCells_[i];
-            e.weights = kernelWeights_[i];
         }
 
         if (p.cell < 0)
@@ -405,27 +408,27 @@ void Foam::parcelCoupling::update()
         p.cellVolume = V[p.cell];
 
         const scalar Vs = p.volume();
-        const labelList& kc = kernelCells_[i];
-        const scalarList& kw = kernelWeights_[i];
-        forAll(kc, k)
+        for (label k = kernelStart_[i]; k < kernelCells_.size(); ++k)
         {
-            theta[kc[k]] += kw[k]*Vs;
+            theta[kernelCells_[k]] += kernelWeights_[k]*Vs;
         }
+    }
+    kernelStart_[n] = kernelCells_.size();
+
+    lastTag_.setSize(n);
+    lastPosition_.setSize(n);
+    lastRadius_.setSize(n);
+    lastCell_.setSize(n);
+    forAll(parcels_, i)
+    {
+        lastTag_[i] = parcels_[i].tag;
+        lastPosition_[i] = parcels_[i].position;
+        lastRadius_[i] = parcels_[i].radius;
+        lastCell_[i] = parcels_[i].cell;
     }
 
     theta /= V;
     theta_.correctBoundaryConditions();
-
-    // Forget parcels that are gone (a dynamic source may remove parcels)
-    if (cache_.size() > 2*n + 1000)
-    {
-        labelHashSet current(2*n);
-        for (const couplingParcel& p : parcels_)
-        {
-            current.insert(p.tag);
-        }
-        cache_.retain(current);
-    }
 
     const label nOutsideAll = returnReduce(nOutside_, sumOp<label>());
     if (nOutsideAll)
@@ -492,12 +495,10 @@ void Foam::parcelCoupling::computeKsl
         }
         p.Ksl = p.volume()*betaHat;
 
-        const labelList& kc = kernelCells_[i];
-        const scalarList& kw = kernelWeights_[i];
-        forAll(kc, k)
+        for (label k = kernelStart_[i]; k < kernelStart_[i + 1]; ++k)
         {
-            Ksl[kc[k]] += kw[k]*p.Ksl;
-            KslUp[kc[k]] += kw[k]*p.Ksl*p.velocity;
+            Ksl[kernelCells_[k]] += kernelWeights_[k]*p.Ksl;
+            KslUp[kernelCells_[k]] += kernelWeights_[k]*p.Ksl*p.velocity;
         }
     }
 

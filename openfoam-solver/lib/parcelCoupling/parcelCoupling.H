@@ -18,8 +18,8 @@ Description
     \endverbatim
 
     Per CFD time step the solver calls, in this order:
-      update()              receive parcels, locate them (seeded by their
-                            previous cell), build kernels and theta
+      update()              receive parcels, locate them (seeded by the
+                            cell the source found), build kernels and theta
       computeKsl(alphaPhic, alphac)
                             gas velocity seen by the parcels, per-parcel
                             Ksl from the current gas state; cell fields Ksl
@@ -76,7 +76,6 @@ Description
 #include "fvCFD.H"
 #include "IOdictionary.H"
 #include "OFstream.H"
-#include "HashTable.H"
 #include "couplingParcel.H"
 #include "parcelSource.H"
 #include "dragModel.H"
@@ -126,20 +125,25 @@ class parcelCoupling
         //- Parcels of the current time step
         DynamicList<couplingParcel> parcels_;
 
-        //- Kernel cells and weights per parcel (index as parcels_)
-        List<labelList> kernelCells_;
-        List<scalarList> kernelWeights_;
+        //- Kernels of all parcels in one list (compressed rows): parcel i
+        //  has cells kernelCells_[kernelStart_[i] .. kernelStart_[i+1]-1]
+        //  with kernelWeights_; no allocation per parcel
+        labelList kernelStart_;
+        DynamicList<label> kernelCells_;
+        DynamicList<scalar> kernelWeights_;
 
-        //- Per-tag cache of the last location and kernel
-        struct cacheEntry
-        {
-            point position;
-            scalar radius;
-            label cell;
-            labelList cells;
-            scalarList weights;
-        };
-        HashTable<cacheEntry, label, Hash<label>> cache_;
+        //- The kernels of the update before (swapped with the above)
+        labelList lastStart_;
+        DynamicList<label> lastCells_;
+        DynamicList<scalar> lastWeights_;
+
+        //- Tag, position and radius of each parcel at the last update: a
+        //  parcel unchanged at the same index (a static source, the steps
+        //  of a coupling window) keeps its cell and kernel
+        labelList lastTag_;
+        pointField lastPosition_;
+        scalarField lastRadius_;
+        labelList lastCell_;
 
         //- Parcels outside the mesh in the current step
         label nOutside_;

@@ -61,12 +61,14 @@ class cellLocator
             scalar exitDistance = 0;
             for (const label f : cells[c])
             {
-                scalar d = ((p - Cf[f]) & Sf[f])/magSf_[f];
+                scalar d = (p - Cf[f]) & Sf[f];
                 if (own[f] != c)
                 {
                     d = -d;
                 }
-                if (d > exitDistance)
+                // the distance (a division) only for planes p is outside of:
+                // none for the usual point inside its seed cell
+                if (d > 0 && (d /= magSf_[f]) > exitDistance)
                 {
                     exitDistance = d;
                     exitFace = f;
@@ -93,6 +95,30 @@ public:
         bounds_(mesh.points(), false),
         magSf_(mag(mesh.faceAreas()))
     {}
+
+    //- True if the ball of radius R around p lies inside cell c with a
+    //  relative margin: every point of it is then found in c by find()
+    //  seeded with c (the face-plane test of walk() with round-off room)
+    bool holdsBall(const point& p, const scalar R, const label c) const
+    {
+        const vectorField& Cf = mesh_.faceCentres();
+        const vectorField& Sf = mesh_.faceAreas();
+        const labelList& own = mesh_.faceOwner();
+        const scalar inner = -R*(1 + 1e-6) - SMALL*mag(p);
+        for (const label f : mesh_.cells()[c])
+        {
+            scalar d = ((p - Cf[f]) & Sf[f])/magSf_[f];
+            if (own[f] != c)
+            {
+                d = -d;
+            }
+            if (d > inner)
+            {
+                return false;
+            }
+        }
+        return true;
+    }
 
     label find(const point& p, const label seed = -1) const
     {

@@ -115,6 +115,9 @@ class divided : public voidFractionModel
     //- Sub-cubes per kernel diameter
     label nDivisions_;
 
+    //- Largest distance of a sub-point from the centre, unit sphere
+    scalar maxUnitRadius_;
+
     //- Kernel radius / particle radius
     scalar radiusFactor_;
 

@@ -57,6 +57,7 @@ Foam::voidFractionModels::divided::divided(const dictionary& dict)
 :
     voidFractionModel(typeName, dict),
     nDivisions_(5),
+    maxUnitRadius_(0),
     radiusFactor_
     (
         bgk::readScalarInRangeOrDefault
@@ -101,6 +102,11 @@ Foam::voidFractionModels::divided::divided(const dictionary& dict)
         }
     }
     unitPoints_.transfer(pts);
+    maxUnitRadius_ = 0;
+    for (const vector& u : unitPoints_)
+    {
+        maxUnitRadius_ = max(maxUnitRadius_, mag(u));
+    }
 }
 
 
@@ -117,6 +123,16 @@ void Foam::voidFractionModels::divided::kernel
     weights.clear();
 
     const scalar R = max(radiusFactor_*p.radius, smoothingLength_);
+
+    // Kernel inside the centre cell (most parcels, when kernels are smaller
+    // than cells): every sub-point would be found there, weight 1
+    if (locator.holdsBall(p.position, R*maxUnitRadius_, centreCell))
+    {
+        cells.append(centreCell);
+        weights.append(1.0);
+        return;
+    }
+
     label nIn = 0;
     for (const vector& u : unitPoints_)
     {

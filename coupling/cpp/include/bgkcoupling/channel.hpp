@@ -10,6 +10,7 @@
 #include <unordered_map>
 #include <unordered_set>
 
+#include "tag_set.hpp"
 #include "transport.hpp"
 
 namespace bgkcoupling {
@@ -94,10 +95,7 @@ class Channel {
     } else {
       if (!pending_ || m.step != step_)
         throw ProtocolError("send_parcels at step " + std::to_string(m.step) + ": no request for that step is pending");
-      std::unordered_set<std::int64_t> req(pending_tags_.begin(), pending_tags_.end());
-      bool same = tags.size() == pending_tags_.size();
-      for (auto tg : tags) same = same && req.count(tg);
-      if (!same) throw ProtocolError("reply at step " + std::to_string(m.step) + " must carry exactly the request's tags");
+      if (!same_tags(tags, pending_tags_)) throw ProtocolError("reply at step " + std::to_string(m.step) + " must carry exactly the request's tags");
       m.type = MessageType::CfdToDem;
     }
     m.sender_rank = rank_;
@@ -275,14 +273,22 @@ class Channel {
       throw;
     }
   }
-  static void check_unique(const std::vector<std::int64_t>& tags, const std::string& what) {
-    std::unordered_set<std::int64_t> seen;
-    seen.reserve(tags.size());
-    for (auto t : tags)
-      if (!seen.insert(t).second) throw ProtocolError(what + ": duplicate tag " + std::to_string(t));
+  void check_unique(const std::vector<std::int64_t>& tags, const std::string& what) {
+    const std::int64_t k = tag_set_.first_duplicate(tags.data(), tags.size());
+    if (k >= 0) throw ProtocolError(what + ": duplicate tag " + std::to_string(tags[static_cast<std::size_t>(k)]));
+  }
+  /// Same set of (unique) tags; in the same order, which the CFD side keeps, it is one comparison.
+  static bool same_tags(const std::vector<std::int64_t>& a, const std::vector<std::int64_t>& b) {
+    if (a.size() != b.size()) return false;
+    if (std::equal(a.begin(), a.end(), b.begin())) return true;
+    std::unordered_set<std::int64_t> set(b.begin(), b.end());
+    for (auto t : a)
+      if (!set.count(t)) return false;
+    return true;
   }
   void reorder(Message& m) {
     const auto& rep = m.i64("tag");
+    if (rep == pending_tags_) return;  // answered in request order: nothing to move
     std::unordered_map<std::int64_t, std::size_t> row;
     row.reserve(rep.size());
     for (std::size_t i = 0; i < rep.size(); ++i) row.emplace(rep[i], i);
@@ -321,6 +327,7 @@ class Channel {
   std::vector<std::int64_t> pending_tags_;       ///< tags of that request
   bool handshaken_ = false;                      ///< handshake completed
   bool closed_ = false;                          ///< ABORT/BYE sent or received
+  TagSet tag_set_;                               ///< duplicate check of each message's tags
 };
 
 }  // namespace bgkcoupling

@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include <isa-l/crc.h>  // Debian: libisal-dev
+
 #include "errors.hpp"
 
 #if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
@@ -43,19 +45,12 @@ inline const char* type_name(MessageType t) {
 
 /// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), same as zlib.crc32.
 /// crc32(b, crc32(a)) == crc32(a + b); crc32("123456789") == 0xCBF43926.
+/// Intel ISA-L's folding implementation (PCLMULQDQ where the CPU has it,
+/// dispatched at run time): the checksum runs at several GB/s, so it stays
+/// a small part of an exchange (a byte-table loop took 20 % of a DEM rank).
 inline std::uint32_t crc32(const std::uint8_t* data, std::size_t n, std::uint32_t value = 0) {
-  static const std::array<std::uint32_t, 256> table = [] {
-    std::array<std::uint32_t, 256> t{};
-    for (std::uint32_t i = 0; i < 256; ++i) {
-      std::uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1U) ? 0xEDB88320U ^ (c >> 1) : c >> 1;
-      t[i] = c;
-    }
-    return t;
-  }();
-  std::uint32_t c = value ^ 0xFFFFFFFFU;
-  for (std::size_t i = 0; i < n; ++i) c = table[(c ^ data[i]) & 0xFFU] ^ (c >> 8);
-  return c ^ 0xFFFFFFFFU;
+  // ISA-L takes a 64-bit length; zlib chaining semantics (init = previous CRC)
+  return crc32_gzip_refl(value, data, static_cast<std::uint64_t>(n));
 }
 
 enum class DType { F64, I64 };

@@ -2,6 +2,8 @@
 // The CFD side binds, the DEM side connects; one socket per channel.
 #pragma once
 
+#include <malloc.h>
+
 #include <chrono>
 #include <zmq.hpp>
 
@@ -9,12 +11,32 @@
 
 namespace bgkcoupling {
 
+namespace detail {
+/// Every window sends and receives messages of 100 bytes per parcel, each
+/// in buffers malloc'd and freed by libzmq and this library. glibc returns
+/// freed memory of that size to the kernel (mmap threshold, heap trimming),
+/// so every window paid page faults and page clearing again: a third of the
+/// CFD side's exchange time. Keep such buffers in the heap instead (a
+/// process-wide setting: both executables that use this transport are this
+/// project's). Messages above 32 MB (glibc's largest mmap threshold) are
+/// still mapped per message.
+inline void keep_message_memory() {
+  static const bool done = [] {
+    mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
+    mallopt(M_TRIM_THRESHOLD, 256 * 1024 * 1024);
+    return true;
+  }();
+  (void)done;
+}
+}  // namespace detail
+
 class ZmqTransport : public Transport {
  public:
   /// bind = true on the CFD side.  `context` may be shared by several channels.
   ZmqTransport(const std::string& endpoint, bool bind, std::shared_ptr<zmq::context_t> context = nullptr)
       : endpoint_(endpoint), ctx_(context ? std::move(context) : std::make_shared<zmq::context_t>(1)),
         sock_(*ctx_, zmq::socket_type::pair) {
+    detail::keep_message_memory();
     sock_.set(zmq::sockopt::linger, 0);
     try {
       if (bind) sock_.bind(endpoint);

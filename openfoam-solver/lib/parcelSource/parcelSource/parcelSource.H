@@ -75,6 +75,14 @@ public:
         //- Hand back the CFD results for the parcels
         virtual void send(const UList<couplingParcel>& parcels) = 0;
 
+        //- True if receive() sets each parcel's cell (the local cell
+        //  holding its centre, -1 outside this subdomain), so that the
+        //  coupling need not search it again; default: false
+        virtual bool locatesParcels() const
+        {
+            return false;
+        }
+
         //- Write (at CFD write times); default: nothing
         virtual void write(const UList<couplingParcel>& parcels) const
         {}

@@ -200,6 +200,143 @@ Foam::label Foam::parcelSources::zmqParcelSource::globalCellId
 }
 
 
+namespace
+{
+    // Faster than light is not a parcel velocity: a corrupt or runaway value
+    constexpr double speedOfLight = 299792458.0;
+
+    std::string fieldText(const char* field, const double* v, int n)
+    {
+        std::string s = std::string("'") + field + "' = ";
+        for (int d = 0; d < n; ++d)
+        {
+            s += (d ? " " : "") + bgkcoupling::format_g(v[d]);
+        }
+        return s;
+    }
+}
+
+
+void Foam::parcelSources::zmqParcelSource::checkRequest
+(
+    const std::size_t ci,
+    const long long step,
+    const std::int64_t tag,
+    const double* position,
+    const double* velocity,
+    const double radius,
+    const double nParticle,
+    const double density
+)
+{
+    const char* field = nullptr;
+    const double* value = nullptr;
+    int components = 1;
+    const char* expected = nullptr;
+    const double speed2 =
+        velocity[0]*velocity[0] + velocity[1]*velocity[1]
+      + velocity[2]*velocity[2];
+    if (tag < 0 || tag > std::int64_t(std::numeric_limits<label>::max()))
+    {
+        fail
+        (
+            "channel " + std::to_string(channels_[ci].channel) + ": tag "
+          + std::to_string(tag) + " at step " + std::to_string(step)
+          + " does not fit a label >= 0"
+        );
+    }
+    if
+    (
+        !std::isfinite(position[0]) || !std::isfinite(position[1])
+     || !std::isfinite(position[2])
+    )
+    {
+        field = "position"; value = position; components = 3;
+        expected = "finite numbers";
+    }
+    else if (!(speed2 < speedOfLight*speedOfLight))
+    {
+        field = "velocity"; value = velocity; components = 3;
+        expected = "finite numbers, slower than light";
+    }
+    else if (!(std::isfinite(radius) && radius > 0))
+    {
+        field = "radius"; value = &radius; expected = "a finite number > 0";
+    }
+    else if (!(std::isfinite(nParticle) && nParticle > 0))
+    {
+        field = "n_p"; value = &nParticle; expected = "a finite number > 0";
+    }
+    else if (!(std::isfinite(density) && density > 0))
+    {
+        field = "density"; value = &density; expected = "a finite number > 0";
+    }
+    if (field)
+    {
+        fail
+        (
+            "channel " + std::to_string(channels_[ci].channel) + ": parcel "
+          + std::to_string(tag) + " at step " + std::to_string(step) + ": "
+          + fieldText(field, value, components) + ", expected " + expected
+        );
+    }
+}
+
+
+void Foam::parcelSources::zmqParcelSource::checkAnswer
+(
+    const std::size_t ci,
+    const label row,
+    const label tag,
+    const scalar Ksl,
+    const vector& Ugas,
+    const vector& Fexplicit,
+    const scalar cellVolume
+)
+{
+    const char* field = nullptr;
+    const double* value = nullptr;
+    int components = 1;
+    const char* expected = "finite numbers";
+    if (!(std::isfinite(Ksl) && Ksl >= 0))
+    {
+        field = "ksl"; value = &Ksl; expected = "a finite number >= 0";
+    }
+    else if
+    (
+        !std::isfinite(Ugas.x()) || !std::isfinite(Ugas.y())
+     || !std::isfinite(Ugas.z())
+    )
+    {
+        field = "gas_velocity"; value = Ugas.cdata(); components = 3;
+    }
+    else if
+    (
+        !std::isfinite(Fexplicit.x()) || !std::isfinite(Fexplicit.y())
+     || !std::isfinite(Fexplicit.z())
+    )
+    {
+        field = "explicit_force"; value = Fexplicit.cdata(); components = 3;
+    }
+    else if (!(std::isfinite(cellVolume) && cellVolume >= 0))
+    {
+        field = "cell_volume"; value = &cellVolume;
+        expected = "a finite number >= 0";
+    }
+    if (field)
+    {
+        fail
+        (
+            "channel " + std::to_string(channels_[ci].channel) + ": the"
+            " answer for parcel " + std::to_string(tag) + " (row "
+          + std::to_string(row) + ") at time " + mesh_.time().timeName()
+          + " would carry " + fieldText(field, value, components)
+          + ", expected " + expected + " (gas solution diverged?)"
+        );
+    }
+}
+
+
 void Foam::parcelSources::zmqParcelSource::exchangeIn
 (
     DynamicList<couplingParcel>& parcels
@@ -299,9 +436,12 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
         prevTime_ = channels_[0].request->time;
     }
 
-    // 2. Unpack, locate locally (seeded by the previous cell of the tag)
-    DynamicList<couplingParcel> local;
-    DynamicList<label> localChannel, localRow;
+    // 2. Unpack, check, locate locally (seeded by the previous cell of the
+    //    tag); the parcels found here go straight into the coupling's list
+    parcels.clear();
+    originProc_.clear();
+    originChannel_.clear();
+    originRow_.clear();
     // parcels not found here: channel index, row, parcel
     DynamicList<couplingParcel> away;
     DynamicList<label> awayChannel, awayRow;
@@ -310,27 +450,16 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
     {
         const bc::Message& m = *channels_[ci].request;
         const std::size_t n = m.parcel_count();
-        const auto& tag = m.i64("tag");
-        const auto& x = m.f64("position");
-        const auto& v = m.f64("velocity");
-        const auto& r = m.f64("radius");
-        const auto& np = m.f64("n_p");
-        const auto& rho = m.f64("density");
+        const std::int64_t* tag = m.i64("tag").data();
+        const double* x = m.f64("position").data();
+        const double* v = m.f64("velocity").data();
+        const double* r = m.f64("radius").data();
+        const double* np = m.f64("n_p").data();
+        const double* rho = m.f64("density").data();
+        parcels.reserve(parcels.size() + label(n));
         for (std::size_t i = 0; i < n; ++i)
         {
-            if
-            (
-                tag[i] < 0
-             || tag[i] > std::int64_t(std::numeric_limits<label>::max())
-            )
-            {
-                fail
-                (
-                    "channel " + std::to_string(channels_[ci].channel)
-                  + ": tag " + std::to_string(tag[i]) + " at step "
-                  + std::to_string(m.step) + " does not fit a label"
-                );
-            }
+            checkRequest(ci, m.step, tag[i], x + 3*i, v + 3*i, r[i], np[i], rho[i]);
             couplingParcel p;
             p.tag = label(tag[i]);
             p.position = point(x[3*i], x[3*i + 1], x[3*i + 2]);
@@ -338,14 +467,13 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
             p.radius = r[i];
             p.nParticle = np[i];
             p.density = rho[i];
-
-            const auto iter = tagCell_.cfind(p.tag);
-            p.cell = locator_.find(p.position, iter.found() ? *iter : -1);
+            p.cell = locator_.find(p.position, tagCells_.seed(p.tag));
             if (p.cell >= 0 || !Pstream::parRun())
             {
-                local.append(p);
-                localChannel.append(label(ci));
-                localRow.append(label(i));
+                parcels.append(p);
+                originProc_.append(me);
+                originChannel_.append(label(ci));
+                originRow_.append(label(i));
             }
             else
             {
@@ -356,8 +484,6 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
         }
     }
 
-    DynamicList<couplingParcel> imported;
-    DynamicList<label> importedProc, importedRow;
     sentRows_.setSize(nProcs);
     sentChannels_.setSize(nProcs);
     for (label proc = 0; proc < nProcs; ++proc)
@@ -411,9 +537,7 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
                 boolList found(qp.size());
                 forAll(qp, k)
                 {
-                    const auto iter = tagCell_.cfind(qt[k]);
-                    found[k] =
-                        locator_.find(qp[k], iter.found() ? *iter : -1) >= 0;
+                    found[k] = locator_.find(qp[k], tagCells_.seed(qt[k])) >= 0;
                 }
                 UOPstream os(proc, pb2);
                 os << found;
@@ -448,9 +572,10 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
                 const label o = owner[k];
                 if (o < 0)
                 {
-                    local.append(away[k]);          // outside the mesh
-                    localChannel.append(awayChannel[k]);
-                    localRow.append(awayRow[k]);
+                    parcels.append(away[k]);        // outside the mesh
+                    originProc_.append(me);
+                    originChannel_.append(awayChannel[k]);
+                    originRow_.append(awayRow[k]);
                 }
                 else
                 {
@@ -505,66 +630,28 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
                     p.radius = rp[k];
                     p.nParticle = npp[k];
                     p.density = rhop[k];
-                    const auto iter = tagCell_.cfind(p.tag);
-                    p.cell =
-                        locator_.find(p.position, iter.found() ? *iter : -1);
-                    imported.append(p);
-                    importedProc.append(proc);
-                    importedRow.append(k);
+                    p.cell = locator_.find(p.position, tagCells_.seed(p.tag));
+                    parcels.append(p);
+                    originProc_.append(proc);
+                    originChannel_.append(-1);
+                    originRow_.append(k);
                 }
             }
         }
     }
 
-    // 6. The coupling's list: local parcels, then the imported ones
-    const label nLocal = local.size();
-    const label n = nLocal + imported.size();
-    parcels.setSize(n);
-    originProc_.setSize(n);
-    originChannel_.setSize(n);
-    originRow_.setSize(n);
-    labelList tags(n);
-    for (label i = 0; i < n; ++i)
+    // 6. Seeds of the next exchange; a tag twice on this rank (from two
+    //    channels) is coupled twice, with a warning
+    tagCells_.newPass();
+    forAll(parcels, i)
     {
-        const bool isLocal = i < nLocal;
-        const couplingParcel& p = isLocal ? local[i] : imported[i - nLocal];
-        parcels[i] = p;
-        originProc_[i] = isLocal ? me : importedProc[i - nLocal];
-        originChannel_[i] = isLocal ? localChannel[i] : -1;
-        originRow_[i] = isLocal ? localRow[i] : importedRow[i - nLocal];
-        tags[i] = p.tag;
-        if (p.cell >= 0)
-        {
-            // in place: set() would replace the node of a known tag
-            auto iter = tagCell_.find(p.tag);
-            if (iter.found())
-            {
-                *iter = p.cell;
-            }
-            else
-            {
-                tagCell_.insert(p.tag, p.cell);
-            }
-        }
-    }
-
-    // A tag twice on this rank (from two channels): sorted, neighbours equal
-    Foam::sort(tags);
-    for (label i = 1; i < n; ++i)
-    {
-        if (tags[i] == tags[i - 1] && (i == 1 || tags[i - 2] != tags[i]))
+        if (!tagCells_.set(parcels[i].tag, parcels[i].cell))
         {
             WarningInFunction
-                << "tag " << tags[i] << " arrives twice on CFD rank " << me
-                << " (from two channels); both copies are coupled" << endl;
+                << "tag " << parcels[i].tag << " arrives twice on CFD rank "
+                << me << " (from two channels); both copies are coupled"
+                << endl;
         }
-    }
-
-    // Forget tags that are gone (insertion/deletion between exchanges)
-    if (tagCell_.size() > 2*n + 1000)
-    {
-        labelHashSet current(tags);
-        tagCell_.retain(current);
     }
 }
 
@@ -586,9 +673,22 @@ void Foam::parcelSources::zmqParcelSource::exchangeOut
         );
     }
 
-    // Replies, zero-filled: rows not set below stay 'outside the mesh'
+    // Replies, zero-filled: rows not set below stay 'outside the mesh'.
+    // The rows keep the request's order, so the DEM side matches them by
+    // one comparison of the tag columns.
+    struct replyColumns
+    {
+        const std::int64_t* tag;
+        double* ksl;
+        double* gasVelocity;
+        double* explicitForce;
+        std::int64_t* cell;
+        double* cellVolume;
+    };
     std::vector<bc::Message> reply;
+    std::vector<replyColumns> columns;
     reply.reserve(channels_.size());
+    columns.reserve(channels_.size());
     for (ownedChannel& oc : channels_)
     {
         bc::Message m = oc.link->make_parcels(oc.request->parcel_count());
@@ -597,31 +697,39 @@ void Foam::parcelSources::zmqParcelSource::exchangeOut
         m.i64("tag") = oc.request->i64("tag");
         std::fill(m.i64("cell_id").begin(), m.i64("cell_id").end(), -1);
         reply.push_back(std::move(m));
+        bc::Message& r = reply.back();
+        columns.push_back
+        ({
+            r.i64("tag").data(), r.f64("ksl").data(),
+            r.f64("gas_velocity").data(), r.f64("explicit_force").data(),
+            r.i64("cell_id").data(), r.f64("cell_volume").data()
+        });
     }
 
     auto fill = [&](const label ci, const label row, const label tag,
                     const scalar Ksl, const vector& Ug, const vector& F,
                     const label cell, const scalar V)
     {
-        bc::Message& m = reply[ci];
-        if (m.i64("tag")[row] != tag)
+        const replyColumns& c = columns[ci];
+        if (c.tag[row] != tag)
         {
             fail
             (
                 "answer row " + std::to_string(row) + " of channel "
               + std::to_string(channels_[ci].channel) + ": tag "
               + std::to_string(tag) + ", request has "
-              + std::to_string(m.i64("tag")[row])
+              + std::to_string(c.tag[row])
             );
         }
-        m.f64("ksl")[row] = Ksl;
+        checkAnswer(ci, row, tag, Ksl, Ug, F, V);
+        c.ksl[row] = Ksl;
         for (direction d = 0; d < 3; ++d)
         {
-            m.f64("gas_velocity")[3*row + d] = Ug[d];
-            m.f64("explicit_force")[3*row + d] = F[d];
+            c.gasVelocity[3*row + d] = Ug[d];
+            c.explicitForce[3*row + d] = F[d];
         }
-        m.i64("cell_id")[row] = cell;
-        m.f64("cell_volume")[row] = V;
+        c.cell[row] = cell;
+        c.cellVolume[row] = V;
     };
 
     // Answers of imported parcels go back to their origin rank
@@ -765,7 +873,7 @@ Foam::parcelSources::zmqParcelSource::zmqParcelSource
     procBoxes_(),
     globalCell_(),
     locator_(mesh),
-    tagCell_(),
+    tagCells_(),
     finished_(false)
 {
     readCoeffs();

@@ -17,6 +17,13 @@ Description
     explicit force, cell id, cell volume), computed with the gas state at
     the end of that step.  The parcels are kept unchanged in between.
 
+    Every parcel received is checked before any arithmetic: finite
+    position, finite velocity below the speed of light, radius, n_p and
+    density finite and > 0, tag a label >= 0; every answer before it is
+    sent: Ksl finite and >= 0, gas velocity, force and cell volume finite.
+    A bad value ends the run with ABORT naming the channel, step, tag,
+    field and value.
+
     Parallel: a parcel not found in the subdomain of the rank owning its
     channel is passed point to point (PstreamBuffers) to the rank whose
     subdomain contains its centre.  Candidates come from the processor
@@ -58,8 +65,9 @@ Usage
 
 #include "parcelSource.H"
 #include "boundBox.H"
-#include "HashTable.H"
+#include "DynamicList.H"
 #include "cellLocator.H"
+#include "tagCellTable.H"
 
 #include <memory>
 #include <vector>
@@ -141,13 +149,13 @@ class zmqParcelSource
         cellLocator locator_;
 
         //- Last local cell of each tag located on this rank
-        HashTable<label, label, Hash<label>> tagCell_;
+        tagCellTable tagCells_;
 
         //- Origin of each parcel handed to the coupling:
         //  originProc_ == myProc: channel index / row; else row on that proc
-        labelList originProc_;
-        labelList originChannel_;
-        labelList originRow_;
+        DynamicList<label> originProc_;
+        DynamicList<label> originChannel_;
+        DynamicList<label> originRow_;
 
         //- Rows per proc sent away this window (for the answers); dynamic:
         //  appended one by one, cleared but not freed between windows
@@ -175,6 +183,22 @@ class zmqParcelSource
         //- ABORT all channels (best effort), then FatalError with text
         [[noreturn]] void fail(const std::string& text);
 
+        //- Check one parcel of a request (finite, in range); ABORT naming
+        //  the channel, step, tag, field and value otherwise
+        void checkRequest
+        (
+            std::size_t ci, long long step, std::int64_t tag,
+            const double* position, const double* velocity, double radius,
+            double nParticle, double density
+        );
+
+        //- Check one answer before it is sent (finite, in range)
+        void checkAnswer
+        (
+            std::size_t ci, label row, label tag, scalar Ksl,
+            const vector& Ugas, const vector& Fexplicit, scalar cellVolume
+        );
+
         //- Global (undecomposed) cell id of a local cell, -1 stays -1
         label globalCellId(const label celli) const;
 
@@ -195,6 +219,12 @@ public:
         virtual void receive(DynamicList<couplingParcel>& parcels) override;
 
         virtual void send(const UList<couplingParcel>& parcels) override;
+
+        //- Parcels come located (the search seeded by their last cell)
+        virtual bool locatesParcels() const override
+        {
+            return true;
+        }
 };
 
 } // End namespace parcelSources
