@@ -242,8 +242,7 @@ def test_restart_check_flags_every_cut_of_a_real_file(tmp_path: Path, sock_tmp: 
     run_coupled(run_dir, progress=None)
     good = run_dir / "dem" / "restart.100"
     data = good.read_bytes()
-    assert restart_problem(good, step=100) is None
-    assert restart_problem(good, step=200) == "holds time step 100, not 200"
+    assert restart_problem(good) is None
     cut = tmp_path / "cut"
     accepted = []
     for k in range(len(data)):
@@ -280,10 +279,10 @@ def test_cut_cfd_time_is_skipped(tmp_path: Path, sock_tmp: Path) -> None:
     u = run_dir / "cfd" / "0.008" / "U"
     u.write_bytes(u.read_bytes()[:200])
     set_end(run_dir, 0.012)
-    with pytest.warns(CoupledRunWarning, match=r"the checkpoint at 0.008 s is skipped: CFD time 0.008 file "
-                                               r"cfd/0.008/U is incomplete \(no closing line\); restarting from "
-                                               r"0.004 s"):
+    with pytest.warns(CoupledRunWarning) as record:
         run_coupled(run_dir, restart=True, progress=None)
+    assert any("the checkpoint at 0.008 s is skipped: CFD time 0.008 file cfd/0.008/U is incomplete (no closing "
+               "line); restarting from 0.004 s" in str(w.message) for w in record), [str(w.message) for w in record]
     assert read_thermo(run_dir / "dem" / "log.liggghts")[-1]["Step"][0] == 200
 
 

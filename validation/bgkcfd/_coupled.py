@@ -85,7 +85,7 @@ from typing import Any, TextIO
 from ._config import ConfigError, check_config, check_value, parse_endpoint
 from ._config import key as schema_key
 from ._liggghts import find_launcher, mpi_environment
-from ._procs import FolderLock, FolderLockedError, RunnerSignal, Watch, child_setup, stop_signals
+from ._procs import LOCK_NAME, FolderLock, FolderLockedError, RunnerSignal, Watch, child_setup, stop_signals
 from ._restart import restart_problem
 
 _REPO = Path(__file__).resolve().parents[2]
@@ -480,7 +480,7 @@ def latest_checkpoint(case: CoupledCase) -> tuple[float, str, Path]:
             "input's 'restart ${checkpoint} restart.*' and the CFD's writeInterval)")
     skipped: list[str] = []
     for t, name, dem_file in sorted(pairs, reverse=True):
-        problem = restart_problem(dem_file, step=round(t / case.dem_dt))
+        problem = restart_problem(dem_file)  # its step is checked by the CFD against its own time
         if problem is not None:
             skipped.append(f"the checkpoint at {name} s is skipped: {dem_file.relative_to(case.folder)} {problem}")
             continue
@@ -541,8 +541,11 @@ def _prepare_restart(case: CoupledCase) -> None:
             log.rename(log.with_name(f"{log.name}.{len(run_logs(log))}"))
 
 
-def _fresh_start_time(case: CoupledCase) -> float:
-    """The time a run without restart starts from: the controlDict's startTime (0 if it has none)."""
+def _fresh_start_time(case: CoupledCase) -> float | None:
+    """The time a run without restart starts from: the controlDict's startTime (0 if it has none); None when
+    it starts from another time (``startFrom latestTime`` or ``firstTime``)."""
+    if (_control_word(case.cfd_case, "startFrom") or "startTime") != "startTime":
+        return None
     return _control(case.cfd_case, "startTime") if _control_word(case.cfd_case, "startTime") is not None else 0.0
 
 
@@ -622,6 +625,8 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
             lock = FolderLock(case.folder, _notice)
         except FolderLockedError as e:
             raise CoupledRunError(str(e)) from None
+        except OSError as e:
+            raise CoupledRunError(f"{case.folder}: cannot create the lock file {LOCK_NAME}: {e.strerror}") from None
         watch: Watch | None = None
         sock_dir: Path | None = None
         cfd = dem = None
@@ -631,8 +636,8 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
             watch.remove_file(lock.path)
             if restart:
                 _prepare_restart(case)
-            else:
-                _remove_times_after(case, _fresh_start_time(case), "a fresh start")
+            elif (fresh := _fresh_start_time(case)) is not None:
+                _remove_times_after(case, fresh, "a fresh start")
             if case.endpoint == "ipc":
                 sock_dir = Path(tempfile.mkdtemp(prefix="bgkcfd-"))
                 watch.remove_folder(sock_dir)

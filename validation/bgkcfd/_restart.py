@@ -27,8 +27,7 @@ opaque force-field section it finds the atom chunks from the end of the file
 instead (each chunk's count must equal the doubles that follow it). It then
 requires exactly NPROCS chunks that end at the end of the file, NATOMS
 records with integral lengths, finite positions inside the box, unique
-positive tags and types in 1..NTYPES, and NTIMESTEP equal to the step in the
-file name. A truncated file fails this: its last chunk lacks doubles its
+positive tags and types in 1..NTYPES. A truncated file fails this: its last chunk lacks doubles its
 count announces, or atoms are missing.
 """
 
@@ -46,7 +45,7 @@ _BIGINT = {5, 23, 25, 28, 31, 34}               # NTIMESTEP, NATOMS, NBONDS, NAN
 _INT = set(range(1, 4)) | {6, 7} | set(range(8, 22)) | {24, 26, 27, 29, 30, 32, 33, 35, 36}
 _DOUBLE = set(range(37, 52))                    # BOXLO_0 ... YZ
 _ATOM_STYLE = 22
-_NTIMESTEP, _NPROCS, _NATOMS, _NTYPES = 5, 7, 23, 24
+_NPROCS, _NATOMS, _NTYPES = 7, 23, 24
 _BOX = range(37, 43)
 _MAX_GROUP = 32
 
@@ -111,7 +110,7 @@ def _header(r: _Reader) -> dict[int, object]:
                     r.string("the header")
         else:
             raise ValueError(f"unknown header flag {flag} (byte {r.pos - 4})")
-    for flag, name in ((_NTIMESTEP, "NTIMESTEP"), (_NPROCS, "NPROCS"), (_NATOMS, "NATOMS"), (_NTYPES, "NTYPES"),
+    for flag, name in ((_NPROCS, "NPROCS"), (_NATOMS, "NATOMS"), (_NTYPES, "NTYPES"),
                        *((b, "box bounds") for b in _BOX)):
         if flag not in values:
             raise ValueError(f"the header has no {name}")
@@ -231,15 +230,13 @@ def _chunks_backward(data: bytes, low: int, nprocs: int, natoms: int) -> list[tu
     return found
 
 
-def restart_problem(path: str | os.PathLike[str], step: int | None = None) -> str | None:
+def restart_problem(path: str | os.PathLike[str]) -> str | None:
     """What is wrong with a LIGGGHTS 3.8 restart file, None if it is complete (module docstring).
 
     Parameters
     ----------
     path
         A single-file restart file (written by ``restart N file.*`` or ``write_restart``).
-    step
-        The time step it must hold (``restart.N``: N); None: not checked.
 
     Returns
     -------
@@ -264,8 +261,6 @@ def restart_problem(path: str | os.PathLike[str], step: int | None = None) -> st
         return f"truncated: {e}"
     except ValueError as e:
         return f"is not a complete LIGGGHTS 3.8 restart file: {e}"
-    if step is not None and header[_NTIMESTEP] != step:
-        return f"holds time step {header[_NTIMESTEP]}, not {step}"
     chunks = (_chunks_forward(data, atoms_at, nprocs) if atoms_at is not None
               else _chunks_backward(data, r.pos, nprocs, natoms))
     if isinstance(chunks, str):
