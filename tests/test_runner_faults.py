@@ -125,15 +125,17 @@ def test_signal_stops_run_case(tmp_path: Path, sock_tmp: Path) -> None:
     assert processes_in(case) == [] and list(sock_tmp.glob("bgkcfd-*")) == []
 
 
-def test_sigkill_of_the_runner_stops_both_codes(tmp_path: Path, sock_tmp: Path) -> None:
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_sigkill_of_the_runner_stops_both_codes(tmp_path: Path, sock_tmp: Path, ranks: int) -> None:
     run_dir = long_variant(tmp_path)
-    proc = start_cli("run-coupled", str(run_dir))
+    proc = start_cli("run-coupled", str(run_dir), "--dem-ranks", str(ranks), "--cfd-ranks", str(ranks))
     wait_running(run_dir, proc)
+    assert len(processes_in(run_dir)) >= 2 * ranks
     sockets = socket_folder(run_dir)
     os.kill(proc.pid, signal.SIGKILL)
     proc.communicate(timeout=10)
     gone = wait_gone(run_dir, timeout=10)
-    print(f"\nboth codes gone {gone:.2f} s after the runner's SIGKILL")
+    print(f"\nboth codes ({ranks} rank(s) each) gone {gone:.2f} s after the runner's SIGKILL")
     deadline = time.monotonic() + 10
     while (sockets.exists() or (run_dir / LOCK_NAME).exists()) and time.monotonic() < deadline:
         time.sleep(0.05)
