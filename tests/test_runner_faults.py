@@ -262,6 +262,17 @@ def test_truncated_restart_falls_back_to_the_previous_checkpoint(tmp_path: Path,
     data = latest.read_bytes()
     latest.write_bytes(data[: len(data) // 2])  # a kill during the write: LIGGGHTS writes in place
     set_end(run_dir, 0.012)
+    # with the earlier one cut too, nothing is left to restart from: refused, both named, nothing changed
+    none_left = tmp_path / "none-left"
+    shutil.copytree(run_dir, none_left)
+    earlier = none_left / "dem" / "restart.200"
+    earlier.write_bytes(earlier.read_bytes()[:-8])
+    control = (none_left / "cfd" / "system" / "controlDict").read_text()
+    with pytest.raises(CoupledRunError, match=r"no complete checkpoint to restart from: the checkpoint at 0.008 s is "
+                                              r"skipped: dem/restart.400 truncated.*; the checkpoint at 0.004 s is "
+                                              r"skipped: dem/restart.200 truncated"):
+        run_coupled(none_left, restart=True, progress=None)
+    assert (none_left / "cfd" / "system" / "controlDict").read_text() == control
     with pytest.warns(CoupledRunWarning) as record:
         run_coupled(run_dir, restart=True, progress=None)
     messages = [str(w.message) for w in record]
