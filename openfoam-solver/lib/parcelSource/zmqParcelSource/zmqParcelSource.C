@@ -446,6 +446,20 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
     DynamicList<couplingParcel> away;
     DynamicList<label> awayChannel, awayRow;
 
+    // Seeds of the next exchange, recorded as the parcels are located; a
+    // tag twice on this rank (from two channels) is coupled twice, with a
+    // warning
+    tagCells_.newPass();
+    auto record = [&](const label tag, const label cell)
+    {
+        if (!tagCells_.set(tag, cell))
+        {
+            WarningInFunction
+                << "tag " << tag << " arrives twice on CFD rank " << me
+                << " (from two channels); both copies are coupled" << endl;
+        }
+    };
+
     for (std::size_t ci = 0; ci < channels_.size(); ++ci)
     {
         const bc::Message& m = *channels_[ci].request;
@@ -470,6 +484,7 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
             p.cell = locator_.find(p.position, tagCells_.seed(p.tag));
             if (p.cell >= 0 || !Pstream::parRun())
             {
+                record(p.tag, p.cell);
                 parcels.append(p);
                 originProc_.append(me);
                 originChannel_.append(label(ci));
@@ -572,6 +587,7 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
                 const label o = owner[k];
                 if (o < 0)
                 {
+                    record(away[k].tag, -1);
                     parcels.append(away[k]);        // outside the mesh
                     originProc_.append(me);
                     originChannel_.append(awayChannel[k]);
@@ -631,6 +647,7 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
                     p.nParticle = npp[k];
                     p.density = rhop[k];
                     p.cell = locator_.find(p.position, tagCells_.seed(p.tag));
+                    record(p.tag, p.cell);
                     parcels.append(p);
                     originProc_.append(proc);
                     originChannel_.append(-1);
@@ -640,19 +657,6 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
         }
     }
 
-    // 6. Seeds of the next exchange; a tag twice on this rank (from two
-    //    channels) is coupled twice, with a warning
-    tagCells_.newPass();
-    forAll(parcels, i)
-    {
-        if (!tagCells_.set(parcels[i].tag, parcels[i].cell))
-        {
-            WarningInFunction
-                << "tag " << parcels[i].tag << " arrives twice on CFD rank "
-                << me << " (from two channels); both copies are coupled"
-                << endl;
-        }
-    }
 }
 
 
