@@ -755,7 +755,8 @@ void FixBGKCollision::setup(int)
   }
   check_parcel_data();
   diag_step = -1;
-  new_parcels = 0;  // check_parcel_data made every present parcel explicit
+  new_parcels = 0;  // check_parcel_data adopted the marked parcels, the others are explicit
+  set_up = true;
   exchange_seconds = 0.0;  // per run
 }
 
@@ -1653,6 +1654,7 @@ void FixBGKCollision::restart_from_other_id()
     error->warning(FLERR, msg.c_str());
   }
   restart(RestartRecords::global_state(modify)[r]);
+  recent_restart = 1;  // as for a record of its own ID: Modify::setup then leaves the marks alone
   char **pids = RestartRecords::peratom_id(modify), **pstyles = RestartRecords::peratom_style(modify);
   for (int q = 0; q < modify->nfix_restart_peratom; q++)
     if (strcmp(pids[q], ids[r]) == 0 && strcmp(pstyles[q], style) == 0)
@@ -1679,9 +1681,11 @@ void FixBGKCollision::grow_arrays(int nmax)
 // A parcel created during a run (fix insert/*): its solid mass is taken from
 // its particle template unless set (see adopt_new_parcel). Atoms created
 // between runs (create_atoms) are explicit: their data are set by the input.
+// So are all atoms before the fix's first setup: LIGGGHTS' Modify::setup
+// then calls set_arrays for every atom of a new fix.
 void FixBGKCollision::set_arrays(int i)
 {
-  if (update->whichflag != 0) {
+  if (set_up && update->whichflag != 0) {
     cell_info[i][0] = kNewParcel;
     new_parcels++;
   } else {

@@ -102,6 +102,7 @@ class FixBGKCollision : public Fix {
   int nmax_old = 0;                   // rows of cell_info
   static constexpr int kCellInfoCols = 5;
   int new_parcels = 0;                // parcels marked by set_arrays/unpack_exchange since the last pass
+  bool set_up = false;                // setup() has run once (set_arrays marks new parcels from then on)
 
   // ---- consistency over runs and restarts
   bool have_box = false;              // grid cells: box of the fix's first run taken
