@@ -27,6 +27,7 @@ REQUIRED: Any = object()
 RUNNER_VARIABLES = ("endpoint", "interval", "timeout", "dt", "steps", "checkpoint", "restart", "restartfile")
 
 MAX_RANKS = 1024
+MIN_TIMEOUT = 0.1
 MAX_TIMEOUT = 86400.0
 
 
@@ -115,7 +116,7 @@ SCHEMA: tuple[Key, ...] = (
     Key("coupling.interval", "int", REQUIRED, "DEM steps per exchange; interval x timestep must be a whole number "
         "of CFD steps (deltaT)", low=0, low_open=True, high=2**31 - 1),
     Key("coupling.timeout", "float", 60.0, "longest wait of either code for the other (also the CFD's wait for "
-        "the DEM at start)", low=0.0, low_open=True, high=MAX_TIMEOUT, unit="s"),
+        "the DEM at start)", low=MIN_TIMEOUT, high=MAX_TIMEOUT, unit="s"),
     Key("coupling.endpoint", "str", "ipc", "`ipc`: Unix sockets in a private temporary folder (this machine only); "
         "`tcp://HOST:PORT`: channel r on port PORT + r; HOST must be a loopback address unless "
         "bind_all_interfaces is true", form="'ipc' or 'tcp://HOST:PORT' (PORT + dem.ranks - 1 <= 65535)"),

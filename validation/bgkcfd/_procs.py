@@ -101,8 +101,10 @@ def _pdeathsig_setter() -> Callable[[], None] | None:
         return None
     pr_set_pdeathsig = 1
 
+    args = [ctypes.c_ulong(v) for v in (int(signal.SIGTERM), 0, 0, 0)]  # prctl reads unsigned longs
+
     def setter() -> None:
-        prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
+        prctl(ctypes.c_int(pr_set_pdeathsig), *args)
 
     return setter
 
