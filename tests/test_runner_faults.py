@@ -117,8 +117,8 @@ def test_signal_stops_run_case(tmp_path: Path, sock_tmp: Path) -> None:
     case = tmp_path / "settling"
     shutil.copytree(CASE, case, ignore=shutil.ignore_patterns("output", "results"))
     proc = start_cli("run-case", str(case))
-    run_dir = case / "output" / "stokes"
-    wait_running(run_dir, proc)
+    run_dir = case / "output" / "finite-re"  # the second variant, 400 windows: signalled while it runs
+    wait_running(run_dir, proc, timeout=180)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 128 + signal.SIGTERM and "SIGTERM received; both codes stopped" in err, err
