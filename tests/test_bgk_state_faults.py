@@ -339,6 +339,16 @@ def test_restart_with_the_same_ids_passes_the_totals_check(tmp_path):
     assert "WARNING" not in run.output
 
 
+def test_property_values_set_after_the_first_run_pass(tmp_path):
+    """The totals are compared once, at the first run after read_restart
+    (LIGGGHTS allows no `set property/atom` before a run): values set after a
+    `run 0` are the input's choice."""
+    write_restart(tmp_path / "a")
+    text = restarted(tmp_path / "b", props="".join(PROPS.values()))
+    text = text.replace("run 5\n", "run 0\nset group all property/atom filmMass 0\nrun 5\n")
+    run_ok(tmp_path / "b", text)
+
+
 def test_bgk_fix_under_another_id_keeps_its_layout_check(tmp_path):
     """The restart record of fix 'bgk' (one species) read by a fix 'other'
     with two species: the layout check used to be skipped (records are

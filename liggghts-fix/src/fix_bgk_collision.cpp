@@ -534,15 +534,20 @@ void FixBGKCollision::check_memory()
   if (comm->me == 0 && output_every > 0)
     bytes += double(grid.ncells()) * (2 * cell_file_values() + 1) * sizeof(double);
 
+  // the window of an earlier run is held already: it counts as available
+  const double held = double(window.nslots()) * slot_bytes();
+
   MPI_Comm node;
   MPI_Comm_split_type(world, MPI_COMM_TYPE_SHARED, comm->me, MPI_INFO_NULL, &node);
-  double node_bytes = 0.0;
+  double node_bytes = 0.0, node_held = 0.0;
   int node_ranks = 0;
   const int one = 1;
   MPI_Allreduce(&bytes, &node_bytes, 1, MPI_DOUBLE, MPI_SUM, node);
+  MPI_Allreduce(&held, &node_held, 1, MPI_DOUBLE, MPI_SUM, node);
   MPI_Allreduce(&one, &node_ranks, 1, MPI_INT, MPI_SUM, node);
   MPI_Comm_free(&node);
-  const double avail = available_memory();
+  const double free_memory = available_memory();
+  const double avail = free_memory > 0.0 ? free_memory + node_held : 0.0;
 
   struct {
     double excess;
@@ -1603,11 +1608,16 @@ void FixBGKCollision::check_restart_totals()
     std::string msg = "after read_restart: per-atom property '" + what + "' (fix " + id + ") sums to " +
         BGK::format_real(value) + " over the " + count_text(now.natoms) + " atoms, the restart file recorded " +
         BGK::format_real(recorded) + " (fix " + recorded_id + "). ";
+    const Fix *fix = modify->find_fix_id(id.c_str());
     if (id != recorded_id)
       msg += "LIGGGHTS restores per-atom values only into a fix with the ID that wrote them, so fix " + id +
           " holds its default values: define it as 'fix " + recorded_id + " ...'";
+    else if (fix && !fix->restart_peratom)
+      msg += "Fix " + id + " keeps no values in restart files (its restart flag, the first yes/no of fix "
+          "property/atom, is 'no'): define it with 'yes' in both runs";
     else
-      msg += "The values were changed between read_restart and this run; change them after a 'run 0' if intended";
+      msg += "The file holds no values of it (restart flag 'no' in the run that wrote it), or they were changed "
+          "between read_restart and this run (change them after a 'run 0' if intended)";
     fail(msg);
   };
   compare("parcelCount", now.count, then.count, now.id_count, then.id_count);
