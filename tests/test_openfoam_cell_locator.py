@@ -3,7 +3,8 @@ polyMesh::findCell, through the test application openfoam-solver/tests/cellLocat
 random points in and around two blockMesh meshes (the channel's paper grid, and a graded,
 sheared block), each located from a random seed, from the previous point's cell and without
 a seed. Every point must land in findCell's cell (-1 outside); points within 1e-9 of a face
-plane of either answer are not compared (two cells hold them)."""
+plane of either answer are not compared (two cells hold them). Then the sub-points of smoothing
+kernels (findOffsets, planes evaluated once per kernel) against find() point by point."""
 
 from __future__ import annotations
 
@@ -58,3 +59,11 @@ def test_locator_finds_the_cell_find_cell_finds(tmp_path, mesh) -> None:
     # (more for the sheared block, whose box is larger than the block)
     assert 0.3 * checked < outside < 0.8 * checked
     assert on_face < 0.001 * 3 * checked
+    # the kernel sub-points (cellLocator::findOffsets) against find() from the kernel's centre cell
+    line = re.search(r"checked (\d+) offsets: (\d+) mismatches, (\d+) on a face, (\d+) in another cell",
+                     log.read_text())
+    assert line, log.read_text()[-2000:]
+    offsets, mismatches, on_face, other = map(int, line.groups())
+    assert offsets > 20000 and mismatches == 0 and on_face < 0.001 * offsets
+    # kernels up to three cells wide: most sub-points leave the centre cell, so the walk is tested
+    assert other > 0.5 * offsets

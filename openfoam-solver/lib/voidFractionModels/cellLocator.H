@@ -26,6 +26,7 @@ Description
 
 #include "polyMesh.H"
 #include "boundBox.H"
+#include "DynamicList.H"
 
 namespace Foam
 {
@@ -42,6 +43,14 @@ class cellLocator
 
     //- Longest walk before the octree search takes over
     static constexpr label maxWalk = 16;
+
+    //- Work space of findOffsets (cells visited and their face planes;
+    //  kept between calls, so nothing is allocated per parcel)
+    mutable DynamicList<label> visited_;
+    mutable DynamicList<label> planeStart_;
+    mutable DynamicList<label> planeFace_;
+    mutable DynamicList<scalar> planeDistance_;
+    mutable DynamicList<vector> planeNormal_;
 
     //- Walk from cell c toward p; the cell holding p, or -1 if the walk
     //  reached a boundary face or maxWalk steps
@@ -118,6 +127,99 @@ public:
             }
         }
         return true;
+    }
+
+    //- The cells of the points x + R*u[k] (-1 outside the mesh), as
+    //  find(x + R*u[k], seed) decides, but with each face plane of the
+    //  cells walked through evaluated once, at x: the signed distance of
+    //  x + R*u to a plane is a + R*(u & n).  The same cells as find(),
+    //  except for points within round-off of a face.  For the sub-points
+    //  of a smoothing kernel.
+    void findOffsets
+    (
+        const point& x,
+        const scalar R,
+        const UList<vector>& u,
+        const label seed,
+        List<label>& result
+    ) const
+    {
+        result.setSize(u.size());
+        if (seed < 0 || seed >= mesh_.nCells())
+        {
+            forAll(u, k)
+            {
+                result[k] = find(x + R*u[k], seed);
+            }
+            return;
+        }
+        const cellList& cells = mesh_.cells();
+        const vectorField& Cf = mesh_.faceCentres();
+        const vectorField& Sf = mesh_.faceAreas();
+        const labelList& own = mesh_.faceOwner();
+        const labelList& nei = mesh_.faceNeighbour();
+
+        visited_.clear();
+        planeStart_.clear();
+        planeFace_.clear();
+        planeDistance_.clear();
+        planeNormal_.clear();
+
+        // planes of cell c at x (outward unit normals), once per call
+        auto planes = [&](const label c) -> label
+        {
+            const label v = visited_.find(c);
+            if (v >= 0)
+            {
+                return v;
+            }
+            visited_.append(c);
+            planeStart_.append(planeFace_.size());
+            for (const label f : cells[c])
+            {
+                const scalar sign = own[f] == c ? 1 : -1;
+                const vector n = (sign/magSf_[f])*Sf[f];
+                planeFace_.append(f);
+                planeDistance_.append((x - Cf[f]) & n);
+                planeNormal_.append(n);
+            }
+            planeStart_.append(planeFace_.size());  // end of this cell
+            return visited_.size() - 1;
+        };
+
+        forAll(u, k)
+        {
+            label c = seed;
+            label found = -2;   // -2: not decided here, ask find()
+            for (label step = 0; step < maxWalk; ++step)
+            {
+                const label v = planes(c);
+                label exitFace = -1;
+                scalar exitDistance = 0;
+                for (label j = planeStart_[2*v]; j < planeStart_[2*v + 1]; ++j)
+                {
+                    const scalar d =
+                        planeDistance_[j] + R*(u[k] & planeNormal_[j]);
+                    if (d > exitDistance)
+                    {
+                        exitDistance = d;
+                        exitFace = planeFace_[j];
+                    }
+                }
+                if (exitFace < 0)
+                {
+                    found = c;
+                    break;
+                }
+                if (!mesh_.isInternalFace(exitFace))
+                {
+                    break;
+                }
+                c = (own[exitFace] == c) ? nei[exitFace] : own[exitFace];
+            }
+            // walls, outside the mesh, long walks: the exact search
+            result[k] = found >= -1 ? found : find(x + R*u[k], seed);
+        }
     }
 
     label find(const point& p, const label seed = -1) const

@@ -127,6 +127,9 @@ class divided : public voidFractionModel
     //- Sub-cube centres inside the unit sphere
     List<vector> unitPoints_;
 
+    //- Cells of the sub-points of the current parcel (work space)
+    mutable List<label> subCells_;
+
 public:
     TypeName("divided");
     divided(const dictionary& dict);

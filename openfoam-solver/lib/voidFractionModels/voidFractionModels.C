@@ -133,10 +133,10 @@ void Foam::voidFractionModels::divided::kernel
         return;
     }
 
+    locator.findOffsets(p.position, R, unitPoints_, centreCell, subCells_);
     label nIn = 0;
-    for (const vector& u : unitPoints_)
+    for (const label c : subCells_)
     {
-        const label c = locator.find(p.position + R*u, centreCell);
         if (c < 0)
         {
             continue;   // outside the mesh: dropped, weights renormalised

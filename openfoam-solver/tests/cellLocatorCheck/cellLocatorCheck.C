@@ -13,12 +13,15 @@ Description
 
     A point within "tolerance" (relative to the box) of a face plane of
     the cell either search found is counted as "on a face" and not
-    compared: there two cells hold it and either answer is right.
+    compared: there two cells hold it and either answer is right.  Then
+    cellLocator::findOffsets (the sub-points of a smoothing kernel) against
+    find() on the same kind of points.
 
 Usage
     cellLocatorCheck [-points N] [-seed S] [-tolerance T]
 
-    Prints one line "checked N points: M mismatches, F on a face, O outside";
+    Prints "checked N points: M mismatches, F on a face, O outside" and
+    "checked N offsets: M mismatches, F on a face, C in another cell";
     a FatalError when M > 0.
 
 \*---------------------------------------------------------------------------*/
@@ -120,6 +123,79 @@ int main(int argc, char *argv[])
         FatalErrorInFunction
             << mismatches << " of " << nPoints
             << " points not in the cell polyMesh::findCell gives"
+            << exit(FatalError);
+    }
+
+    // findOffsets (the sub-points of a smoothing kernel) against find():
+    // kernels of radius up to about three cells around random points in
+    // the mesh, with the sub-cube centres of a 5 x 5 x 5 division of the
+    // unit ball
+    DynamicList<vector> unit;
+    for (label i = 0; i < 5; ++i)
+    {
+        for (label j = 0; j < 5; ++j)
+        {
+            for (label k = 0; k < 5; ++k)
+            {
+                const vector u(-0.8 + 0.4*i, -0.8 + 0.4*j, -0.8 + 0.4*k);
+                if (magSqr(u) <= 1)
+                {
+                    unit.append(u);
+                }
+            }
+        }
+    }
+    const scalar cellSize = Foam::cbrt(bb.volume()/mesh.nCells());
+    label nOffsets = 0, offMismatches = 0, offOnFace = 0, otherCell = 0;
+    List<label> cells;
+    for (label i = 0; i < nPoints/10; ++i)
+    {
+        const point x = bb.min() + cmptMultiply(span, rnd.sample01<vector>());
+        const label c = mesh.findCell(x);
+        if (c < 0)
+        {
+            continue;
+        }
+        const scalar R = 3*cellSize*rnd.sample01<scalar>();
+        locator.findOffsets(x, R, unit, c, cells);
+        forAll(unit, k)
+        {
+            ++nOffsets;
+            const point p = x + R*unit[k];
+            const label expected = locator.find(p, c);
+            if (cells[k] >= 0 && cells[k] != c)
+            {
+                ++otherCell;
+            }
+            if (cells[k] == expected)
+            {
+                continue;
+            }
+            if
+            (
+                (cells[k] >= 0 && nearestFacePlane(mesh, p, cells[k]) < tol*scale)
+             || (expected >= 0 && nearestFacePlane(mesh, p, expected) < tol*scale)
+            )
+            {
+                ++offOnFace;
+                continue;
+            }
+            if (++offMismatches <= 10)
+            {
+                Info<< "mismatch: offset point " << p << " of " << x
+                    << ": findOffsets " << cells[k] << ", find " << expected
+                    << nl;
+            }
+        }
+    }
+    Info<< "checked " << nOffsets << " offsets: " << offMismatches
+        << " mismatches, " << offOnFace << " on a face, " << otherCell
+        << " in another cell" << endl;
+    if (offMismatches)
+    {
+        FatalErrorInFunction
+            << offMismatches << " of " << nOffsets
+            << " offset points not in the cell find() gives"
             << exit(FatalError);
     }
 
