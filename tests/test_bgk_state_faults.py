@@ -6,14 +6,17 @@ boundaries and restarts, and restart files read into a different input. All
 on real liggghts-bgk runs.
 """
 
+from __future__ import annotations
+
 import re
 import uuid
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from bgkcfd import LiggghtsError, ParcelScene, read_dump, read_thermo, run_liggghts
-from bgkcfd._scene import dump_commands
+from bgkcfd import LiggghtsError, LiggghtsRun, ParcelScene, read_dump, read_thermo, run_liggghts
 
 FIX = "fix bgk all bgk/collision grid 4 4 4 solid_density 2500 species 1 water 1000"
 DYNAMICS = "fix integr all nve/sphere\ntimestep 1e-5\nthermo 1\n"
@@ -21,17 +24,19 @@ BOX = "[0, 0.01] x [0, 0.01] x [0, 0.01]"
 M_CORE = 2500.0 * 4.0 / 3.0 * np.pi * 1e-4**3  # core of the particle templates below
 
 
-def scene(n=20, nspecies=1):
+def scene(n: int = 20, nspecies: int = 1) -> ParcelScene:
     return ParcelScene.random(np.random.default_rng(2), n=n, box=0.01, nspecies=nspecies)
 
 
-def deck(workdir, body, *, sc=None, edit=lambda text: text, fix=FIX):
-    """The scene's commands, the fix, nve/sphere, then `body` (runs)."""
+def deck(workdir: Path, body: str, *, sc: ParcelScene | None = None,
+         edit: Callable[[str], str] = lambda text: text, fix: str = FIX) -> str:
+    """The scene's commands (through `edit`), `fix`, nve/sphere, then `body` (the runs)."""
     sc = sc or scene()
     return edit(sc.commands(workdir)) + fix + "\n" + DYNAMICS + body
 
 
-def run_fails(workdir, text, nprocs=1):
+def run_fails(workdir: Path, text: str, nprocs: int = 1) -> LiggghtsError:
+    """Run `text`, which must stop with an error of this fix."""
     (workdir / "in.deck").write_text(text)
     with pytest.raises(LiggghtsError) as err:
         run_liggghts(workdir / "in.deck", nprocs=nprocs, timeout=120)
@@ -39,12 +44,12 @@ def run_fails(workdir, text, nprocs=1):
     return err.value
 
 
-def run_ok(workdir, text, nprocs=1):
+def run_ok(workdir: Path, text: str, nprocs: int = 1) -> LiggghtsRun:
     (workdir / "in.deck").write_text(text)
     return run_liggghts(workdir / "in.deck", nprocs=nprocs, timeout=300)
 
 
-def steps_run(output):
+def steps_run(output: str) -> list[int]:
     """Steps of the thermo rows printed by the last run (thermo 1: the steps done)."""
     header = output.rfind("Step")
     steps = []
@@ -97,8 +102,8 @@ def test_infinite_force_during_a_run(tmp_path):
 def test_shrink_wrapped_boundaries_refused(tmp_path, boundary):
     """Shrink-wrapping re-fits the box to the atoms at every re-neighboring:
     the "fixed" grid used to move and change its cell size during the run."""
-    edit = lambda text: text.replace("boundary p p p", f"boundary {boundary}")  # noqa: E731
-    err = run_fails(tmp_path, deck(tmp_path, "run 5\n", edit=edit))
+    text = deck(tmp_path, "run 5\n", edit=lambda t: t.replace("boundary p p p", f"boundary {boundary}"))
+    err = run_fails(tmp_path, text)
     assert f"shrink-wrapped boundaries ('boundary {boundary}')" in err.message
     assert "grid cells need a fixed box" in err.message
     assert steps_run(err.output) == [0]
@@ -139,7 +144,7 @@ def test_grid_too_large_for_memory_refused(tmp_path):
     assert steps_run(err.output) == [0]
 
 
-def memory_lines(output):
+def memory_lines(output: str) -> list[float]:
     """'Memory usage per processor' of rank 0 at each run's setup [MB]."""
     return [float(x) for x in re.findall(r"Memory usage per processor = ([\d.e+]+) Mbytes", output)]
 
@@ -293,16 +298,15 @@ def test_parcel_inserted_after_the_last_collision_step_gets_its_core(tmp_path, b
 # ---------------------------------------------------------------- restart files read into another input
 
 
-def write_restart(workdir, *, fix=FIX, nspecies=1):
+def write_restart(workdir: Path) -> None:
     """A 20-parcel scene with distinct per-parcel data, 10 steps, a restart file."""
-    sc = scene(nspecies=nspecies)
+    sc = scene()
     sc.parcel_count[:] = np.arange(1, 21)
-    text = deck(workdir, "run 10\nwrite_restart state.restart\n", sc=sc, fix=fix)
-    run_ok(workdir, text)
-    return sc
+    run_ok(workdir, deck(workdir, "run 10\nwrite_restart state.restart\n", sc=sc))
 
 
-def restarted(workdir, *, props, fix=FIX, steps=5):
+def restarted(workdir: Path, *, props: str, fix: str = FIX, steps: int = 5) -> str:
+    """An input that reads ../a/state.restart, defines `props` and `fix`, and runs."""
     workdir.mkdir()
     text = ("atom_modify map array sort 1000 0.001\nread_restart ../a/state.restart\n"
             "neighbor 0.001 bin\nneigh_modify delay 0\ncommunicate single vel yes\npair_style none\n")
@@ -389,11 +393,12 @@ def test_subnormal_density_refused(tmp_path):
 def test_film_vector_longer_than_the_species_refused(tmp_path):
     """LIGGGHTS hands out a 3-vector filmMass for 2 species: the third value
     would be film no species owns."""
-    edit = lambda text: text.replace("filmMass vector yes no no 0 0", "filmMass vector yes no no 0 0 0")  # noqa: E731
+    def three_values(text):
+        text = text.replace("filmMass vector yes no no 0 0", "filmMass vector yes no no 0 0 0")
+        return re.sub(r"(set atom \d+ property/atom filmMass \S+ \S+)\n", r"\1 0\n", text)
+
     fix = FIX.replace("species 1 water 1000", "species 2 water 1000 ethanol 800")
-    text = deck(tmp_path, "run 1\n", sc=scene(nspecies=2), fix=fix, edit=edit)
-    text = re.sub(r"set atom (\d+) property/atom filmMass (\S+) (\S+)\n", r"set atom \1 property/atom filmMass \2 \3 0\n",
-                  text)
+    text = deck(tmp_path, "run 1\n", sc=scene(nspecies=2), fix=fix, edit=three_values)
     err = run_fails(tmp_path, text)
     assert "'filmMass' (fix mf) has 3 values per atom, 'species' gives 2" in err.message
 

@@ -623,8 +623,10 @@ void FixBGKCollision::check_parcel_data()
     if (temp && !std::isfinite(temp[i])) complain(i, "filmTemp = " + value(temp[i]) + ": expected a finite number");
     for (int d = 0; d < 3; d++)
       if (!std::isfinite(v[i][d])) complain(i, "velocity component " + std::to_string(d) + " = " + value(v[i][d]));
-    const std::string where = position_problem(i);
-    if (!where.empty()) complain(i, where);
+    int ijk[3];
+    const double *x = atom->x[i];
+    if (coupled() ? !(std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2])) : !grid.locate(x, ijk))
+      complain(i, position_problem(i));
   }
 
   // collective error: the rank holding the lowest bad tag reports it
