@@ -39,3 +39,19 @@ def test_velocity_error_grows_with_the_window(tmp_path: Path) -> None:
     assert long["v_max"] > 5 * short["v_max"]
     # the DEM spends less time in exchanges with fewer of them
     assert runs[0.2]["exchanges"] < runs[2e-2]["exchanges"] < ref["exchanges"]
+
+
+def test_lagged_coupling_is_active_and_converges(tmp_path: Path) -> None:
+    """fix cfd/coupling ``lag 1``: the DEM integrates window n with the answer to request n-1 while
+    the CFD solves window n. The lag must be active (the trajectory differs from lock step at the
+    same window by more than the lock-step error), cost what a window about twice as long costs in
+    lock step, and leave the terminal velocity alone."""
+    ref = ci.run_one(tmp_path / "ref", "parcel", 2e-3, 2e-3, seed=1)
+    lock = ci.run_one(tmp_path / "lock", "parcel", 2e-2, 2e-2, seed=1)
+    lock2 = ci.run_one(tmp_path / "lock2", "parcel", 4e-2, 4e-2, seed=1)
+    lag = ci.run_one(tmp_path / "lag", "parcel", 2e-2, 2e-2, seed=1, lag=1)
+    assert lag["lag"] == 1 and lag["exchanges"] == lock["exchanges"]
+    e_lock, e_lock2, e_lag = ci.errors(lock, ref), ci.errors(lock2, ref), ci.errors(lag, ref)
+    assert e_lag["v_rms"] > 1.5 * e_lock["v_rms"]
+    assert 0.3 * e_lock2["v_rms"] < e_lag["v_rms"] < 3.0 * e_lock2["v_rms"]
+    assert e_lag["v_terminal"] < 0.005

@@ -92,6 +92,10 @@ FixCfdCoupling::FixCfdCoupling(LAMMPS *lmp, int narg, char **arg) :
       } else {
         parse.fail("transport = '" + mode + "': expected 'zmq', 'record DIR' or 'replay DIR'");
       }
+    } else if (key == "lag") {
+      parse.need(iarg, narg, 1, "lag", "0 | 1");
+      lag = parse.integer("lag", arg[iarg + 1], 0, 1);
+      iarg += 2;
     } else if (key == "parcel_count") {
       parse.need(iarg, narg, 1, "parcel_count", "yes | no");
       const std::string v = arg[iarg + 1];
@@ -167,6 +171,7 @@ void FixCfdCoupling::open_channel()
   cfg.channel = comm->me;
   cfg.dem_ranks = comm->nprocs;
   cfg.coupling_interval = interval;
+  cfg.lag = lag;
   cfg.timeout_s = timeout_s;
   cfg.handshake_timeout_s = timeout_s;
   cfg.software = "LIGGGHTS 3.8 fix cfd/coupling";
@@ -412,36 +417,22 @@ void FixCfdCoupling::exchange()
       c_rho[k] = density ? density[i] : rmass[i] / (4.0 / 3.0 * kPi * radius[i] * radius[i] * radius[i]);
       check_sent(k, tag[i], &c_x[3 * k], &c_v[3 * k], c_r[k], c_np[k], c_rho[k]);
     }
-    c_np_sent.assign(c_np.begin(), c_np.end());
+    np_sent.emplace_back(c_np.begin(), c_np.end());
     channel->send_parcels(std::move(m));
-    std::optional<bc::Message> reply = channel->recv_parcels();
-    if (!reply)
-      fail_local("the CFD peer ended the coupling (BYE) at step " + std::to_string(step) +
-                 " while the DEM run goes on");
-    // rows are in the order sent (Channel::recv_parcels matches them by tag)
-    const auto &r_ksl = reply->f64("ksl");
-    const auto &r_uf = reply->f64("gas_velocity");
-    const auto &r_fe = reply->f64("explicit_force");
-    const auto &r_cell = reply->i64("cell_id");
-    const auto &r_vol = reply->f64("cell_volume");
-    double outside = 0.0;
-    for (std::size_t k = 0; k < n; k++) {
-      double *row = data[local[k]];
-      // the protocol carries parcel totals (PROTOCOL.md); an atom is one particle
-      const double per_particle = 1.0 / c_np_sent[k];
-      row[KSL] = r_ksl[k] * per_particle;
-      for (int d = 0; d < 3; d++) {
-        row[UF + d] = r_uf[3 * k + d];
-        row[FEXP + d] = r_fe[3 * k + d] * per_particle;
-      }
-      row[CELL_ID] = double(r_cell[k]);
-      row[CELL_VOLUME] = r_vol[k];
-      row[NCOLS] = double(tag[local[k]]);
-      if (r_cell[k] < 0) outside += 1.0;
-      check_received(tag[local[k]], step, r_ksl[k], &r_uf[3 * k], &r_fe[3 * k], r_cell[k], r_vol[k]);
+    // lock step: the answer to this request; lag 1: the answer to the
+    // previous one (the CFD solves this window meanwhile), except at the
+    // first exchange of a run, which has nothing older to use
+    const std::size_t ahead = first_answer ? 0 : std::size_t(lag);
+    while (channel->outstanding() > ahead) {
+      std::optional<bc::Message> reply = channel->recv_parcels();
+      if (!reply)
+        fail_local("the CFD peer ended the coupling (BYE) at step " + std::to_string(step) +
+                   " while the DEM run goes on");
+      store_answer(*reply, np_sent.front(), lag ? nullptr : local.data());
+      np_sent.pop_front();
+      first_answer = false;
     }
     local_counts[0] = double(n);
-    local_counts[1] = outside;
   } catch (const bc::PeerTimeoutError &e) {
     if (!handshaken)
       fail_local("handshake failed, no CFD peer answered (not started, dead, or listening elsewhere than '" +
@@ -469,6 +460,56 @@ void FixCfdCoupling::exchange()
   last_exchange = step;
   exchange_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   diag_step = -1;
+}
+
+/* ----------------------------------------------------------------------
+   The answer to one request into the per-atom rows. Row k answers the
+   k-th parcel of that request: its local index is sent_local[k] when the
+   atoms have not moved since (lock step), else found by tag (lag: atoms
+   deleted since are skipped, atoms that left this rank get their answer
+   on the other rank's channel next time and keep their row until then).
+------------------------------------------------------------------------- */
+
+void FixCfdCoupling::store_answer(const bgkcoupling::Message &reply, const std::vector<double> &n_p,
+                                  const int *sent_local)
+{
+  const int *tag = atom->tag;
+  const auto &r_tag = reply.i64("tag");
+  const auto &r_ksl = reply.f64("ksl");
+  const auto &r_uf = reply.f64("gas_velocity");
+  const auto &r_fe = reply.f64("explicit_force");
+  const auto &r_cell = reply.i64("cell_id");
+  const auto &r_vol = reply.f64("cell_volume");
+  const std::size_t n = r_tag.size();
+  if (!sent_local) {
+    // local index of every tag of this rank, in a table indexed by tag
+    const int nlocal = atom->nlocal;
+    int tag_max = 0;
+    for (int i = 0; i < nlocal; i++) tag_max = std::max(tag_max, tag[i]);
+    for (std::size_t k = 0; k < n; k++) tag_max = std::max<std::int64_t>(tag_max, r_tag[k]);
+    local_of_tag.assign(std::size_t(tag_max) + 1, -1);
+    for (int i = 0; i < nlocal; i++)
+      if (atom->mask[i] & groupbit) local_of_tag[tag[i]] = i;
+  }
+  double outside = 0.0;
+  for (std::size_t k = 0; k < n; k++) {
+    const int i = sent_local ? sent_local[k] : local_of_tag[std::size_t(r_tag[k])];
+    check_received(int(r_tag[k]), reply.step, r_ksl[k], &r_uf[3 * k], &r_fe[3 * k], r_cell[k], r_vol[k]);
+    if (r_cell[k] < 0) outside += 1.0;
+    if (i < 0) continue;  // deleted or moved to another rank since the request
+    double *row = data[i];
+    // the protocol carries parcel totals (PROTOCOL.md); an atom is one particle
+    const double per_particle = 1.0 / n_p[k];
+    row[KSL] = r_ksl[k] * per_particle;
+    for (int d = 0; d < 3; d++) {
+      row[UF + d] = r_uf[3 * k + d];
+      row[FEXP + d] = r_fe[3 * k + d] * per_particle;
+    }
+    row[CELL_ID] = double(r_cell[k]);
+    row[CELL_VOLUME] = r_vol[k];
+    row[NCOLS] = double(tag[i]);
+  }
+  local_counts[1] = outside;
 }
 
 /* ---------------------------------------------------------------------- */

@@ -44,11 +44,12 @@ FixStyle(cfd/coupling,FixCfdCoupling)
 #include "fix.h"
 
 #include <cstdint>
+#include <deque>
 #include <memory>
 #include <vector>
 #include <string>
 
-namespace bgkcoupling { class Channel; }
+namespace bgkcoupling { class Channel; struct Message; }
 
 namespace LAMMPS_NS {
 
@@ -88,6 +89,7 @@ class FixCfdCoupling : public Fix {
   Transport transport;                 // zmq, record or replay
   std::string transport_dir;           // DIR of record / replay
   int parcel_count_mode;               // 1 yes, 0 no, -1 if fix parcelCount exists
+  int lag = 0;                         // 0: lock step; 1: forces of the previous window's answer
 
   // ---- coupling state
   std::unique_ptr<bgkcoupling::Channel> channel;  // this rank's channel
@@ -95,7 +97,9 @@ class FixCfdCoupling : public Fix {
   bigint last_exchange = -1;           // step of the last exchange, -1 = none
   bool deferred = false;               // the exchange of the last run's final step is due
   class FixPropertyAtom *fix_count;    // parcelCount (N_p), or nullptr
-  std::vector<double> c_np_sent;       // N_p of each parcel of the last request
+  std::deque<std::vector<double>> np_sent;  // N_p of each parcel of the requests not answered yet
+  bool first_answer = true;            // no answer received yet in this process (lag: wait for it)
+  std::vector<int> local_of_tag;       // lag: local index of each tag (-1: not on this rank)
 
   // ---- per-atom data: NCOLS columns, then the tag they belong to
   double **data;
@@ -112,6 +116,7 @@ class FixCfdCoupling : public Fix {
 
   void apply_force(double dt_kick);
   void exchange();
+  void store_answer(const bgkcoupling::Message &reply, const std::vector<double> &n_p, const int *sent_local);
   double wrapped(double x, int d) const;  // coordinate d wrapped into a periodic box
   // one parcel about to be sent, one answer received: finite and in range, else fail_local
   void check_sent(std::size_t k, int atom_tag, const double *x, const double *v, double r, double n_p, double rho);

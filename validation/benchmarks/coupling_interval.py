@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from bgkcfd import machine_info, read_dump, read_thermo, run_coupled
+from bgkcfd import provenance, read_dump, read_thermo, run_coupled
 from bgkcfd.cases import settling
 
 HERE = Path(__file__).resolve().parent
@@ -72,6 +72,8 @@ WINDOWS = [1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2, 0.3] 
 FIXED_CFD_DT, FIXED_WINDOWS = 1e-4, [1e-3, 5e-3, 2e-2, 0.1, 0.2, 0.3]
 QUICK_WINDOWS = [2e-4, 1e-3, 1e-2, 0.1, 0.3]
 QUICK_FIXED_CFD_DT, QUICK_FIXED_WINDOWS = 2e-4, [1e-2, 0.3]
+# third series: fix cfd/coupling's lagged mode (lag 1), CFD dt = W
+LAG_WINDOWS, QUICK_LAG_WINDOWS = [1e-3, 5e-3, 2e-2, 0.1], [1e-2, 0.1]
 
 
 def tau_p() -> float:
@@ -94,8 +96,10 @@ def parcel_positions(n: int, width: float, height: float, seed: int) -> np.ndarr
     return np.column_stack([xy, z])
 
 
-def write_run(run_dir: Path, scene: str, window: float, cfd_dt: float, seed: int) -> None:
-    """One coupled case folder: the settling templates with this scene, window and CFD time step."""
+def write_run(run_dir: Path, scene: str, window: float, cfd_dt: float, seed: int, lag: int = 0) -> None:
+    """One coupled case folder: the settling templates with this scene, window and CFD time step;
+    ``lag 1``: fix cfd/coupling's lagged mode (the DEM integrates a window with the answer to the
+    previous one while the CFD solves this one)."""
     interval = round(window / DEM_DT)
     v = dict(BASE, **SCENES[scene], cfd_dt=cfd_dt, interval=interval)
     settling._write_variant(CASE, run_dir, v, seed=seed)
@@ -106,14 +110,17 @@ def write_run(run_dir: Path, scene: str, window: float, cfd_dt: float, seed: int
     deck = deck.replace("thermo_style custom step time c_vz",
                         "compute ufz all reduce ave f_cfd[4]\nthermo_style custom step time c_vz c_ufz")
     deck = re.sub(r"^thermo \$\{interval\}$", f"thermo {SAMPLE}", deck, flags=re.M)
+    if "lag ${lag}" not in deck:
+        raise RuntimeError(f"{CASE}/dem/in.dem: fix cfd/coupling has no 'lag ${{lag}}'; update write_run")
+    deck = deck.replace("lag ${lag}", f"lag {lag}")
     if f"thermo {SAMPLE}" not in deck or "c_ufz" not in deck:
         raise RuntimeError(f"{CASE}/dem/in.dem: thermo lines changed; update write_run")
     (run_dir / "dem" / "in.dem").write_text(deck)
 
 
-def run_one(run_dir: Path, scene: str, window: float, cfd_dt: float, seed: int) -> dict[str, Any]:
-    """Write and run one case; return its histories and costs."""
-    write_run(run_dir, scene, window, cfd_dt, seed)
+def run_one(run_dir: Path, scene: str, window: float, cfd_dt: float, seed: int, lag: int = 0) -> dict[str, Any]:
+    """Write and run one case (``lag``: see write_run); return its histories and costs."""
+    write_run(run_dir, scene, window, cfd_dt, seed, lag)
     start = time.monotonic()
     run_coupled(run_dir, progress=None)
     wall = time.monotonic() - start
@@ -125,7 +132,7 @@ def run_one(run_dir: Path, scene: str, window: float, cfd_dt: float, seed: int) 
     _, snap = read_dump(run_dir / "dem" / "final.txt")[-1]
     if len(snap["id"]) != SCENES[scene]["n"]:
         raise RuntimeError(f"{run_dir}: {len(snap['id'])} of {SCENES[scene]['n']} parcels left in the DEM box")
-    return {"window": window, "interval": round(window / DEM_DT), "cfd_dt": cfd_dt,
+    return {"window": window, "interval": round(window / DEM_DT), "cfd_dt": cfd_dt, "lag": lag,
             "wall_s": wall, "dem_loop_s": loop, "exchange_s": float(th["cfd[8]"][-1]),
             "exchanges": int(th["cfd[1]"][-1]), "cfd_execution_s": float(cfd_times[-1]) if cfd_times else None,
             "time": th["Time"].tolist(), "vz": th["vz"].tolist(), "ufz": th["ufz"].tolist()}
@@ -178,7 +185,7 @@ def plot(results: dict[str, Any], path: Path) -> None:
         row[0].set(xlabel="t [s]", ylabel="settling speed [m/s]",
                    title=f"{name} (CFD dt = W): parcels (solid), gas at parcels (dashed)")
         row[0].legend(fontsize=6, ncol=2)
-        for series, style in zip(sc["series"], ("-", "--")):
+        for series, style in zip(sc["series"], ("-", "--", ":")):
             sruns = sc["series"][series]["runs"]
             w = np.array([r["window"] for r in sruns]) / tau
             keys = [("v_rms", "v(t) rms"), ("v_max", "v(t) max")]
@@ -211,7 +218,7 @@ def plot(results: dict[str, Any], path: Path) -> None:
 
 
 def run_scene(tmp: Path, name: str, windows: list[float], fixed: tuple[float, list[float]] | None,
-              seed: int) -> dict[str, Any]:
+              seed: int, lag_windows: list[float] | None = None) -> dict[str, Any]:
     """The reference and the series of one scene (CFD dt = W; CFD dt fixed if ``fixed``), with errors and rules.
 
     Parameters
@@ -220,25 +227,29 @@ def run_scene(tmp: Path, name: str, windows: list[float], fixed: tuple[float, li
         Coupling windows [s] of the first series; the first one is the reference (CFD dt = W too).
     fixed
         (CFD dt, windows) of the second series, or None for none.
+    lag_windows
+        Windows of a series in fix cfd/coupling's lagged mode (``lag 1``, CFD dt = W), or None.
     """
     tau = tau_p()
 
-    def one(w: float, dt: float) -> dict[str, Any]:
-        r = run_one(tmp / f"{name}-{w:g}-{dt:g}", name, w, dt, seed)
-        print(f"{name}: window {w:g} s = {w / tau:.3g} tau_p, cfd dt {dt:g} s: wall {r['wall_s']:.1f} s, "
+    def one(w: float, dt: float, lag: int = 0) -> dict[str, Any]:
+        r = run_one(tmp / f"{name}-{w:g}-{dt:g}-lag{lag}", name, w, dt, seed, lag)
+        print(f"{name}: window {w:g} s = {w / tau:.3g} tau_p, cfd dt {dt:g} s, lag {lag}: wall {r['wall_s']:.1f} s, "
               f"exchanges {r['exchange_s']:.2f} s, v_end {-r['vz'][-1]:.5f} m/s", file=sys.stderr, flush=True)
         return r
 
     ref = one(windows[0], windows[0])
     res: dict[str, Any] = {**SCENES[name], "reference": ref, "series": {}}
-    plan: dict[str, tuple[list[float], float | None]] = {"cfd_dt = W": (windows[1:], None)}
+    plan: dict[str, tuple[list[float], float | None, int]] = {"cfd_dt = W": (windows[1:], None, 0)}
     if fixed is not None:
-        plan[f"cfd_dt = {fixed[0]:g} s"] = (fixed[1], fixed[0])
-    for series, (ws, dt) in plan.items():
-        runs = [one(w, w if dt is None else dt) for w in ws]
+        plan[f"cfd_dt = {fixed[0]:g} s"] = (fixed[1], fixed[0], 0)
+    if lag_windows:
+        plan["cfd_dt = W, lag 1"] = (lag_windows, None, 1)
+    for series, (ws, dt, lag) in plan.items():
+        runs = [one(w, w if dt is None else dt, lag) for w in ws]
         for r in runs:
             r["errors"] = errors(r, ref)
-        entry: dict[str, Any] = {"cfd_dt": "W" if dt is None else dt, "runs": runs}
+        entry: dict[str, Any] = {"cfd_dt": "W" if dt is None else dt, "lag": lag, "runs": runs}
         for key in ("v_rms", "v_max", "u_gas_max"):
             for target in (0.01, 0.05):
                 entry[f"rule_{key}_{target:g}"] = rule(ws, [r["errors"][key] for r in runs], tau, target)
@@ -278,14 +289,15 @@ def main() -> None:
     if a.out != str(HERE / "coupling_interval"):
         command += f" --out {a.out}"
     results: dict[str, Any] = {
-        "command": command, "machine": machine_info(), "tau_p": tau_p(), "dem_dt": DEM_DT, "end": END,
+        **provenance(command), "tau_p": tau_p(), "dem_dt": DEM_DT, "end": END,
         "base": {k: (list(v) if isinstance(v, tuple) else v) for k, v in BASE.items()
                  if k not in ("cfd_dt", "interval", "n", "np")},
         "terminal_slip_single": settling.terminal_slip(BASE["drag"], 1.0, BASE["d"], BASE["rho"]),
         "scenes": {}}
     for name in scenes:
         results["scenes"][name] = run_scene(tmp, name, windows, fixed if name == "cloud" else None,
-                                            seed=7919 + list(SCENES).index(name))
+                                            seed=7919 + list(SCENES).index(name),
+                                            lag_windows=QUICK_LAG_WINDOWS if a.quick else LAG_WINDOWS)
     results["wall_total_s"] = time.monotonic() - t0
     out = Path(a.out)
     out.with_suffix(".json").write_text(json.dumps(results, indent=1))

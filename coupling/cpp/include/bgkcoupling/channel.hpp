@@ -4,6 +4,7 @@
 #pragma once
 
 #include <algorithm>
+#include <deque>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -23,6 +24,7 @@ struct ChannelConfig {
   int cfd_ranks = 1;                  ///< CFD side: number of CFD ranks (DEM side: learnt at handshake)
   int cfd_rank = 0;                   ///< CFD side: own rank; owner of channel c is c % cfd_ranks
   int coupling_interval = 1;          ///< DEM steps between exchanges
+  int lag = 0;                        ///< DEM side: requests sent ahead of their answers (0: lock step)
   double timeout_s = 30.0;            ///< wait for any message after the handshake
   double handshake_timeout_s = -1.0;  ///< wait for the handshake; < 0: timeout_s
   Schema schema = default_schema();   ///< field lists of both directions
@@ -38,6 +40,8 @@ class Channel {
                                   std::to_string(c_.dem_ranks));
     if (c_.coupling_interval < 1) throw std::invalid_argument("coupling_interval must be >= 1");
     if (c_.timeout_s <= 0) throw std::invalid_argument("timeout must be > 0");
+    if (c_.lag < 0 || c_.lag > 1 || (c_.lag && c_.role != Role::Dem))
+      throw std::invalid_argument("lag " + std::to_string(c_.lag) + ": expected 0 or 1, and 1 only on the DEM side");
     if (c_.handshake_timeout_s < 0) c_.handshake_timeout_s = c_.timeout_s;
     if (c_.role == Role::Cfd && (c_.cfd_ranks < 1 || c_.channel % c_.cfd_ranks != c_.cfd_rank))
       throw std::invalid_argument("channel " + std::to_string(c_.channel) + " is owned by CFD rank " +
@@ -54,6 +58,8 @@ class Channel {
   const ChannelConfig& config() const { return c_; }
   const Schema& schema() const { return c_.schema; }
   const std::map<std::string, std::string>& peer_entries() const { return peer_; }
+  /// DEM side: requests sent whose answers have not been received.
+  std::size_t outstanding() const { return sent_.size(); }
 
   /// HELLO (DEM) / WELCOME (CFD); throws SchemaVersionError, FieldMismatchError, HandshakeError, PeerTimeoutError.
   void handshake() {
@@ -87,8 +93,9 @@ class Channel {
     const auto& tags = m.i64("tag");
     check_unique(tags, "send at step " + std::to_string(m.step));
     if (c_.role == Role::Dem) {
-      if (pending_) throw ProtocolError("send_parcels at step " + std::to_string(m.step) + ": reply to step " +
-                                        std::to_string(step_) + " not received yet");
+      if (sent_.size() > static_cast<std::size_t>(c_.lag))
+        throw ProtocolError("send_parcels at step " + std::to_string(m.step) + ": reply to step " +
+                            std::to_string(sent_.front().step) + " not received yet");
       if (m.step <= step_) throw ProtocolError("send_parcels: step " + std::to_string(m.step) + " not after previous step " +
                                                std::to_string(step_));
       m.type = MessageType::DemToCfd;
@@ -103,8 +110,7 @@ class Channel {
     send_(m, c_.timeout_s);
     if (c_.role == Role::Dem) {
       step_ = m.step;
-      pending_tags_ = tags;
-      pending_ = true;
+      sent_.push_back({m.step, tags});
     } else {
       pending_ = false;
     }
@@ -114,14 +120,16 @@ class Channel {
   std::optional<Message> recv_parcels() {
     if (!handshaken_ || closed_) throw ProtocolError("recv_parcels before handshake or after close");
     if (c_.role == Role::Dem) {
-      if (!pending_) throw ProtocolError("recv_parcels: nothing sent since the last reply");
-      Message m = recv_("CFD->DEM parcels", std::to_string(step_), c_.timeout_s);
+      if (sent_.empty()) throw ProtocolError("recv_parcels: nothing sent since the last reply");
+      const std::int64_t want = sent_.front().step;
+      Message m = recv_("CFD->DEM parcels", std::to_string(want), c_.timeout_s);
       if (m.type == MessageType::Bye) { closed_ = true; return std::nullopt; }
-      if (m.type != MessageType::CfdToDem || m.step != step_)
-        fail<ProtocolError>("expected CFD_TO_DEM at step " + std::to_string(step_) + ", got " + type_name(m.type) +
+      if (m.type != MessageType::CfdToDem || m.step != want)
+        fail<ProtocolError>("expected CFD_TO_DEM at step " + std::to_string(want) + ", got " + type_name(m.type) +
                             " at step " + std::to_string(m.step));
+      pending_tags_.swap(sent_.front().tags);
+      sent_.pop_front();
       reorder(m);
-      pending_ = false;
       return m;
     }
     if (pending_) throw ProtocolError("recv_parcels: reply to step " + std::to_string(step_) + " not sent yet");
@@ -161,6 +169,12 @@ class Channel {
   }
   /// Send BYE (best effort, once) and close the transport.
   void close() {
+    // lagged DEM: the answers still on their way are received first, so
+    // that the CFD's last send finds its peer (discarded; best effort)
+    try {
+      while (!closed_ && handshaken_ && c_.role == Role::Dem && !sent_.empty()) recv_parcels();
+    } catch (const CouplingError&) {
+    }
     if (!closed_ && handshaken_) {
       closed_ = true;
       try {
@@ -218,6 +232,7 @@ class Channel {
               {"dem_ranks", std::to_string(c_.dem_ranks)},
               {"coupling_interval", std::to_string(c_.coupling_interval)},
               {"timeout", format_g(c_.timeout_s)}};
+    if (c_.role == Role::Dem && c_.lag) e.emplace_back("lag", std::to_string(c_.lag));
     if (c_.role == Role::Cfd) {
       e.emplace_back("cfd_ranks", std::to_string(c_.cfd_ranks));
       e.emplace_back("cfd_rank", std::to_string(rank_));
@@ -323,8 +338,13 @@ class Channel {
   std::map<std::string, std::string> peer_;      ///< peer's handshake entries
   std::uint64_t seq_ = 0;                        ///< next sequence number
   std::int64_t step_ = kNoStep;                  ///< last step sent (DEM) or received (CFD)
-  bool pending_ = false;                         ///< a request awaits its reply
-  std::vector<std::int64_t> pending_tags_;       ///< tags of that request
+  bool pending_ = false;                         ///< CFD: a request awaits its reply
+  std::vector<std::int64_t> pending_tags_;       ///< CFD: tags of that request; DEM: of the one being answered
+  struct Sent {
+    std::int64_t step;
+    std::vector<std::int64_t> tags;
+  };
+  std::deque<Sent> sent_;                        ///< DEM: requests awaiting their reply, oldest first
   bool handshaken_ = false;                      ///< handshake completed
   bool closed_ = false;                          ///< ABORT/BYE sent or received
   TagSet tag_set_;                               ///< duplicate check of each message's tags
