@@ -1,0 +1,162 @@
+"""Wall time per simulated second of two coupled scenes, for builds and coupling modes side by side.
+
+    python validation/benchmarks/coupled_speed.py [--scenes bed channel] [--lags 0 1]
+        [--before CHECKOUT CACHE] [--out PREFIX]
+
+Scenes (short spans of the real cases, run by the case drivers' own writers):
+
+* ``bed``: cases/fluidized-bed, coarse variant (10 x 10 x 32 cells, 20 400
+  parcels, divided kernel, HarrisCrighton packing, one liquid species),
+  fluidized at the L3 gas velocity from the warm start; measured from 0.2 to
+  0.5 s;
+* ``channel``: cases/channel-injection Case 1 on the paper grid (40 x 15 x 9),
+  the feed and the liquid jet, the jet started at 0.1 s (the case: 0.5 s, when
+  the feed has filled the duct; here it has filled a third of it, which keeps
+  the runs short); measured from 0.15 to 0.25 s.
+
+The rate is the OpenFOAM log's ClockTime between the two times over their
+difference (start-up and mesh generation excluded). ``--before CHECKOUT
+CACHE`` runs the same scenes with another checkout of this project and its
+build cache (``BGK_CFDEM_CACHE``), e.g. the commit before a change, lock step
+only (older builds have no lag), back to back with this one. Run it on an
+otherwise idle machine: the JSON records the load average before and after.
+Writes PREFIX.json and PREFIX.png (default coupled_speed next to this script).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from bgkcfd import provenance
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+
+# (from, to) simulated seconds of the measured span per scene
+SPANS = {"bed": (0.2, 0.5), "channel": (0.15, 0.25)}
+
+# Runs inside the checkout under test (its own bgkcfd), so that an older build runs its own drivers.
+DRIVER = r'''
+import dataclasses, json, re, sys
+from pathlib import Path
+from bgkcfd import run_coupled
+scene, root, run_dir, lag, end = sys.argv[1], Path(sys.argv[2]), Path(sys.argv[3]), int(sys.argv[4]), float(sys.argv[5])
+if scene == "bed":
+    from bgkcfd.cases import fluidized_bed as fb
+    v = dict(fb.VARIANTS["coarse"], startup=end, checkpoint=end)
+    fb._write_variant(root / "cases" / "fluidized-bed", run_dir, v, fb.U_L3, seed=15485863)
+else:
+    from bgkcfd.cases import channel_injection as ch
+    grid = dataclasses.replace(ch.GRIDS["paper"], end=end, average_from=0.5 * end, jet_start=0.1)
+    ch.write_run(root / "cases" / "channel-injection", run_dir, ch.CASES[1], grid)
+if lag:
+    toml = run_dir / "coupled.toml"
+    text = toml.read_text()
+    if "variables = {" in text:
+        text = text.replace("variables = { ", "variables = { lag = %d, " % lag, 1)
+    else:
+        text = text.replace("[dem]\n", "[dem]\nvariables = { lag = %d }\n" % lag, 1)
+    toml.write_text(text)
+run_coupled(run_dir, progress=None)
+'''
+
+
+def clock_rate(log: Path, t0: float, t1: float) -> float:
+    """ClockTime between simulated times t0 and t1 of an OpenFOAM log, per simulated second."""
+    text = log.read_text(errors="replace")
+    times = [float(t) for t in re.findall(r"^Time = (\S+)$", text, re.M)]
+    clocks = [float(c) for c in re.findall(r"ClockTime = (\S+) s", text)]
+    pairs = list(zip(times, clocks))
+    if not pairs:
+        raise RuntimeError(f"{log}: no time steps")
+
+    def clock_at(t: float) -> float:
+        for time, clock in pairs:
+            if time >= t - 1e-9:
+                return clock
+        raise RuntimeError(f"{log}: the run ends at {pairs[-1][0]} s, before {t} s")
+
+    return (clock_at(t1) - clock_at(t0)) / (t1 - t0)
+
+
+def run_scene(checkout: Path, cache: Path | None, scene: str, lag: int, tmp: Path) -> float:
+    """Run one scene with one checkout's code and build; wall seconds per simulated second."""
+    run_dir = tmp / f"{scene}-{checkout.name}-lag{lag}"
+    env = dict(os.environ)
+    if cache is not None:
+        env["BGK_CFDEM_CACHE"] = str(cache)
+    t0, t1 = SPANS[scene]
+    python = checkout / ".venv" / "bin" / "python"
+    subprocess.run([str(python), "-c", DRIVER, scene, str(checkout), str(run_dir), str(lag), repr(t1)],
+                   check=True, env=env, cwd=checkout)
+    return clock_rate(run_dir / "cfd" / "log.bgkParcelFoam", t0, t1)
+
+
+def plot(results: dict[str, Any], path: Path) -> None:
+    """Bars: wall seconds per simulated second per scene and run."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenes = list(results["scenes"])
+    fig, axes = plt.subplots(1, len(scenes), figsize=(5 * len(scenes), 4), squeeze=False)
+    for ax, scene in zip(axes[0], scenes):
+        runs = results["scenes"][scene]["runs"]
+        labels = list(runs)
+        ax.bar(labels, [runs[k] for k in labels], color=[f"C{i}" for i in range(len(labels))])
+        for i, k in enumerate(labels):
+            ax.annotate(f"{runs[k]:.0f}", (i, runs[k]), ha="center", va="bottom", fontsize=8)
+        ax.set(ylabel="wall seconds per simulated second", title=f"{scene}: {results['scenes'][scene]['what']}")
+        ax.tick_params(axis="x", labelsize=8)
+        ax.grid(True, axis="y", alpha=0.3)
+    fig.suptitle(f"coupled runs, 1 DEM + 1 CFD rank; load average before {results['load_average']}, "
+                 f"after {results['load_average_after']}", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scenes", nargs="+", choices=sorted(SPANS), default=["bed", "channel"])
+    p.add_argument("--lags", nargs="+", type=int, choices=(0, 1), default=[0, 1])
+    p.add_argument("--before", nargs=2, metavar=("CHECKOUT", "CACHE"), default=None)
+    p.add_argument("--before-label", default="before", help="name of the --before build in the results")
+    p.add_argument("--out", default=str(HERE / "coupled_speed"))
+    a = p.parse_args()
+    command = "python validation/benchmarks/coupled_speed.py " + " ".join(sys.argv[1:])
+    results: dict[str, Any] = {**provenance(command.strip()), "spans": SPANS, "scenes": {}}
+    what = {"bed": "fluidized bed, coarse, L3 gas velocity", "channel": "channel Case 1, paper grid"}
+    with tempfile.TemporaryDirectory(prefix="coupled-speed-") as tmp_name:
+        tmp = Path(tmp_name)
+        for scene in a.scenes:
+            runs: dict[str, float] = {}
+            if a.before:
+                runs[f"{a.before_label}, lock step"] = run_scene(Path(a.before[0]).resolve(), Path(a.before[1]),
+                                                                 scene, 0, tmp)
+            for lag in a.lags:
+                runs["lock step" if lag == 0 else "lag 1"] = run_scene(ROOT, None, scene, lag, tmp)
+            entry: dict[str, Any] = {"what": what[scene], "span": SPANS[scene], "runs": runs}
+            if a.before:
+                base = runs[f"{a.before_label}, lock step"]
+                entry["speedup"] = {k: base / v for k, v in runs.items()}
+            results["scenes"][scene] = entry
+            print(scene, json.dumps(entry), flush=True)
+    results["load_average_after"] = provenance(command)["load_average"]
+    out = Path(a.out)
+    out.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
+    plot(results, out.with_suffix(".png"))
+    print(json.dumps(results["scenes"], indent=1))
+
+
+if __name__ == "__main__":
+    main()
