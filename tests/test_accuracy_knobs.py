@@ -7,19 +7,11 @@ converged reference of the same model.
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import pytest
 
-_SCRIPT = Path(__file__).resolve().parents[1] / "validation" / "benchmarks" / "accuracy_knobs.py"
-_spec = importlib.util.spec_from_file_location("accuracy_knobs", _SCRIPT)
-assert _spec is not None and _spec.loader is not None
-ak = importlib.util.module_from_spec(_spec)
-sys.modules["accuracy_knobs"] = ak
-_spec.loader.exec_module(ak)
+from bgkcfd.benchmarks import accuracy_knobs as ak
 
 
 def _errors(knob: dict, name: str) -> list[float]:

@@ -9,20 +9,13 @@ not matter or if a short window were not close to the reference.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.openfoam
+from bgkcfd.benchmarks import coupling_interval as ci
 
-_SCRIPT = Path(__file__).resolve().parents[1] / "validation" / "benchmarks" / "coupling_interval.py"
-_spec = importlib.util.spec_from_file_location("coupling_interval", _SCRIPT)
-assert _spec is not None and _spec.loader is not None
-ci = importlib.util.module_from_spec(_spec)
-sys.modules["coupling_interval"] = ci
-_spec.loader.exec_module(ci)
+pytestmark = pytest.mark.openfoam
 
 
 def test_velocity_error_grows_with_the_window(tmp_path: Path) -> None:

@@ -7,31 +7,21 @@ computed from dumps against the fix's own global values, the fit.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 import pytest
 
-BENCH = Path(__file__).resolve().parents[1] / "validation" / "benchmarks" / "resolved_dem.py"
+from bgkcfd.benchmarks import resolved_dem
+
 TINY = {"side": 6, "t_end": 0.01, "fractions": (0.4,), "restitutions": (0.9,), "cells": 2, "iters": 4}
-
-
-def load_benchmark() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("resolved_dem", BENCH)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")
 def bench() -> ModuleType:
-    return load_benchmark()
+    return resolved_dem
 
 
 @pytest.fixture(scope="module")

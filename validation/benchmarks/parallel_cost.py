@@ -23,9 +23,7 @@ import tempfile
 from pathlib import Path
 
 from bgkcfd import read_thermo, run_liggghts
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from fix_cost import parcel_lattice  # noqa: E402  (the shared parcel scene)
+from bgkcfd.benchmarks.fix_cost import parcel_lattice  # the shared parcel scene
 
 HERE = Path(__file__).resolve().parent
 
