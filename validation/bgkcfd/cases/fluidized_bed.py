@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from .._machine import machine_info
-from .._coupled import latest_checkpoint, load_case, run_coupled
+from .._coupled import CoupledRunError, latest_checkpoint, load_case, run_coupled
 from .._liggghts import read_dump, read_thermo
 from .gas_fluidized_bed import _stats, read_probes
 
@@ -340,7 +340,53 @@ def analyse(run_dir: Path, v: dict[str, Any], lay: dict[str, Any]) -> dict[str, 
                             "fraction_below_0.2": float((c < 0.2).mean())}
     snaps = read_dump(_snapshots(run_dir / "dem", "snap")[-1][1])
     res["dem_final_z_max"] = float(snaps[-1][1]["z"].max())
+    res["quasi_steady"] = quasi_steady(tp[sel_p], dp_bed[sel_p] / weight, ta[sel_a],
+                                       heights[f"theta_{SURFACE_THETA[0]}"][sel_a])
     return res
+
+
+def quasi_steady(tp: np.ndarray, dp: np.ndarray, ta: np.ndarray, height: np.ndarray,
+                 windows: int = 3) -> dict[str, Any]:
+    """Is the bed quasi-steady over the averaging span? Per consecutive window (``windows`` of equal length):
+    the mean pressure drop over the weight, its standard deviation (bubbling) and the mean bed height; over
+    the whole span the linear trends (per second) of both with their standard errors, and the dominant
+    frequency of the pressure-drop fluctuation (the bubbling frequency).
+
+    Parameters
+    ----------
+    tp, dp
+        Times [s] and pressure drop over the weight.
+    ta, height
+        Times [s] and bed height [m] (of the first surface threshold).
+    """
+    def trend(t: np.ndarray, y: np.ndarray) -> dict[str, float]:
+        if len(t) < 3:
+            return {"slope_per_s": float("nan"), "stderr_per_s": float("nan")}
+        a = np.vstack([t - t.mean(), np.ones_like(t)]).T
+        coef, res, *_ = np.linalg.lstsq(a, y, rcond=None)
+        resid = y - a @ coef
+        # residuals are correlated in time: the standard error from one value per window of
+        # ~0.5 s (bubbles last a fraction of a second) rather than per sample
+        n_eff = max(3.0, (t[-1] - t[0]) / 0.5)
+        se = float(np.sqrt(np.sum(resid**2) / (len(t) - 2) / np.sum((t - t.mean()) ** 2) * len(t) / n_eff))
+        return {"slope_per_s": float(coef[0]), "stderr_per_s": se}
+
+    edges = np.linspace(min(tp[0], ta[0]), max(tp[-1], ta[-1]), windows + 1)
+    per_window = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        sp, sa = (tp >= lo) & (tp <= hi), (ta >= lo) & (ta <= hi)
+        per_window.append({"from": float(lo), "to": float(hi), "dp_over_weight_mean": float(dp[sp].mean()),
+                           "dp_over_weight_std": float(dp[sp].std()), "height_mean": float(height[sa].mean())})
+    freq = None
+    if len(tp) > 16:
+        dt = float(np.median(np.diff(tp)))
+        spec = np.abs(np.fft.rfft(dp - dp.mean())) ** 2
+        f = np.fft.rfftfreq(len(dp), dt)
+        band = (f > 0.2) & (f < 20.0)
+        if band.any():
+            freq = float(f[band][np.argmax(spec[band])])
+    return {"windows": per_window, "dp_trend": trend(tp, dp), "height_trend": trend(ta, height),
+            "dp_dominant_frequency_hz": freq}
 
 
 def _snapshots(dem_dir: Path, prefix: str) -> list[tuple[int, Path]]:
@@ -432,6 +478,25 @@ def analyse_jet(run_dir: Path, v: dict[str, Any], jet: dict[str, Any], t_inject:
     }
 
 
+def _complete(run_dir: Path, end: float) -> bool:
+    """True if a stage folder holds a checkpoint (CFD time + DEM restart file) at ``end``."""
+    if not (run_dir / "coupled.toml").exists():
+        return False
+    try:
+        return latest_checkpoint(load_case(run_dir))[0] >= end - 1e-9
+    except (CoupledRunError, OSError, ValueError):  # no or broken checkpoint: the stage runs again
+        return False
+
+
+def _clock_time(run_dir: Path) -> float:
+    """Sum of the last ClockTime of each CFD log of a stage (its parts) [s]."""
+    total = 0.0
+    for log in sorted((run_dir / "cfd").glob("log.bgkParcelFoam*")):
+        clocks = re.findall(r"ClockTime = (\S+) s", log.read_text(errors="replace"))
+        total += float(clocks[-1]) if clocks else 0.0
+    return total
+
+
 def _run_stage(run_dir: Path, *, restart: bool, quiet: bool) -> float:
     start = time.monotonic()
     run_coupled(run_dir, restart=restart, progress=None if quiet else sys.stderr)
@@ -465,7 +530,8 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
     out, res_dir = case_dir / "output", case_dir / "results"
     out.mkdir(exist_ok=True)
     res_dir.mkdir(exist_ok=True)
-    old = json.loads((res_dir / f"results{tag}.json").read_text()) if analyse_only else None
+    old_file = res_dir / f"results{tag}.json"
+    old = json.loads(old_file.read_text()) if analyse_only and old_file.exists() else None
     results: dict[str, Any] = {
         "case": "fluidized-bed", "quick": quick,
         "command": command or f"bgkcfd run-case cases/{case_dir.name}" + (" --quick" if quick else ""), **machine_info(),
@@ -493,11 +559,18 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
         # L3 from the first exchange after the restart (an insertion fix cannot insert at a run's first step)
         inject_at = {"L3": t_s + INTERVAL * DEM_DT, "L1": t_s + v["l1_delay"]}
         jets = {test: jet_settings(test, v["jet_rate"], lay["zdist"], inject_at[test]) for test in tests}
-        if old is not None:
-            wall_times = old["variants"][name]["wall_time"]
+        if analyse_only:
+            # wall times of a previous analysis, else the CFD logs' clock times
+            wall_times = old["variants"][name]["wall_time"] if old is not None else {
+                stage: _clock_time(d) for stage, d in [("startup", startup_dir), *stage_dirs.items()]}
         else:
-            _write_variant(case_dir, startup_dir, v, U_L3, seed=15485863)
-            wall_times = {"startup": _run_stage(startup_dir, restart=False, quiet=quiet)}
+            if _complete(startup_dir, t_s):
+                # a finished start-up (e.g. unpacked from cases/fluidized-bed/checkpoints): its state is reused
+                print(f"[{name}-startup] complete to {t_s:g} s in {startup_dir}: reused", file=sys.stderr)
+                wall_times = {"startup": _clock_time(startup_dir)}
+            else:
+                _write_variant(case_dir, startup_dir, v, U_L3, seed=15485863)
+                wall_times = {"startup": _run_stage(startup_dir, restart=False, quiet=quiet)}
             restart_time = latest_checkpoint(load_case(startup_dir))[1]
             for test in tests:
                 end = inject_at[test] + v["inject"]
@@ -507,9 +580,11 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                         (t_s, U_L3 * min(1.0, t_s / RAMP)), (t_s + RAMP, TESTS[test]["u0"])]
                 _fork(startup_dir, stage_dirs[test], end=end, checkpoint=v["checkpoint"], jet=jets[test],
                       inlet=inlet, restart_time=restart_time)
-            with ThreadPoolExecutor(max_workers=len(tests)) as pool:
-                futures = {test: pool.submit(_run_stage, stage_dirs[test], restart=True, quiet=quiet) for test in tests}
-                wall_times.update({test: f.result() for test, f in futures.items()})
+            if tests:
+                with ThreadPoolExecutor(max_workers=len(tests)) as pool:
+                    futures = {test: pool.submit(_run_stage, stage_dirs[test], restart=True, quiet=quiet)
+                               for test in tests}
+                    wall_times.update({test: f.result() for test, f in futures.items()})
         res: dict[str, Any] = {"settings": dict(v), "layout": lay, "wall_time": wall_times,
                                "startup": analyse(startup_dir, v, lay)}
         res["weight_error"] = res["startup"]["dp_bed_over_weight"] - 1
@@ -622,10 +697,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("case_dir", type=Path)
     parser.add_argument("--variant", choices=sorted(VARIANTS), default="coarse")
     parser.add_argument("--tests", nargs="+", choices=sorted(TESTS), default=["L3", "L1"])
+    parser.add_argument("--startup-only", action="store_true", help="the start-up stage only (no injection)")
     parser.add_argument("--analyse-only", action="store_true", help="analyse the runs in output/ again")
     args = parser.parse_args(argv)
     command = "python -m bgkcfd.cases.fluidized_bed " + " ".join(argv if argv is not None else sys.argv[1:])
-    run(args.case_dir.resolve(), variants=[args.variant], tests=tuple(args.tests), command=command,
+    run(args.case_dir.resolve(), variants=[args.variant], tests=() if args.startup_only else tuple(args.tests),
+        command=command,
         analyse_only=args.analyse_only)
     return 0
 
