@@ -36,7 +36,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import platform
 import re
 import sys
 import tempfile
@@ -48,7 +47,8 @@ from typing import Any
 
 import numpy as np
 
-from bgkcfd import ParcelScene, dump_commands, read_cells, read_dump, read_thermo, run_liggghts
+from bgkcfd import (ParcelScene, cell_measures, dump_commands, provenance, read_cells, read_dump, read_thermo,
+                    run_liggghts)
 
 HERE = Path(__file__).resolve().parent
 RADIUS = 1e-4  # particle radius [m]
@@ -286,31 +286,17 @@ def bins_measures(snap: dict[str, np.ndarray], *, box: tuple[float, float, float
 
 def _bins_measures(snap: dict[str, np.ndarray], box: tuple[float, float, float], nbins: int) -> dict[str, Any]:
     b = np.minimum((snap["x"] / box[0] * nbins).astype(int), nbins - 1)
-    n_p, m, m_s, m_f = snap["f_pc"], snap["mass"], snap["f_ms"], snap["f_mf"]
-    w = n_p * m
-
-    def total(values: np.ndarray) -> np.ndarray:
-        return np.bincount(b, values, nbins)
-
-    v = np.stack([snap["vx"], snap["vy"], snap["vz"]], axis=1)
-    mass = total(w)
-    mass[mass == 0] = np.nan  # empty bin: its fields are nan, left out of the errors
-    u_eq = np.stack([total(w * v[:, d]) for d in range(3)], axis=1) / mass[:, None]
-    du2 = ((v - u_eq[b]) ** 2).sum(axis=1)
-    film, solid = total(n_p * m_f), total(n_p * m_s)
-    phi = film / np.where(solid > 0, solid, np.nan)
-    spread = total(n_p * (m_f - phi[b] * m_s) ** 2)
-    u_rms = np.sqrt(total(w * du2) / mass)
+    n_p, m_s, m_f = snap["f_pc"], snap["f_ms"], snap["f_mf"]
+    cm = cell_measures(b, nbins, parcel_count=n_p, mass=snap["mass"],
+                       velocity=np.stack([snap["vx"], snap["vy"], snap["vz"]], axis=1), solid_mass=m_s,
+                       film_mass=m_f)
     volume = m_s / RHO_S + m_f / RHO_L
     radius = np.cbrt(3.0 * volume / (4.0 * np.pi))
     bin_volume = float(np.prod(box)) / nbins
-    tau = tau_coll_eq13(total(n_p * volume) / bin_volume, total(n_p * m_s / RHO_S) / bin_volume,
-                        total(n_p * radius**3) / total(n_p * radius**2), u_rms)
-    return {
-        "k": float(0.5 * (w * du2).sum() / w.sum()),
-        "sigma": float(np.sqrt(spread).sum() / film.sum()),
-        "u_eq": u_eq, "u_rms": u_rms, "tau_coll": tau, "phi": phi,
-    }
+    tau = tau_coll_eq13(cm.total(n_p * volume) / bin_volume, cm.total(n_p * m_s / RHO_S) / bin_volume,
+                        cm.total(n_p * radius**3) / cm.total(n_p * radius**2), cm.u_rms)
+    return {"k": cm.k(), "sigma": cm.mean_sigma_hat(), "u_eq": cm.u_eq, "u_rms": cm.u_rms, "tau_coll": tau,
+            "phi": cm.phi}
 
 
 @dataclass
@@ -695,21 +681,12 @@ def run_all(quick: bool) -> list[dict[str, Any]]:
     return knobs
 
 
-def cpu_model() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor()
-
-
 def write_results(knobs: list[dict[str, Any]], out: Path, *, quick: bool, wall_seconds: float) -> dict[str, Any]:
     """Write ``out``.json (with the command and the machine) and ``out``_{every,ppc,grid}.png."""
-    cpu = cpu_model()
+    info = provenance("python validation/benchmarks/accuracy_knobs.py" + (" --quick" if quick else ""))
+    cpu = str(info["machine"]["cpu"])  # type: ignore[index]
     result = {
-        "command": "python validation/benchmarks/accuracy_knobs.py" + (" --quick" if quick else ""),
-        "machine": {"node": platform.node(), "platform": platform.platform(), "cpu": cpu,
-                    "cores": sum(line.startswith("processor") for line in
-                                 Path("/proc/cpuinfo").read_text().splitlines())},
+        **info,
         "ranks": 1, "wall_seconds": wall_seconds, "plans": plans(quick),
         "scenes": {"relaxation box": relaxation_box.__doc__, "wet stream": wet_stream.__doc__},
         "errors": {

@@ -15,14 +15,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import re
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-from bgkcfd import read_thermo, run_liggghts
+from bgkcfd import provenance, read_thermo, run_liggghts
 from bgkcfd.benchmarks.fix_cost import parcel_lattice  # the shared parcel scene
 
 HERE = Path(__file__).resolve().parent
@@ -47,9 +45,8 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--out", default=str(HERE / "parallel_cost"), help="prefix of the JSON file")
     a = p.parse_args()
-    cpu = subprocess.run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo"], capture_output=True, text=True)
-    result = {"command": f"python validation/benchmarks/parallel_cost.py --parcels {a.parcels} --steps {a.steps}",
-              "machine": platform.node(), "cpu": cpu.stdout.split(":")[-1].strip(), "runs": []}
+    result = {**provenance(f"python validation/benchmarks/parallel_cost.py --parcels {a.parcels} --steps {a.steps}"),
+              "runs": []}
     for grid in (round((a.parcels / 20) ** (1 / 3)), round((a.parcels / 2) ** (1 / 3))):
         for ranks in (1, 2):
             with tempfile.TemporaryDirectory() as tmp:

@@ -36,7 +36,6 @@ import argparse
 import json
 import math
 import os
-import platform
 import re
 import sys
 import tempfile
@@ -48,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from bgkcfd import ParcelScene, dump_commands, read_dump, read_thermo, run_liggghts
+from bgkcfd import ParcelScene, cell_measures, dump_commands, provenance, read_dump, read_thermo, run_liggghts
 
 HERE = Path(__file__).resolve().parent
 
@@ -189,20 +188,9 @@ def sigma_and_k(x: np.ndarray, v: np.ndarray, count: np.ndarray, solid: np.ndarr
     count, solid, film, mass
         N_p, M_s, M_f and M_p per parcel, shape (N,).
     """
-    cid = cell_ids(x, box, cells)
-    nc = cells**3
-
-    def csum(a: np.ndarray) -> np.ndarray:
-        return np.bincount(cid, weights=a, minlength=nc)
-
-    m_tot, f_tot, s_tot = csum(count * mass), csum(count * film), csum(count * solid)
-    u_eq = np.stack([csum(count * mass * v[:, d]) for d in range(3)], axis=1) / np.maximum(m_tot, 1e-300)[:, None]
-    energy = 0.5 * csum(count * mass * ((v - u_eq[cid]) ** 2).sum(axis=1)).sum()
-    phi = f_tot / np.maximum(s_tot, 1e-300)
-    spread = np.sqrt(csum(count * (film - phi[cid] * solid) ** 2))
-    wet = f_tot > 0
-    sigma = float((spread[wet]).sum() / f_tot[wet].sum())  # sum_c M_f,c sigma_c / sum_c M_f,c
-    return sigma, float(energy / m_tot.sum())
+    cm = cell_measures(cell_ids(x, box, cells), cells**3, parcel_count=count, mass=mass, velocity=v,
+                       solid_mass=solid, film_mass=film)
+    return cm.mean_sigma_hat(), cm.k()
 
 
 def loop_seconds(output: str) -> float:
@@ -406,12 +394,6 @@ def run_scene(solid_fraction: float, restitution: float, mode: dict[str, Any]) -
     return entry
 
 
-def machine() -> dict[str, str]:
-    cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
-                if line.startswith("model name")), "unknown")
-    return {"platform": platform.platform(), "node": platform.node(), "cpu": cpu}
-
-
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="1000 particles, 2 scenes (about 1 minute)")
@@ -420,8 +402,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     mode = MODES["quick" if a.quick else "default"]
     start = time.monotonic()
     result: dict[str, Any] = {
-        "command": "python validation/benchmarks/resolved_dem.py" + (" --quick" if a.quick else ""),
-        "machine": machine(), "ranks": 1, "mode": mode,
+        **provenance("python validation/benchmarks/resolved_dem.py" + (" --quick" if a.quick else "")),
+        "ranks": 1, "mode": mode,
         "scene": {"diameter": DIAMETER, "rho_s": RHO_S, "rho_l": RHO_L, "wet_content": WET_CONTENT,
                   "wet_share": 0.5, "velocity": "uniform [-1, 1] m/s per component, zero mean",
                   "material": MATERIAL, "sample_every_dem_steps": SAMPLE_EVERY},

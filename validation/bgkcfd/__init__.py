@@ -12,6 +12,8 @@ read_dump
     Per-atom columns of a LIGGGHTS ``dump custom`` file.
 read_cells
     Per-cell fields written by ``fix bgk/collision ... output``.
+cell_measures, CellMeasures
+    Per-cell u_eq, u_rms, phi, sigma-hat ... of parcels assigned to cells (a dump), as the fix defines them.
 ParcelScene
     A closed set of parcels written as a LIGGGHTS input.
 run_coupled, load_case, CoupledRunError
@@ -30,13 +32,16 @@ from ._coupled import CoupledRunError, latest_checkpoint, load_case, run_coupled
 from ._liggghts import (LiggghtsError, LiggghtsRun, find_launcher, mpi_environment, read_dump, read_thermo,
                         run_liggghts)
 from ._machine import machine_info, provenance
+from ._measures import CellMeasures, cell_measures
 from ._scene import ParcelScene, dump_commands
 
 __all__ = [
+    "CellMeasures",
     "CoupledRunError",
     "LiggghtsError",
     "LiggghtsRun",
     "ParcelScene",
+    "cell_measures",
     "dump_commands",
     "find_launcher",
     "latest_checkpoint",

@@ -32,6 +32,7 @@ import numpy as np
 
 from ._coupled import run_logs
 from ._liggghts import read_dump, read_thermo
+from ._measures import cell_measures
 
 QUANTITIES = ("u_liquid", "u_jet", "u_eq", "u_rms", "tau_coll", "sigma_hat", "jet_liquid_fraction", "theta_p",
               "film_mass", "parcels")
@@ -89,41 +90,31 @@ def cell_snapshot(snap: dict[str, np.ndarray], column: Column, rho_s: float, rho
     slot = snap["f_bgk[1]"].astype(int) - int(ids[0])
     sel = (snap["f_bgk[1]"] >= 0) & (slot >= 0) & (slot < len(ids))
     s, n_p = slot[sel], snap["f_pc"][sel]
-    m, ms, mf = snap["mass"][sel], snap["f_ms"][sel], snap["f_mf"][sel]
+    m, mf = snap["mass"][sel], snap["f_mf"][sel]
     v = np.column_stack([snap["vx"][sel], snap["vy"][sel], snap["vz"][sel]])
     jet = snap["type"][sel] == 2
-    nc = len(ids)
-
-    def total(w: np.ndarray) -> np.ndarray:
-        return np.bincount(s, weights=w, minlength=nc)
-
-    count = np.bincount(s, minlength=nc).astype(float)
-    mass = total(n_p * m)
+    cm = cell_measures(s, len(ids), parcel_count=n_p, mass=m, velocity=v, solid_mass=snap["f_ms"][sel],
+                       film_mass=mf)
+    film, urms, ueq = cm.film, cm.u_rms.copy(), cm.u_eq
     with np.errstate(invalid="ignore", divide="ignore"):
-        ueq = np.column_stack([total(n_p * m * v[:, d]) / mass for d in range(3)])
-        du2 = ((v - ueq[s]) ** 2).sum(axis=1)
-        urms = np.sqrt(total(n_p * m * du2) / mass)
-        film = total(n_p * mf)
-        solid = total(np.where(ms > 0, n_p * ms, 0.0))
-        phi = np.where(solid > 0, film / solid, 0.0)
-        spread = np.sqrt(total(n_p * (mf - phi[s] * ms) ** 2))
-        sigma = np.where(film > 0, spread / film, np.nan)
-        u_liquid = np.where(film > 0, total(n_p * mf * v[:, 0]) / film, np.nan)
-        jet_liquid = np.where(film > 0, total(np.where(jet, n_p * mf, 0.0)) / film, np.nan)
-        jet_mass = total(np.where(jet, n_p * m, 0.0))
-        u_jet = np.where(jet_mass > 0, total(np.where(jet, n_p * m * v[:, 0], 0.0)) / jet_mass, np.nan)
-        volume = total(n_p * 4.0 / 3.0 * math.pi * snap["radius"][sel] ** 3)
-    tau = np.full(nc, np.nan)
+        u_liquid = np.where(film > 0, cm.total(n_p * mf * v[:, 0]) / film, np.nan)
+        jet_liquid = np.where(film > 0, cm.total(np.where(jet, n_p * mf, 0.0)) / film, np.nan)
+        jet_mass = cm.total(np.where(jet, n_p * m, 0.0))
+        u_jet = np.where(jet_mass > 0, cm.total(np.where(jet, n_p * m * v[:, 0], 0.0)) / jet_mass, np.nan)
+    volume = cm.total(n_p * 4.0 / 3.0 * math.pi * snap["radius"][sel] ** 3)
+    tau = np.full(len(ids), np.nan)
     tau[s] = snap["f_bgk[2]"][sel]
     fix_ueq = np.column_stack([snap[f"f_bgk[{3 + d}]"][sel] for d in range(3)])
     err = np.abs(fix_ueq - ueq[s]).max() if sel.any() else 0.0
-    empty = count == 0
+    empty = cm.parcels == 0
+    sigma = cm.sigma_hat.copy()
     for a in (urms, u_liquid, u_jet, sigma, jet_liquid):
         a[empty] = np.nan
-    urms[count < 2] = np.nan
+    urms[cm.parcels < 2] = np.nan
     return {"u_liquid": u_liquid, "u_jet": u_jet, "u_eq": np.where(empty, np.nan, ueq[:, 0]), "u_rms": urms,
-            "tau_coll": tau, "sigma_hat": sigma, "jet_liquid_fraction": jet_liquid, "theta_p": volume / column.cell_volume, "film_mass": film,
-            "parcels": count, "u_eq_fix_error": np.array(err)}
+            "tau_coll": tau, "sigma_hat": sigma, "jet_liquid_fraction": jet_liquid,
+            "theta_p": volume / column.cell_volume, "film_mass": film, "parcels": cm.parcels,
+            "u_eq_fix_error": np.array(err)}
 
 
 def batch_stats(series: np.ndarray, batches: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import os
 import platform
 import subprocess
 from pathlib import Path
 
 
-def machine_info() -> dict[str, str]:
-    """Host name (``node``), platform and CPU model (from /proc/cpuinfo; empty if not readable)."""
+def machine_info() -> dict[str, str | int]:
+    """Host name (``node``), platform, CPU model (from /proc/cpuinfo; empty if not readable) and the number of
+    logical CPUs (``cores``)."""
     cpu = ""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -17,7 +19,7 @@ def machine_info() -> dict[str, str]:
                 break
     except OSError:
         pass
-    return {"node": platform.node(), "platform": platform.platform(), "cpu": cpu}
+    return {"node": platform.node(), "platform": platform.platform(), "cpu": cpu, "cores": os.cpu_count() or 0}
 
 
 def provenance(command: str) -> dict[str, object]:
