@@ -13,15 +13,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import re
-import subprocess
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from bgkcfd import run_liggghts
+from bgkcfd import provenance, run_liggghts
 
 HERE = Path(__file__).resolve().parent
 SETUPS = {
@@ -109,11 +107,9 @@ def main() -> None:
     p.add_argument("--parcels-per-cell", type=float, default=20.0)
     p.add_argument("--out", default=str(HERE / "fix_cost"))
     a = p.parse_args()
-    cpu = subprocess.run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo"], capture_output=True, text=True)
-    result = {"command": "python validation/benchmarks/fix_cost.py " + " ".join(
+    result = {**provenance("python validation/benchmarks/fix_cost.py " + " ".join(
         f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
-        for k, v in vars(a).items() if k != "out"),
-        "machine": platform.node(), "cpu": cpu.stdout.split(":")[-1].strip(), "ranks": 1, "runs": []}
+        for k, v in vars(a).items() if k != "out")), "ranks": 1, "runs": []}
     for n in a.parcels:
         cells = max(1, round((n / a.parcels_per_cell) ** (1 / 3)))
         with tempfile.TemporaryDirectory() as tmp:
@@ -150,7 +146,7 @@ def plot(result: dict, path: Path) -> None:
         ax.plot(n, [r["fix_ns"][name] for r in runs], "-s", label=f"fix bgk/collision, {name}")
     ax.set_xscale("log")
     ax.set(xlabel="parcels", ylabel="ns per parcel-step", ylim=(0, None),
-           title=f"1 rank, {result['cpu']}"[:70])
+           title=f"1 rank, {result['machine']['cpu']}"[:70])
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
