@@ -99,3 +99,34 @@ def test_liquid_spread_decreases_downstream(smoke):
     # the droplets only give liquid away: their share of the cell's liquid falls downstream
     f = run["jet_liquid_fraction_decrease"]
     assert f["violations"] == 0 and f["last"] < f["first"]
+
+
+@pytest.fixture(scope="module")
+def no_liquid_exchange(tmp_path_factory):
+    """Case 1 of the smoke run again with liquid exchange switched off: R = (K_u + K_t)/K_t = 1e9 makes
+    K_t, the film-exchange efficiency of Eq. 36, 1e9 times smaller (velocities still relax)."""
+    from bgkcfd import run_coupled
+    from bgkcfd.cases import channel_injection as ch
+
+    run_dir = tmp_path_factory.mktemp("channel-control") / "smoke-case1-no-exchange"
+    grid, case = ch.GRIDS["smoke"], ch.CASES[1]
+    ch.write_run(CASE, run_dir, case, grid)
+    toml = run_dir / "coupled.toml"
+    text = toml.read_text()
+    assert f"rr = {ch.R_RATIO!r}" in text
+    toml.write_text(text.replace(f"rr = {ch.R_RATIO!r}", "rr = 1000000000.0"))
+    run_coupled(run_dir, progress=None)
+    return ch.analyse(run_dir, case, grid)
+
+
+def test_liquid_leaves_the_droplets_only_by_exchange(smoke, no_liquid_exchange):
+    """sigma-hat and the droplets' share of the liquid fall downstream because of the film exchange:
+    with it switched off (same run otherwise) the droplets keep their liquid and sigma-hat falls less."""
+    on, off = smoke[1]["runs"]["smoke-case1"], no_liquid_exchange
+    share_on, share_off = reached(on, "jet_liquid_fraction"), reached(off, "jet_liquid_fraction")
+    # without exchange the droplets hold all the liquid everywhere; with it they have given a part away
+    assert min(share_off) > 0.99
+    assert share_on[-1] < share_off[-1] - 0.05
+    sig_on, sig_off = reached(on, "sigma_hat"), reached(off, "sigma_hat")
+    n = min(len(sig_on), len(sig_off))
+    assert sig_on[n - 1] / sig_on[0] < sig_off[n - 1] / sig_off[0]

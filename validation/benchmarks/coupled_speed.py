@@ -35,10 +35,11 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from bgkcfd import provenance
+from bgkcfd import provenance, replace_block
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
+REPORT = HERE.parent / "speed-accuracy.md"
 
 # (from, to) simulated seconds of the measured span per scene
 SPANS = {"bed": (0.2, 0.5), "channel": (0.15, 0.25)}
@@ -125,6 +126,25 @@ def plot(results: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
+def render(results: dict[str, Any], report: Path = REPORT) -> None:
+    """The table of ``results`` in the block ``coupled-speed`` of ``report``."""
+    labels: list[str] = []
+    for entry in results["scenes"].values():
+        labels += [k for k in entry["runs"] if k not in labels]
+    rows = ["| scene | span [s] | " + " | ".join(f"{k} [s/s]" for k in labels) + " | speed-up |",
+            "|---|---|" + "---|" * len(labels) + "---|"]
+    for scene, entry in results["scenes"].items():
+        cells = [f"{entry['runs'][k]:.0f}" if k in entry["runs"] else "" for k in labels]
+        speed = ", ".join(f"{k}: {v:.2f}x" for k, v in entry.get("speedup", {}).items() if v != 1.0)
+        rows.append(f"| {entry['what']} | {entry['span'][0]:g}-{entry['span'][1]:g} | " + " | ".join(cells)
+                    + f" | {speed} |")
+    rows.append("")
+    rows.append(f"Load average before {results['load_average']}, after {results['load_average_after']}; "
+                f"commit {results['commit'][:10]}{' (modified tree)' if results.get('dirty') else ''}; "
+                f"`{results['command']}`.")
+    replace_block(report, "coupled-speed", "\n".join(rows))
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenes", nargs="+", choices=sorted(SPANS), default=["bed", "channel"])
@@ -155,6 +175,8 @@ def main() -> None:
     out = Path(a.out)
     out.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
     plot(results, out.with_suffix(".png"))
+    if out.parent == HERE:
+        render(results)
     print(json.dumps(results["scenes"], indent=1))
 
 

@@ -36,11 +36,15 @@ import tempfile
 from pathlib import Path
 from typing import Any, Callable
 
-from bgkcfd import provenance, read_thermo, run_coupled, run_liggghts
+from bgkcfd import provenance, read_thermo, replace_block, run_coupled, run_liggghts
 from bgkcfd.cases import settling
 
 HERE = Path(__file__).resolve().parent
 CASE = HERE.parents[1] / "cases" / "settling"
+REPORT = HERE.parent / "speed-accuracy.md"
+# results rendered into REPORT: label, file (the before file: made by this script at an earlier commit)
+RENDERED = [("before (lock step, centre)", "coupling_cost_before.json"), ("centre", "coupling_cost.json"),
+            ("divided", "coupling_cost_divided.json")]
 SPACING = 2e-4  # lattice spacing of the parcels [m]
 
 
@@ -87,6 +91,24 @@ def plain_dem(coupled_dir: Path, root: Path, v: dict[str, Any], steps: int) -> t
                  "np": "1"}
     cpu, out = children_cpu(lambda: run_liggghts(plain / "in.dem", variables=variables).output)
     return cpu, float(re.findall(r"Loop time of ([0-9.eE+-]+) on", out)[-1])
+
+
+def render(report: Path = REPORT) -> None:
+    """The table of the committed results in the block ``coupling-cost`` of ``report``."""
+    rows = ["| build, kernel | exchange, wall [ns/parcel] | DEM step, wall [ns/parcel] | ratio (wall) "
+            "| exchange, CPU [ns/parcel] | DEM step, CPU [ns/parcel] | ratio (CPU) | load average before/after "
+            "| commit |", "|---|---|---|---|---|---|---|---|---|"]
+    for label, name in RENDERED:
+        f = HERE / name
+        if not f.exists():
+            continue
+        r = json.loads(f.read_text())
+        load = f"{r.get('load_average', ['?'])[0]} / {r.get('load_average_after', ['?'])[0]}"
+        rows.append(f"| {label} | {r['exchange_ns_per_parcel']:.0f} | {r['dem_step_ns_per_parcel']:.1f} "
+                    f"| {r['ratio']:.1f} | {r.get('exchange_cpu_ns_per_parcel', float('nan')):.0f} "
+                    f"| {r.get('dem_step_cpu_ns_per_parcel', float('nan')):.1f} | {r.get('cpu_ratio', float('nan')):.1f} "
+                    f"| {load} | {str(r.get('commit', '?'))[:10]} |")
+    replace_block(report, "coupling-cost", "\n".join(rows))
 
 
 def main() -> None:
@@ -137,6 +159,8 @@ def main() -> None:
     result["load_average_after"] = provenance(command)["load_average"]
     out.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
     print(json.dumps(result, indent=1))
+    if out.parent == HERE:
+        render()
 
 
 if __name__ == "__main__":

@@ -25,6 +25,8 @@ run_openfoam, mpi_environment
 dump_commands, machine_info, provenance
     A full-precision ``dump custom``; the machine a result was measured on; what made a results file
     (command, commit, machine, load) for its JSON.
+replace_block
+    Replace a marked block of a Markdown report with text rendered from results.
 """
 
 from ._cells import read_cells
@@ -33,6 +35,7 @@ from ._liggghts import (LiggghtsError, LiggghtsRun, find_launcher, mpi_environme
                         run_liggghts)
 from ._machine import machine_info, provenance
 from ._measures import CellMeasures, cell_measures
+from ._report import replace_block
 from ._scene import ParcelScene, dump_commands
 
 __all__ = [
@@ -52,6 +55,7 @@ __all__ = [
     "read_cells",
     "read_dump",
     "read_thermo",
+    "replace_block",
     "run_coupled",
     "run_liggghts",
     "run_logs",
