@@ -55,7 +55,7 @@ def cli(*args: str) -> subprocess.CompletedProcess[str]:
 
 @pytest.mark.parametrize("table,line,words", [
     ("dem", "rankz = 2", "[dem] unknown key rankz (did you mean ranks?); valid: input, ranks, timestep, variables"),
-    ("coupling", "timout = 5", "unknown key timout (did you mean timeout?); valid: interval, timeout, endpoint, "
+    ("coupling", "timout = 5", "unknown key timout (did you mean timeout?); valid: interval, timeout, lag, endpoint, "
                                "bind_all_interfaces"),
     ("dme", "ranks = 2", "unknown table [dme] (did you mean [dem]?); valid: [dem], [cfd], [coupling], [case]"),
     ("dem", "timestep = nan", "dem.timestep = nan: expected a number > 0 and <= 1 (s), not nan or inf"),
@@ -229,3 +229,24 @@ def test_all_interfaces_need_the_option_and_warn(tmp_path: Path) -> None:
     assert "bgkcfd: warning: coupling endpoint tcp://*:" in err and "reachable from other machines" in err
     assert seen and all(set(a) == {"0"} for a in seen), seen  # bound to 0.0.0.0 / ::, every interface
     assert f'"tcp://*:{port}"' in (run_dir / "cfd" / "constant" / "couplingRun").read_text()
+
+
+def test_reference_doc_is_the_schema() -> None:
+    """docs/coupled-toml.md holds the table of every key as the schema renders it (no drift)."""
+    import re
+    from pathlib import Path
+
+    from bgkcfd._config import reference_table
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "coupled-toml.md").read_text()
+    block = re.search(r"<!-- begin coupled-toml-keys -->\n(.*)\n<!-- end coupled-toml-keys -->", doc, re.S)
+    assert block and block.group(1) == reference_table()
+
+
+def test_lag_must_be_0_or_1() -> None:
+    """coupling.lag is fix cfd/coupling's lag: 0 or 1, anything else refused in one line."""
+    from bgkcfd._config import ConfigError, check_config
+
+    assert check_config({"dem": {"timestep": 1e-4}, "coupling": {"interval": 10}}, "coupled.toml")["coupling.lag"] == 0
+    with pytest.raises(ConfigError, match="lag"):
+        check_config({"dem": {"timestep": 1e-4}, "coupling": {"interval": 10, "lag": 2}}, "coupled.toml")

@@ -61,11 +61,8 @@ else:
 if lag:
     toml = run_dir / "coupled.toml"
     text = toml.read_text()
-    if "variables = {" in text:
-        text = text.replace("variables = { ", "variables = { lag = %d, " % lag, 1)
-    else:
-        text = text.replace("[dem]\n", "[dem]\nvariables = { lag = %d }\n" % lag, 1)
-    toml.write_text(text)
+    assert "[coupling]\n" in text, toml
+    toml.write_text(text.replace("[coupling]\n", "[coupling]\nlag = %d\n" % lag, 1))
 run_coupled(run_dir, progress=None)
 '''
 

@@ -24,7 +24,7 @@ REQUIRED: Any = object()
 """Default of a key that must be given."""
 
 # -var names the runner sets itself; a DEM variable of the same name would replace them
-RUNNER_VARIABLES = ("endpoint", "interval", "timeout", "dt", "steps", "checkpoint", "restart", "restartfile")
+RUNNER_VARIABLES = ("endpoint", "interval", "timeout", "lag", "dt", "steps", "checkpoint", "restart", "restartfile")
 
 MAX_RANKS = 1024
 MIN_TIMEOUT = 0.1
@@ -117,6 +117,9 @@ SCHEMA: tuple[Key, ...] = (
         "of CFD steps (deltaT)", low=0, low_open=True, high=2**31 - 1),
     Key("coupling.timeout", "float", 60.0, "longest wait of either code for the other (also the CFD's wait for "
         "the DEM at start)", low=MIN_TIMEOUT, high=MAX_TIMEOUT, unit="s"),
+    Key("coupling.lag", "int", 0, "fix cfd/coupling `lag`: 0 lock step; 1 the DEM integrates window n with the "
+        "answer to window n-1 while the CFD solves window n (both codes busy; costs accuracy like a lock-step "
+        "window 2-4 times longer); passed to the DEM input as ${lag}", low=0, high=1),
     Key("coupling.endpoint", "str", "ipc", "`ipc`: Unix sockets in a private temporary folder (this machine only); "
         "`tcp://HOST:PORT`: channel r on port PORT + r; HOST must be a loopback address unless "
         "bind_all_interfaces is true", form="'ipc' or 'tcp://HOST:PORT' (PORT + dem.ranks - 1 <= 65535)"),

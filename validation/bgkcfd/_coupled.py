@@ -5,7 +5,7 @@ OpenFOAM case::
 
     case/
       coupled.toml         what to run (below)
-      dem/in.dem           LIGGGHTS input, uses ${endpoint} ${interval} ${timeout} ${dt} ${steps}
+      dem/in.dem           LIGGGHTS input, uses ${endpoint} ${interval} ${timeout} ${lag} ${dt} ${steps}
       cfd/                 OpenFOAM case for bgkParcelFoam; constant/couplingProperties
                            has  zmqParcelSourceCoeffs { #include "couplingRun" }
 
@@ -27,7 +27,9 @@ unknown keys, wrong types and non-finite numbers are refused)::
     timeout = 60             # s, both sides
     endpoint = "ipc"         # or "tcp://127.0.0.1:5600"; other hosts need bind_all_interfaces = true
 
-End time and CFD time step come from ``cfd/system/controlDict``. The run
+End time and CFD time step come from ``cfd/system/controlDict``, read by
+OpenFOAM's ``foamDictionary`` (`read_control`: includes and macros as the
+solver reads them). The run
 checks before starting that the coupling window (interval x DEM dt) is a whole
 number of CFD steps and that the end time is a whole number of windows.
 
@@ -86,6 +88,7 @@ from ._config import ConfigError, check_config, check_value, parse_endpoint
 from ._config import key as schema_key
 from ._liggghts import find_launcher, mpi_environment
 from ._procs import LOCK_NAME, FolderLock, FolderLockedError, RunnerSignal, Watch, child_setup, stop_signals
+from ._progress import Progress
 from ._restart import restart_problem
 
 _REPO = Path(__file__).resolve().parents[2]
@@ -102,7 +105,7 @@ class CoupledRunWarning(UserWarning):
 
 
 __all__ = ["CoupledCase", "CoupledRunError", "CoupledRunWarning", "RunnerSignal", "latest_checkpoint", "load_case",
-           "prepare_cfd", "run_coupled", "run_logs", "run_openfoam"]
+           "prepare_cfd", "read_control", "run_coupled", "run_logs", "run_openfoam"]
 
 
 def _notice(message: str) -> None:
@@ -130,9 +133,11 @@ class CoupledCase:
     start_time: float = 0.0
     start_name: str = "0"
     restart_file: Path | None = None
+    control: dict[str, str] = field(default_factory=dict)  # the controlDict's entries (read_control)
     extra: dict[str, Any] = field(default_factory=dict)
     endpoint: str = "ipc"
     bind_all_interfaces: bool = False
+    lag: int = 0
 
     @property
     def window(self) -> float:
@@ -152,29 +157,79 @@ class CoupledCase:
         return round(steps) if abs(steps - round(steps)) <= 1e-6 * steps else 0
 
 
-def _control_word(case: Path, key: str) -> str | None:
-    text = (case / "system" / "controlDict").read_text()
-    m = re.search(rf"^\s*{key}\s+([^;\s]+)\s*;", text, re.M)
-    return m.group(1) if m else None
+CONTROL_KEYS = ("deltaT", "endTime", "writeControl", "writeInterval", "startFrom", "startTime")
 
 
-def _control(case: Path, key: str) -> float:
-    word = _control_word(case, key)
+def read_control(case: str | os.PathLike[str], keys: tuple[str, ...] = CONTROL_KEYS) -> dict[str, str]:
+    """Top-level entries of an OpenFOAM case's ``system/controlDict``, as OpenFOAM reads them.
+
+    Read by OpenFOAM's ``foamDictionary`` with ``openfoam-solver/env.sh`` sourced, so that ``#include``,
+    ``$macros``, ``#calc`` and comments mean what they mean to the solver; numbers come at 17 significant
+    digits (the tool's default precision, 6, would round a time such as 0.123456789 to 0.123457).
+
+    Parameters
+    ----------
+    case
+        The OpenFOAM case folder.
+    keys
+        The entries wanted (words: no spaces or quotes).
+
+    Returns
+    -------
+    dict
+        key -> the entry's value as text; a key the file does not have is absent.
+
+    Raises
+    ------
+    CoupledRunError
+        foamDictionary cannot read the file (its FOAM FATAL ERROR block), or is not there.
+    """
+    case = Path(case)
+    control = case / "system" / "controlDict"
+    script = ('d=system/controlDict\n'
+              'keys=$(foamDictionary -keywords "$d") || exit 3\n'
+              f'for k in {" ".join(keys)}; do\n'
+              '  if printf "%s\\n" "$keys" | grep -qx -- "$k"; then\n'
+              '    v=$(foamDictionary -entry "$k" -value -precision 17 "$d") || exit 4\n'
+              '    printf "%s\\t%s\\n" "$k" "$v"\n'
+              '  fi\n'
+              'done\n')
+    try:
+        out = subprocess.run(["bash", "-c", f'source "{OPENFOAM_ENV}"\n{script}'], cwd=case, capture_output=True,
+                             text=True, timeout=120)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        raise CoupledRunError(f"{control}: foamDictionary did not run: {e}") from None
+    if out.returncode != 0:
+        lines = (out.stdout + out.stderr).splitlines()
+        raise CoupledRunError(f"{control}: OpenFOAM cannot read it (foamDictionary, exit {out.returncode}):\n"
+                              + _excerpt(lines, openfoam_errors(lines)))
+    entries = {}
+    for line in out.stdout.splitlines():
+        key, _, value = line.partition("\t")
+        if key in keys:
+            entries[key] = " ".join(value.split())
+    return entries
+
+
+def _control(case: CoupledCase, key: str) -> float:
+    """A number of the controlDict read by `load_case`."""
+    word = case.control.get(key)
+    where = f"{case.cfd_case}/system/controlDict"
     if word is None:
-        raise CoupledRunError(f"{case}/system/controlDict: no '{key}' entry")
+        raise CoupledRunError(f"{where}: no '{key}' entry")
     try:
         return float(word)
     except ValueError:
-        raise CoupledRunError(f"{case}/system/controlDict: {key} = '{word}': expected a number") from None
+        raise CoupledRunError(f"{where}: {key} = '{word}': expected a number") from None
 
 
-def _write_interval(case: Path, cfd_dt: float) -> float:
+def _write_interval(case: CoupledCase) -> float:
     """Simulated time between CFD writes, 0 if the CFD writes on wall-clock or CPU time."""
-    control = _control_word(case, "writeControl") or "timeStep"
+    control = case.control.get("writeControl", "timeStep")
     if control in ("runTime", "adjustableRunTime"):
         return _control(case, "writeInterval")
     if control == "timeStep":
-        return _control(case, "writeInterval") * cfd_dt
+        return _control(case, "writeInterval") * case.cfd_dt
     return 0.0
 
 
@@ -231,17 +286,19 @@ def load_case(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
         extra=values["case.*"],
         endpoint=values["coupling.endpoint"],
         bind_all_interfaces=values["coupling.bind_all_interfaces"],
+        lag=values["coupling.lag"],
     )
     for path, what in ((case.dem_input, "DEM input"), (case.cfd_case / "system" / "controlDict", "CFD controlDict")):
         if not path.is_file():
             raise CoupledRunError(f"{what} {path} does not exist")
-    case.cfd_dt = _control(case.cfd_case, "deltaT")
-    case.end_time = _control(case.cfd_case, "endTime")
+    case.control = read_control(case.cfd_case)
+    case.cfd_dt = _control(case, "deltaT")
+    case.end_time = _control(case, "endTime")
     for name, value in (("deltaT", case.cfd_dt), ("endTime", case.end_time)):
         if not (value > 0 and value < float("inf")):
             raise CoupledRunError(f"{case.cfd_case}/system/controlDict: {name} = {value!r}: expected a finite "
                                   "number > 0")
-    case.write_interval = _write_interval(case.cfd_case, case.cfd_dt)
+    case.write_interval = _write_interval(case)
     ratio = case.window / case.cfd_dt
     if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
         raise CoupledRunError(
@@ -544,9 +601,9 @@ def _prepare_restart(case: CoupledCase) -> None:
 def _fresh_start_time(case: CoupledCase) -> float | None:
     """The time a run without restart starts from: the controlDict's startTime (0 if it has none); None when
     it starts from another time (``startFrom latestTime`` or ``firstTime``)."""
-    if (_control_word(case.cfd_case, "startFrom") or "startTime") != "startTime":
+    if case.control.get("startFrom", "startTime") != "startTime":
         return None
-    return _control(case.cfd_case, "startTime") if _control_word(case.cfd_case, "startTime") is not None else 0.0
+    return _control(case, "startTime") if "startTime" in case.control else 0.0
 
 
 def run_logs(log: str | os.PathLike[str]) -> list[Path]:
@@ -630,7 +687,9 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
         watch: Watch | None = None
         sock_dir: Path | None = None
         cfd = dem = None
-        start = time.monotonic()
+        meter = None if progress is None else Progress(
+            case.start_time, case.end_time, label=f"[{case.folder.name}] ", position="t = {value:.4g} / {end:.4g} s",
+            every_seconds=every_seconds, stream=progress)
         try:
             watch = Watch(keep_fds=(lock.fd,))
             watch.remove_file(lock.path)
@@ -654,6 +713,7 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
             cfd = _bash(f"exec {parallel}", case.cfd_case, cfd_log)
             watch.stop_group(cfd)
             variables = {"endpoint": ep.connect, "interval": str(case.interval), "timeout": repr(case.timeout),
+                         "lag": str(case.lag),
                          "dt": repr(case.dem_dt), "steps": str(case.dem_steps),
                          "checkpoint": str(case.checkpoint_steps), "restart": "1" if case.restart_file else "0",
                          "restartfile": str(case.restart_file) if case.restart_file else "none",
@@ -667,7 +727,7 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
                 dem = subprocess.Popen(cmd, cwd=case.dem_input.parent, env=mpi_environment(), stdout=screen,
                                        stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=child_setup())
             watch.stop_group(dem)
-            _watch_codes(case, cfd, dem, start, progress, every_seconds)
+            _watch_codes(case, cfd, dem, meter)
             if case.cfd_ranks > 1:  # cfd/<time> holds the run that happened
                 run_openfoam("reconstructPar -newTimes", case.cfd_case)
         except BaseException:
@@ -682,17 +742,19 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
             if watch is not None:
                 watch.close()
             lock.release()
-    if progress is not None:
-        progress.write(f"[{case.folder.name}] done in {time.monotonic() - start:.1f} s\n")
+    if meter is not None:
+        meter.finish()
     return case
 
 
-def _watch_codes(case: CoupledCase, cfd: subprocess.Popen[bytes], dem: subprocess.Popen[bytes], start: float,
-                 progress: TextIO | None, every_seconds: float) -> None:
-    """Wait for both codes, with progress lines; a code that fails gives the other a moment to end by itself
-    (it may be printing why: an ABORT from its peer), then both are stopped and `CoupledRunError` raised."""
+def _watch_codes(case: CoupledCase, cfd: subprocess.Popen[bytes], dem: subprocess.Popen[bytes],
+                 meter: Progress | None) -> None:
+    """Wait for both codes, with progress lines (the CFD log's time) if ``meter``; a code that fails gives the
+    other a moment to end by itself (it may be printing why: an ABORT from its peer), then both are stopped and
+    `CoupledRunError` raised."""
     cfd_log = case.cfd_case / "log.bgkParcelFoam"
-    last = 0.0
+    if meter is not None:
+        meter.start_value = case.start_time  # a restart's
     while True:
         rc_cfd, rc_dem = cfd.poll(), dem.poll()
         if rc_cfd is not None and rc_dem is not None:
@@ -709,16 +771,8 @@ def _watch_codes(case: CoupledCase, cfd: subprocess.Popen[bytes], dem: subproces
             _kill(dem)
             _kill(cfd)
             raise CoupledRunError(_failure(case, name, rc, other_name, other.returncode, stopped))
-        now = time.monotonic()
-        if progress is not None and now - last >= every_seconds:
-            last = now
-            t = _cfd_time(cfd_log)
-            wall = now - start
-            done = t - case.start_time
-            eta = wall / done * (case.end_time - t) if done > 0 else float("nan")
-            progress.write(f"[{case.folder.name}] t = {t:.4g} / {case.end_time:.4g} s  wall {wall:6.1f} s  "
-                           f"ETA {eta:6.1f} s\n")
-            progress.flush()
+        if meter is not None and meter.due():
+            meter.update(max(_cfd_time(cfd_log), case.start_time))
         time.sleep(0.2)
     for name, rc, other_name, other_rc in (("OpenFOAM", cfd.returncode, "LIGGGHTS", dem.returncode),
                                            ("LIGGGHTS", dem.returncode, "OpenFOAM", cfd.returncode)):
