@@ -232,7 +232,7 @@ def dem_deck(endpoint: str, extra: str = "", after: str = "", steps: int = DEM_S
     return text
 
 
-def assert_dem_refused(rc: int, out: str, elapsed: float, result: dict, pattern: str) -> str:
+def assert_dem_refused(rc: int, out: str, elapsed: float, result: dict, pattern: str) -> None:
     """One ERROR of fix cfd/coupling matching `pattern`, fast, no trap; the peer got its text as ABORT."""
     errors = [line for line in out.splitlines() if line.startswith("ERROR")]
     assert rc > 0 and rc != SIGFPE_EXIT, f"exit {rc}: {out[-2000:]}"
@@ -244,7 +244,6 @@ def assert_dem_refused(rc: int, out: str, elapsed: float, result: dict, pattern:
     assert re.search(pattern, result["text"]), (pattern, result["text"])
     # the ERROR line is the ABORT text (plus where it was raised)
     assert errors[0].startswith(prefix + result["text"] + " ("), (errors[0], result["text"])
-    return errors[0]
 
 
 # -- DEM side: what fix cfd/coupling sends ----------------------------------------------------
