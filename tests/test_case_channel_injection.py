@@ -27,7 +27,7 @@ def smoke(tmp_path_factory):
     case = tmp_path_factory.mktemp("channel") / "channel-injection"
     shutil.copytree(CASE, case, ignore=shutil.ignore_patterns("output", "results"))
     assert main(["run-case", str(case), "--quick"]) == 0
-    return case, json.loads((case / "results" / "quick" / "results.json").read_text())
+    return case, json.loads((case / "output" / "results" / "quick" / "results.json").read_text())
 
 
 def reached(run, q):
@@ -42,9 +42,9 @@ def test_pipeline_produces_every_profile_picture_and_number(smoke):
     assert set(res["runs"]) == {"smoke-case1", "smoke-case5"}
     assert res["cpu"] and res["node"]
     for name in PICTURES:
-        assert (case / "results" / "quick" / f"{name}.png").stat().st_size > 10_000, name
+        assert (case / "output" / "results" / "quick" / f"{name}.png").stat().st_size > 10_000, name
     for name, run in res["runs"].items():
-        assert (case / "results" / "quick" / f"{name}.json").exists()
+        assert (case / "output" / "results" / "quick" / f"{name}.json").exists()
         assert run["command"] == "bgkcfd run-case cases/channel-injection --quick"
         assert run["cpu"] and run["node"]
         assert run["jet_reached_cells"] >= 6, name

@@ -67,7 +67,8 @@ def runs(tmp_path_factory):
     subprocess.run(_command(cases["parts"], "--restart"), check=True, stdout=subprocess.DEVNULL,
                    stderr=subprocess.DEVNULL, timeout=600)
     assert whole.wait(timeout=600) == 0
-    res = {name: json.loads((c / "results" / "quick" / "smoke-case1.json").read_text()) for name, c in cases.items()}
+    res = {name: json.loads((c / "output" / "results" / "quick" / "smoke-case1.json").read_text())
+           for name, c in cases.items()}
     return res, run_dir, interrupted
 
 

@@ -56,10 +56,10 @@ def test_quick_bed_and_jets(tmp_path: Path) -> None:
     case = tmp_path / "fluidized-bed"
     shutil.copytree(CASE, case, ignore=shutil.ignore_patterns("output", "results"))
     res = fb.run(case, quick=True, quiet=True)
-    saved = json.loads((case / "results" / "results-quick.json").read_text())
+    saved = json.loads((case / "output" / "results" / "results-quick.json").read_text())
     assert saved["variants"].keys() == {"quick"}
     for png in ("fluidized-bed-quick.png", "jet-quick.png"):
-        assert (case / "results" / png).stat().st_size > 10_000
+        assert (case / "output" / "results" / png).stat().st_size > 10_000
     rv = res["variants"]["quick"]
     r = rv["startup"]
     print(f"\nquick start-up: dP_bed {r['dp_bed']['mean']:.1f} Pa (sem {r['dp_bed']['sem']:.1f}, std "

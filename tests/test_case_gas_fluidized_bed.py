@@ -48,9 +48,9 @@ def test_reference_values():
 def test_packed_bed_and_fluidization_sweep(tmp_path):
     case = _copy(tmp_path)
     res = gfb.run(case, quick=True, variants=["packed-bed", "sweep"], quiet=True)
-    saved = json.loads((case / "results" / "results.json").read_text())
+    saved = json.loads((case / "output" / "results" / "results.json").read_text())
     assert saved["variants"].keys() == res["variants"].keys() == {"packed-bed", "sweep"}
-    assert (case / "results" / "gas-fluidized-bed.png").stat().st_size > 10_000
+    assert (case / "output" / "results" / "gas-fluidized-bed.png").stat().st_size > 10_000
     packed = res["variants"]["packed-bed"]
     assert len(packed["ergun_errors"]) == 3
     assert packed["ergun_max_abs_error"] < 0.05, packed["ergun_errors"]

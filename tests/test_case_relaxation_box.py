@@ -1,4 +1,4 @@
-"""The default case runs from its folder through the CLI and writes its results."""
+"""The default case runs from its folder through the CLI and writes its results into output/results."""
 
 import json
 import shutil
@@ -15,8 +15,8 @@ def test_relaxation_box_quick(tmp_path, capsys):
     case = tmp_path / "relaxation-box"
     shutil.copytree(CASE, case, ignore=shutil.ignore_patterns("output", "results"))
     assert main(["run-case", str(case), "--quick"]) == 0
-    results = json.loads((case / "results" / "results.json").read_text())
-    assert (case / "results" / "relaxation.png").stat().st_size > 10_000
+    results = json.loads((case / "output" / "results" / "results.json").read_text())
+    assert (case / "output" / "results" / "relaxation.png").stat().st_size > 10_000
     assert list((case / "output").glob("model_cells_*.vtk"))
     for name, v in results["variants"].items():
         k, sigma = np.array(v["k"]), np.array(v["sigma_hat"])

@@ -17,8 +17,8 @@ def test_settling_reaches_terminal_velocity(tmp_path):
     case = tmp_path / "settling"
     shutil.copytree(CASE, case, ignore=shutil.ignore_patterns("output", "results"))
     assert main(["run-case", str(case)]) == 0
-    res = json.loads((case / "results" / "results.json").read_text())
-    assert (case / "results" / "settling.png").stat().st_size > 10_000
+    res = json.loads((case / "output" / "results" / "results.json").read_text())
+    assert (case / "output" / "results" / "settling.png").stat().st_size > 10_000
     assert set(res["variants"]) == {"stokes", "finite-re", "cloud"}
     for name, v in res["variants"].items():
         assert v["max_abs_relative_error"] < 0.01, name

@@ -25,6 +25,8 @@ run_openfoam, mpi_environment
 dump_commands, machine_info, provenance
     A full-precision ``dump custom``; the machine a result was measured on; what made a results file
     (command, commit, machine, load) for its JSON.
+__version__
+    The package's version (its metadata, from ``pyproject.toml``).
 replace_block
     Replace a marked block of a Markdown report with text rendered from results.
 """
@@ -37,8 +39,10 @@ from ._machine import machine_info, provenance
 from ._measures import CellMeasures, cell_measures
 from ._report import replace_block
 from ._scene import ParcelScene, dump_commands
+from ._version import __version__
 
 __all__ = [
+    "__version__",
     "CellMeasures",
     "CoupledRunError",
     "LiggghtsError",

@@ -189,7 +189,7 @@ def read_control(case: str | os.PathLike[str], keys: tuple[str, ...] = CONTROL_K
     script = ('d=system/controlDict\n'
               'keys=$(foamDictionary -keywords "$d") || exit 3\n'
               f'for k in {" ".join(keys)}; do\n'
-              '  if printf "%s\\n" "$keys" | grep -qx -- "$k"; then\n'
+              '  if printf "%s\\n" "$keys" | grep -qxF -- "$k"; then\n'
               '    v=$(foamDictionary -entry "$k" -value -precision 17 "$d") || exit 4\n'
               '    printf "%s\\t%s\\n" "$k" "$v"\n'
               '  fi\n'

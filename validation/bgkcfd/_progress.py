@@ -1,48 +1,112 @@
-"""Progress of a LIGGGHTS run from its thermo lines: step, sim time, wall time, ETA."""
+"""Progress lines of a run: how far it is, wall time and ETA.
+
+One printer for every run ``bgkcfd`` watches: a LIGGGHTS run (its thermo
+lines give the step, `ThermoProgress`) and a coupled run (the CFD log gives the
+simulated time, ``bgkcfd._coupled``). Plain lines, not a live bar: they read
+the same in a terminal, a log file and CI output.
+"""
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import TextIO
 
 
+class Progress:
+    """Prints ``<label><position>  wall W s  ETA E s`` at most every ``every_seconds``.
+
+    Parameters
+    ----------
+    start, end
+        The run's first and last position (step, simulated time, ...); the ETA
+        assumes the rest goes at the pace so far.
+    label
+        Prefix of each line, e.g. ``"[settling] "``.
+    position
+        Format of the position, with the fields ``value`` (where the run is, from
+        ``start``) and ``end``; e.g. ``"t = {value:.4g} / {end:.4g} s"``.
+    every_seconds
+        Minimum wall time between two lines (the last one, at ``end``, always prints).
+    stream
+        Where the lines go (default: ``sys.stderr`` when it is made).
+
+    Examples
+    --------
+    >>> import io
+    >>> out = io.StringIO()
+    >>> p = Progress(0, 100, label="[box] ", position="step {value:.0f}/{end:.0f}", stream=out)
+    >>> p.update(100)
+    >>> out.getvalue().split("  ")[0]
+    '[box] step 100/100'
+    """
+
+    def __init__(self, start: float, end: float, *, label: str = "", position: str = "{value:.4g} / {end:.4g}",
+                 every_seconds: float = 2.0, stream: TextIO | None = None) -> None:
+        self.start_value, self.end = start, end
+        self.label, self.position = label, position
+        self.every = every_seconds
+        self.stream = stream if stream is not None else sys.stderr
+        self.started = time.monotonic()
+        self.last = -math.inf
+
+    def due(self) -> bool:
+        """Whether a line would print now (lets a caller skip reading its position in between)."""
+        return time.monotonic() - self.last >= self.every
+
+    def update(self, value: float) -> None:
+        """Print a line for ``value`` if one is due or the run has reached its end."""
+        now = time.monotonic()
+        if now - self.last < self.every and value < self.end:
+            return
+        self.last = now
+        wall = now - self.started
+        done = value - self.start_value
+        eta = wall / done * (self.end - value) if done > 0 else math.nan
+        self.stream.write(f"{self.label}{self.position.format(value=value, end=self.end)}  wall {wall:6.1f} s  "
+                          f"ETA {eta:6.1f} s\n")
+        self.stream.flush()
+
+    def finish(self) -> None:
+        """The closing line: ``<label>done in W s``."""
+        self.stream.write(f"{self.label}done in {time.monotonic() - self.started:.1f} s\n")
+        self.stream.flush()
+
+
 class ThermoProgress:
-    """Callable for ``run_liggghts(on_line=...)`` that prints a progress line.
+    """Callable for ``run_liggghts(on_line=...)``: a `Progress` line from the step of LIGGGHTS' thermo lines.
 
     Parameters
     ----------
     total_steps
-        Steps of the run being watched.
+        Steps of the run being watched (counted from its first thermo line).
     label
         Prefix of each line.
     every_seconds
         Minimum wall time between two lines.
+    stream
+        Where the lines go.
     """
 
     def __init__(self, total_steps: int, *, label: str = "", every_seconds: float = 2.0,
-                 stream: TextIO = sys.stderr) -> None:
-        self.total = total_steps
-        self.label = label
-        self.every = every_seconds
-        self.stream = stream
-        self.start = time.monotonic()
-        self.last = -1e9
+                 stream: TextIO | None = None) -> None:
+        self.progress = Progress(0, total_steps, label=label, position="step {value:.0f}/{end:.0f}",
+                                 every_seconds=every_seconds, stream=stream)
         self.step0: int | None = None
+        self.in_thermo = False  # between a thermo header ("Step ...") and the run's "Loop time" line
 
     def __call__(self, line: str) -> None:
         words = line.split()
-        if len(words) < 2 or not words[0].isdigit():
+        if words[:1] == ["Step"]:
+            self.in_thermo = True
+            return
+        if words[:2] == ["Loop", "time"]:
+            self.in_thermo = False
+            return
+        if not self.in_thermo or len(words) < 2 or not words[0].isdigit():
             return
         step = int(words[0])
         if self.step0 is None:
             self.step0 = step
-        now = time.monotonic()
-        done = step - self.step0
-        if now - self.last < self.every and done < self.total:
-            return
-        self.last = now
-        wall = now - self.start
-        eta = wall / done * (self.total - done) if done > 0 else float("nan")
-        self.stream.write(f"{self.label}step {done}/{self.total}  wall {wall:6.1f} s  ETA {eta:6.1f} s\n")
-        self.stream.flush()
+        self.progress.update(step - self.step0)

@@ -19,14 +19,15 @@ u_eq, u_rms, tau_coll and sigma-hat (Eq. 62); the liquid bookkeeping
 (injected = in the domain + left through the outlet); a slice of the particle
 field through the jet axis coloured by speed (pyvista).
 
-Command line (other grids than the default)::
+Command line (other grids than the default; results in ``output/results``, or
+``results/`` with ``--write-results``)::
 
+    bgkcfd run-case cases/channel-injection --grid paper --cases 1
     python -m bgkcfd.cases.channel_injection cases/channel-injection --grid paper --cases 1
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import re
@@ -41,8 +42,10 @@ import numpy as np
 
 from .._channel import (Column, centreline_profiles, decreasing, equilibrium_distance, liquid_balance,
                         monotone_toward, read_thermo_runs, render_slice)
-from .._coupled import run_coupled, run_logs
+from .._coupled import run_coupled
 from .._machine import machine_info
+from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, previous_results, require_run,
+                      results_dir)
 
 # the scene (docs/cases.md section 1)
 LENGTH = (0.60, 0.15, 0.09)         # duct: x (flow), y (height), z (width) [m]
@@ -287,26 +290,28 @@ def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
 
 
 def run_one(case_dir: Path, res_dir: Path, case: Case, grid: Grid, *, quiet: bool = False,
-            analyse_only: bool = False, restart: bool = False) -> dict[str, Any]:
+            analyse_only: bool = False, restart: bool = False, dem_ranks: int | None = None,
+            cfd_ranks: int | None = None, previous: Path | None = None) -> dict[str, Any]:
     """Write, run and analyse one case on one grid; render its slice.
 
     With ``analyse_only`` the run in ``output/`` is analysed again (its wall
-    time is taken from the previous results JSON). With ``restart`` the run in
+    time is taken from the previous results JSON ``previous``). With ``restart`` the run in
     ``output/`` continues from its latest checkpoint; its wall time is then
-    the sum of the CFD logs' clock times over all its parts.
+    the sum of the CFD logs' clock times over all its parts. ``dem_ranks``,
+    ``cfd_ranks``: MPI ranks of each code (default: coupled.toml's).
     """
     name = f"{grid.name}-case{case.number}"
     run_dir = case_dir / "output" / name
     if analyse_only:
-        old = res_dir / f"{name}.json"
-        wall = json.loads(old.read_text())["wall_time"] if old.exists() else float("nan")
+        wall = json.loads(previous.read_text())["wall_time"] if previous is not None else float("nan")
     elif restart:
-        run_coupled(run_dir, progress=None if quiet else sys.stderr, restart=True)
-        wall = sum(_clock_time(f) for f in run_logs(run_dir / "cfd" / "log.bgkParcelFoam"))
+        run_coupled(run_dir, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, progress=None if quiet else sys.stderr,
+                    restart=True)
+        wall = cfd_clock_time(run_dir / "cfd" / "log.bgkParcelFoam")
     else:
         write_run(case_dir, run_dir, case, grid)
         start = time.monotonic()
-        run_coupled(run_dir, progress=None if quiet else sys.stderr)
+        run_coupled(run_dir, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, progress=None if quiet else sys.stderr)
         wall = time.monotonic() - start
     res = analyse(run_dir, case, grid)
     res["wall_time"] = wall
@@ -322,15 +327,17 @@ def run_one(case_dir: Path, res_dir: Path, case: Case, grid: Grid, *, quiet: boo
     return res
 
 
-def _clock_time(log: Path) -> float:
-    """The last ``ClockTime`` of an OpenFOAM log [s] (0 if it has none)."""
-    times = re.findall(r"ClockTime = (\S+) s", log.read_text(errors="replace"))
-    return float(times[-1]) if times else 0.0
+CASE = CaseInfo(
+    name="channel-injection",
+    summary="the paper's section 6: a liquid or solid jet into a dense gas-solid channel flow, Cases 1-5 (coupled)",
+    variants=("coarse", "paper", "fine"), default=("coarse",), one_variant=True,
+    required=("coupled.toml", "dem/in.dem", "cfd/0/U", "cfd/constant/couplingProperties", "cfd/system/fvSchemes"))
 
 
 def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: list[int] | None = None,
         quiet: bool = False, command: str | None = None, analyse_only: bool = False,
-        restart: bool = False) -> dict[str, Any]:
+        restart: bool = False, dem_ranks: int | None = None, cfd_ranks: int | None = None,
+        write_results: bool = False) -> dict[str, Any]:
     """Run the cases on a grid; write results JSON per run, the merged results.json and the plots.
 
     Parameters
@@ -338,7 +345,7 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
     case_dir
         The case folder (templates; runs go to ``output/``).
     quick
-        The smoke-sized runs (grid ``smoke``); results in ``results/quick``.
+        The smoke-sized runs (grid ``smoke``); results in ``quick/`` of the results folder.
     grid
         ``coarse`` (default), ``paper`` or ``fine``; ignored with ``quick``.
     cases
@@ -350,23 +357,38 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
     restart
         Continue the runs in ``output/`` from their latest checkpoints (after
         an interruption), then analyse them.
+    dem_ranks, cfd_ranks
+        MPI ranks of each code (default: coupled.toml's).
+    write_results
+        Write into ``results/`` (the committed results) instead of ``output/results/``.
     """
     g = GRIDS["smoke" if quick else (grid or "coarse")]
-    res_dir = case_dir / "results" / ("quick" if quick else "")
+    numbers = list(cases or g.cases)
+    bad = [n for n in numbers if n not in CASES]
+    if bad:
+        raise CaseOptionError(f"cases/channel-injection: --cases {' '.join(map(str, bad))}: expected Table 1 "
+                              f"cases {', '.join(map(str, CASES))}")
+    if analyse_only or restart:
+        for n in numbers:
+            require_run(case_dir / "output" / f"{g.name}-case{n}", "--restart" if restart else "--analyse-only")
+    sub = "quick" if quick else ""
+    res_dir = results_dir(case_dir, write_results) / sub
     res_dir.mkdir(parents=True, exist_ok=True)
     (case_dir / "output").mkdir(exist_ok=True)
     cmd = command or f"bgkcfd run-case cases/{case_dir.name}" + (" --quick" if quick else "")
     merged_path = res_dir / "results.json"
     merged: dict[str, Any] = {}
-    for n in cases or list(g.cases):
+    for n in numbers:
         c = CASES[n]
-        res = run_one(case_dir, res_dir, c, g, quiet=quiet, analyse_only=analyse_only, restart=restart)
-        if analyse_only and (res_dir / f"{g.name}-case{n}.json").exists():
-            cmd_run = json.loads((res_dir / f"{g.name}-case{n}.json").read_text()).get("command", cmd)
+        name = f"{g.name}-case{n}"
+        previous = previous_results(case_dir, str(Path(sub) / f"{name}.json")) if analyse_only else None
+        res = run_one(case_dir, res_dir, c, g, quiet=quiet, analyse_only=analyse_only, restart=restart,
+                      dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, previous=previous)
+        if previous is not None:
+            cmd_run = json.loads(previous.read_text()).get("command", cmd)
             res.update(command=cmd_run, analysed_by=cmd, **machine_info())
         else:
             res.update(command=cmd, **machine_info())
-        name = f"{g.name}-case{n}"
         (res_dir / f"{name}.json").write_text(json.dumps(res, indent=1))
         # read again: runs on other grids may have finished meanwhile (drivers run side by side)
         merged = json.loads(merged_path.read_text()) if merged_path.exists() else {}
@@ -377,6 +399,14 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
         merged_path.write_text(json.dumps(merged, indent=1))
         plot_all(merged, res_dir)
     return merged
+
+
+def run_case(case_dir: Path, opts: RunOptions) -> dict[str, Any]:
+    """`run` with the options of ``bgkcfd run-case`` (the variant is the grid)."""
+    return run(case_dir, quick=opts.quick, grid=opts.variants[0] if opts.variants else None,
+               cases=list(opts.cases) or None, quiet=opts.quiet, command=opts.command,
+               analyse_only=opts.analyse_only, restart=opts.restart, dem_ranks=opts.dem_ranks,
+               cfd_ranks=opts.cfd_ranks, write_results=opts.write_results)
 
 
 def summary(res: dict[str, Any]) -> dict[str, float]:
@@ -531,19 +561,10 @@ def _plot_slices(plt: Any, runs: dict[str, Any], res_dir: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("case_dir", type=Path)
-    parser.add_argument("--grid", choices=["coarse", "paper", "fine"], default="coarse")
-    parser.add_argument("--cases", type=int, nargs="+", choices=sorted(CASES))
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--analyse-only", action="store_true", help="analyse the runs in output/ again")
-    parser.add_argument("--restart", action="store_true",
-                        help="continue the runs in output/ from their latest checkpoints, then analyse them")
-    args = parser.parse_args(argv)
-    command = "python -m bgkcfd.cases.channel_injection " + " ".join(argv if argv is not None else sys.argv[1:])
-    run(args.case_dir.resolve(), quick=args.quick, grid=args.grid, cases=args.cases, command=command,
-        analyse_only=args.analyse_only, restart=args.restart)
-    return 0
+    """``python -m bgkcfd.cases.channel_injection CASE_DIR [options]`` (``--help``)."""
+    from ..cli import case_main
+
+    return case_main(CASE.name, argv)
 
 
 if __name__ == "__main__":

@@ -28,7 +28,6 @@ and the top cell layer is rho_f (p_0 - p_top) - rho_f g (z_top - z_0)
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import re
@@ -45,6 +44,7 @@ import numpy as np
 from .._machine import machine_info
 from .._coupled import CoupledRunError, latest_checkpoint, load_case, run_coupled
 from .._liggghts import read_dump, read_thermo
+from ._common import CaseInfo, CaseOptionError, RunOptions, previous_results, require_run, results_dir
 from .gas_fluidized_bed import _stats, read_probes
 
 G = 9.81
@@ -497,15 +497,27 @@ def _clock_time(run_dir: Path) -> float:
     return total
 
 
-def _run_stage(run_dir: Path, *, restart: bool, quiet: bool) -> float:
+def _run_stage(run_dir: Path, *, restart: bool, quiet: bool, dem_ranks: int | None = None,
+               cfd_ranks: int | None = None) -> float:
     start = time.monotonic()
-    run_coupled(run_dir, restart=restart, progress=None if quiet else sys.stderr)
+    run_coupled(run_dir, restart=restart, progress=None if quiet else sys.stderr, dem_ranks=dem_ranks,
+                cfd_ranks=cfd_ranks)
     return time.monotonic() - start
 
 
+CASE = CaseInfo(
+    name="fluidized-bed",
+    summary="the paper's section 7: an ethanol jet into a bubbling FCC bed, Ariyapadi's L1 and L3 (coupled)",
+    variants=tuple(VARIANTS), default=("coarse",), one_variant=True,
+    required=("coupled.toml", "dem/in.dem", "cfd/0/U", "cfd/constant/couplingProperties", "cfd/system/fvSchemes"))
+
+
 def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = None, quiet: bool = False,
-        analyse_only: bool = False, tests: tuple[str, ...] = ("L3", "L1"), command: str | None = None) -> dict[str, Any]:
-    """Run the start-up and the injection tests; write ``results/results[-quick].json`` and the pictures.
+        analyse_only: bool = False, tests: tuple[str, ...] = ("L3", "L1"), command: str | None = None,
+        restart: bool = False, dem_ranks: int | None = None, cfd_ranks: int | None = None,
+        write_results: bool = False) -> dict[str, Any]:
+    """Run the start-up and the injection tests; write ``results[-<variant>].json`` and the pictures into
+    ``output/results`` (``results/``, the committed results, with ``write_results``).
 
     Parameters
     ----------
@@ -524,14 +536,27 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
         about one core).
     command
         The command recorded in the JSON (default: the ``bgkcfd run-case`` line).
+    restart
+        Continue the stages in ``output/`` that have not reached their end from their latest checkpoints
+        (a stage not begun yet starts as without it); wall times are then the CFD logs' clock times.
+    dem_ranks, cfd_ranks
+        MPI ranks of each code in every stage (default: coupled.toml's).
+    write_results
+        Write into ``results/`` (the committed results) instead of ``output/results/``.
     """
     names = variants or (["quick"] if quick else ["coarse"])
+    bad = [test for test in tests if test not in TESTS]
+    if bad:
+        raise CaseOptionError(f"cases/fluidized-bed: --tests {' '.join(bad)}: expected {' or '.join(TESTS)}")
     tag = "" if names == ["coarse"] else "-" + "-".join(names)
-    out, res_dir = case_dir / "output", case_dir / "results"
+    out, res_dir = case_dir / "output", results_dir(case_dir, write_results)
+    if analyse_only or restart:
+        for name in names:
+            require_run(out / f"{name}-startup", "--restart" if restart else "--analyse-only")
     out.mkdir(exist_ok=True)
-    res_dir.mkdir(exist_ok=True)
-    old_file = res_dir / f"results{tag}.json"
-    old = json.loads(old_file.read_text()) if analyse_only and old_file.exists() else None
+    res_dir.mkdir(parents=True, exist_ok=True)
+    old_file = previous_results(case_dir, f"results{tag}.json")
+    old = json.loads(old_file.read_text()) if analyse_only and old_file is not None else None
     results: dict[str, Any] = {
         "case": "fluidized-bed", "quick": quick,
         "command": command or f"bgkcfd run-case cases/{case_dir.name}" + (" --quick" if quick else ""), **machine_info(),
@@ -568,11 +593,19 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                 # a finished start-up (e.g. unpacked from cases/fluidized-bed/checkpoints): its state is reused
                 print(f"[{name}-startup] complete to {t_s:g} s in {startup_dir}: reused", file=sys.stderr)
                 wall_times = {"startup": _clock_time(startup_dir)}
+            elif restart:
+                _run_stage(startup_dir, restart=True, quiet=quiet, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks)
+                wall_times = {"startup": _clock_time(startup_dir)}
             else:
                 _write_variant(case_dir, startup_dir, v, U_L3, seed=15485863)
-                wall_times = {"startup": _run_stage(startup_dir, restart=False, quiet=quiet)}
+                wall_times = {"startup": _run_stage(startup_dir, restart=False, quiet=quiet, dem_ranks=dem_ranks,
+                                                    cfd_ranks=cfd_ranks)}
             restart_time = latest_checkpoint(load_case(startup_dir))[1]
+            # with restart: a stage already forked continues from its own latest checkpoint
+            continued = {test for test in tests if restart and (stage_dirs[test] / "coupled.toml").exists()}
             for test in tests:
+                if test in continued:
+                    continue
                 end = inject_at[test] + v["inject"]
                 inlet = None
                 if TESTS[test]["u0"] != U_L3:   # L1: its gas velocity from the restart on
@@ -582,9 +615,12 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                       inlet=inlet, restart_time=restart_time)
             if tests:
                 with ThreadPoolExecutor(max_workers=len(tests)) as pool:
-                    futures = {test: pool.submit(_run_stage, stage_dirs[test], restart=True, quiet=quiet)
-                               for test in tests}
+                    futures = {test: pool.submit(_run_stage, stage_dirs[test], restart=True, quiet=quiet,
+                                                 dem_ranks=dem_ranks, cfd_ranks=cfd_ranks)
+                               for test in tests if not _complete(stage_dirs[test], inject_at[test] + v["inject"])}
                     wall_times.update({test: f.result() for test, f in futures.items()})
+                if continued:  # a continued stage: the clock times of all its parts
+                    wall_times.update({test: _clock_time(stage_dirs[test]) for test in continued})
         res: dict[str, Any] = {"settings": dict(v), "layout": lay, "wall_time": wall_times,
                                "startup": analyse(startup_dir, v, lay)}
         res["weight_error"] = res["startup"]["dp_bed_over_weight"] - 1
@@ -691,20 +727,20 @@ def plot_jet(results: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
+def run_case(case_dir: Path, opts: RunOptions) -> dict[str, Any]:
+    """`run` with the options of ``bgkcfd run-case``."""
+    return run(case_dir, quick=opts.quick, variants=list(opts.variants) or None, quiet=opts.quiet,
+               analyse_only=opts.analyse_only, tests=("L3", "L1") if opts.tests is None else opts.tests,
+               command=opts.command, restart=opts.restart, dem_ranks=opts.dem_ranks, cfd_ranks=opts.cfd_ranks,
+               write_results=opts.write_results)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """``python -m bgkcfd.cases.fluidized_bed CASE_DIR [--variant full] [--tests L3] [--analyse-only]``."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("case_dir", type=Path)
-    parser.add_argument("--variant", choices=sorted(VARIANTS), default="coarse")
-    parser.add_argument("--tests", nargs="+", choices=sorted(TESTS), default=["L3", "L1"])
-    parser.add_argument("--startup-only", action="store_true", help="the start-up stage only (no injection)")
-    parser.add_argument("--analyse-only", action="store_true", help="analyse the runs in output/ again")
-    args = parser.parse_args(argv)
-    command = "python -m bgkcfd.cases.fluidized_bed " + " ".join(argv if argv is not None else sys.argv[1:])
-    run(args.case_dir.resolve(), variants=[args.variant], tests=() if args.startup_only else tuple(args.tests),
-        command=command,
-        analyse_only=args.analyse_only)
-    return 0
+    """``python -m bgkcfd.cases.fluidized_bed CASE_DIR [--variant full] [--tests L3] [--startup-only]
+    [--analyse-only] ...`` (``--help``)."""
+    from ..cli import case_main
+
+    return case_main(CASE.name, argv)
 
 
 if __name__ == "__main__":

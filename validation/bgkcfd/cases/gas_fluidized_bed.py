@@ -1,7 +1,8 @@
 """cases/gas-fluidized-bed: a bed of 1 mm glass beads in air, LIGGGHTS (Hertz contacts) + bgkParcelFoam.
 
 Variants (one coupled run each, in ``output/<name>``; the DEM pours the bed
-without gas first, then the coupling starts and the inlet follows a schedule):
+without gas first, then the coupling starts and the inlet follows a schedule;
+results in ``output/results``, or ``results/`` with ``--write-results``):
 
 * ``packed-bed``  increasing U0 below U_mf: pressure drop per length in the bed
   interior against Ergun at the voidage of that slab (criterion 5 %);
@@ -32,6 +33,7 @@ import numpy as np
 
 from .._coupled import run_coupled
 from .._liggghts import read_dump, read_thermo
+from ._common import CaseInfo, CaseOptionError, RunOptions, previous_results, require_run, results_dir
 
 G = 9.81
 RHO_F, NU = 1.2, 1.5e-5
@@ -259,37 +261,93 @@ def fit_umf(u: np.ndarray, dp: np.ndarray) -> dict[str, Any]:
     return {"umf": float(umf), "packed_levels": int(k), "a": float(a), "b": float(b), "plateau": float(plateau)}
 
 
-def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = None,
-        quiet: bool = False) -> dict[str, Any]:
-    """Run the variants; write ``results/results.json`` and ``results/gas-fluidized-bed.png``."""
-    out, res_dir = case_dir / "output", case_dir / "results"
+CASE = CaseInfo(
+    name="gas-fluidized-bed",
+    summary="1 mm beads with Hertz contacts in air: Ergun, U_mf vs Wen & Yu, serial vs parallel (coupled)",
+    variants=("packed-bed", "sweep", "parallel"), default=("packed-bed", "sweep", "parallel"), one_variant=False,
+    required=("coupled.toml", "dem/in.dem", "cfd/0/U", "cfd/constant/couplingProperties", "cfd/system/fvSchemes"),
+    no_restart="its DEM pours the bed alone before the coupling starts, so the DEM clock is not the CFD's and "
+               "no checkpoint pairs the two (README, Checkpoints and restart): run it again")
+
+
+def _rank_pairs(name: str, v: dict[str, Any], dem_ranks: int | None, cfd_ranks: int | None) -> list[tuple[int, int]]:
+    """(DEM, CFD) ranks of the runs of a variant: the given ranks (default 1); the parallel variant compares
+    the serial run with the given ranks (default 2 x 2)."""
+    if name != "parallel":
+        return [(dem_ranks or 1, cfd_ranks or 1)] if (dem_ranks or cfd_ranks) else list(v["ranks"])
+    pair = (dem_ranks or 2, cfd_ranks or 2)
+    if pair == (1, 1):
+        raise CaseOptionError("cases/gas-fluidized-bed: --dem-ranks 1 --cfd-ranks 1: the parallel variant compares "
+                              "the serial run with more ranks")
+    return [(1, 1), pair]
+
+
+def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = None, quiet: bool = False,
+        dem_ranks: int | None = None, cfd_ranks: int | None = None, analyse_only: bool = False,
+        write_results: bool = False, command: str | None = None) -> dict[str, Any]:
+    """Run the variants; write ``results.json`` and ``gas-fluidized-bed.png``.
+
+    Parameters
+    ----------
+    case_dir
+        The case folder (templates; the runs go to ``output/<variant>[-<cfd>x<dem>]``).
+    quick
+        The CI schedules (shorter holds, fewer levels).
+    variants
+        ``packed-bed``, ``sweep``, ``parallel`` (default: all).
+    quiet
+        No progress lines.
+    dem_ranks, cfd_ranks
+        MPI ranks of each code in every run (default 1; the parallel variant's second run 2 x 2).
+    analyse_only
+        Analyse the runs in ``output/`` again (with the ``quick`` of the run); wall times from the earlier
+        results.
+    write_results
+        Write into ``results/`` (the committed results) instead of ``output/results/``.
+    command
+        The command recorded in the JSON.
+    """
+    out, res_dir = case_dir / "output", results_dir(case_dir, write_results)
+    plans = {name: (v, _rank_pairs(name, v, dem_ranks, cfd_ranks)) for name, v in _variants(quick).items()
+             if not variants or name in variants}
+    old: dict[str, Any] = {}
+    if analyse_only:
+        for name, (v, pairs) in plans.items():
+            for d, c in pairs:
+                require_run(out / (name if (d, c) == (1, 1) else f"{name}-{c}x{d}"), "--analyse-only")
+        previous = previous_results(case_dir, "results.json")
+        old = json.loads(previous.read_text()) if previous is not None else {}
     out.mkdir(exist_ok=True)
-    res_dir.mkdir(exist_ok=True)
+    res_dir.mkdir(parents=True, exist_ok=True)
     umf_wy, weight = wen_yu_umf(), weight_per_area()
     results: dict[str, Any] = {
         "case": "gas-fluidized-bed", "quick": quick,
+        "command": command or "bgkcfd run-case cases/gas-fluidized-bed" + (" --quick" if quick else ""),
         "particles": {"n": N_PARTICLES, "d": D, "rho": RHO_P, "parcel_count": 1, **DEM},
         "gas": {"rho": RHO_F, "nu": NU, "mu": MU}, "column": {"width": WIDTH, "height": HEIGHT, "cells": list(CELLS),
                                                               "distributor_z": Z_DIST, "periodic": "x y"},
         "dem_dt": DEM_DT, "cfd_dt": CFD_DT, "coupling_interval": INTERVAL, "drag": "Gidaspow",
         "void_fraction_model": "centre", "wen_yu_umf": umf_wy, "weight_per_area": weight,
         "archimedes": RHO_F * (RHO_P - RHO_F) * G * D**3 / MU**2, "variants": {}}
-    for k, (name, v) in enumerate(_variants(quick).items()):
-        if variants and name not in variants:
-            continue
+    for name, (v, pairs) in plans.items():
         runs = []
-        for dem_ranks, cfd_ranks in v["ranks"]:
-            run_dir = out / (name if (dem_ranks, cfd_ranks) == (1, 1) else f"{name}-{cfd_ranks}x{dem_ranks}")
-            spans = _write_variant(case_dir, run_dir, v, seed=15485863)
-            start = time.monotonic()
-            run_coupled(run_dir, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, progress=None if quiet else sys.stderr)
-            wall = time.monotonic() - start
+        for i, (d, c) in enumerate(pairs):
+            run_dir = out / (name if (d, c) == (1, 1) else f"{name}-{c}x{d}")
+            if analyse_only:
+                spans = _schedule(v["levels"])[1]
+                old_runs = old.get("variants", {}).get(name, {}).get("runs", [])
+                wall = old_runs[i]["wall_time"] if i < len(old_runs) else float("nan")
+            else:
+                spans = _write_variant(case_dir, run_dir, v, seed=15485863)
+                start = time.monotonic()
+                run_coupled(run_dir, dem_ranks=d, cfd_ranks=c, progress=None if quiet else sys.stderr)
+                wall = time.monotonic() - start
             res = analyse(run_dir, spans)
             _, snap = read_dump(run_dir / "dem" / "final.txt")[-1]
             if len(snap["id"]) != N_PARTICLES:
                 raise RuntimeError(f"{name}: {len(snap['id'])} of {N_PARTICLES} particles left in the DEM box")
             th = read_thermo(run_dir / "dem" / "log.liggghts")[-1]
-            res.update(dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, wall_time=wall,
+            res.update(dem_ranks=d, cfd_ranks=c, wall_time=wall,
                        outside_mesh_max=int(np.max(th["cfd[10]"])), outside_mesh_mean=float(np.mean(th["cfd[10]"])))
             runs.append(res)
         entry: dict[str, Any] = {"levels_schedule": [list(x) for x in v["levels"]], "runs": runs}
@@ -336,6 +394,20 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
     (res_dir / "results.json").write_text(json.dumps(results, indent=1))
     plot(results, res_dir / "gas-fluidized-bed.png")
     return results
+
+
+def run_case(case_dir: Path, opts: RunOptions) -> dict[str, Any]:
+    """`run` with the options of ``bgkcfd run-case``."""
+    return run(case_dir, quick=opts.quick, variants=list(opts.variants) or None, quiet=opts.quiet,
+               dem_ranks=opts.dem_ranks, cfd_ranks=opts.cfd_ranks, analyse_only=opts.analyse_only,
+               write_results=opts.write_results, command=opts.command)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m bgkcfd.cases.gas_fluidized_bed CASE_DIR [options]`` (``--help``)."""
+    from ..cli import case_main
+
+    return case_main(CASE.name, argv)
 
 
 def plot(results: dict[str, Any], path: Path) -> None:
@@ -392,3 +464,7 @@ def plot(results: dict[str, Any], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,13 +1,15 @@
 """cases/relaxation-box: relaxation of k, sigma-hat and tau_coll in a periodic box.
 
 Runs the case's LIGGGHTS input twice, with the collision times of Eq. 13 and
-with `tau fixed`, and writes ``results/results.json`` and
-``results/relaxation.png`` in the case folder.
+with `tau fixed`, in ``output/``, and writes ``results.json`` and
+``relaxation.png`` into ``output/results/`` (``results/``, the committed
+results, with ``--write-results``).
 """
 
 from __future__ import annotations
 
 import json
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -16,6 +18,7 @@ import numpy as np
 
 from .._liggghts import read_thermo, run_liggghts
 from .._progress import ThermoProgress
+from ._common import CaseInfo, CaseOptionError, RunOptions, previous_results, results_dir
 
 TAU_FIXED = (0.02, 0.06)  # tau_u, tau_t [s] of the `tau fixed` variant
 VARIANTS = {"model": "model", "fixed": f"fixed {TAU_FIXED[0]} {TAU_FIXED[1]}"}
@@ -28,61 +31,115 @@ def _decay_rate(t: np.ndarray, y: np.ndarray) -> float:
     return float(-np.polyfit(t[ok], np.log(y[ok]), 1)[0])
 
 
-def run(case_dir: Path, *, quick: bool = False, steps: int = 20000, quiet: bool = False) -> dict[str, Any]:
-    """Run both variants and write the results; returns the results dict.
+CASE = CaseInfo(
+    name="relaxation-box",
+    summary="k(t), sigma-hat(t), tau_coll(t) in a periodic box: Eq. 13 and `tau fixed` (LIGGGHTS only, ~20 s)",
+    variants=tuple(VARIANTS), default=tuple(VARIANTS), one_variant=False, required=("in.relaxation-box",),
+    coupled=False, no_restart="two LIGGGHTS runs of seconds without checkpoints: run them again")
+
+
+def run(case_dir: Path, *, quick: bool = False, steps: int = 20000, quiet: bool = False,
+        variants: list[str] | None = None, dem_ranks: int | None = None, analyse_only: bool = False,
+        write_results: bool = False, command: str | None = None) -> dict[str, Any]:
+    """Run the variants and write ``results.json`` and ``relaxation.png``; returns the results dict.
 
     Parameters
     ----------
     case_dir
-        The case folder (holds ``in.relaxation-box``).
+        The case folder (holds ``in.relaxation-box``); the runs go to ``output/``.
     steps
         Time steps per variant (dt = 1e-5 s).
     quick
         2000 steps instead (a smoke test).
     quiet
         No progress lines.
+    variants
+        ``model`` and/or ``fixed`` (default: both).
+    dem_ranks
+        MPI ranks of LIGGGHTS (default 1).
+    analyse_only
+        Read the logs in ``output/`` again instead of running (wall times from the earlier results).
+    write_results
+        Write into ``results/`` (the committed results) instead of ``output/results/``.
+    command
+        The command recorded in the JSON (default: the ``bgkcfd run-case`` line).
     """
     if quick:
         steps = 2000
+    names = list(variants or VARIANTS)
     out = case_dir / "output"
-    res_dir = case_dir / "results"
+    res_dir = results_dir(case_dir, write_results)
+    old: dict[str, Any] = {}
+    if analyse_only:
+        for name in names:
+            if not (out / f"log.{name}").exists():
+                raise CaseOptionError(f"--analyse-only: {out / f'log.{name}'} does not exist: nothing to analyse "
+                                      "(run the case first)")
+        previous = previous_results(case_dir, "results.json")
+        old = json.loads(previous.read_text()) if previous is not None else {}
     out.mkdir(exist_ok=True)
-    res_dir.mkdir(exist_ok=True)
-    results: dict[str, Any] = {"case": "relaxation-box", "steps": steps, "dt": 1e-5, "variants": {}}
-    for name, tau in VARIANTS.items():
-        progress = None if quiet else ThermoProgress(steps, label=f"[relaxation-box {name}] ")
-        start = time.monotonic()
-        run_liggghts(case_dir / "in.relaxation-box", workdir=out, log=f"log.{name}",
-                     variables={"tau": tau, "steps": str(steps), "out": name,
-                                "cells_every": str(min(5000, max(1, steps // 2)))}, on_line=progress,
-                     timeout=3600)
-        wall = time.monotonic() - start
+    res_dir.mkdir(parents=True, exist_ok=True)
+    results: dict[str, Any] = {
+        "case": "relaxation-box", "command": command or "bgkcfd run-case cases/relaxation-box"
+        + (" --quick" if quick else ""), "steps": steps, "dt": 1e-5, "ranks": dem_ranks or 1, "variants": {}}
+    for name in names:
+        tau = VARIANTS[name]
+        if analyse_only:
+            wall = old.get("variants", {}).get(name, {}).get("wall_seconds", float("nan"))
+        else:
+            progress = None if quiet else ThermoProgress(steps, label=f"[relaxation-box {name}] ")
+            start = time.monotonic()
+            run_liggghts(case_dir / "in.relaxation-box", workdir=out, log=f"log.{name}", nprocs=dem_ranks or 1,
+                         variables={"tau": tau, "steps": str(steps), "out": name,
+                                    "cells_every": str(min(5000, max(1, steps // 2)))}, on_line=progress,
+                         timeout=3600)
+            wall = time.monotonic() - start
         th = read_thermo(out / f"log.{name}")[-1]
-        t, k, sigma, tau_coll = th["Time"], th["k"], th["bgk[7]"], th["tau"]
-        mass, momentum = th["bgk[9]"], np.stack([th["bgk[2]"], th["bgk[3]"], th["bgk[4]"]], axis=1)
-        entry: dict[str, Any] = {
-            "tau": tau,
-            "wall_seconds": wall,
-            "time": t.tolist(),
-            "k": k.tolist(),
-            "sigma_hat": sigma.tolist(),
-            "tau_coll": tau_coll.tolist(),
-            "k_final_over_initial": float(k[-1] / k[0]),
-            "sigma_final_over_initial": float(sigma[-1] / sigma[0]),
-            "film_mass_drift": float(np.abs(th["bgk[1]"] - th["bgk[1]"][0]).max() / th["bgk[1]"][0]),
-            "mass_drift": float(np.abs(mass - mass[0]).max() / mass[0]),
-            "momentum_drift": float(np.abs(momentum - momentum[0]).max() / (mass[0] * 1.0)),
-        }
-        if name == "fixed":
-            # the scheme's dt -> 0 limit (docs/model.md, section 7): twice Eqs. 33 and 35
-            entry["k_rate"] = _decay_rate(t, k)
-            entry["k_rate_expected"] = 2 * (1 / TAU_FIXED[0] + 1 / TAU_FIXED[1])
-            entry["sigma_rate"] = _decay_rate(t, sigma)
-            entry["sigma_rate_expected"] = 1 / TAU_FIXED[1]
-        results["variants"][name] = entry
+        results["steps"] = int(th["Step"][-1] - th["Step"][0])
+        results["variants"][name] = analyse(th, tau, wall)
     (res_dir / "results.json").write_text(json.dumps(results, indent=1))
     plot(results, res_dir / "relaxation.png")
     return results
+
+
+def run_case(case_dir: Path, opts: RunOptions) -> dict[str, Any]:
+    """`run` with the options of ``bgkcfd run-case``."""
+    return run(case_dir, quick=opts.quick, quiet=opts.quiet, variants=list(opts.variants) or None,
+               dem_ranks=opts.dem_ranks, analyse_only=opts.analyse_only, write_results=opts.write_results,
+               command=opts.command)
+
+
+def analyse(th: dict[str, np.ndarray], tau: str, wall: float) -> dict[str, Any]:
+    """The numbers of one variant from its thermo columns; ``tau`` is its ``tau`` setting."""
+    t, k, sigma, tau_coll = th["Time"], th["k"], th["bgk[7]"], th["tau"]
+    mass, momentum = th["bgk[9]"], np.stack([th["bgk[2]"], th["bgk[3]"], th["bgk[4]"]], axis=1)
+    entry: dict[str, Any] = {
+        "tau": tau,
+        "wall_seconds": wall,
+        "time": t.tolist(),
+        "k": k.tolist(),
+        "sigma_hat": sigma.tolist(),
+        "tau_coll": tau_coll.tolist(),
+        "k_final_over_initial": float(k[-1] / k[0]),
+        "sigma_final_over_initial": float(sigma[-1] / sigma[0]),
+        "film_mass_drift": float(np.abs(th["bgk[1]"] - th["bgk[1]"][0]).max() / th["bgk[1]"][0]),
+        "mass_drift": float(np.abs(mass - mass[0]).max() / mass[0]),
+        "momentum_drift": float(np.abs(momentum - momentum[0]).max() / (mass[0] * 1.0)),
+    }
+    if tau.startswith("fixed"):
+        # the scheme's dt -> 0 limit (docs/model.md, section 7): twice Eqs. 33 and 35
+        entry["k_rate"] = _decay_rate(t, k)
+        entry["k_rate_expected"] = 2 * (1 / TAU_FIXED[0] + 1 / TAU_FIXED[1])
+        entry["sigma_rate"] = _decay_rate(t, sigma)
+        entry["sigma_rate_expected"] = 1 / TAU_FIXED[1]
+    return entry
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m bgkcfd.cases.relaxation_box CASE_DIR [options]`` (``--help``)."""
+    from ..cli import case_main
+
+    return case_main(CASE.name, argv)
 
 
 def plot(results: dict[str, Any], path: Path) -> None:
@@ -115,3 +172,7 @@ def plot(results: dict[str, Any], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

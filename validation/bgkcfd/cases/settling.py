@@ -1,6 +1,7 @@
 """cases/settling: parcels settling in still gas reach the drag law's terminal velocity.
 
-Variants (one coupled LIGGGHTS + bgkParcelFoam run each, in ``output/<name>``):
+Variants (one coupled LIGGGHTS + bgkParcelFoam run each, in ``output/<name>``; results in
+``output/results``, or ``results/`` with ``--write-results``):
 
 * ``stokes``    one 5 um parcel, Re ~ 6e-4: against Stokes' law and the law itself;
 * ``finite-re`` one 150 um parcel, Re ~ 10: against the drag law's own terminal velocity;
@@ -18,6 +19,7 @@ import json
 import math
 import re
 import shutil
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +27,7 @@ import numpy as np
 
 from .._coupled import run_coupled
 from .._liggghts import read_dump, read_thermo
+from ._common import CaseInfo, RunOptions, require_run, results_dir
 
 G = 9.81
 RHO_F, NU = 1.2, 1.5e-5
@@ -101,49 +104,103 @@ def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], seed: int) 
         "".join(f"create_atoms 1 single {x!r} {y!r} {zz!r} units box\n" for (x, y), zz in zip(xy.tolist(), z.tolist())))
 
 
-def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = None,
-        quiet: bool = False) -> dict[str, Any]:
-    """Run the variants; write ``results/results.json`` and ``results/settling.png``.
+CASE = CaseInfo(
+    name="settling",
+    summary="single parcels and a dilute cloud reach the drag law's terminal velocity (coupled, ~1 min)",
+    variants=tuple(VARIANTS), default=tuple(VARIANTS), one_variant=False,
+    required=("coupled.toml", "dem/in.dem", "cfd/0/U", "cfd/constant/couplingProperties", "cfd/system/fvSchemes"))
+
+
+def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = None, quiet: bool = False,
+        dem_ranks: int | None = None, cfd_ranks: int | None = None, restart: bool = False,
+        analyse_only: bool = False, write_results: bool = False, command: str | None = None) -> dict[str, Any]:
+    """Run the variants; write ``results.json`` and ``settling.png`` (into ``output/results``, or
+    ``results/`` with ``write_results``).
 
     The case is small already: ``quick`` runs the same.
-    """
-    import sys
 
-    out, res_dir = case_dir / "output", case_dir / "results"
+    Parameters
+    ----------
+    case_dir
+        The case folder (templates; the runs go to ``output/<variant>``).
+    variants
+        Names of `VARIANTS` (default: all).
+    quiet
+        No progress lines.
+    dem_ranks, cfd_ranks
+        MPI ranks of each code (default: coupled.toml's).
+    restart
+        Continue the runs in ``output/`` from their latest checkpoints.
+    analyse_only
+        Analyse the runs in ``output/`` again.
+    write_results
+        Write into ``results/`` (the committed results).
+    command
+        The command recorded in the JSON.
+    """
+    names = list(variants or VARIANTS)
+    out, res_dir = case_dir / "output", results_dir(case_dir, write_results)
+    if restart or analyse_only:
+        for name in names:
+            require_run(out / name, "--restart" if restart else "--analyse-only")
     out.mkdir(exist_ok=True)
-    res_dir.mkdir(exist_ok=True)
-    results: dict[str, Any] = {"case": "settling", "rho_f": RHO_F, "mu": MU, "variants": {}}
-    for k, name in enumerate(variants or list(VARIANTS)):
+    res_dir.mkdir(parents=True, exist_ok=True)
+    results: dict[str, Any] = {"case": "settling", "command": command or "bgkcfd run-case cases/settling",
+                               "rho_f": RHO_F, "mu": MU, "variants": {}}
+    for name in names:
         v = VARIANTS[name]
         run_dir = out / name
-        _write_variant(case_dir, run_dir, v, seed=15485863 + k)
-        run_coupled(run_dir, progress=None if quiet else sys.stderr)
-        _, snap = read_dump(run_dir / "dem" / "final.txt")[-1]
-        if len(snap["id"]) != v["n"]:
-            raise RuntimeError(f"settling {name}: {len(snap['id'])} of {v['n']} parcels left in the DEM box")
-        th = read_thermo(run_dir / "dem" / "log.liggghts")[-1]
-        vz, ufz = snap["vz"], snap["f_cfd[4]"]
-        slip = ufz - vz  # > 0: the parcel falls through the gas
-        # gas fraction of each parcel's cell, from the parcels in it
-        vp = math.pi / 6 * v["d"] ** 3
-        cells, counts = np.unique(snap["f_cfd[8]"], return_counts=True)
-        theta = dict(zip(cells, counts * v["np"] * vp / snap["f_cfd[9]"][0]))
-        alpha = np.array([1.0 - theta[c] for c in snap["f_cfd[8]"]])
-        ref = np.array([terminal_slip(v["drag"], a, v["d"], v["rho"]) for a in alpha])
-        err = slip / ref - 1.0
-        entry: dict[str, Any] = {**{k2: (list(v2) if isinstance(v2, tuple) else v2) for k2, v2 in v.items()},
-                                 "slip_mean": float(slip.mean()), "slip_reference_mean": float(ref.mean()),
-                                 "max_abs_relative_error": float(np.abs(err).max()),
-                                 "reynolds": float(RHO_F * ref.mean() * v["d"] / MU),
-                                 "time": th["Time"].tolist(), "mean_vz": th["vz"].tolist()}
-        if name == "stokes":
-            stokes = (v["rho"] - RHO_F) * G * v["d"] ** 2 / (18 * MU)
-            entry["stokes_velocity"] = stokes
-            entry["stokes_relative_error"] = float(slip.mean() / stokes - 1.0)
-        results["variants"][name] = entry
+        if not analyse_only:
+            if not restart:
+                _write_variant(case_dir, run_dir, v, seed=15485863 + list(VARIANTS).index(name))
+            run_coupled(run_dir, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, restart=restart,
+                        progress=None if quiet else sys.stderr)
+        results["variants"][name] = analyse(run_dir, name)
     (res_dir / "results.json").write_text(json.dumps(results, indent=1))
     plot(results, res_dir / "settling.png")
     return results
+
+
+def run_case(case_dir: Path, opts: RunOptions) -> dict[str, Any]:
+    """`run` with the options of ``bgkcfd run-case``."""
+    return run(case_dir, quick=opts.quick, variants=list(opts.variants) or None, quiet=opts.quiet,
+               dem_ranks=opts.dem_ranks, cfd_ranks=opts.cfd_ranks, restart=opts.restart,
+               analyse_only=opts.analyse_only, write_results=opts.write_results, command=opts.command)
+
+
+def analyse(run_dir: Path, name: str) -> dict[str, Any]:
+    """Slip against the drag law's terminal slip at each parcel's gas fraction, of the run of variant ``name``."""
+    v = VARIANTS[name]
+    _, snap = read_dump(run_dir / "dem" / "final.txt")[-1]
+    if len(snap["id"]) != v["n"]:
+        raise RuntimeError(f"settling {name}: {len(snap['id'])} of {v['n']} parcels left in the DEM box")
+    th = read_thermo(run_dir / "dem" / "log.liggghts")[-1]
+    vz, ufz = snap["vz"], snap["f_cfd[4]"]
+    slip = ufz - vz  # > 0: the parcel falls through the gas
+    # gas fraction of each parcel's cell, from the parcels in it
+    vp = math.pi / 6 * v["d"] ** 3
+    cells, counts = np.unique(snap["f_cfd[8]"], return_counts=True)
+    theta = dict(zip(cells, counts * v["np"] * vp / snap["f_cfd[9]"][0]))
+    alpha = np.array([1.0 - theta[c] for c in snap["f_cfd[8]"]])
+    ref = np.array([terminal_slip(v["drag"], a, v["d"], v["rho"]) for a in alpha])
+    err = slip / ref - 1.0
+    entry: dict[str, Any] = {**{k2: (list(v2) if isinstance(v2, tuple) else v2) for k2, v2 in v.items()},
+                             "slip_mean": float(slip.mean()), "slip_reference_mean": float(ref.mean()),
+                             "max_abs_relative_error": float(np.abs(err).max()),
+                             "reynolds": float(RHO_F * ref.mean() * v["d"] / MU),
+                             "time": th["Time"].tolist(), "mean_vz": th["vz"].tolist()}
+    if name == "stokes":
+        stokes = (v["rho"] - RHO_F) * G * v["d"] ** 2 / (18 * MU)
+        entry["stokes_velocity"] = stokes
+        entry["stokes_relative_error"] = float(slip.mean() / stokes - 1.0)
+    return entry
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m bgkcfd.cases.settling CASE_DIR [options]`` (``--help``)."""
+    from ..cli import case_main
+
+    return case_main(CASE.name, argv)
 
 
 def plot(results: dict[str, Any], path: Path) -> None:
@@ -166,3 +223,7 @@ def plot(results: dict[str, Any], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
