@@ -90,11 +90,10 @@ def add_run_case_options(p: argparse.ArgumentParser) -> None:
 def _options(args: argparse.Namespace, name: str, argv: list[str]) -> RunOptions:
     """RunOptions from parsed arguments; the recorded command is ``bgkcfd run-case cases/<name>`` with the
     options as given."""
-    given = list(argv)
-    if str(args.case_dir) in given:
-        given.remove(str(args.case_dir))
-    if given[:1] == ["run-case"]:
-        given = given[1:]
+    given = list(argv[1:] if argv[:1] == ["run-case"] else argv)
+    folder = next((i for i, a in enumerate(given) if not a.startswith("-") and Path(a) == args.case_dir), None)
+    if folder is not None:
+        del given[folder]
     tests: tuple[str, ...] | None = None
     if args.startup_only:
         if args.tests:
