@@ -19,6 +19,8 @@
 #include "group.h"
 #include "memory.h"
 #include "modify.h"
+#include "output.h"
+#include "region.h"
 #include "update.h"
 
 #include <algorithm>
@@ -269,6 +271,14 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
       output_prefix = arg[iarg + 1];
       output_every = parse.integer("output M", arg[iarg + 2], 1, std::numeric_limits<int>::max());
       iarg += 3;
+    } else if (key == "peratom") {
+      parse.need(iarg, narg, 1, "peratom", "auto | yes | no");
+      const std::string mode = arg[iarg + 1];
+      if (mode == "auto") peratom_mode = PerAtom::Auto;
+      else if (mode == "yes") peratom_mode = PerAtom::Yes;
+      else if (mode == "no") peratom_mode = PerAtom::No;
+      else parse.fail("peratom = '" + mode + "': expected 'auto', 'yes' or 'no'");
+      iarg += 2;
     } else {
       parse.fail("unknown keyword '" + key + "'");
     }
@@ -308,7 +318,7 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
   restart_global = 1;
   time_depend = 1;
   vector_flag = 1;
-  size_vector = nspecies + 11;
+  size_vector = nspecies + 12;
   global_freq = 1;
   extvector = -1;
   extlist = new int[size_vector];
@@ -318,7 +328,9 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
   extlist[nspecies + 8] = 0;  // exchange traffic (a count, not a per-atom sum)
   extlist[nspecies + 9] = 0;
   extlist[nspecies + 10] = 0;
-  peratom_flag = 1;
+  extlist[nspecies + 11] = 0;  // collision steps that wrote the per-atom array
+  // peratom no: LIGGGHTS refuses f_ID[j] in dumps, computes and variables
+  peratom_flag = peratom_mode == PerAtom::No ? 0 : 1;
   size_peratom_cols = kCellInfoCols;
   peratom_freq = collide_every;
   diag.assign(size_vector, 0.0);
@@ -455,6 +467,44 @@ void FixBGKCollision::init()
     check_restart = false;  // once, at the first run after read_restart
     check_restart_totals();
   }
+  peratom_every_step = peratom_mode == PerAtom::Auto && input_may_read_between_outputs();
+}
+
+// peratom auto: outside output steps, LIGGGHTS reads a fix's per-atom array
+// only through fixes (fix ave/atom, ave/spatial, store/state, print, fix
+// addforce or move with an atom-style variable, ...) and variables that
+// regions evaluate when they move or change shape with them. A fix that
+// acts during steps (mask not 0) of a style not listed here (styles that
+// evaluate no variables and read no other fix's per-atom data), or such a
+// region, makes auto write the array on every collision step.
+bool FixBGKCollision::input_may_read_between_outputs() const
+{
+  static const std::set<std::string> kNonReaders = {
+      "bgk/collision", "cfd/coupling", "wall/reflect", "nve", "nve/sphere", "property/atom", "property/global",
+      "property/atomtype", "property/atomtypepair", "particletemplate/sphere", "particledistribution/discrete",
+      "particledistribution/discrete/numberbased", "particledistribution/discrete/massbased", "insert/pack",
+      "insert/rate/region", "insert/stream", "wall/gran", "wall/region", "check/timestep/gran", "contacthistory",
+      "contacthistory/mesh", "neighlist/mesh"};
+  for (int k = 0; k < modify->nfix; k++) {
+    Fix *f = modify->fix[k];
+    if (f->setmask() != 0 && !kNonReaders.count(f->style)) return true;
+  }
+  for (int r = 0; r < domain->nregion; r++)
+    if (domain->regions[r]->dynamic_check()) return true;
+  return false;
+}
+
+// Whether this collision step writes the per-atom array. auto: on the steps
+// of LIGGGHTS' output (dumps, thermo and what they evaluate, restart files:
+// Output::next), on the last collision step of a run (commands between
+// runs, the next run's first output), and on every step if the input may
+// read it at others. Readers see the values of 'peratom yes' on every step
+// LIGGGHTS lets them read it (multiples of peratom_freq = every N).
+bool FixBGKCollision::peratom_wanted() const
+{
+  if (peratom_mode != PerAtom::Auto) return peratom_mode == PerAtom::Yes;
+  const bigint step = update->ntimestep;
+  return peratom_every_step || step == output->next || step + collide_every > update->laststep;
 }
 
 // Fixes whose order relative to this one changes results. All act in order
@@ -765,6 +815,7 @@ void FixBGKCollision::setup(int)
   new_parcels = 0;  // check_parcel_data adopted the marked parcels, the others are explicit
   set_up = true;
   exchange_seconds = 0.0;  // per run
+  peratom_writes = 0;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -832,6 +883,10 @@ void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_fil
   cell_weights(dt);
   if (pass == Pass::Collide) {
     relax_parcels();
+    if (peratom_wanted()) {
+      write_cell_info();
+      peratom_writes++;
+    }
     exchange_traffic = exchange->traffic();
     exchange_cells = comm->nprocs > 1 ? exchange->shared_cells() : 0;
     exchange_seconds += exchange_wall;
@@ -1057,6 +1112,7 @@ template <int NS, bool THERMAL, bool COUPLED> bool FixBGKCollision::accumulate_t
   for (int i = 0; i < nlocal; i++) {
     if (!(mask[i] & bit)) {
       slots[i] = -1;
+      if (adopting && cell_info[i][0] == kNewParcel) cell_info[i][0] = -1.0;  // no parcel of this fix
       continue;
     }
     // before any skip: a parcel not yet in a cell must still get its core
@@ -1286,13 +1342,8 @@ template <int NS, bool THERMAL> void FixBGKCollision::relax_parcels_for()
 
   for (int i = 0; i < nlocal; i++) {
     const int slot = slots[i];
-    double *info = cell_info[i];
-    if (slot < 0) {
-      info[0] = -1.0;
-      continue;
-    }
+    if (slot < 0) continue;
     const double *q = cell_state + size_t(slot) * stride;
-    for (int c = 0; c < kCellInfoCols; c++) info[c] = q[c];  // Q_CELL, Q_TAU, Q_UEQ
     if (q[Q_SKIP] > 0.0) continue;
 
     double a = q[Q_BN];  // Eq. 59-60
@@ -1333,6 +1384,26 @@ template <int NS, bool THERMAL> void FixBGKCollision::relax_parcels_for()
   }
 }
 
+// The per-atom array of this collision step: the cell's id, tau_coll and
+// u_eq (the leading block of its state); -1, -1, 0 for atoms in no cell.
+void FixBGKCollision::write_cell_info()
+{
+  const int nlocal = atom->nlocal;
+  const int *slots = atom_slot.data();
+  const double *cell_state = state.data();
+  for (int i = 0; i < nlocal; i++) {
+    double *info = cell_info[i];
+    const int slot = slots[i];
+    if (slot < 0) {
+      info[0] = info[1] = -1.0;
+      info[2] = info[3] = info[4] = 0.0;
+      continue;
+    }
+    const double *q = cell_state + size_t(slot) * nstate;
+    for (int c = 0; c < kCellInfoCols; c++) info[c] = q[c];  // Q_CELL, Q_TAU, Q_UEQ
+  }
+}
+
 void FixBGKCollision::reset_cells()
 {
   if (!coupled() && ++passes_since_fit >= kWindowFitEvery) {
@@ -1360,6 +1431,7 @@ void FixBGKCollision::reset_cells()
    NS+8       doubles the cell exchange moved in the last collision step (all ranks)
    NS+9       cells shared across ranks in the last collision step (sent to owners)
    NS+10      wall time in the cell exchange during this run, mean over ranks [s]
+   NS+11      collision steps of this run that wrote the per-atom array (keyword peratom)
 ------------------------------------------------------------------------- */
 
 void FixBGKCollision::measure_globals()
@@ -1407,6 +1479,7 @@ void FixBGKCollision::measure_globals()
   const double film_total = total[size_vector];
   total[nspecies + 5] = film_total > 0.0 ? total[nspecies + 5] / film_total : 0.0;
   total.resize(size_vector);
+  total[nspecies + 11] = double(peratom_writes);  // the same on every rank
   diag = total;
   diag_step = update->ntimestep;
 }

@@ -98,7 +98,10 @@ class FixBGKCollision : public Fix {
   class FixPropertyAtom *fix_count, *fix_solid, *fix_film, *fix_temp;
 
   // ---- per-atom output: cell id, tau_coll, u_eq (values of the last collision step)
-  double **cell_info;
+  enum class PerAtom { Auto, Yes, No };  // when the collision step writes the array (keyword peratom)
+  PerAtom peratom_mode = PerAtom::Auto;
+  bool peratom_every_step = false;    // auto: the input may read the array between outputs (set by init)
+  double **cell_info;                 // the array; column 0 also marks parcels not yet adopted
   int nmax_old = 0;                   // rows of cell_info
   static constexpr int kCellInfoCols = 5;
   int new_parcels = 0;                // parcels marked by set_arrays/unpack_exchange since the last pass
@@ -132,6 +135,7 @@ class FixBGKCollision : public Fix {
   double exchange_traffic = 0.0;      // doubles moved by the cell exchange, last collision step
   double exchange_cells = 0.0;        // cells sent to their owners, last collision step
   double exchange_seconds = 0.0;      // wall time in the cell exchange, all collision steps
+  bigint peratom_writes = 0;          // collision steps of this run that wrote the per-atom array
 
   BGK::FilmView film_view() const;
   void find_properties();
@@ -167,6 +171,9 @@ class FixBGKCollision : public Fix {
   void cell_weights(double dt);
   void relax_parcels();
   template <int NS, bool THERMAL> void relax_parcels_for();
+  bool input_may_read_between_outputs() const;
+  bool peratom_wanted() const;
+  void write_cell_info();
   void measure_globals();
   void write_cells(const std::string &path);
   void reset_cells();
