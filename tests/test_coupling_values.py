@@ -2,8 +2,8 @@
 
 DEM side, ``fix cfd/coupling`` in liggghts-bgk against a Python CFD peer run
 from this file: a parcel whose position is not finite, whose velocity is not
-finite or faster than light, or whose radius, parcelCount or density is not
-a finite number > 0 is not sent; an answer with Ksl not finite or < 0, a gas
+finite or faster than light, or whose radius (1 nm to 1 m), parcelCount
+(> 0, <= 1e20) or density (> 0, <= 1e5 kg/m^3) is out of range is not sent; an answer with Ksl not finite or < 0, a gas
 velocity not finite or faster than light, an explicit force not finite, a
 cell_id < -1, or a cell volume that is not a finite number > 0 for a cell
 (cell_id >= 0) is refused.
@@ -11,8 +11,9 @@ cell_id < -1, or a cell volume that is not a finite number > 0 for a cell
 CFD side, bgkParcelFoam's ``zmqParcelSource`` (the packedBed mesh, 4 x 4 x
 25 cells) against a Python DEM peer run from this file: a parcel whose
 position is not finite, whose velocity is not finite or faster than light,
-whose radius, n_p or density is not a finite number > 0, or whose tag is
-negative ends the solver with a FatalError.
+whose radius, n_p or density is out of those ranges (also finite values
+whose drag or volume fraction would overflow), or whose tag is negative
+ends the solver with a FatalError.
 
 Every probe runs the real programs and asserts that the code exits non-zero
 within seconds (much less than the coupling timeout, so it did not wait for
@@ -256,17 +257,17 @@ SENT_FAULTS = [
     # each component below c, the speed above it
     ("velocity-light", "set atom 2 vx 2e8 vy 2e8 vz 2e8\n",
      r"atom 2 at step 0: velocity = 2e\+08 2e\+08 2e\+08, expected finite numbers, slower than light"),
-    ("radius-nan", "set atom 2 diameter v_nan\n", rf"atom 2 at step 0: radius = {NAN}, expected a finite number > 0"),
+    ("radius-nan", "set atom 2 diameter v_nan\n", rf"atom 2 at step 0: radius = {NAN}, expected a radius from 1e-09 to 1 m"),
     ("parcelCount-0", "set atom 2 property/atom parcelCount 0\n",
-     r"atom 2 at step 0: parcelCount = 0, expected a finite number > 0"),
+     r"atom 2 at step 0: parcelCount = 0, expected a number > 0 and <= 1e\+20"),
     ("parcelCount-negative", "set atom 1 property/atom parcelCount -2\n",
-     r"atom 1 at step 0: parcelCount = -2, expected a finite number > 0"),
+     r"atom 1 at step 0: parcelCount = -2, expected a number > 0 and <= 1e\+20"),
     ("parcelCount-nan", "set atom 1 property/atom parcelCount v_nan\n",
-     rf"atom 1 at step 0: parcelCount = {NAN}, expected a finite number > 0"),
+     rf"atom 1 at step 0: parcelCount = {NAN}, expected a number > 0 and <= 1e\+20"),
     ("parcelCount-inf", "set atom 2 property/atom parcelCount v_inf\n",
-     r"atom 2 at step 0: parcelCount = inf, expected a finite number > 0"),
-    ("density-nan", "set atom 1 density v_nan\n", rf"atom 1 at step 0: density = {NAN}, expected a finite number > 0"),
-    ("density-inf", "set atom 2 density v_inf\n", r"atom 2 at step 0: density = inf, expected a finite number > 0"),
+     r"atom 2 at step 0: parcelCount = inf, expected a number > 0 and <= 1e\+20"),
+    ("density-nan", "set atom 1 density v_nan\n", rf"atom 1 at step 0: density = {NAN}, expected a density > 0 and <= 1e\+05 kg/m\^3"),
+    ("density-inf", "set atom 2 density v_inf\n", r"atom 2 at step 0: density = inf, expected a density > 0 and <= 1e\+05 kg/m\^3"),
 ]
 
 
@@ -290,7 +291,7 @@ def test_dem_refuses_a_zero_radius(tmp_path: Path, peers: list[Peer], ipc_base: 
     peers.append(peer)
     rc, out, elapsed = run_dem(tmp_path, dem_deck(ipc_base, extra="set atom 1 diameter 0\n", integrator="nve"))
     res = peer_result(peer, result)
-    assert_dem_refused(rc, out, elapsed, res, r"atom 1 at step 0: radius = 0, expected a finite number > 0 " + NOT_SENT)
+    assert_dem_refused(rc, out, elapsed, res, r"atom 1 at step 0: radius = 0, expected a radius from 1e-09 to 1 m " + NOT_SENT)
 
 
 def test_dem_refuses_a_runaway_velocity_mid_run(tmp_path: Path, peers: list[Peer], ipc_base: str) -> None:
@@ -369,7 +370,7 @@ def test_dem_parcel_count_zero_without_bgk_fix_never_moves_a_parcel(tmp_path: Pa
     assert "bgk/collision" not in text
     rc, out, elapsed = run_dem(tmp_path, text)
     res = peer_result(peer, result)
-    assert_dem_refused(rc, out, elapsed, res, r"atom [12] at step 0: parcelCount = 0, expected a finite number > 0")
+    assert_dem_refused(rc, out, elapsed, res, r"atom [12] at step 0: parcelCount = 0, expected a number > 0 and <= 1e\+20")
     # the error comes before step 0's output: no parcel moved, no position was written
     dump = tmp_path / "dump.txt"
     assert not dump.exists() or "ITEM: TIMESTEP" not in dump.read_text()
@@ -426,15 +427,19 @@ CFD_FAULTS = [
     # each component below c, the speed above it
     ("velocity-light", "velocity=2e8,2e8,2e8",
      r"'velocity' = 2e\+08 2e\+08 2e\+08, expected finite numbers, slower than light"),
-    ("radius-0", "radius=0", r"'radius' = 0, expected a finite number > 0"),
-    ("radius-negative", "radius=-1.5e-4", r"'radius' = -0\.00015, expected a finite number > 0"),
-    ("radius-nan", "radius=nan", rf"'radius' = {NAN}, expected a finite number > 0"),
-    ("n_p-0", "n_p=0", r"'n_p' = 0, expected a finite number > 0"),
-    ("n_p-negative", "n_p=-2", r"'n_p' = -2, expected a finite number > 0"),
-    ("n_p-inf", "n_p=inf", r"'n_p' = inf, expected a finite number > 0"),
-    ("density-0", "density=0", r"'density' = 0, expected a finite number > 0"),
-    ("density-negative", "density=-2500", r"'density' = -2500, expected a finite number > 0"),
-    ("density-nan", "density=nan", rf"'density' = {NAN}, expected a finite number > 0"),
+    ("radius-0", "radius=0", r"'radius' = 0, expected a radius from 1e-09 to 1 m"),
+    ("radius-negative", "radius=-1.5e-4", r"'radius' = -0\.00015, expected a radius from 1e-09 to 1 m"),
+    # finite, but the drag law or the volume fractions would overflow
+    ("radius-huge", "radius=1e300", r"'radius' = 1e\+300, expected a radius from 1e-09 to 1 m"),
+    ("radius-tiny", "radius=1e-300", r"'radius' = 1e-300, expected a radius from 1e-09 to 1 m"),
+    ("radius-nan", "radius=nan", rf"'radius' = {NAN}, expected a radius from 1e-09 to 1 m"),
+    ("n_p-0", "n_p=0", r"'n_p' = 0, expected a number > 0 and <= 1e\+20"),
+    ("n_p-negative", "n_p=-2", r"'n_p' = -2, expected a number > 0 and <= 1e\+20"),
+    ("n_p-inf", "n_p=inf", r"'n_p' = inf, expected a number > 0 and <= 1e\+20"),
+    ("n_p-huge", "n_p=1e300", r"'n_p' = 1e\+300, expected a number > 0 and <= 1e\+20"),
+    ("density-0", "density=0", r"'density' = 0, expected a density > 0 and <= 1e\+05 kg/m\^3"),
+    ("density-negative", "density=-2500", r"'density' = -2500, expected a density > 0 and <= 1e\+05 kg/m\^3"),
+    ("density-nan", "density=nan", rf"'density' = {NAN}, expected a density > 0 and <= 1e\+05 kg/m\^3"),
 ]
 
 

@@ -317,10 +317,17 @@ bool finite3(const double *v)
   return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
 }
 
+// finite and slower than light, with no arithmetic on a NaN or on a value whose square overflows
 bool below_light(const double *v)
 {
+  for (int d = 0; d < 3; d++)
+    if (!std::isfinite(v[d]) || std::fabs(v[d]) >= kSpeedOfLight) return false;
   return v[0] * v[0] + v[1] * v[1] + v[2] * v[2] < kSpeedOfLight * kSpeedOfLight;
 }
+
+// what the CFD side accepts as a parcel (zmqParcelSource::checkRequest): outside these the drag
+// law or the gas solve would overflow
+constexpr double kMinRadius = 1e-9, kMaxRadius = 1.0, kMaxParticles = 1e20, kMaxDensity = 1e5;
 
 std::string text3(const double *v)
 {
@@ -335,11 +342,12 @@ void FixCfdCoupling::check_sent(std::size_t, int atom_tag, const double *x, cons
   std::string what;
   if (!finite3(x)) what = "position = " + text3(x) + ", expected finite numbers";
   else if (!below_light(v)) what = "velocity = " + text3(v) + ", expected finite numbers, slower than light";
-  else if (!(std::isfinite(r) && r > 0.0)) what = "radius = " + BGK::format_real(r) + ", expected a finite number > 0";
-  else if (!(std::isfinite(n_p) && n_p > 0.0))
-    what = "parcelCount = " + BGK::format_real(n_p) + ", expected a finite number > 0";
-  else if (!(std::isfinite(rho) && rho > 0.0))
-    what = "density = " + BGK::format_real(rho) + ", expected a finite number > 0";
+  else if (!(std::isfinite(r) && r >= kMinRadius && r <= kMaxRadius))
+    what = "radius = " + BGK::format_real(r) + ", expected a radius from 1e-09 to 1 m";
+  else if (!(std::isfinite(n_p) && n_p > 0.0 && n_p <= kMaxParticles))
+    what = "parcelCount = " + BGK::format_real(n_p) + ", expected a number > 0 and <= 1e+20";
+  else if (!(std::isfinite(rho) && rho > 0.0 && rho <= kMaxDensity))
+    what = "density = " + BGK::format_real(rho) + ", expected a density > 0 and <= 1e+05 kg/m^3";
   else return;
   fail_local("atom " + std::to_string(atom_tag) + " at step " + std::to_string(update->ntimestep) + ": " + what +
              " (not sent to the CFD side)");

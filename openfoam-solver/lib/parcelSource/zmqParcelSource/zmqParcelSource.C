@@ -205,6 +205,32 @@ namespace
     // Faster than light is not a parcel velocity: a corrupt or runaway value
     constexpr double speedOfLight = 299792458.0;
 
+    // Physical bounds of what a parcel can be: outside them the drag law,
+    // the volume fractions or the gas solve would overflow (a trap), so
+    // such a value is refused as corrupt
+    constexpr double minRadius = 1e-9, maxRadius = 1.0;         // [m]
+    constexpr double maxParticles = 1e20;                        // N_p
+    constexpr double maxDensity = 1e5;                           // [kg/m^3]
+
+    // Finite and slower than light, without arithmetic on a NaN or on
+    // values whose square overflows (both trap under FOAM_SIGFPE)
+    bool slowerThanLight(const double* v)
+    {
+        for (int d = 0; d < 3; ++d)
+        {
+            if (!std::isfinite(v[d]) || std::abs(v[d]) >= speedOfLight)
+            {
+                return false;
+            }
+        }
+        return v[0]*v[0] + v[1]*v[1] + v[2]*v[2] < speedOfLight*speedOfLight;
+    }
+
+    bool inRange(const double x, const double lo, const double hi)
+    {
+        return std::isfinite(x) && x > lo && x <= hi;
+    }
+
     std::string fieldText(const char* field, const double* v, int n)
     {
         std::string s = std::string("'") + field + "' = ";
@@ -233,9 +259,6 @@ void Foam::parcelSources::zmqParcelSource::checkRequest
     const double* value = nullptr;
     int components = 1;
     const char* expected = nullptr;
-    const double speed2 =
-        velocity[0]*velocity[0] + velocity[1]*velocity[1]
-      + velocity[2]*velocity[2];
     if (tag < 0 || tag > std::int64_t(std::numeric_limits<label>::max()))
     {
         fail
@@ -254,22 +277,24 @@ void Foam::parcelSources::zmqParcelSource::checkRequest
         field = "position"; value = position; components = 3;
         expected = "finite numbers";
     }
-    else if (!(speed2 < speedOfLight*speedOfLight))
+    else if (!slowerThanLight(velocity))
     {
         field = "velocity"; value = velocity; components = 3;
         expected = "finite numbers, slower than light";
     }
-    else if (!(std::isfinite(radius) && radius > 0))
+    else if (!(std::isfinite(radius) && radius >= minRadius && radius <= maxRadius))
     {
-        field = "radius"; value = &radius; expected = "a finite number > 0";
+        field = "radius"; value = &radius;
+        expected = "a radius from 1e-09 to 1 m";
     }
-    else if (!(std::isfinite(nParticle) && nParticle > 0))
+    else if (!inRange(nParticle, 0, maxParticles))
     {
-        field = "n_p"; value = &nParticle; expected = "a finite number > 0";
+        field = "n_p"; value = &nParticle; expected = "a number > 0 and <= 1e+20";
     }
-    else if (!(std::isfinite(density) && density > 0))
+    else if (!inRange(density, 0, maxDensity))
     {
-        field = "density"; value = &density; expected = "a finite number > 0";
+        field = "density"; value = &density;
+        expected = "a density > 0 and <= 1e+05 kg/m^3";
     }
     if (field)
     {
