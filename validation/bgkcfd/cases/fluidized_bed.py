@@ -478,6 +478,19 @@ def analyse_jet(run_dir: Path, v: dict[str, Any], jet: dict[str, Any], t_inject:
     }
 
 
+def _startup_analysis(startup_dir: Path, v: dict[str, Any], lay: dict[str, Any], results: Path,
+                      name: str) -> dict[str, Any]:
+    """analyse() of the start-up; a start-up unpacked from a checkpoint archive has no probe files, and then
+    the analysis committed with it in the results file is taken."""
+    if (startup_dir / "cfd" / "postProcessing" / "probesP").exists():
+        return analyse(startup_dir, v, lay)
+    if results.exists():
+        previous = json.loads(results.read_text())["variants"].get(name, {})
+        if "startup" in previous:
+            return previous["startup"]
+    raise RuntimeError(f"{startup_dir}: no probe files and no earlier analysis in {results}")
+
+
 def _complete(run_dir: Path, end: float) -> bool:
     """True if a stage folder holds a checkpoint (CFD time + DEM restart file) at ``end``."""
     if not (run_dir / "coupled.toml").exists():
@@ -622,7 +635,8 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                 if continued:  # a continued stage: the clock times of all its parts
                     wall_times.update({test: _clock_time(stage_dirs[test]) for test in continued})
         res: dict[str, Any] = {"settings": dict(v), "layout": lay, "wall_time": wall_times,
-                               "startup": analyse(startup_dir, v, lay)}
+                               "startup": _startup_analysis(startup_dir, v, lay, res_dir / f"results{tag}.json",
+                                                            name)}
         res["weight_error"] = res["startup"]["dp_bed_over_weight"] - 1
         for test in tests:
             res[test] = analyse_jet(stage_dirs[test], v, jets[test], inject_at[test])
