@@ -1,12 +1,25 @@
 """Cost of fix bgk/collision per parcel-step next to the integrator, same atoms, same run.
 
-    python validation/benchmarks/fix_cost.py [--parcels 100000] [--steps 200] [--repeat 2]
+    python validation/benchmarks/fix_cost.py [--parcels 100000] [--steps 200] [--repeat 7]
 
-One LIGGGHTS process builds N parcels (no contacts: pair_style none), then
-alternates runs with only `fix nve/sphere` and runs with nve/sphere plus
-fix bgk/collision in three set-ups (dry isothermal, one species isothermal,
-two species thermal). The fix's cost is the difference of loop times. Writes
-fix_cost.json and fix_cost.png next to this script.
+One LIGGGHTS process builds N parcels (no contacts: pair_style none) and then
+runs, after one warm-up run, `--repeat` rounds of: a run with only `fix
+nve/sphere` (the integrator), then for each set-up a run with nve/sphere plus
+fix bgk/collision followed by another integrator run. The set-ups: dry
+isothermal, the same writing the per-atom array every collision step
+(`peratom yes`; the default `auto` writes it only at the run's end here, as
+nothing reads it), one species isothermal, two species thermal; their order
+rotates from round to round. Each fix run is compared with the mean of the
+integrator runs just before and after it, so that a machine whose load drifts
+changes both alike: the fix's cost is the difference of the run times, its
+ratio that difference over the integrator's run time. Run times are the
+LIGGGHTS process's time on a CPU during the run (its main thread's
+/proc/PID/schedstat, read by `shell` before and after each run), which time
+slices given to other processes do not inflate as they do the wall-clock loop
+time (it includes the run's setup, a few ms); both are recorded, and the
+loop time is used where schedstat is missing. Reported per set-up: the median over the rounds, the interquartile
+range and the extremes. Writes fix_cost.json (with the command, commit,
+machine and load average) and fix_cost.png next to this script, or at --out.
 """
 
 from __future__ import annotations
@@ -22,11 +35,17 @@ import numpy as np
 from bgkcfd import provenance, run_liggghts
 
 HERE = Path(__file__).resolve().parent
-SETUPS = {
-    "dry": "species 0",
-    "one species": "species 1 water 1000",
-    "two species + thermal": "species 2 water 1000 ethanol 800 thermal cp 4180 2440",
+# set-up: (fix bgk/collision arguments after the grid, the filmMass property it needs)
+SETUPS: dict[str, tuple[str, str]] = {
+    "dry": ("species 0", ""),
+    "dry, peratom yes": ("species 0 peratom yes", ""),
+    "one species": ("species 1 water 1000", "fix mf all property/atom filmMass scalar yes no no 1e-9"),
+    "two species + thermal": ("species 2 water 1000 ethanol 800 thermal cp 4180 2440",
+                              "fix mf all property/atom filmMass vector yes no no 1e-9 2e-10"),
 }
+BASELINE = "integrator"
+# prints the LIGGGHTS process's time on a CPU [ns]: sh's parent is LIGGGHTS, $ in quotes is left to sh
+ON_CPU = 'shell "read t rest < /proc/$PPID/schedstat; echo BENCH-CPU $t"\n'
 
 
 def parcel_lattice(n: int, *, extra: str = "", steps: int = 200) -> str:
@@ -67,88 +86,175 @@ thermo {steps}
 """
 
 
-def deck(n: int, steps: int, repeat: int, cells_per_side: int) -> str:
-    lines = parcel_lattice(n, steps=steps)
-    grid = f"grid {cells_per_side} {cells_per_side} {cells_per_side} solid_density 2500"
+def schedule(repeat: int) -> list[str]:
+    """Labels of the timed runs in order: rounds of integrator, set-up, integrator, set-up, ...,
+    ending with an integrator run; the set-ups' order rotates by one each round."""
+    names = list(SETUPS)
+    runs = [BASELINE]
     for r in range(repeat):
-        lines += f'print "BENCH baseline {r}"\nrun {steps}\n'
-        for name, args in SETUPS.items():
-            film = ""
-            if name == "two species + thermal":
-                film = "fix mf all property/atom filmMass vector yes no no 1e-9 2e-10\n"
-            elif name == "one species":
-                film = "fix mf all property/atom filmMass scalar yes no no 1e-9\n"
-            lines += film + f"fix bgk all bgk/collision {grid} {args}\n"
-            lines += f'print "BENCH {name} {r}"\nrun {steps}\nunfix bgk\n'
-            if film:
-                lines += "unfix mf\n"
+        for name in names[r % len(names):] + names[: r % len(names)]:
+            runs += [name, BASELINE]
+    return runs
+
+
+def deck(n: int, steps: int, repeat: int, cells_per_side: int) -> str:
+    """The benchmark input: the parcel lattice, a warm-up run, then the runs of `schedule`,
+    each between two readings of the process's CPU time."""
+    def timed(label: str) -> str:
+        return f'print "BENCH {label}"\n{ON_CPU}run {steps}\n{ON_CPU}'
+
+    lines = parcel_lattice(n, steps=steps) + timed("warm-up")
+    grid = f"grid {cells_per_side} {cells_per_side} {cells_per_side} solid_density 2500"
+    for label in schedule(repeat):
+        if label == BASELINE:
+            lines += timed(label)
+            continue
+        args, film = SETUPS[label]
+        lines += (film + "\n" if film else "") + f"fix bgk all bgk/collision {grid} {args}\n"
+        lines += timed(label) + "unfix bgk\n" + ("unfix mf\n" if film else "")
     return lines
 
 
-def parse(output: str) -> dict[str, list[float]]:
-    times: dict[str, list[float]] = {}
-    label = None
+def parse(output: str) -> list[tuple[str, float, float | None]]:
+    """(label, loop time [s], time on a CPU [s], None without schedstat) of every timed run, in
+    the order they ran (the warm-up left out)."""
+    runs: list[tuple[str, float, float | None]] = []
+    label, loop, cpu = None, None, []
     for line in output.splitlines():
-        m = re.match(r"BENCH (.+) \d+$", line)
-        if m:
-            label = m.group(1)
-        m = re.match(r"Loop time of ([0-9.eE+-]+) on", line)
-        if m and label:
-            times.setdefault(label, []).append(float(m.group(1)))
+        if m := re.match(r"BENCH-CPU ?(\d*)$", line):
+            cpu.append(int(m.group(1)) if m.group(1) else None)
+        elif m := re.match(r"BENCH (.+)$", line):
+            label, loop, cpu = m.group(1).strip(), None, []
+        elif m := re.match(r"Loop time of ([0-9.eE+-]+) on", line):
+            loop = float(m.group(1))
+        if label and loop is not None and len(cpu) == 2:
+            if label != "warm-up":
+                on_cpu = None if None in cpu else (cpu[1] - cpu[0]) * 1e-9
+                runs.append((label, loop, on_cpu))
             label = None
-    return times
+    return runs
+
+
+def spread(values: np.ndarray) -> dict[str, float]:
+    """Median, quartiles and extremes of `values`."""
+    q25, median, q75 = np.percentile(values, [25, 50, 75])
+    return {"median": float(median), "q25": float(q25), "q75": float(q75), "min": float(values.min()),
+            "max": float(values.max())}
+
+
+def paired(labels: list[str], times: np.ndarray, per_step: float) -> dict:
+    """Per set-up, the fix's cost [ns per parcel-step] and its ratio to the integrator, each fix
+    run against the mean of the integrator runs next to it: spreads and, under "ratios", all."""
+    extra: dict[str, list[float]] = {name: [] for name in SETUPS}
+    ratios: dict[str, list[float]] = {name: [] for name in SETUPS}
+    for k in range(1, len(labels), 2):
+        base = 0.5 * (times[k - 1] + times[k + 1])
+        extra[labels[k]].append((times[k] - base) * per_step)
+        ratios[labels[k]].append((times[k] - base) / base)
+    return {"integrator_ns": spread(times[0::2] * per_step),
+            "fix_ns": {name: spread(np.array(v)) for name, v in extra.items()},
+            "ratio": {name: spread(np.array(v)) for name, v in ratios.items()}, "ratios": ratios}
+
+
+def analyse(runs: list[tuple[str, float, float | None]], natoms: int, steps: int) -> dict:
+    """The costs from the runs' times on a CPU ("timing": "cpu") or, if schedstat gave none, from
+    their loop times ("wall"); the loop-time figures also under "wall"; the raw times under "times"."""
+    labels = [label for label, _, _ in runs]
+    if labels[0] != BASELINE or labels[-1] != BASELINE or any(
+            (labels[k] == BASELINE) == (k % 2 == 1) for k in range(len(labels))):
+        raise RuntimeError(f"fix_cost: expected integrator runs between all set-up runs, got {labels}")
+    per_step = 1e9 / (natoms * steps)
+    loop = np.array([t for _, t, _ in runs])
+    cpu = None if any(c is None for _, _, c in runs) else np.array([c for _, _, c in runs])
+    result = {"timing": "wall" if cpu is None else "cpu", **paired(labels, loop if cpu is None else cpu, per_step)}
+    result["wall"] = paired(labels, loop, per_step)
+    result["times"] = {"labels": labels, "loop_s": loop.tolist(), "cpu_s": None if cpu is None else cpu.tolist()}
+    return result
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--parcels", type=int, nargs="+", default=[100000])
     p.add_argument("--steps", type=int, default=200)
-    p.add_argument("--repeat", type=int, default=2)
+    p.add_argument("--repeat", type=int, default=7, help="rounds of runs (each set-up once per round)")
     p.add_argument("--parcels-per-cell", type=float, default=20.0)
-    p.add_argument("--out", default=str(HERE / "fix_cost"))
+    p.add_argument("--out", default=str(HERE / "fix_cost"), help="prefix of the JSON and PNG files")
     a = p.parse_args()
-    result = {**provenance("python validation/benchmarks/fix_cost.py " + " ".join(
+    if a.repeat < 1 or a.steps < 1 or min(a.parcels) < 1:
+        p.error(f"--repeat, --steps and --parcels must be >= 1, got {a.repeat}, {a.steps}, {a.parcels}")
+    command = "python validation/benchmarks/fix_cost.py " + " ".join(
         f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
-        for k, v in vars(a).items() if k != "out")), "ranks": 1, "runs": []}
+        for k, v in vars(a).items() if k != "out")
+    result = {**provenance(command), "ranks": 1, "setups": {k: v[0] for k, v in SETUPS.items()}, "runs": []}
     for n in a.parcels:
         cells = max(1, round((n / a.parcels_per_cell) ** (1 / 3)))
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "in.bench"
             path.write_text(deck(n, a.steps, a.repeat, cells))
             out = run_liggghts(path, timeout=7200).output
-        natoms = int(re.search(r"with (\d+) atoms", out.split("BENCH")[-1]).group(1))
-        t = parse(out)
-        base = np.array(t["baseline"])
-        run = {"parcels": natoms, "cells": cells**3, "steps": a.steps,
-               "integrator_ns": float(base.min() / (natoms * a.steps) * 1e9), "fix_ns": {}, "ratio": {}}
-        for name in SETUPS:
-            extra = (np.array(t[name]) - base) / (natoms * a.steps) * 1e9
-            run["fix_ns"][name] = float(extra.min())
-            run["ratio"][name] = float(extra.min() / run["integrator_ns"])
+        natoms = int(re.findall(r"steps with (\d+) atoms", out)[-1])  # of the last run's loop
+        run = {"parcels": natoms, "cells": cells**3, "steps": a.steps, "repeat": a.repeat,
+               **analyse(parse(out), natoms, a.steps)}
         result["runs"].append(run)
-        print(json.dumps(run, indent=1))
-    Path(a.out + ".json").write_text(json.dumps(result, indent=1))
+        print(summary(run), flush=True)
+    result["load_average_after"] = provenance(command)["load_average"]
+    Path(a.out + ".json").write_text(json.dumps(result, indent=1) + "\n")
     plot(result, Path(a.out + ".png"))
 
 
+def summary(run: dict) -> str:
+    """One line per set-up: median ratio with its interquartile range and extremes."""
+    i = run["integrator_ns"]
+    lines = [f"{run['parcels']} parcels, {run['cells']} cells, {run['repeat']} rounds of {run['steps']} steps, "
+             f"{run['timing']} time: integrator {i['median']:.2f} ns per parcel-step (IQR {i['q25']:.2f}-{i['q75']:.2f})"]
+    for name, r in run["ratio"].items():
+        f, w = run["fix_ns"][name], run["wall"]["ratio"][name]
+        lines.append(f"  {name:22s} fix {f['median']:6.2f} ns  ratio {r['median']:.3f} "
+                     f"(IQR {r['q25']:.3f}-{r['q75']:.3f}, min-max {r['min']:.3f}-{r['max']:.3f}; "
+                     f"loop times: {w['median']:.3f}, IQR {w['q25']:.3f}-{w['q75']:.3f})")
+    return "\n".join(lines)
+
+
 def plot(result: dict, path: Path) -> None:
-    """ns per parcel-step against parcels, fix set-ups next to the integrator."""
+    """Left: ns per parcel-step against parcels (median, bars: interquartile range), fix set-ups
+    next to the integrator. Right: each set-up's ratio to the integrator per round and median."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     runs = result["runs"]
-    n = [r["parcels"] for r in runs]
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(n, [r["integrator_ns"] for r in runs], "k-o", label="whole step: nve/sphere, no contacts")
+    n = np.array([r["parcels"] for r in runs], dtype=float)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
+
+    def with_iqr(axis, x, stats, fmt, label):
+        med = np.array([s["median"] for s in stats])
+        err = np.array([[s["median"] - s["q25"] for s in stats], [s["q75"] - s["median"] for s in stats]])
+        axis.errorbar(x, med, yerr=err, fmt=fmt, capsize=3, label=label)
+
+    with_iqr(ax, n, [r["integrator_ns"] for r in runs], "k-o", "whole step: nve/sphere, no contacts")
     for name in SETUPS:
-        ax.plot(n, [r["fix_ns"][name] for r in runs], "-s", label=f"fix bgk/collision, {name}")
+        with_iqr(ax, n, [r["fix_ns"][name] for r in runs], "-s", f"fix bgk/collision, {name}")
     ax.set_xscale("log")
-    ax.set(xlabel="parcels", ylabel="ns per parcel-step", ylim=(0, None),
-           title=f"1 rank, {result['machine']['cpu']}"[:70])
+    ax.set(xlabel="parcels", ylabel="ns per parcel-step", ylim=(0, None))
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
+
+    width = 0.8 / max(1, len(runs))
+    for j, r in enumerate(runs):
+        for k, name in enumerate(SETUPS):
+            x = k + (j - (len(runs) - 1) / 2) * width
+            values = r["ratios"][name]
+            bx.plot(np.full(len(values), x), values, ".", color=f"C{j}", alpha=0.5)
+            bx.plot([x - 0.4 * width, x + 0.4 * width], [r["ratio"][name]["median"]] * 2, "-", color=f"C{j}",
+                    lw=2, label=f"{r['parcels']} parcels" if k == 0 else None)
+    bx.set_xticks(range(len(SETUPS)), list(SETUPS), fontsize=8)
+    bx.set(ylabel="fix cost / integrator step", ylim=(0, None))
+    bx.set_title(f"each round (dots) and the median (bars), {runs[0]['timing']} time", fontsize=9)
+    bx.grid(True, axis="y", alpha=0.3)
+    bx.legend(fontsize=7)
+    load = ", ".join(f"{x:.1f}" for x in result.get("load_average", []))
+    fig.suptitle(f"1 rank, {result['machine']['cpu']}, load average {load}"[:110], fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
