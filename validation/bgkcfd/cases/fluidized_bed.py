@@ -510,6 +510,24 @@ def _clock_time(run_dir: Path) -> float:
     return total
 
 
+def _stage_finished(run_dir: Path, end: float) -> bool:
+    """True if the latest CFD run of a stage reached ``end`` and ended (its log's last time, its End line):
+    a stage whose end is not a checkpoint time (L3's) is finished without a checkpoint at its end. A stage
+    forked but not run yet holds the start-up's log, whose last time is the start-up's end."""
+    log = run_dir / "cfd" / "log.bgkParcelFoam"
+    if not log.exists():
+        return False
+    text = log.read_text(errors="replace")
+    times = re.findall(r"^Time = (\S+)", text, re.M)
+    return bool(times) and float(times[-1]) >= end - 1e-9 and re.search(r"^End\s*$", text, re.M) is not None
+
+
+def _stage_clock_time(stage_dir: Path, startup_dir: Path) -> float:
+    """Clock time of an injection stage's own runs: its CFD logs' less those of the start-up, which the fork
+    copied."""
+    return _clock_time(stage_dir) - _clock_time(startup_dir)
+
+
 def _run_stage(run_dir: Path, *, restart: bool, quiet: bool, dem_ranks: int | None = None,
                cfd_ranks: int | None = None) -> float:
     start = time.monotonic()
@@ -600,7 +618,8 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
         if analyse_only:
             # wall times of a previous analysis, else the CFD logs' clock times
             wall_times = old["variants"][name]["wall_time"] if old is not None else {
-                stage: _clock_time(d) for stage, d in [("startup", startup_dir), *stage_dirs.items()]}
+                "startup": _clock_time(startup_dir),
+                **{test: _stage_clock_time(d, startup_dir) for test, d in stage_dirs.items()}}
         else:
             if _complete(startup_dir, t_s):
                 # a finished start-up (e.g. unpacked from cases/fluidized-bed/checkpoints): its state is reused
@@ -630,10 +649,12 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                 with ThreadPoolExecutor(max_workers=len(tests)) as pool:
                     futures = {test: pool.submit(_run_stage, stage_dirs[test], restart=True, quiet=quiet,
                                                  dem_ranks=dem_ranks, cfd_ranks=cfd_ranks)
-                               for test in tests if not _complete(stage_dirs[test], inject_at[test] + v["inject"])}
+                               for test in tests if not (_complete(stage_dirs[test], inject_at[test] + v["inject"])
+                                                         or _stage_finished(stage_dirs[test],
+                                                                            inject_at[test] + v["inject"]))}
                     wall_times.update({test: f.result() for test, f in futures.items()})
                 if continued:  # a continued stage: the clock times of all its parts
-                    wall_times.update({test: _clock_time(stage_dirs[test]) for test in continued})
+                    wall_times.update({test: _stage_clock_time(stage_dirs[test], startup_dir) for test in continued})
         res: dict[str, Any] = {"settings": dict(v), "layout": lay, "wall_time": wall_times,
                                "startup": _startup_analysis(startup_dir, v, lay, res_dir / f"results{tag}.json",
                                                             name)}
