@@ -656,8 +656,9 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                 if continued:  # a continued stage: the clock times of all its parts
                     wall_times.update({test: _stage_clock_time(stage_dirs[test], startup_dir) for test in continued})
         res: dict[str, Any] = {"settings": dict(v), "layout": lay, "wall_time": wall_times,
-                               "startup": _startup_analysis(startup_dir, v, lay, res_dir / f"results{tag}.json",
-                                                            name)}
+                               "startup": _startup_analysis(startup_dir, v, lay,
+                                                            previous_results(case_dir, f"results{tag}.json")
+                                                            or res_dir / f"results{tag}.json", name)}
         res["weight_error"] = res["startup"]["dp_bed_over_weight"] - 1
         for test in tests:
             res[test] = analyse_jet(stage_dirs[test], v, jets[test], inject_at[test])
