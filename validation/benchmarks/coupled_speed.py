@@ -12,7 +12,8 @@ Scenes (short spans of the real cases, run by the case drivers' own writers):
 * ``channel``: cases/channel-injection Case 1 on the paper grid (40 x 15 x 9),
   the feed and the liquid jet, the jet started at 0.1 s (the case: 0.5 s, when
   the feed has filled the duct; here it has filled a third of it, which keeps
-  the runs short); measured from 0.15 to 0.25 s.
+  the runs short; the case's schedule needs whole checkpoints of 0.1 s);
+  measured from 0.2 to 0.3 s.
 
 The rate is the OpenFOAM log's ClockTime between the two times over their
 difference (start-up and mesh generation excluded). ``--before CHECKOUT
@@ -42,7 +43,7 @@ ROOT = HERE.parents[1]
 REPORT = HERE.parent / "speed-accuracy.md"
 
 # (from, to) simulated seconds of the measured span per scene
-SPANS = {"bed": (0.2, 0.5), "channel": (0.15, 0.25)}
+SPANS = {"bed": (0.2, 0.5), "channel": (0.2, 0.3)}
 
 # Runs inside the checkout under test (its own bgkcfd), so that an older build runs its own drivers.
 DRIVER = r'''
