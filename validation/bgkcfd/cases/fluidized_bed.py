@@ -480,7 +480,7 @@ def analyse_jet(run_dir: Path, v: dict[str, Any], jet: dict[str, Any], t_inject:
 
 def _startup_analysis(startup_dir: Path, v: dict[str, Any], lay: dict[str, Any], results: Path,
                       name: str) -> dict[str, Any]:
-    """analyse() of the start-up; a start-up unpacked from a checkpoint archive has no probe files, and then
+    """analyse() of the start-up; a start-up copied without its probe files (only its checkpoint) has none, and then
     the analysis committed with it in the results file is taken."""
     if (startup_dir / "cfd" / "postProcessing" / "probesP").exists():
         return analyse(startup_dir, v, lay)
@@ -622,7 +622,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                 **{test: _stage_clock_time(d, startup_dir) for test, d in stage_dirs.items()}}
         else:
             if _complete(startup_dir, t_s):
-                # a finished start-up (e.g. unpacked from cases/fluidized-bed/checkpoints): its state is reused
+                # a finished start-up (an earlier run, or one copied here): its state is reused
                 print(f"[{name}-startup] complete to {t_s:g} s in {startup_dir}: reused", file=sys.stderr)
                 wall_times = {"startup": _clock_time(startup_dir)}
             elif restart:
