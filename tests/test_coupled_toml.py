@@ -21,17 +21,9 @@ import pytest
 from bgkcfd import CoupledRunError, load_case, run_coupled
 from bgkcfd._config import SCHEMA, check_config, reference_table
 from bgkcfd._coupled import CoupledRunWarning
-from bgkcfd.cases import settling
+from test_runner_faults import variant
 
 REPO = Path(__file__).resolve().parents[1]
-CASE = REPO / "cases" / "settling"
-
-
-def variant(tmp_path: Path, name: str = "stokes", **changes: object) -> Path:
-    v = dict(settling.VARIANTS[name], **changes)
-    run_dir = tmp_path / name
-    settling._write_variant(CASE, run_dir, v, seed=15485863)
-    return run_dir
 
 
 def edit_toml(run_dir: Path, table: str, line: str) -> None:

@@ -363,6 +363,14 @@ void Foam::parcelCoupling::update()
     DynamicList<scalar> weights;
     const bool located = source_->locatesParcels();
 
+    // last* are compared and updated in the same pass: index i is read
+    // before it is overwritten, entries from nLast on are new
+    const label nLast = lastTag_.size();
+    lastTag_.setSize(n);
+    lastPosition_.setSize(n);
+    lastRadius_.setSize(n);
+    lastCell_.setSize(n);
+
     forAll(parcels_, i)
     {
         couplingParcel& p = parcels_[i];
@@ -370,7 +378,7 @@ void Foam::parcelCoupling::update()
 
         if
         (
-            i < lastTag_.size()
+            i < nLast
          && lastTag_[i] == p.tag
          && lastPosition_[i] == p.position
          && lastRadius_[i] == p.radius
@@ -399,6 +407,11 @@ void Foam::parcelCoupling::update()
             }
         }
 
+        lastTag_[i] = p.tag;
+        lastPosition_[i] = p.position;
+        lastRadius_[i] = p.radius;
+        lastCell_[i] = p.cell;
+
         if (p.cell < 0)
         {
             ++nOutside_;
@@ -414,18 +427,6 @@ void Foam::parcelCoupling::update()
         }
     }
     kernelStart_[n] = kernelCells_.size();
-
-    lastTag_.setSize(n);
-    lastPosition_.setSize(n);
-    lastRadius_.setSize(n);
-    lastCell_.setSize(n);
-    forAll(parcels_, i)
-    {
-        lastTag_[i] = parcels_[i].tag;
-        lastPosition_[i] = parcels_[i].position;
-        lastRadius_[i] = parcels_[i].radius;
-        lastCell_[i] = parcels_[i].cell;
-    }
 
     theta /= V;
     theta_.correctBoundaryConditions();

@@ -44,7 +44,8 @@ import numpy as np
 from .._machine import machine_info
 from .._coupled import CoupledRunError, latest_checkpoint, load_case, run_coupled
 from .._liggghts import read_dump, read_thermo
-from ._common import CaseInfo, CaseOptionError, RunOptions, previous_results, require_run, results_dir
+from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, previous_results, require_run,
+                      results_dir)
 from .gas_fluidized_bed import _stats, read_probes
 
 G = 9.81
@@ -502,12 +503,8 @@ def _complete(run_dir: Path, end: float) -> bool:
 
 
 def _clock_time(run_dir: Path) -> float:
-    """Sum of the last ClockTime of each CFD log of a stage (its parts) [s]."""
-    total = 0.0
-    for log in sorted((run_dir / "cfd").glob("log.bgkParcelFoam*")):
-        clocks = re.findall(r"ClockTime = (\S+) s", log.read_text(errors="replace"))
-        total += float(clocks[-1]) if clocks else 0.0
-    return total
+    """Wall time of a stage and of the parts it continued [s] (its CFD logs' clock times)."""
+    return cfd_clock_time(run_dir / "cfd" / "log.bgkParcelFoam")
 
 
 def _stage_finished(run_dir: Path, end: float) -> bool:

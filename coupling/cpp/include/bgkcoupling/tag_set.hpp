@@ -11,7 +11,7 @@ namespace bgkcoupling {
 
 class TagSet {
  public:
-  /// First duplicate of `tags` (its index), or -1 if all tags are distinct.
+  /// Index of a tag that `tags` holds twice, or -1 if all tags are distinct.
   /// Negative tags never come from LIGGGHTS; they are compared by sorting.
   std::int64_t first_duplicate(const std::int64_t* tags, std::size_t n) {
     if (n < 2) return -1;
@@ -47,14 +47,10 @@ class TagSet {
   std::int64_t sorted_duplicate(const std::int64_t* tags, std::size_t n) {
     order_.resize(n);
     for (std::size_t i = 0; i < n; ++i) order_[i] = i;
-    std::sort(order_.begin(), order_.end(), [tags](std::size_t a, std::size_t b) {
-      return tags[a] < tags[b] || (tags[a] == tags[b] && a < b);
-    });
-    std::int64_t first = -1;
+    std::sort(order_.begin(), order_.end(), [tags](std::size_t a, std::size_t b) { return tags[a] < tags[b]; });
     for (std::size_t k = 1; k < n; ++k)
-      if (tags[order_[k]] == tags[order_[k - 1]] && (first < 0 || order_[k] < static_cast<std::size_t>(first)))
-        first = static_cast<std::int64_t>(order_[k]);
-    return first;
+      if (tags[order_[k]] == tags[order_[k - 1]]) return static_cast<std::int64_t>(order_[k]);
+    return -1;
   }
 
   std::vector<std::uint32_t> stamp_;  ///< pass in which each tag was last seen
