@@ -4,7 +4,7 @@ What a run of ``cases/channel-injection`` leaves in its folder (``dem/``):
 
 * ``column.<step>.txt``: the parcels of the centreline cell column (``dump
   custom``: id type x y z vx vy vz f_pc f_ms f_mf radius mass f_bgk[1..5]
-  f_cfd[8]); ``f_bgk[1]`` is the CFD cell the collision step used, ``f_bgk[2]``
+  f_cfd[8] f_cfd[2..4]); ``f_bgk[1]`` is the CFD cell the collision step used, ``f_bgk[2]``
   its tau_coll, ``f_bgk[3..5]`` its u_eq;
 * ``slice.<step>.txt``: the parcels of a thin slice through the jet axis;
 * ``log.liggghts``: one ``OUTFLOW step S parcels N liquid L`` line per chunk
@@ -173,6 +173,46 @@ def centreline_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: flo
         mean, sem, samples = batch_stats(series)
         out[q] = {"mean": _finite(mean), "sem": _finite(sem), "samples": samples.tolist()}
     return out
+
+
+def noise_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float) -> dict[str, Any]:
+    """What makes the parcel velocity spread of the centreline cells, averaged over the snapshots after
+    ``t_from``: per cell and per component, the mass-weighted variance of the parcel velocities and of
+    the gas velocity the parcels see (``f_cfd[2..4]``) about their cell means, and the effective number of
+    parcels N_eff = (sum w)^2 / sum w^2 (w = N_p M_p), which sets the sampling bias of the variance
+    (its expectation is (1 - 1/N_eff) sigma^2 for independent parcels).
+
+    Returns
+    -------
+    dict
+        ``x`` [m]; ``parcel_variance`` and ``gas_variance``: {"x", "y", "z"} -> per-cell means [m^2/s^2];
+        ``n_eff``: per-cell mean; ``snapshots``.
+    """
+    files = sorted(dem_dir.glob("column.*.txt"), key=lambda p: int(p.name.split(".")[1]))
+    use = [f for f in files if int(f.name.split(".")[1]) * dt >= t_from - 1e-9]
+    ids = column.ids
+    n = len(ids)
+    acc = {k: np.zeros((len(use), n)) for k in ("px", "py", "pz", "gx", "gy", "gz", "neff")}
+    for k, f in enumerate(use):
+        snap = read_dump(f)[0][1]
+        slot = snap["f_bgk[1]"].astype(int) - int(ids[0])
+        sel = (snap["f_bgk[1]"] >= 0) & (slot >= 0) & (slot < n)
+        s, w = slot[sel], (snap["f_pc"] * snap["mass"])[sel]
+        wsum = np.bincount(s, weights=w, minlength=n)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            acc["neff"][k] = wsum**2 / np.bincount(s, weights=w * w, minlength=n)
+            for d, (vel, gas) in enumerate(zip(("vx", "vy", "vz"), ("f_cfd[2]", "f_cfd[3]", "f_cfd[4]"))):
+                for key, col in ((f"p{'xyz'[d]}", vel), (f"g{'xyz'[d]}", gas)):
+                    v = snap[col][sel]
+                    mean = np.bincount(s, weights=w * v, minlength=n) / wsum
+                    acc[key][k] = np.bincount(s, weights=w * (v - mean[s]) ** 2, minlength=n) / wsum
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        avg = {k: np.nanmean(a, axis=0) for k, a in acc.items()}
+    return {"x": column.x.tolist(), "snapshots": len(use),
+            "parcel_variance": {c: _finite(avg[f"p{c}"]) for c in "xyz"},
+            "gas_variance": {c: _finite(avg[f"g{c}"]) for c in "xyz"},
+            "n_eff": _finite(avg["neff"])}
 
 
 def _finite(a: np.ndarray) -> list[float | None]:

@@ -13,7 +13,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from .._coupled import run_logs
+from .._coupled import CoupledRunError, latest_checkpoint, load_case, run_logs
 
 
 class CaseOptionError(ValueError):
@@ -148,3 +148,14 @@ def cfd_clock_time(cfd_log: Path) -> float:
         times = re.findall(r"ClockTime = (\S+) s", log.read_text(errors="replace"))
         total += float(times[-1]) if times else 0.0
     return total
+
+
+def checkpoint_reached(run_dir: Path, end: float) -> bool:
+    """True if a run folder holds a checkpoint (CFD time + DEM restart file) at ``end`` or later: the run
+    (or stage) finished and is reused rather than run again."""
+    if not (run_dir / "coupled.toml").exists():
+        return False
+    try:
+        return latest_checkpoint(load_case(run_dir))[0] >= end - 1e-9
+    except (CoupledRunError, OSError, ValueError):  # no or broken checkpoint: it runs again
+        return False

@@ -41,11 +41,11 @@ from typing import Any
 import numpy as np
 
 from .._channel import (Column, centreline_profiles, decreasing, equilibrium_distance, liquid_balance,
-                        monotone_toward, read_thermo_runs, render_slice)
+                        monotone_toward, noise_profiles, read_thermo_runs, render_slice)
 from .._coupled import run_coupled
 from .._machine import machine_info
-from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, previous_results, require_run,
-                      results_dir)
+from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached, previous_results,
+                      require_run, results_dir)
 
 # the scene (docs/cases.md section 1)
 LENGTH = (0.60, 0.15, 0.09)         # duct: x (flow), y (height), z (width) [m]
@@ -119,6 +119,7 @@ class Grid:
     slice_every: int         # windows between two slice snapshots
     cases: tuple[int, ...] = (1, 2, 3, 4, 5)
     jet_start: float = T_JET  # [s]
+    lag: int = 0             # fix cfd/coupling lag (coupled.toml coupling.lag)
 
     @property
     def cfd_dt(self) -> float:
@@ -156,6 +157,17 @@ GRIDS: dict[str, Grid] = {
     # CI: the coarse grid, the jet from 0.2 s into the channel half filled, Cases 1 and 5
     "smoke": Grid("smoke", (20, 9, 5), 2e-4, 10, 30.0, 1.0e4, 0.44, 0.34, 4, 11, 5, 40, cases=(1, 5), jet_start=0.2),
 }
+
+# The noise floor (``--grid noise``): the Case 1 feed alone (the jet never starts) on the paper grid, the
+# whole duct, at several parcels per cell. The feed enters at its gas's speed without any spread, so every
+# u_rms these runs show is made by the discrete parcel-gas system. The feed crosses the duct in 0.48 s;
+# averaged over 0.6-1.0 s. Lagged coupling (window 1e-3 s = 0.03 tau_p of the 50 um particles, inside
+# the 0.05 tau_p that validation/speed-accuracy.md gives for lag 1 at 1 % of the lock step's rms).
+NOISE_PARCELS_PER_CELL = (25, 50, 100, 200)
+NOISE_GRIDS: dict[str, Grid] = {
+    f"feed{n}": Grid(f"feed{n}", (40, 15, 9), 1e-4, 10, float(n), 2.0e4, 1.0, 0.6, 10, 10, 5, 100, cases=(1,),
+                     jet_start=1.0e3, lag=1)
+    for n in NOISE_PARCELS_PER_CELL}
 
 
 def parcel_setup(case: Case, grid: Grid) -> dict[str, float]:
@@ -243,7 +255,7 @@ def write_run(case_dir: Path, run_dir: Path, case: Case, grid: Grid) -> None:
     toml = toml.replace("[dem]\n", "[dem]\nvariables = { %s }\n" % ", ".join(
         f"{k} = {v!r}" for k, v in variables.items()))
     toml = re.sub(r"timestep = .*", f"timestep = {grid.dem_dt!r}", toml)
-    toml = re.sub(r"interval = .*", f"interval = {grid.interval}", toml)
+    toml = re.sub(r"interval = .*", f"interval = {grid.interval}\nlag = {grid.lag}", toml)
     (run_dir / "coupled.toml").write_text(toml)
 
 
@@ -327,10 +339,52 @@ def run_one(case_dir: Path, res_dir: Path, case: Case, grid: Grid, *, quiet: boo
     return res
 
 
+def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_only: bool = False,
+              restart: bool = False, dem_ranks: int | None = None, cfd_ranks: int | None = None,
+              command: str) -> dict[str, Any]:
+    """The feed-only runs of ``NOISE_GRIDS`` (``--grid noise``): centreline u_rms, tau_coll and what makes
+    the spread, against the feed's parcels per cell; ``noise-floor.json`` and ``noise-floor.png``.
+
+    A finished run in ``output/`` is analysed again rather than rerun; with ``restart`` an unfinished one
+    continues from its latest checkpoint.
+    """
+    case = CASES[1]
+    out: dict[str, Any] = {"case": "channel-injection", "study": "noise floor", "feed": asdict(case), "runs": {}}
+    path = res_dir / "noise-floor.json"
+    before = json.loads(path.read_text())["runs"] if path.exists() else {}
+    for name, grid in NOISE_GRIDS.items():
+        run_dir = case_dir / "output" / f"{name}-case1"
+        if analyse_only:
+            require_run(run_dir, "--analyse-only")
+            wall = before.get(name, {}).get("wall_time", float("nan"))
+        elif checkpoint_reached(run_dir, grid.end):
+            wall = cfd_clock_time(run_dir / "cfd" / "log.bgkParcelFoam")
+        elif restart and (run_dir / "coupled.toml").exists():
+            run_coupled(run_dir, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, progress=None if quiet else sys.stderr,
+                        restart=True)
+            wall = cfd_clock_time(run_dir / "cfd" / "log.bgkParcelFoam")
+        else:
+            write_run(case_dir, run_dir, case, grid)
+            run_coupled(run_dir, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, progress=None if quiet else sys.stderr)
+            wall = cfd_clock_time(run_dir / "cfd" / "log.bgkParcelFoam")
+        column = Column(grid.cells, LENGTH)
+        prof = centreline_profiles(run_dir / "dem", column, dt=grid.dem_dt, t_from=grid.average_from,
+                                   rho_s=RHO_S, rho_l=RHO_L)
+        out["runs"][name] = {
+            "parcels_per_cell": grid.parcels_per_cell, "grid": {**asdict(grid), "cfd_dt": grid.cfd_dt},
+            "setup": parcel_setup(case, grid), "wall_time": wall,
+            "profiles": {q: prof[q] for q in ("u_rms", "tau_coll", "u_eq", "theta_p", "parcels")},
+            "x": prof["x"], "snapshots": len(prof["times"]),
+            "spread": noise_profiles(run_dir / "dem", column, dt=grid.dem_dt, t_from=grid.average_from)}
+        out.update(command=command, **machine_info())
+        path.write_text(json.dumps(out, indent=1))
+    return out
+
+
 CASE = CaseInfo(
     name="channel-injection",
     summary="the paper's section 6: a liquid or solid jet into a dense gas-solid channel flow, Cases 1-5 (coupled)",
-    variants=("coarse", "paper", "fine"), default=("coarse",), one_variant=True,
+    variants=("coarse", "paper", "fine", "noise"), default=("coarse",), one_variant=True,
     required=("coupled.toml", "dem/in.dem", "cfd/0/U", "cfd/constant/couplingProperties", "cfd/system/fvSchemes"))
 
 
@@ -362,6 +416,18 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
     write_results
         Write into ``results/`` (the committed results) instead of ``output/results/``.
     """
+    if grid == "noise" and not quick:
+        if cases:
+            raise CaseOptionError("cases/channel-injection: --cases with --grid noise: the noise floor runs the "
+                                  "Case 1 feed alone")
+        res_dir = results_dir(case_dir, write_results)
+        res_dir.mkdir(parents=True, exist_ok=True)
+        (case_dir / "output").mkdir(exist_ok=True)
+        res = run_noise(case_dir, res_dir, quiet=quiet, analyse_only=analyse_only, restart=restart,
+                        dem_ranks=dem_ranks, cfd_ranks=cfd_ranks,
+                        command=command or f"bgkcfd run-case cases/{case_dir.name} --grid noise")
+        plot_noise(res, res_dir / "noise-floor.png")
+        return res
     g = GRIDS["smoke" if quick else (grid or "coarse")]
     numbers = list(cases or g.cases)
     bad = [n for n in numbers if n not in CASES]
@@ -447,6 +513,37 @@ def plot_all(merged: dict[str, Any], res_dir: Path) -> None:
         if len(names) > 1:
             _plot_grids(plt, runs, names, res_dir / f"grids-case{n}.png")
     _plot_slices(plt, runs, res_dir)
+
+
+def plot_noise(res: dict[str, Any], path: Path) -> None:
+    """u_rms, tau_coll and the velocity variances on the centreline against parcels per cell."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    for name, r in res["runs"].items():
+        x = np.array(r["x"]) * 100
+        lab = f"{r['parcels_per_cell']:g} parcels per cell"
+        for ax, q in zip(axes[:2], ("u_rms", "tau_coll")):
+            ax.errorbar(x, _arr(r["profiles"][q]["mean"]), yerr=_arr(r["profiles"][q]["sem"]), fmt="o-", ms=3,
+                        capsize=2, label=lab)
+        sp = r["spread"]
+        line, = axes[2].plot(x, _arr(sp["parcel_variance"]["x"]), "o-", ms=3, label=f"{lab}: parcels, x")
+        axes[2].plot(x, _arr(sp["gas_variance"]["x"]), "--", color=line.get_color(), label=f"{lab}: gas at parcels, x")
+    axes[0].set(ylabel="u_rms (Eq. 14) [m/s]", title="u_rms on the centreline, feed only")
+    axes[1].set(ylabel="tau_coll [s]", title="tau_coll on the centreline, feed only")
+    axes[2].set(ylabel="mass-weighted variance in the cell [m^2/s^2]",
+                title="x-velocity variance: parcels and gas seen")
+    for ax in axes:
+        ax.set_yscale("log")
+        ax.set(xlabel="distance from inlet [cm]", xlim=(0, LENGTH[0] * 100))
+        ax.grid(True, alpha=0.3, which="both")
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _label(r: dict[str, Any]) -> str:

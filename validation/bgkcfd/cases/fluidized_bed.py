@@ -42,10 +42,10 @@ from typing import Any
 import numpy as np
 
 from .._machine import machine_info
-from .._coupled import CoupledRunError, latest_checkpoint, load_case, run_coupled
+from .._coupled import latest_checkpoint, load_case, run_coupled
 from .._liggghts import read_dump, read_thermo
-from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, previous_results, require_run,
-                      results_dir)
+from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached, previous_results,
+                      require_run, results_dir)
 from .gas_fluidized_bed import _stats, read_probes
 
 G = 9.81
@@ -492,16 +492,6 @@ def _startup_analysis(startup_dir: Path, v: dict[str, Any], lay: dict[str, Any],
     raise RuntimeError(f"{startup_dir}: no probe files and no earlier analysis in {results}")
 
 
-def _complete(run_dir: Path, end: float) -> bool:
-    """True if a stage folder holds a checkpoint (CFD time + DEM restart file) at ``end``."""
-    if not (run_dir / "coupled.toml").exists():
-        return False
-    try:
-        return latest_checkpoint(load_case(run_dir))[0] >= end - 1e-9
-    except (CoupledRunError, OSError, ValueError):  # no or broken checkpoint: the stage runs again
-        return False
-
-
 def _clock_time(run_dir: Path) -> float:
     """Wall time of a stage and of the parts it continued [s] (its CFD logs' clock times)."""
     return cfd_clock_time(run_dir / "cfd" / "log.bgkParcelFoam")
@@ -618,7 +608,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                 "startup": _clock_time(startup_dir),
                 **{test: _stage_clock_time(d, startup_dir) for test, d in stage_dirs.items()}}
         else:
-            if _complete(startup_dir, t_s):
+            if checkpoint_reached(startup_dir, t_s):
                 # a finished start-up (an earlier run, or one copied here): its state is reused
                 print(f"[{name}-startup] complete to {t_s:g} s in {startup_dir}: reused", file=sys.stderr)
                 wall_times = {"startup": _clock_time(startup_dir)}
@@ -646,7 +636,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                 with ThreadPoolExecutor(max_workers=len(tests)) as pool:
                     futures = {test: pool.submit(_run_stage, stage_dirs[test], restart=True, quiet=quiet,
                                                  dem_ranks=dem_ranks, cfd_ranks=cfd_ranks)
-                               for test in tests if not (_complete(stage_dirs[test], inject_at[test] + v["inject"])
+                               for test in tests if not (checkpoint_reached(stage_dirs[test], inject_at[test] + v["inject"])
                                                          or _stage_finished(stage_dirs[test],
                                                                             inject_at[test] + v["inject"]))}
                     wall_times.update({test: f.result() for test, f in futures.items()})
