@@ -40,13 +40,13 @@ def reached(run, q):
 def test_pipeline_produces_every_profile_picture_and_number(smoke):
     case, res = smoke
     assert set(res["runs"]) == {"smoke-case1", "smoke-case5"}
-    assert res["cpu"] and res["node"]
+    assert res["machine"]["cpu"] and res["machine"]["node"] and len(res["commit"]) == 40
     for name in PICTURES:
         assert (case / "output" / "results" / "quick" / f"{name}.png").stat().st_size > 10_000, name
     for name, run in res["runs"].items():
         assert (case / "output" / "results" / "quick" / f"{name}.json").exists()
         assert run["command"] == "bgkcfd run-case cases/channel-injection --quick"
-        assert run["cpu"] and run["node"]
+        assert run["machine"]["cpu"] and run["machine"]["node"] and len(run["commit"]) == 40
         assert run["jet_reached_cells"] >= 6, name
         liquid = run["case"]["injected"] == "liquid"
         for q in PROFILES:

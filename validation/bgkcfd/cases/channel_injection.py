@@ -43,7 +43,7 @@ import numpy as np
 from .._channel import (Column, centreline_profiles, decreasing, equilibrium_distance, liquid_balance,
                         monotone_toward, noise_profiles, read_thermo_runs, render_slice)
 from .._coupled import run_coupled
-from .._machine import machine_info
+from .._machine import provenance
 from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached, previous_results,
                       require_run, results_dir)
 
@@ -376,7 +376,7 @@ def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_onl
             "profiles": {q: prof[q] for q in ("u_rms", "tau_coll", "u_eq", "theta_p", "parcels")},
             "x": prof["x"], "snapshots": len(prof["times"]),
             "spread": noise_profiles(run_dir / "dem", column, dt=grid.dem_dt, t_from=grid.average_from)}
-        out.update(command=command, **machine_info())
+        out.update(provenance(command))
         path.write_text(json.dumps(out, indent=1))
     return out
 
@@ -450,16 +450,17 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
         previous = previous_results(case_dir, str(Path(sub) / f"{name}.json")) if analyse_only else None
         res = run_one(case_dir, res_dir, c, g, quiet=quiet, analyse_only=analyse_only, restart=restart,
                       dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, previous=previous)
-        if previous is not None:
-            cmd_run = json.loads(previous.read_text()).get("command", cmd)
-            res.update(command=cmd_run, analysed_by=cmd, **machine_info())
+        if previous is not None:  # what made the run, and what analysed it again
+            made = json.loads(previous.read_text())
+            res.update({k: made[k] for k in ("command", "commit", "dirty", "machine", "load_average") if k in made},
+                       analysed_by=provenance(cmd))
         else:
-            res.update(command=cmd, **machine_info())
+            res.update(provenance(cmd))
         (res_dir / f"{name}.json").write_text(json.dumps(res, indent=1))
         # read again: runs on other grids may have finished meanwhile (drivers run side by side)
         merged = json.loads(merged_path.read_text()) if merged_path.exists() else {}
         merged.setdefault("runs", {})
-        merged.update({"case": "channel-injection", "quick": quick, **machine_info()})
+        merged.update({"case": "channel-injection", "quick": quick, **provenance(cmd)})
         merged["runs"][name] = res
         merged["variants"] = {name: summary(r) for name, r in merged["runs"].items()}
         merged_path.write_text(json.dumps(merged, indent=1))

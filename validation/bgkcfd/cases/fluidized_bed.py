@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from .._machine import machine_info
+from .._machine import provenance
 from .._coupled import latest_checkpoint, load_case, run_coupled
 from .._liggghts import read_dump, read_thermo
 from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached, previous_results,
@@ -577,7 +577,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
     old = json.loads(old_file.read_text()) if analyse_only and old_file is not None else None
     results: dict[str, Any] = {
         "case": "fluidized-bed", "quick": quick,
-        "command": command or f"bgkcfd run-case cases/{case_dir.name}" + (" --quick" if quick else ""), **machine_info(),
+        **provenance(command or f"bgkcfd run-case cases/{case_dir.name}" + (" --quick" if quick else "")),
         "particles": {"d": D, "rho": RHO_P, "inventory": INVENTORY, "closepack": CLOSEPACK},
         "liquid": {"name": "ethanol", "rho": RHO_L, "droplet_diameter": D_DROP, **droplet()},
         "nozzle": {"x": NOZZLE[0], "y": NOZZLE[1], "height_above_distributor": NOZZLE[2]},

@@ -33,6 +33,7 @@ import numpy as np
 
 from .._coupled import run_coupled
 from .._liggghts import read_dump, read_thermo
+from .._machine import provenance
 from ._common import CaseInfo, CaseOptionError, RunOptions, previous_results, require_run, results_dir
 
 G = 9.81
@@ -322,7 +323,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
     umf_wy, weight = wen_yu_umf(), weight_per_area()
     results: dict[str, Any] = {
         "case": "gas-fluidized-bed", "quick": quick,
-        "command": command or "bgkcfd run-case cases/gas-fluidized-bed" + (" --quick" if quick else ""),
+        **provenance(command or "bgkcfd run-case cases/gas-fluidized-bed" + (" --quick" if quick else "")),
         "particles": {"n": N_PARTICLES, "d": D, "rho": RHO_P, "parcel_count": 1, **DEM},
         "gas": {"rho": RHO_F, "nu": NU, "mu": MU}, "column": {"width": WIDTH, "height": HEIGHT, "cells": list(CELLS),
                                                               "distributor_z": Z_DIST, "periodic": "x y"},

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .._liggghts import read_thermo, run_liggghts
+from .._machine import provenance
 from .._progress import ThermoProgress
 from ._common import CaseInfo, CaseOptionError, RunOptions, previous_results, results_dir
 
@@ -80,8 +81,8 @@ def run(case_dir: Path, *, quick: bool = False, steps: int = 20000, quiet: bool 
     out.mkdir(exist_ok=True)
     res_dir.mkdir(parents=True, exist_ok=True)
     results: dict[str, Any] = {
-        "case": "relaxation-box", "command": command or "bgkcfd run-case cases/relaxation-box"
-        + (" --quick" if quick else ""), "steps": steps, "dt": 1e-5, "ranks": dem_ranks or 1, "variants": {}}
+        "case": "relaxation-box", **provenance(command or "bgkcfd run-case cases/relaxation-box"
+                                               + (" --quick" if quick else "")), "steps": steps, "dt": 1e-5, "ranks": dem_ranks or 1, "variants": {}}
     for name in names:
         tau = VARIANTS[name]
         if analyse_only:

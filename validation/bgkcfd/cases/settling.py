@@ -27,6 +27,7 @@ import numpy as np
 
 from .._coupled import run_coupled
 from .._liggghts import read_dump, read_thermo
+from .._machine import provenance
 from ._common import CaseInfo, RunOptions, require_run, results_dir
 
 G = 9.81
@@ -145,7 +146,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
             require_run(out / name, "--restart" if restart else "--analyse-only")
     out.mkdir(exist_ok=True)
     res_dir.mkdir(parents=True, exist_ok=True)
-    results: dict[str, Any] = {"case": "settling", "command": command or "bgkcfd run-case cases/settling",
+    results: dict[str, Any] = {"case": "settling", **provenance(command or "bgkcfd run-case cases/settling"),
                                "rho_f": RHO_F, "mu": MU, "variants": {}}
     for name in names:
         v = VARIANTS[name]
