@@ -63,3 +63,22 @@ def test_rising_or_flat_profile_is_not_fitted() -> None:
 def test_bad_shapes_are_refused_by_name() -> None:
     with pytest.raises(ValueError, match="x and y"):
         decay_length([0.0, 1.0], [1.0])
+
+
+@pytest.mark.parametrize("cells", [20, 40, 75])
+def test_plateau_fit_recovers_length_and_level(cells: int) -> None:
+    from bgkcfd._decay import decay_to_plateau
+
+    x = centres(cells)
+    y = 0.58 + 0.4 * np.exp(-x / 0.05)
+    fit = decay_to_plateau(x, y, 1e-3 * np.ones_like(x), x_max=0.4)
+    assert fit["lambda"] == pytest.approx(0.05, rel=1e-4)
+    assert fit["plateau"] == pytest.approx(0.58, abs=1e-5) and fit["amplitude"] == pytest.approx(0.4, rel=1e-3)
+
+
+def test_plateau_fit_refuses_a_line_without_a_length() -> None:
+    from bgkcfd._decay import decay_to_plateau
+
+    x = centres(40)
+    rising = decay_to_plateau(x, 0.2 + x, 1e-3 * np.ones_like(x))
+    assert rising["lambda"] is None
