@@ -1,0 +1,135 @@
+"""validation/channel.md against the committed results of cases/channel-injection (bgkcfd._channel_report).
+
+The report's tables and numbers are rendered from the results JSON; the committed report must be exactly
+what the committed results render, a changed number in the JSON must change the report, and a results
+key or a marker the report needs must not be missing silently. No simulation runs: the renderer reads
+the committed files."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from bgkcfd._channel_report import REPORT, RESULTS, render_channel_report
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def report_beside(results: Path, tmp_path: Path) -> tuple[Path, Path]:
+    """The results at ``tmp/cases/channel-injection/results`` (a link to ``results``) and a copy of the report
+    at ``tmp/validation/channel.md``: the places they have in the repository, so the figure paths match."""
+    linked = tmp_path / RESULTS.relative_to(ROOT)
+    linked.parent.mkdir(parents=True)
+    linked.symlink_to(results, target_is_directory=True)
+    report = tmp_path / REPORT.relative_to(ROOT)
+    report.parent.mkdir(parents=True)
+    shutil.copy(REPORT, report)
+    return linked, report
+
+
+@pytest.fixture
+def copied(tmp_path: Path) -> tuple[Path, Path]:
+    """A copy of the committed results (edited by a test) and of the report, at the repository's places."""
+    results = tmp_path / "copy" / "results"
+    shutil.copytree(RESULTS, results)
+    return report_beside(results, tmp_path / "render")
+
+
+def edit_run(results: Path, name: str, change: Callable[[dict[str, Any]], None]) -> None:
+    """Apply ``change`` to run ``name`` in its own file and in the merged results.json (they hold it alike)."""
+    for path, pick in ((results / f"{name}.json", lambda d: d), (results / "results.json", lambda d: d["runs"][name])):
+        data = json.loads(path.read_text())
+        change(pick(data))
+        path.write_text(json.dumps(data, indent=1))
+
+
+def test_committed_report_is_what_the_committed_results_render(tmp_path: Path) -> None:
+    results, report = report_beside(RESULTS, tmp_path)
+    render_channel_report(results, report)
+    assert report.read_text() == REPORT.read_text()
+
+
+@pytest.mark.parametrize(
+    ("run", "change", "expected"),
+    [
+        ("coarse-case3", lambda d: d.update(wall_time=4321.0), "4321 s (72 min)"),
+        ("paper-case3", lambda d: d["profiles"]["theta_p"]["mean"].__setitem__(4, 0.777),
+         "**0.78 at 6.75 cm**"),
+        ("fine-case1", lambda d: d["liquid_balance"].update(max_relative_error=4.4e-11),
+         "4.4e-11 of the injected liquid (fine-case1), more than round-off"),
+        ("coarse-case1", lambda d: d["profiles"]["u_eq"]["mean"].__setitem__(0, 1.61), "1.61, 0.64"),
+    ],
+    ids=["wall-time", "profile-mean", "round-off", "first-cell-u_eq"],
+)
+def test_changed_number_in_the_results_changes_the_report(copied: tuple[Path, Path], run: str,
+                                                          change: Callable[[dict[str, Any]], None],
+                                                          expected: str) -> None:
+    results, report = copied
+    assert expected not in REPORT.read_text()
+    edit_run(results, run, change)
+    render_channel_report(results, report)
+    text = report.read_text()
+    assert text != REPORT.read_text()
+    assert expected in text
+
+
+def test_provenance_of_a_newer_results_file_is_rendered(copied: tuple[Path, Path]) -> None:
+    results, report = copied
+    commit = "0123456789abcdef0123456789abcdef01234567"
+    edit_run(results, "paper-case2", lambda d: d.update(
+        commit=commit, dirty=True, load_average=[1.5, 1.25, 1.0],
+        machine={"node": "bench", "platform": "Linux-x86_64", "cpu": "Some CPU", "cores": 8}))
+    render_channel_report(results, report)
+    row = next(line for line in report.read_text().splitlines() if line.startswith("| `paper-case2.json` | `"))
+    assert row.split(" | ")[1:3] == [f"`{commit[:10]}`", "modified"]
+    assert "bench, Some CPU, 8 cores, Linux-x86_64 | 1.50, 1.25, 1.00" in row
+    assert "| `paper-case1.json` | not recorded | not recorded |" in report.read_text()
+
+
+def test_results_without_a_key_the_report_needs_are_refused(copied: tuple[Path, Path]) -> None:
+    results, report = copied
+    edit_run(results, "paper-case2", lambda d: d["profiles"].pop("u_rms"))
+    with pytest.raises(ValueError, match=r"paper-case2\.json: no key 'profiles\.u_rms'"):
+        render_channel_report(results, report)
+    assert report.read_text() == REPORT.read_text()
+
+
+def test_missing_run_the_report_needs_is_refused(copied: tuple[Path, Path]) -> None:
+    results, report = copied
+    (results / "fine-case1.json").unlink()
+    merged = json.loads((results / "results.json").read_text())
+    del merged["runs"]["fine-case1"]
+    (results / "results.json").write_text(json.dumps(merged))
+    with pytest.raises(ValueError, match=r"no results file fine-case1\.json"):
+        render_channel_report(results, report)
+
+
+def test_run_file_and_merged_results_that_disagree_are_refused(copied: tuple[Path, Path]) -> None:
+    results, report = copied
+    path = results / "coarse-case2.json"
+    data = json.loads(path.read_text())
+    data["wall_time"] = 1.0
+    path.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match=r"results\.json: holds a different run 'coarse-case2'"):
+        render_channel_report(results, report)
+
+
+def test_missing_picture_is_refused(copied: tuple[Path, Path]) -> None:
+    results, report = copied
+    (results / "grids-case4.png").unlink()
+    with pytest.raises(ValueError, match=r"grids-case4\.png: missing"):
+        render_channel_report(results, report)
+
+
+def test_report_without_a_marker_is_refused(copied: tuple[Path, Path]) -> None:
+    results, report = copied
+    report.write_text(REPORT.read_text().replace("<!-- end channel-slices -->\n", ""))
+    before = report.read_text()
+    with pytest.raises(ValueError, match=r"marker '<!-- end channel-slices -->' found 0 times"):
+        render_channel_report(results, report)
+    assert report.read_text() == before
