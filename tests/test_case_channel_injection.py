@@ -5,18 +5,24 @@ Checks that the pipeline produces every profile, picture and number, and the
 physical invariants: liquid injected = liquid in the domain + liquid that left
 (round-off of the bookkeeping), the jet's centreline velocity approaches u_eq
 monotonically (within 3 standard errors per cell), the liquid spread falls
-downstream."""
+downstream (no step up beyond 3 standard errors, and no fitted rise over the
+downstream half of the jet), and falls faster than in the same run without
+liquid exchange; u_rms and tau_coll next to the nozzle are the committed smoke
+run's within its noise."""
 
 import json
+import math
 import shutil
 from pathlib import Path
 
 import pytest
 
+from bgkcfd._channel import decreasing, fitted_trend
 from bgkcfd.cli import main
 
 pytestmark = pytest.mark.openfoam
 CASE = Path(__file__).resolve().parents[1] / "cases" / "channel-injection"
+COMMITTED = CASE / "results" / "quick"  # the committed smoke results
 PROFILES = ("u_liquid", "u_jet", "u_eq", "u_rms", "tau_coll", "sigma_hat", "jet_liquid_fraction", "theta_p")
 PICTURES = ("velocity-smoke", "tau_coll-smoke", "sigma_hat-smoke", "jet_liquid-smoke", "history-smoke",
             "slice-smoke-case1", "slice-smoke-case5", "slices")
@@ -35,6 +41,28 @@ def reached(run, q):
     p = run["profiles"]
     n = len(p["times"])
     return [v for v, s in zip(p[q]["mean"], p["u_jet"]["samples"]) if s >= 0.9 * n]
+
+
+def reached_cells(run):
+    """Indices of the cells the jet reached in the averaging window (jet parcels in >= 90 % of the snapshots)."""
+    p = run["profiles"]
+    return [i for i, s in enumerate(p["u_jet"]["samples"]) if s >= 0.9 * len(p["times"])]
+
+
+def trend(run, q, cells):
+    """fitted_trend of ln(q) over the given cells."""
+    p = run["profiles"]
+    return fitted_trend([p["x"][i] for i in cells], [p[q]["mean"][i] for i in cells], [p[q]["sem"][i] for i in cells])
+
+
+def ratio_trend(on, off, q, cells):
+    """fitted_trend of ln(q_on / q_off): its slope is the difference of the two runs' fitted log-slopes
+    (one set of weights for both); the runs' standard errors combined as if independent (they share the
+    insertion seeds: where their noise is correlated, the true error of the ratio is smaller)."""
+    a, b = on["profiles"][q], off["profiles"][q]
+    ratio = [a["mean"][i] / b["mean"][i] for i in cells]
+    sem = [r * math.hypot(a["sem"][i] / a["mean"][i], b["sem"][i] / b["mean"][i]) for r, i in zip(ratio, cells)]
+    return fitted_trend([on["profiles"]["x"][i] for i in cells], ratio, sem)
 
 
 def test_pipeline_produces_every_profile_picture_and_number(smoke):
@@ -99,6 +127,65 @@ def test_liquid_spread_decreases_downstream(smoke):
     # the droplets only give liquid away: their share of the cell's liquid falls downstream
     f = run["jet_liquid_fraction_decrease"]
     assert f["violations"] == 0 and f["last"] < f["first"]
+    # over all the reached cells the fitted decay is beyond noise, not only the first against the last cell
+    cells = reached_cells(run)
+    for q in ("sigma_hat", "jet_liquid_fraction"):
+        t = trend(run, q, cells)
+        assert t["falls"], (q, t)
+
+
+def test_liquid_spread_does_not_rise_over_the_downstream_half(smoke):
+    """The per-cell step check passes a profile that rises by many small steps; a weighted fit of ln q over
+    the downstream half of the reached cells sees their sum. Downstream the velocities have equilibrated
+    (u_rms ~ 5 mm/s), so exchange has stopped: sigma-hat and the droplets' share may stay level, not rise."""
+    run = smoke[1]["runs"]["smoke-case1"]
+    cells = reached_cells(run)
+    downstream = cells[len(cells) // 2:]
+    assert len(downstream) >= 3
+    for q in ("sigma_hat", "jet_liquid_fraction"):
+        t = trend(run, q, downstream)
+        assert not t["rises"], (q, t)
+
+
+def _smooth_profile(first: float, step: float, cells: int = 10, sem: float = 0.01):
+    """x [m], values first * (1 + step)^i and standard errors sem * value (relative noise sem)."""
+    x = [0.015 + 0.03 * i for i in range(cells)]
+    values = [first * (1.0 + step) ** i for i in range(cells)]
+    return x, values, [sem * v for v in values]
+
+
+def test_trend_check_flags_a_smooth_rise_the_step_check_passes():
+    # +1 % per cell with 1 % noise per cell: each step is 0.7 combined standard errors (no step violation),
+    # the nine steps together 9 % of the first value
+    x, values, sems = _smooth_profile(9.2e-4, 0.01)
+    assert decreasing(values, sems)["violations"] == 0
+    t = fitted_trend(x, values, sems)
+    assert t["rises"] and not t["falls"], t
+    assert t["slope"] == pytest.approx(math.log(1.01) / 0.03, rel=1e-9)
+    assert t["z"] > 5.0
+    # the same rise on the linear scale
+    assert fitted_trend(x, values, sems, log=False)["rises"]
+
+
+def test_trend_check_passes_a_falling_profile():
+    x, values, sems = _smooth_profile(1.7e-3, -0.03)
+    t = fitted_trend(x, values, sems)
+    assert t["falls"] and not t["rises"], t
+    assert t["change"] == pytest.approx(0.97**9, rel=1e-9)
+    # a level profile with noise neither rises nor falls
+    level = [1e-3 * (1.0 + 0.005 * (-1) ** i) for i in range(10)]
+    t = fitted_trend(x, level, [1e-5] * 10)
+    assert not t["rises"] and not t["falls"], t
+
+
+def test_trend_check_refuses_zero_errors_negative_logs_and_fewer_than_three_cells():
+    x, values, sems = _smooth_profile(1e-3, 0.0, cells=4)
+    with pytest.raises(ValueError, match="standard error 0.0"):
+        fitted_trend(x, values, [*sems[:3], 0.0])
+    with pytest.raises(ValueError, match="value -1.0"):
+        fitted_trend(x, [*values[:3], -1.0], sems)
+    with pytest.raises(ValueError, match="2 cells"):
+        fitted_trend(x, [values[0], None, None, values[3]], sems)
 
 
 @pytest.fixture(scope="module")
@@ -121,12 +208,35 @@ def no_liquid_exchange(tmp_path_factory):
 
 def test_liquid_leaves_the_droplets_only_by_exchange(smoke, no_liquid_exchange):
     """sigma-hat and the droplets' share of the liquid fall downstream because of the film exchange:
-    with it switched off (same run otherwise) the droplets keep their liquid and sigma-hat falls less."""
+    with it switched off (same run otherwise) the droplets keep their liquid and sigma-hat falls less.
+
+    Compared by the fitted decay of ln(q) over the cells both runs' jets reached: the slope of ln(q_on /
+    q_off) (the with-exchange slope less the without) must be negative beyond 3 standard errors."""
     on, off = smoke[1]["runs"]["smoke-case1"], no_liquid_exchange
-    share_on, share_off = reached(on, "jet_liquid_fraction"), reached(off, "jet_liquid_fraction")
+    cells = sorted(set(reached_cells(on)) & set(reached_cells(off)))
+    assert len(cells) >= 6
     # without exchange the droplets hold all the liquid everywhere; with it they have given a part away
-    assert min(share_off) > 0.99
-    assert share_on[-1] < share_off[-1] - 0.05
-    sig_on, sig_off = reached(on, "sigma_hat"), reached(off, "sigma_hat")
-    n = min(len(sig_on), len(sig_off))
-    assert sig_on[n - 1] / sig_on[0] < sig_off[n - 1] / sig_off[0]
+    assert min(off["profiles"]["jet_liquid_fraction"]["mean"][i] for i in cells) > 0.99
+    for q in ("sigma_hat", "jet_liquid_fraction"):
+        with_exchange, without = trend(on, q, cells), trend(off, q, cells)
+        difference = ratio_trend(on, off, q, cells)
+        assert difference["falls"], (q, difference, with_exchange, without)
+        assert with_exchange["slope"] < without["slope"], (q, with_exchange, without)
+
+
+@pytest.mark.parametrize("q", ["u_rms", "tau_coll"])
+@pytest.mark.parametrize("cell", [0, 1])
+def test_collision_magnitude_next_to_the_nozzle_as_committed(smoke, q, cell):
+    """u_rms and tau_coll in the first two cells (0-6 cm) of Case 1, where the 5 m/s jet meets the feed,
+    against the committed smoke run's: within 3 standard errors of the difference of two runs (each run's
+    from its 5 batch means, combined as independent). Next to the nozzle the jet's slowing sets u_rms, and
+    the slowing is set by the collision rate: doubling K_S and K_L (1/tau_u and 1/tau_t doubled) moved
+    u_rms of the second cell by -6.5 and tau_coll there by +4.6 of these errors, halving them u_rms by +3.7;
+    a factor 2 on the rate of Eq. 13 itself also halves or doubles the tau_coll reported (first cell -6.9 /
+    +6.9). The present code's run and the committed one (made by an earlier version) differ by <= 0.2."""
+    run = smoke[1]["runs"]["smoke-case1"]["profiles"][q]
+    committed = json.loads((COMMITTED / "smoke-case1.json").read_text())["profiles"][q]
+    assert run["sem"][cell] > 0 and committed["sem"][cell] > 0
+    noise = math.hypot(run["sem"][cell], committed["sem"][cell])
+    assert abs(run["mean"][cell] - committed["mean"][cell]) < 3.0 * noise, (run["mean"][cell], committed["mean"][cell],
+                                                                           noise)

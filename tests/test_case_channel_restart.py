@@ -1,12 +1,15 @@
 """cases/channel-injection interrupted and continued (`--restart`): real LIGGGHTS + bgkParcelFoam.
 
 The smoke-sized Case 1 runs twice side by side: once whole, once interrupted
-(SIGINT, as Ctrl-C) after it has passed its second checkpoint and continued
-with ``python -m bgkcfd.cases.channel_injection ... --restart``. The continued
-run must count every chunk's outflow once (its first log cut at the restart
-step), keep its liquid balance to round-off, insert the same parcels, and give
-the whole run's jet velocity profile within the noise of a restart (the
-insertion fixes are reseeded: not bitwise).
+(SIGINT, as Ctrl-C) after it has passed its third checkpoint, the first after
+the jet's start (0.264 s; the jet starts at 0.2 s, so droplets and their liquid
+are in the restart files), and continued with ``python -m
+bgkcfd.cases.channel_injection ... --restart``. The continued run must start
+from that checkpoint with the liquid the whole run had there, count every
+chunk's outflow once (its first log cut at the restart step), keep its liquid
+balance to round-off, insert the same parcels and the same liquid, and give the
+whole run's liquid velocity and droplet liquid share profiles within the noise
+of a restart (the insertion fixes are reseeded: not bitwise).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bgkcfd import run_logs
+from bgkcfd import read_thermo, run_logs
 from bgkcfd.cases.channel_injection import GRIDS
 
 pytestmark = pytest.mark.openfoam
@@ -31,6 +34,8 @@ CASE = Path(__file__).resolve().parents[1] / "cases" / "channel-injection"
 SMOKE = GRIDS["smoke"]
 CHUNK_STEPS = SMOKE.chunk_windows * SMOKE.interval
 CHECKPOINT_STEPS = SMOKE.checkpoint_chunks * CHUNK_STEPS
+# the checkpoint the continued run starts from: the first after the jet's first insertion
+RESTART_STEP = -(-(round(SMOKE.jet_start / SMOKE.dem_dt) + SMOKE.interval) // CHECKPOINT_STEPS) * CHECKPOINT_STEPS
 
 
 def _command(case: Path, *extra: str) -> list[str]:
@@ -58,10 +63,10 @@ def runs(tmp_path_factory):
     parts = subprocess.Popen(_command(cases["parts"]), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                              start_new_session=True)
     run_dir = cases["parts"] / "output" / "smoke-case1"
-    # past the second checkpoint (and a chunk more, which the continued run computes again)
-    _wait_for(run_dir / "dem" / f"restart.{2 * CHECKPOINT_STEPS}", parts)
+    # past the first checkpoint after the jet's start (and a chunk more, which the continued run computes again)
+    _wait_for(run_dir / "dem" / f"restart.{RESTART_STEP}", parts)
     dump = SMOKE.dump_every * SMOKE.interval
-    _wait_for(run_dir / "dem" / f"column.{-(-(2 * CHECKPOINT_STEPS + CHUNK_STEPS) // dump) * dump}.txt", parts)
+    _wait_for(run_dir / "dem" / f"column.{-(-(RESTART_STEP + CHUNK_STEPS) // dump) * dump}.txt", parts)
     os.killpg(parts.pid, signal.SIGINT)
     interrupted = parts.wait(timeout=120)
     subprocess.run(_command(cases["parts"], "--restart"), check=True, stdout=subprocess.DEVNULL,
@@ -79,6 +84,24 @@ def test_the_interrupted_run_stopped_early_and_kept_its_logs(runs):
     assert len(run_logs(run_dir / "cfd" / "log.bgkParcelFoam")) == 2
     first = (run_dir / "dem" / "log.liggghts.1").read_text()
     assert "OUTFLOW step" in first and "Total wall time" not in first
+
+
+def test_the_continued_run_started_after_the_jet_with_the_whole_runs_liquid(runs):
+    res, run_dir, _ = runs
+    assert SMOKE.end / SMOKE.dem_dt > RESTART_STEP > SMOKE.jet_start / SMOKE.dem_dt
+    first = read_thermo(run_dir / "dem" / "log.liggghts")[0]
+    assert int(first["Step"][0]) == RESTART_STEP
+    # droplets were inserted before the checkpoint and their liquid is in the box it continues from
+    assert first["insj[1]"][0] > 0 and first["liq"][0] > 0
+    # up to the checkpoint the interrupted run is the whole run: the same liquid, chunk by chunk
+    t_restart = RESTART_STEP * SMOKE.dem_dt
+    whole, parts = res["whole"]["liquid_balance"], res["parts"]["liquid_balance"]
+    before = [i for i, t in enumerate(parts["time"]) if t <= t_restart + 1e-9]
+    assert parts["time"][before[-1]] == pytest.approx(t_restart, abs=1e-9)
+    assert parts["in_domain"][before[-1]] > 0
+    assert parts["in_domain"][before[-1]] == pytest.approx(float(first["liq"][0]), rel=1e-12)
+    for key in ("injected", "in_domain", "left"):
+        assert np.allclose([parts[key][i] for i in before], [whole[key][i] for i in before], rtol=1e-12, atol=0), key
 
 
 def test_every_chunk_counted_once_and_liquid_balanced(runs):
@@ -100,15 +123,41 @@ def test_same_parcels_inserted_and_kept(runs):
         assert res["parts"][key] == res["whole"][key], key
     assert res["parts"]["liquid_balance"]["final"]["injected"] == pytest.approx(
         res["whole"]["liquid_balance"]["final"]["injected"], rel=1e-12)
+    # the continued run's liquid, chunk by chunk after the restart, is the whole run's: the same droplets
+    # inserted, and no droplet reaches the outlet in 0.44 s in either run
+    whole, parts = res["whole"]["liquid_balance"], res["parts"]["liquid_balance"]
+    for key in ("injected", "in_domain", "left"):
+        assert np.allclose(parts[key], whole[key], rtol=1e-12, atol=0), key
+
+
+def _relative_differences(res, q, cells=None):
+    """|parts - whole| / whole of profile q over the cells where both have a value (and in cells, if given)."""
+    a, b = (np.array([np.nan if v is None else v for v in res[n]["profiles"][q]["mean"]]) for n in ("whole", "parts"))
+    both = ~np.isnan(a) & ~np.isnan(b)
+    if cells is not None:
+        both &= cells
+    return both.sum(), np.abs(b[both] - a[both]) / a[both]
 
 
 def test_jet_velocity_profile_as_the_whole_run(runs):
     res, _, _ = runs
-    q = res["whole"]["jet_velocity_profile"]
-    a, b = (np.array([np.nan if v is None else v for v in res[n]["profiles"][q]["mean"]]) for n in ("whole", "parts"))
-    both = ~np.isnan(a) & ~np.isnan(b)
-    assert both.sum() >= 10
-    rel = np.abs(b[both] - a[both]) / a[both]
+    n, rel = _relative_differences(res, res["whole"]["jet_velocity_profile"])
+    assert n >= 10
     assert rel.max() < 0.1, rel
     assert rel.mean() < 0.03, rel
     assert res["parts"]["equilibrium_distance"] == res["whole"]["equilibrium_distance"]
+
+
+def test_droplet_liquid_share_as_the_whole_run(runs):
+    """The share of the liquid still on the droplets, within the jet velocity profile's tolerance, over the
+    cells both jets reached (ahead of the jet the share is that of 1e-30 kg films, not of droplets)."""
+    res, _, _ = runs
+
+    def reached(r):
+        p = r["profiles"]
+        return np.array(p["u_jet"]["samples"]) >= 0.9 * len(p["times"])
+
+    n, rel = _relative_differences(res, "jet_liquid_fraction", reached(res["whole"]) & reached(res["parts"]))
+    assert n >= 6
+    assert rel.max() < 0.1, rel
+    assert rel.mean() < 0.03, rel

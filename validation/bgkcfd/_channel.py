@@ -362,3 +362,79 @@ def render_slice(slice_file: Path, png: Path, *, length: tuple[float, float, flo
     plotter.screenshot(str(png))
     plotter.close()
     return int(inside.sum())
+
+
+def fitted_trend(x: list[float], values: list[float | None], sems: list[float | None], *, log: bool = True,
+                 k: float = 3.0) -> dict[str, Any]:
+    """Weighted least-squares straight line through a profile, and whether it rises or falls beyond its noise.
+
+    A per-cell step check (``decreasing``) weighs each step against the noise
+    of its two cells, so a profile that rises by many small steps passes it;
+    the slope of a line through all the cells sums those steps. The line is
+    fitted to y = ln(value) (``log``) or y = value against x, each cell
+    weighted by 1/s^2 with s its standard error (s = sem / value for ln), so
+    that the noisy cells at the jet's front count little. The slope is linear
+    in the cells' values; its standard error is the one propagated from
+    their standard errors, taken as independent: (sum_i w_i (x_i -
+    x_w)^2)^(-1/2), x_w the weighted mean position. It holds whether or not
+    the profile is a straight line; ``chi2_per_dof`` says how far it is from one.
+
+    Parameters
+    ----------
+    x
+        Cell positions [m].
+    values, sems
+        The profile's means and standard errors (``centreline_profiles``);
+        cells whose value is None are left out, the others need a standard
+        error > 0.
+    log
+        Fit ln(value) (a relative rate [1/m]) instead of the value.
+    k
+        Standard errors the slope must pass to count as a rise or a fall.
+
+    Returns
+    -------
+    dict
+        ``slope`` [1/m for ln, value/m otherwise], ``slope_sem``, ``z`` =
+        slope / slope_sem, ``rises`` (z > k), ``falls`` (z < -k), ``cells``,
+        ``x_first``, ``x_last``, ``chi2_per_dof`` of the residuals, and
+        ``change``: the fitted ratio (ln) or difference (value) between the
+        last and the first fitted cell.
+
+    Examples
+    --------
+    >>> t = fitted_trend([0.0, 1.0, 2.0], [1.0, 0.5, 0.25], [0.01, 0.005, 0.0025])
+    >>> round(t["slope"], 4), round(t["change"], 4), t["falls"], t["rises"]
+    (-0.6931, 0.25, True, False)
+    """
+    if not (len(x) == len(values) == len(sems)):
+        raise ValueError(f"fitted_trend: x, values and sems have lengths {len(x)}, {len(values)}, {len(sems)}: "
+                         "expected one of each per cell")
+    if not k > 0:
+        raise ValueError(f"fitted_trend: k = {k}: expected a positive number of standard errors")
+    cells = [(float(xi), v, s) for xi, v, s in zip(x, values, sems) if v is not None]
+    if len(cells) < 3:
+        raise ValueError(f"fitted_trend: {len(cells)} cells with a value: expected at least 3 for a trend")
+    for xi, v, s in cells:
+        if s is None or not (math.isfinite(s) and s > 0):
+            raise ValueError(f"fitted_trend: cell at x = {xi} has standard error {s}: expected a finite value > 0")
+        if log and not v > 0:
+            raise ValueError(f"fitted_trend: cell at x = {xi} has value {v}: expected > 0 with log = True")
+    xs = np.array([c[0] for c in cells])
+    v = np.array([c[1] for c in cells], dtype=float)
+    s = np.array([c[2] for c in cells], dtype=float)
+    y, sy = (np.log(v), s / v) if log else (v, s)
+    w = 1.0 / sy**2
+    dx = xs - float(w @ xs) / float(w.sum())
+    sxx = float((w * dx) @ dx)
+    if not sxx > 0:
+        raise ValueError(f"fitted_trend: x = {xs.tolist()}: expected cells at more than one position")
+    slope = float((w * dx) @ y) / sxx
+    se = 1.0 / math.sqrt(sxx)
+    residual = y - float(w @ y) / float(w.sum()) - slope * dx
+    z = slope / se
+    span = float(xs[-1] - xs[0])
+    return {"slope": slope, "slope_sem": se, "z": z, "rises": bool(z > k), "falls": bool(z < -k),
+            "cells": len(cells), "x_first": float(xs[0]), "x_last": float(xs[-1]),
+            "chi2_per_dof": float((w * residual) @ residual) / (len(cells) - 2),
+            "change": float(math.exp(slope * span)) if log else slope * span}
