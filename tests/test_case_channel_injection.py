@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from bgkcfd._channel import decreasing, fitted_trend
+from bgkcfd._channel import decreasing
+from bgkcfd._profile_fits import fitted_trend
 from bgkcfd.cli import main
 
 pytestmark = pytest.mark.openfoam

@@ -1,5 +1,9 @@
-"""Decay lengths of profiles along a line: the approach to equilibrium as a fitted length, not as the
-first cell centre below a threshold (which can only take the values of the cell centres of its grid).
+"""Fits to profiles along a line: trends beyond their noise, and the approach to equilibrium as a fitted
+decay length, not as the first cell centre below a threshold (which can only take the values of the cell
+centres of its grid).
+
+``fitted_trend`` says whether a profile rises or falls beyond its noise over a range of cells (a sum of
+many small steps that a per-cell step check cannot see).
 
 A profile y(x) that relaxes toward a known target t is fitted as y - t = A exp(-x / lambda) by weighted
 least squares on log(y - t), over the leading points whose distance from the target stands above
@@ -19,7 +23,30 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["decay_length", "decay_to_plateau"]
+__all__ = ["decay_length", "decay_to_plateau", "fitted_trend", "weighted_line"]
+
+
+def weighted_line(x: np.ndarray, y: np.ndarray, w: np.ndarray) -> tuple[float, float, float, float]:
+    """Weighted least-squares line y = a + b x.
+
+    Returns
+    -------
+    a, b, b_sem, chi2_per_dof
+        ``b_sem`` = (sum_i w_i (x_i - x_w)^2)^(-1/2), the error propagated from independent points of
+        variance 1 / w_i (not scaled by the residuals); ``chi2_per_dof`` the weighted residuals over
+        n - 2 (NaN for two points).
+    """
+    wsum = float(w.sum())
+    xw = float(w @ x) / wsum
+    dx = x - xw
+    sxx = float((w * dx) @ dx)
+    if not sxx > 0:
+        raise ValueError(f"weighted_line: x = {x.tolist()}: expected points at more than one position")
+    b = float((w * dx) @ y) / sxx
+    a = float(w @ y) / wsum - b * xw
+    resid = y - a - b * x
+    chi2 = float((w * resid) @ resid) / (len(x) - 2) if len(x) > 2 else float("nan")
+    return a, b, 1.0 / math.sqrt(sxx), chi2
 
 
 def decay_length(x: Sequence[float], y: Sequence[float | None], sem: Sequence[float | None] | None = None, *,
@@ -74,16 +101,12 @@ def decay_length(x: Sequence[float], y: Sequence[float | None], sem: Sequence[fl
                            "criterion": f"leading points with y - target > {k:g} sem, fit of log(y - target)"}
     if n < max(2, min_points):
         return out
-    xs, ls = xa[:n], np.log(gap[:n])
     w = (gap[:n] / sa[:n]) ** 2 if sem is not None else np.ones(n)
-    a = np.column_stack([np.ones(n), xs])
-    cov = np.linalg.inv(a.T @ (w[:, None] * a))
-    c0, c1 = cov @ (a.T @ (w * ls))
-    resid = ls - (c0 + c1 * xs)
-    chi2 = float(np.sum(w * resid**2) / (n - 2)) if n > 2 else None
-    # with unit weights the covariance comes from the residuals; with sems it is scaled by chi2 > 1
+    c0, c1, c1_sem, red = weighted_line(xa[:n], np.log(gap[:n]), w)
+    chi2 = red if n > 2 else None
+    # with unit weights the error comes from the residuals; with sems it is scaled by chi2 > 1
     scale = (chi2 if sem is None else max(1.0, chi2)) if chi2 is not None else 1.0
-    slope_sem = math.sqrt(cov[1, 1] * scale)
+    slope_sem = c1_sem * math.sqrt(scale)
     if not c1 < -2.0 * slope_sem:
         return out  # the profile does not decay significantly over these points
     lam = -1.0 / c1
@@ -164,3 +187,73 @@ def decay_to_plateau(x: Sequence[float], y: Sequence[float | None], sem: Sequenc
     lam_sem = math.sqrt(2.0 * max(1.0, red) / curv) if curv > 0 else None
     out.update({"lambda": lam, "lambda_sem": lam_sem, "amplitude": amp * math.exp(xs[0] / lam)})
     return out
+
+
+def fitted_trend(x: list[float], values: list[float | None], sems: list[float | None], *, log: bool = True,
+                 k: float = 3.0) -> dict[str, Any]:
+    """Weighted least-squares straight line through a profile, and whether it rises or falls beyond its noise.
+
+    A per-cell step check (``decreasing``) weighs each step against the noise
+    of its two cells, so a profile that rises by many small steps passes it;
+    the slope of a line through all the cells sums those steps. The line is
+    fitted to y = ln(value) (``log``) or y = value against x, each cell
+    weighted by 1/s^2 with s its standard error (s = sem / value for ln), so
+    that the noisy cells at the jet's front count little. The slope is linear
+    in the cells' values; its standard error is the one propagated from
+    their standard errors, taken as independent: (sum_i w_i (x_i -
+    x_w)^2)^(-1/2), x_w the weighted mean position. It holds whether or not
+    the profile is a straight line; ``chi2_per_dof`` says how far it is from one.
+
+    Parameters
+    ----------
+    x
+        Cell positions [m].
+    values, sems
+        The profile's means and standard errors (``centreline_profiles``);
+        cells whose value is None are left out, the others need a standard
+        error > 0.
+    log
+        Fit ln(value) (a relative rate [1/m]) instead of the value.
+    k
+        Standard errors the slope must pass to count as a rise or a fall.
+
+    Returns
+    -------
+    dict
+        ``slope`` [1/m for ln, value/m otherwise], ``slope_sem``, ``z`` =
+        slope / slope_sem, ``rises`` (z > k), ``falls`` (z < -k), ``cells``,
+        ``x_first``, ``x_last``, ``chi2_per_dof`` of the residuals, and
+        ``change``: the fitted ratio (ln) or difference (value) between the
+        last and the first fitted cell.
+
+    Examples
+    --------
+    >>> t = fitted_trend([0.0, 1.0, 2.0], [1.0, 0.5, 0.25], [0.01, 0.005, 0.0025])
+    >>> round(t["slope"], 4), round(t["change"], 4), t["falls"], t["rises"]
+    (-0.6931, 0.25, True, False)
+    """
+    if not (len(x) == len(values) == len(sems)):
+        raise ValueError(f"fitted_trend: x, values and sems have lengths {len(x)}, {len(values)}, {len(sems)}: "
+                         "expected one of each per cell")
+    if not k > 0:
+        raise ValueError(f"fitted_trend: k = {k}: expected a positive number of standard errors")
+    cells = [(float(xi), v, s) for xi, v, s in zip(x, values, sems) if v is not None]
+    if len(cells) < 3:
+        raise ValueError(f"fitted_trend: {len(cells)} cells with a value: expected at least 3 for a trend")
+    for xi, v, s in cells:
+        if s is None or not (math.isfinite(s) and s > 0):
+            raise ValueError(f"fitted_trend: cell at x = {xi} has standard error {s}: expected a finite value > 0")
+        if log and not v > 0:
+            raise ValueError(f"fitted_trend: cell at x = {xi} has value {v}: expected > 0 with log = True")
+    xs = np.array([c[0] for c in cells])
+    v = np.array([c[1] for c in cells], dtype=float)
+    s = np.array([c[2] for c in cells], dtype=float)
+    y, sy = (np.log(v), s / v) if log else (v, s)
+    if not np.ptp(xs) > 0:
+        raise ValueError(f"fitted_trend: x = {xs.tolist()}: expected cells at more than one position")
+    _, slope, se, chi2 = weighted_line(xs, y, 1.0 / sy**2)
+    z = slope / se
+    span = float(xs[-1] - xs[0])
+    return {"slope": slope, "slope_sem": se, "z": z, "rises": bool(z > k), "falls": bool(z < -k),
+            "cells": len(cells), "x_first": float(xs[0]), "x_last": float(xs[-1]), "chi2_per_dof": chi2,
+            "change": float(math.exp(slope * span)) if log else slope * span}

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bgkcfd._decay import decay_length
+from bgkcfd._profile_fits import decay_length
 
 LAMBDA, AMP, LENGTH = 0.035, 3.2, 0.60
 
@@ -67,7 +67,7 @@ def test_bad_shapes_are_refused_by_name() -> None:
 
 @pytest.mark.parametrize("cells", [20, 40, 75])
 def test_plateau_fit_recovers_length_and_level(cells: int) -> None:
-    from bgkcfd._decay import decay_to_plateau
+    from bgkcfd._profile_fits import decay_to_plateau
 
     x = centres(cells)
     y = 0.58 + 0.4 * np.exp(-x / 0.05)
@@ -77,7 +77,7 @@ def test_plateau_fit_recovers_length_and_level(cells: int) -> None:
 
 
 def test_plateau_fit_refuses_a_line_without_a_length() -> None:
-    from bgkcfd._decay import decay_to_plateau
+    from bgkcfd._profile_fits import decay_to_plateau
 
     x = centres(40)
     rising = decay_to_plateau(x, 0.2 + x, 1e-3 * np.ones_like(x))
