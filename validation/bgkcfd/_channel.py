@@ -175,6 +175,52 @@ def centreline_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: flo
     return out
 
 
+def subcell_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float, cells: int = 4,
+                     bins_per_cell: int = 4) -> dict[str, Any]:
+    """Jet profiles finer than a cell near the inlet, from the parcels' positions in the column snapshots.
+
+    The first ``cells`` centreline cells are cut into ``bins_per_cell`` slabs in x; per slab and
+    snapshot: ``u_jet`` (mass-weighted x velocity of the jet's parcels), ``u_eq`` (mass-weighted u_eq of
+    the cells those parcels were in: the fix's, piecewise constant per cell), their difference ``gap``
+    and ``jet_liquid_fraction`` (the jet's share of the slab's liquid); time means and standard errors
+    (batch means, ``batch_stats``) over the snapshots after ``t_from``.
+
+    Returns
+    -------
+    dict
+        ``x`` (slab centres [m]) and per quantity ``{"mean", "sem", "samples"}``.
+    """
+    files = sorted(dem_dir.glob("column.*.txt"), key=lambda p: int(p.name.split(".")[1]))
+    use = [f for f in files if int(f.name.split(".")[1]) * dt >= t_from - 1e-9]
+    dx = column.length[0] / column.cells[0]
+    nb = cells * bins_per_cell
+    edges = np.linspace(0.0, cells * dx, nb + 1)
+    ids = column.ids
+    series = {q: np.full((len(use), nb), np.nan) for q in ("u_jet", "u_eq", "gap", "jet_liquid_fraction")}
+    for k, f in enumerate(use):
+        snap = read_dump(f)[0][1]
+        slot = snap["f_bgk[1]"].astype(int) - int(ids[0])
+        b = np.searchsorted(edges, snap["x"], side="right") - 1
+        sel = (snap["f_bgk[1]"] >= 0) & (slot >= 0) & (slot < len(ids)) & (b >= 0) & (b < nb)
+        b, jet = b[sel], snap["type"][sel] == 2
+        w = (snap["f_pc"] * snap["mass"])[sel]
+        film = (snap["f_pc"] * snap["f_mf"])[sel]
+        wj = np.where(jet, w, 0.0)
+        mj = np.bincount(b, weights=wj, minlength=nb)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u_jet = np.bincount(b, weights=wj * snap["vx"][sel], minlength=nb) / mj
+            u_eq = np.bincount(b, weights=wj * snap["f_bgk[3]"][sel], minlength=nb) / mj
+            fsum = np.bincount(b, weights=film, minlength=nb)
+            share = np.bincount(b, weights=np.where(jet, film, 0.0), minlength=nb) / fsum
+        series["u_jet"][k], series["u_eq"][k], series["gap"][k] = u_jet, u_eq, u_jet - u_eq
+        series["jet_liquid_fraction"][k] = np.where(fsum > 0, share, np.nan)
+    out: dict[str, Any] = {"x": (0.5 * (edges[1:] + edges[:-1])).tolist(), "bins_per_cell": bins_per_cell}
+    for q, s in series.items():
+        mean, sem, samples = batch_stats(s)
+        out[q] = {"mean": _finite(mean), "sem": _finite(sem), "samples": samples.tolist()}
+    return out
+
+
 def noise_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float) -> dict[str, Any]:
     """What makes the parcel velocity spread of the centreline cells, averaged over the snapshots after
     ``t_from``: per cell and per component, the mass-weighted variance of the parcel velocities and of

@@ -41,9 +41,11 @@ from typing import Any
 import numpy as np
 
 from .._channel import (Column, centreline_profiles, decreasing, equilibrium_distance, liquid_balance,
-                        monotone_toward, noise_profiles, read_thermo_runs, render_slice)
+                        monotone_toward, noise_profiles, read_thermo_runs, render_slice, subcell_profiles)
+from .._channel_report import REPORT as CHANNEL_REPORT, RESULTS as CHANNEL_RESULTS, render_channel_report
 from .._coupled import run_coupled
 from .._machine import provenance
+from .._profile_fits import decay_length, decay_to_plateau
 from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached, previous_results,
                       require_run, results_dir)
 
@@ -70,6 +72,7 @@ class Case:
     jet_speed: float       # [m/s]
     jet_mass_flow: float   # [kg/s]
     flux_ratio: float      # jet mass flux / bulk solid mass flux
+    packing: bool = False  # particle stress (PACKING) in bgkParcelFoam
 
     @property
     def feed_speed(self) -> float:
@@ -95,10 +98,22 @@ class Case:
 CASES: dict[int, Case] = {
     1: Case(1, "liquid", 50e-6, 0.2, 5.0, 0.02, 1.0),
     2: Case(2, "liquid", 100e-6, 0.2, 5.0, 0.02, 1.0),
-    3: Case(3, "liquid", 50e-6, 0.4, 5.0, 0.04, 1.0),
+    3: Case(3, "liquid", 50e-6, 0.4, 5.0, 0.04, 1.0, packing=True),
     4: Case(4, "liquid", 50e-6, 0.2, 10.0, 0.04, 2.0),
     5: Case(5, "solid", 50e-6, 0.2, 5.0, 0.02, 1.0),
 }
+
+
+# Particle stress for a case whose jet decelerates into a feed near close pack: without it the jet's
+# parcels pile up on the axis beyond the collision model's close pack (theta_p 0.63 on the paper grid).
+# HarrisCrighton as in cases/fluidized-bed but with eps 0.1 instead of 0.03: its stiffest point
+# dtau/dtheta ~ pSolid alphaPacked^2 / (eps (1 - alphaPacked))^2 = 1.9e4 Pa gives compression waves of
+# c = 4.4 m/s in 1000 kg/m^3 solids, so the explicit force is stable for windows below dx / c: 2.3 ms
+# on the paper grid's 1 cm (smallest side) against its 1 ms window, 1.4 ms on the fine grid's 6 mm
+# against 0.5 ms (eps 0.03 would give 0.71 and 0.43 ms: unstable on both).
+PACKING = ("packingModel        HarrisCrighton;\nHarrisCrightonCoeffs\n{\n    alphaPacked     %r;\n"
+           "    pSolid          100;\n    beta            2;\n    eps             0.1;\n"
+           "    maxAcceleration 1000;\n}\n" % CLOSEPACK)
 
 
 @dataclass(frozen=True)
@@ -247,7 +262,8 @@ def write_run(case_dir: Path, run_dir: Path, case: Case, grid: Grid) -> None:
         "purgeWrite 0;\nwriteFormat ascii;\nwritePrecision 10;\nwriteCompression off;\ntimeFormat general;\n"
         "timePrecision 6;\nrunTimeModifiable false;\nadjustTimeStep no;\n")
     props = cfd / "constant" / "couplingProperties"
-    props.write_text(props.read_text().replace("SMOOTHING_LENGTH", repr(grid.smoothing_length)))
+    props.write_text(props.read_text().replace("SMOOTHING_LENGTH", repr(grid.smoothing_length)).replace(
+        "PACKING_MODEL", PACKING if case.packing else "packingModel        none;"))
     u_file = cfd / "0" / "U"
     u_file.write_text(u_file.read_text().replace("U_INLET", repr(case.feed_speed)))
     variables = dem_variables(case, grid)
@@ -283,6 +299,18 @@ def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
     res["equilibrium_distance"] = equilibrium_distance([x for x, ok in zip(prof["x"], reached) if ok], u, ueq,
                                                        gap0=gap0)
     res["equilibrium_criterion"] = "first cell centre where u_jet - u_eq < 0.05 (U_jet - u_feed)"
+    # grid-independent measures of the approach: fitted decay lengths, on the cells and on slabs of a
+    # quarter cell near the inlet (the parcels' own positions)
+    sub = subcell_profiles(dem, column, dt=grid.dem_dt, t_from=grid.average_from)
+    res["subcell"] = sub
+    gap_sem = [None if a is None or b is None else math.hypot(a, b) for a, b in zip(sel(velocity, "sem"),
+                                                                                  sel("u_eq", "sem"))]
+    x_reached = [x for x, ok in zip(prof["x"], reached) if ok]
+    res["decay"] = {"gap_cells": decay_length(x_reached, u, gap_sem, target=ueq),
+                    "gap_subcell": decay_length(sub["x"], sub["gap"]["mean"], sub["gap"]["sem"])}
+    if case.injected == "liquid":
+        res["decay"]["liquid_share_cells"] = decay_to_plateau(x_reached, sel("jet_liquid_fraction"),
+                                                              sel("jet_liquid_fraction", "sem"), x_max=0.3)
     if case.injected == "liquid":
         res["sigma_hat_decrease"] = decreasing(sel("sigma_hat"), sel("sigma_hat", "sem"))
         res["jet_liquid_fraction_decrease"] = decreasing(sel("jet_liquid_fraction"), sel("jet_liquid_fraction", "sem"))
@@ -465,6 +493,9 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
         merged["variants"] = {name: summary(r) for name, r in merged["runs"].items()}
         merged_path.write_text(json.dumps(merged, indent=1))
         plot_all(merged, res_dir)
+    # the report is rendered from the committed results, and only from the repository's own
+    if write_results and results_dir(case_dir, True).resolve() == CHANNEL_RESULTS.resolve():
+        render_channel_report(results_dir(case_dir, True), CHANNEL_REPORT)
     return merged
 
 

@@ -41,9 +41,10 @@ from typing import Any
 
 import numpy as np
 
-from .._machine import provenance
+from .._bed_report import REPORT as BED_REPORT, RESULTS as BED_RESULTS, render_bed_report
 from .._coupled import latest_checkpoint, load_case, run_coupled
 from .._liggghts import read_dump, read_thermo
+from .._machine import provenance
 from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached, previous_results,
                       require_run, results_dir)
 from .gas_fluidized_bed import _stats, read_probes
@@ -656,6 +657,9 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
     plot(results, res_dir / f"fluidized-bed{tag}.png")
     if tests:
         plot_jet(results, res_dir / f"jet{tag}.png")
+    # the report is rendered from the committed results, and only from the repository's own
+    if write_results and res_dir.resolve() == BED_RESULTS.resolve():
+        render_bed_report(res_dir, BED_REPORT)
     return results
 
 
