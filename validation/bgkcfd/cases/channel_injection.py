@@ -34,7 +34,7 @@ import re
 import shutil
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -135,6 +135,8 @@ class Grid:
     cases: tuple[int, ...] = (1, 2, 3, 4, 5)
     jet_start: float = T_JET  # [s]
     lag: int = 0             # fix cfd/coupling lag (coupled.toml coupling.lag)
+    smoothing: float = 0.9   # radius of the volume-fraction kernel / the smallest cell size
+    collision_rates: tuple[float, float] = (K_S, K_L)  # K_S, K_L of fix bgk/collision (Eq. 61)
 
     @property
     def cfd_dt(self) -> float:
@@ -158,8 +160,9 @@ class Grid:
 
     @property
     def smoothing_length(self) -> float:
-        """Radius of the volume-fraction kernel of bgkParcelFoam's divided model [m]: 0.9 x the smallest cell."""
-        return round(0.9 * min(a / n for a, n in zip(LENGTH, self.cells)), 6)
+        """Radius of the volume-fraction kernel of bgkParcelFoam's divided model [m]: ``smoothing`` x the
+        smallest cell."""
+        return round(self.smoothing * min(a / n for a, n in zip(LENGTH, self.cells)), 6)
 
 
 GRIDS: dict[str, Grid] = {
@@ -183,6 +186,11 @@ NOISE_GRIDS: dict[str, Grid] = {
     f"feed{n}": Grid(f"feed{n}", (40, 15, 9), 1e-4, 10, float(n), 2.0e4, 1.0, 0.6, 10, 10, 5, 100, cases=(1,),
                      jet_start=1.0e3, lag=1)
     for n in NOISE_PARCELS_PER_CELL}
+# where the spread comes from, at 25 parcels per cell: the gas's volume fraction smoothed over twice the
+# kernel radius (8 times the parcels in a kernel), and the collisions switched off (K_S, K_L 1e-9)
+NOISE_GRIDS["feed25-smooth"] = replace(NOISE_GRIDS["feed25"], name="feed25-smooth", smoothing=1.8)
+NOISE_GRIDS["feed25-nocollide"] = replace(NOISE_GRIDS["feed25"], name="feed25-nocollide",
+                                          collision_rates=(1e-9, 1e-9))
 
 
 def parcel_setup(case: Case, grid: Grid) -> dict[str, float]:
@@ -231,7 +239,7 @@ def dem_variables(case: Case, grid: Grid) -> dict[str, float]:
         npj=p["parcel_count_jet"], ratej=p["parcel_rate_jet"], uj=case.jet_speed, slabj=case.jet_speed * 2 * window,
         rhojt=p["jet_template_density"], mfilm=p["jet_film_mass"],
         ny0=yc - h, ny1=yc + h, nz0=zc - h, nz1=zc + h,
-        ks=K_S, kl=K_L, rr=R_RATIO, closepack=CLOSEPACK, wallk=wall_k, wallrc=WALL_RANGE,
+        ks=grid.collision_rates[0], kl=grid.collision_rates[1], rr=R_RATIO, closepack=CLOSEPACK, wallk=wall_k, wallrc=WALL_RANGE,
         # insertion at odd exchange steps (see dem/in.dem and README, "Insertion")
         insevery=2 * grid.interval, insstart=grid.interval, jetstart=round(grid.jet_start / grid.dem_dt) + grid.interval,
         chunk=grid.chunk_windows * grid.interval,
@@ -369,9 +377,10 @@ def run_one(case_dir: Path, res_dir: Path, case: Case, grid: Grid, *, quiet: boo
 
 def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_only: bool = False,
               restart: bool = False, dem_ranks: int | None = None, cfd_ranks: int | None = None,
-              command: str) -> dict[str, Any]:
+              command: str, names: list[str] | None = None) -> dict[str, Any]:
     """The feed-only runs of ``NOISE_GRIDS`` (``--grid noise``): centreline u_rms, tau_coll and what makes
     the spread, against the feed's parcels per cell; ``noise-floor.json`` and ``noise-floor.png``.
+    ``names``: a subset of ``NOISE_GRIDS`` (default: all).
 
     A finished run in ``output/`` is analysed again rather than rerun; with ``restart`` an unfinished one
     continues from its latest checkpoint.
@@ -381,6 +390,8 @@ def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_onl
     path = res_dir / "noise-floor.json"
     before = json.loads(path.read_text())["runs"] if path.exists() else {}
     for name, grid in NOISE_GRIDS.items():
+        if names is not None and name not in names:
+            continue
         run_dir = case_dir / "output" / f"{name}-case1"
         if analyse_only:
             require_run(run_dir, "--analyse-only")
@@ -399,7 +410,8 @@ def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_onl
         prof = centreline_profiles(run_dir / "dem", column, dt=grid.dem_dt, t_from=grid.average_from,
                                    rho_s=RHO_S, rho_l=RHO_L)
         out["runs"][name] = {
-            "parcels_per_cell": grid.parcels_per_cell, "grid": {**asdict(grid), "cfd_dt": grid.cfd_dt},
+            "parcels_per_cell": grid.parcels_per_cell,
+            "grid": {**asdict(grid), "cfd_dt": grid.cfd_dt, "smoothing_length": grid.smoothing_length},
             "setup": parcel_setup(case, grid), "wall_time": wall,
             "profiles": {q: prof[q] for q in ("u_rms", "tau_coll", "u_eq", "theta_p", "parcels")},
             "x": prof["x"], "snapshots": len(prof["times"]),
@@ -557,7 +569,8 @@ def plot_noise(res: dict[str, Any], path: Path) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     for name, r in res["runs"].items():
         x = np.array(r["x"]) * 100
-        lab = f"{r['parcels_per_cell']:g} parcels per cell"
+        lab = f"{r['parcels_per_cell']:g} parcels per cell" + ("" if name == f"feed{r['parcels_per_cell']:g}" else
+                                                               f" ({name.split('-', 1)[1]})")
         for ax, q in zip(axes[:2], ("u_rms", "tau_coll")):
             ax.errorbar(x, _arr(r["profiles"][q]["mean"]), yerr=_arr(r["profiles"][q]["sem"]), fmt="o-", ms=3,
                         capsize=2, label=lab)
