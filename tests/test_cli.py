@@ -1,5 +1,6 @@
 """The command line: one set of options for every built-in case, help on every entry point, `bgkcfd list`,
-the version, errors naming what is missing, and runs that leave the committed results alone.
+the version, errors naming what is missing, and runs that leave the committed results alone (folders that are not
+built-in cases and `bgkcfd new-case`: tests/test_new_case.py).
 
 The runs are real (the relaxation box through liggghts-bgk, seconds); the refused options are refused before
 anything runs, which the tests check by the folder being left as it was.
@@ -51,7 +52,8 @@ def test_list_names_every_builtin_case_folder(capsys: pytest.CaptureFixture[str]
         assert "variants: " + ", ".join(driver(name).CASE.variants) in out
 
 
-@pytest.mark.parametrize("args", [["--help"], ["list", "--help"], ["run-case", "--help"], ["run-coupled", "--help"]])
+@pytest.mark.parametrize("args", [["--help"], ["list", "--help"], ["run-case", "--help"], ["run-coupled", "--help"],
+                                  ["new-case", "--help"]])
 def test_every_bgkcfd_command_has_help(args: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as e:
         main(args)
@@ -62,6 +64,12 @@ def test_every_bgkcfd_command_has_help(args: list[str], capsys: pytest.CaptureFi
         for option in ("--variant", "--dem-ranks", "--cfd-ranks", "--restart", "--analyse-only", "--quiet",
                        "--write-results", "--quick"):
             assert option in out, option
+        assert "coupled.toml" in out and "in.* file" in out
+    if args[0] == "new-case":
+        for option in ("--from", "--variant", "--cases", "--quick"):
+            assert option in out, option
+        for name in BUILTIN:
+            assert name in out, name
 
 
 @pytest.mark.parametrize("module", sorted(BUILTIN.values()))
@@ -90,13 +98,18 @@ def test_missing_case_file_is_named(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert f"{case / 'dem' / 'in.dem'} does not exist" in capsys.readouterr().err
 
 
-def test_folder_of_another_name_names_the_builtin_cases(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_folder_of_another_name_runs_as_it_is_without_the_drivers_options(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A copy of the relaxation box under another name is a DEM-only folder (its in.relaxation-box), not the
+    built-in case: the driver's options are refused, naming them, before anything runs (tests/test_new_case.py
+    runs such folders)."""
     case = tmp_path / "mybox"
     shutil.copytree(CASES / "relaxation-box", case, ignore=shutil.ignore_patterns("output", "results"))
-    assert main(["run-case", str(case)]) == 2
+    before = _digests(case)
+    assert main(["run-case", str(case), "--variant", "fixed"]) == 2
     err = capsys.readouterr().err
-    assert "no built-in case 'mybox'" in err and "relaxation-box" in err
-    assert not (case / "output").exists()
+    assert f"{case}: --variant fixed: a folder that is not a built-in case takes only --dem-ranks" in err
+    assert _digests(case) == before
 
 
 @pytest.mark.parametrize("case, args, message", [

@@ -1,14 +1,20 @@
-"""bgkcfd: run the built-in cases and coupled LIGGGHTS + OpenFOAM case folders.
+"""bgkcfd: run the built-in cases and any LIGGGHTS or coupled LIGGGHTS + OpenFOAM case folder.
 
     bgkcfd list                              the built-in cases, one line each
-    bgkcfd run-case CASE_DIR [options]       run a built-in case (its analysis, plots, results)
+    bgkcfd run-case CASE_DIR [options]       run a case folder: a built-in case (its analysis, plots,
+                                             results), or any folder with a coupled.toml or one in.* input
+    bgkcfd new-case DIR --from NAME          write a standalone copy of a built-in case to change and run
     bgkcfd run-coupled CASE_DIR [options]    run one coupled case folder (coupled.toml)
 
-``bgkcfd run-case`` takes the same options for every case; ``python -m
-bgkcfd.cases.<case> CASE_DIR [options]`` is the same command for one case.
-Runs write into ``CASE_DIR/output`` and the results into
+``bgkcfd run-case`` runs a folder named like a built-in case (``bgkcfd list``) with
+that case's driver and takes the same options for every case; ``python -m
+bgkcfd.cases.<case> CASE_DIR [options]`` is the same command for one case (any
+folder name). Its runs write into ``CASE_DIR/output`` and the results into
 ``CASE_DIR/output/results`` (both ignored by git); ``--write-results`` writes the
-results into ``CASE_DIR/results``, the committed ones.
+results into ``CASE_DIR/results``, the committed ones. Any other folder runs as
+it is: with a coupled.toml through the runner of ``bgkcfd run-coupled``, else
+its one ``in.*`` LIGGGHTS input with liggghts-bgk (log ``log.liggghts``); it
+takes --dem-ranks, --quiet and, coupled, --cfd-ranks and --restart.
 """
 
 from __future__ import annotations
@@ -16,14 +22,18 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import tomllib
 import warnings
 from pathlib import Path
 from typing import Any, TextIO
 
+from ._case_folder import CaseFolderError, folder_kind, run_folder
+from ._case_folder import check_options as check_folder_options
 from ._config import ConfigError, check_value
 from ._config import key as schema_key
 from ._coupled import CoupledRunError, run_coupled
 from ._liggghts import LiggghtsError
+from ._newcase import NewCaseError, copy_variants, new_case
 from ._procs import RunnerSignal, stop_signals
 from ._version import __version__
 from .cases import BUILTIN, driver
@@ -63,9 +73,20 @@ def _case_table() -> str:
     return "\n".join(rows)
 
 
+def _copy_table() -> str:
+    """One line per built-in case: the variants ``bgkcfd new-case`` copies, the default first."""
+    rows = []
+    for name in BUILTIN:
+        names, default, quick = copy_variants(name)
+        rows.append(f"  {name:19s} {', '.join([default] + [v for v in names if v != default])}"
+                    + (f" (--quick: {quick})" if quick else ""))
+    return "\n".join(rows)
+
+
 def add_run_case_options(p: argparse.ArgumentParser) -> None:
     """The options of ``bgkcfd run-case`` (also those of ``python -m bgkcfd.cases.<case>``)."""
-    p.add_argument("case_dir", type=Path, metavar="CASE_DIR", help="the case folder, e.g. cases/settling")
+    p.add_argument("case_dir", type=Path, metavar="CASE_DIR",
+                   help="the case folder, e.g. cases/settling, or any folder with a coupled.toml or an in.* input")
     p.add_argument("--quick", action="store_true", help="the small version (smoke test, minutes)")
     p.add_argument("--variant", "--grid", dest="variants", nargs="+", metavar="NAME", default=[],
                    help="variants to run (`bgkcfd list`; channel-injection: its grid, also --grid)")
@@ -108,21 +129,40 @@ def _options(args: argparse.Namespace, name: str, argv: list[str]) -> RunOptions
                       command=" ".join(["bgkcfd run-case", f"cases/{name}", *given]))
 
 
-def _resolve_case(case_dir: Path, name: str | None) -> str:
-    """The built-in case a folder runs as: ``name`` if given (``python -m bgkcfd.cases.<case>``), else the
-    folder's name. Raises `_UsageError` naming what is missing."""
+def builtin_name(case_dir: Path) -> str | None:
+    """The built-in case a folder runs as: the one it is named like (``bgkcfd list``), None for any other name.
+
+    Raises `_UsageError` for a copy made by ``bgkcfd new-case`` (coupled.toml ``[case] from``) renamed to a
+    built-in case's name: the driver would take it for its templates.
+    """
+    name = case_dir.resolve().name
+    if name not in BUILTIN:
+        return None
+    toml = case_dir / "coupled.toml"
+    if toml.is_file():
+        try:
+            made_from = tomllib.loads(toml.read_text()).get("case", {}).get("from")
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError, AttributeError):
+            made_from = None  # the driver reports the file
+        if made_from is not None:
+            raise _UsageError(f"{case_dir}: a copy made by bgkcfd new-case (coupled.toml [case] from = "
+                              f"'{made_from}') under the name of the built-in case '{name}', whose folder runs the "
+                              "built-in driver: expected another name (rename the folder)")
+    return name
+
+
+def _resolve_case(case_dir: Path, name: str | None) -> str | None:
+    """The built-in case a folder runs as: ``name`` if given (``python -m bgkcfd.cases.<case>``), else the one it
+    is named like; None: it runs as any folder (``bgkcfd._case_folder``). Raises `_UsageError` naming what is
+    missing."""
     if not case_dir.exists():
         raise _UsageError(f"{case_dir} does not exist")
     if not case_dir.is_dir():
         raise _UsageError(f"{case_dir} is not a folder")
     if name is None:
-        name = case_dir.resolve().name
-        if name not in BUILTIN:
-            if not ((case_dir / "README.md").exists() or (case_dir / "coupled.toml").exists()
-                    or any(case_dir.glob("in.*"))):
-                raise _UsageError(f"'{case_dir}' is not a case folder (no README.md, coupled.toml or in.* input)")
-            raise _UsageError(f"no built-in case '{name}' ({case_dir}): the folder's name selects the driver, one "
-                              f"of {', '.join(BUILTIN)} (bgkcfd list)")
+        name = builtin_name(case_dir)
+        if name is None:
+            return None
     missing = [f for f in driver(name).CASE.required if not (case_dir / f).exists()]
     if missing:
         raise _UsageError(f"{case_dir / missing[0]} does not exist (cases/{name} needs "
@@ -132,7 +172,11 @@ def _resolve_case(case_dir: Path, name: str | None) -> str:
 
 def run_case(case_dir: Path, options: RunOptions | None = None, *, case: str | None = None,
              quick: bool = False) -> int:
-    """Run a built-in case folder with the options of ``bgkcfd run-case``; print where its results went.
+    """Run a case folder with the options of ``bgkcfd run-case``; print where its results or logs went.
+
+    A built-in case (``case``, or the folder named like one) runs its driver; any other folder runs as it is
+    (``bgkcfd._case_folder``: coupled.toml, or one ``in.*`` LIGGGHTS input), refusing the options only the
+    drivers take.
 
     Parameters
     ----------
@@ -141,7 +185,7 @@ def run_case(case_dir: Path, options: RunOptions | None = None, *, case: str | N
     options
         The options (default: none but ``quick``).
     case
-        The built-in case to run it as (default: the one named like the folder).
+        The built-in case to run it as (default: the one named like the folder, else none).
 
     Returns
     -------
@@ -156,10 +200,16 @@ def run_case(case_dir: Path, options: RunOptions | None = None, *, case: str | N
     opts = options or RunOptions(quick=quick)
     try:
         name = _resolve_case(case_dir, case)
+        if name is None:
+            kind = folder_kind(case_dir)
+            check_folder_options(case_dir, kind, opts)
+            print(run_folder(case_dir, kind, dem_ranks=opts.dem_ranks, cfd_ranks=opts.cfd_ranks,
+                             restart=opts.restart, quiet=opts.quiet))
+            return 0
         module = driver(name)
         check_options(module.CASE, opts)
         results = module.run_case(case_dir.resolve(), opts)
-    except (_UsageError, CaseOptionError) as e:
+    except (_UsageError, CaseOptionError, CaseFolderError) as e:
         print(f"bgkcfd run-case: {e}", file=sys.stderr)
         return 2
     res_dir = results_dir(case_dir, opts.write_results)
@@ -170,6 +220,28 @@ def run_case(case_dir: Path, options: RunOptions | None = None, *, case: str | N
         summary = ", ".join(f"{k} = {v[k]:.4g}" for k in v if k.endswith(("_over_initial", "_rate", "_expected",
                                                                           "_error")))
         print(f"  {vname}: {summary}")
+    return 0
+
+
+def make_case(folder: Path, source: str, *, variant: str | None = None, number: int | None = None,
+              quick: bool = False, command: str | None = None) -> int:
+    """``bgkcfd new-case``: write the copy, print what it is and how it runs.
+
+    Returns
+    -------
+    int
+        0, or 2 for a folder or option that does not fit (the message on stderr; nothing written).
+    """
+    try:
+        made = new_case(folder, source, variant=variant, number=number, quick=quick, command=command)
+    except NewCaseError as e:
+        print(f"bgkcfd new-case: {e}", file=sys.stderr)
+        return 2
+    what = f"{'grid' if source == 'channel-injection' else 'variant'} {made.variant}" + (
+        f", Table 1 case {made.number}" if made.number is not None else "")
+    where = "[dem.variables]" if made.parameters.name == "coupled.toml" else "its variable lines"
+    print(f"bgkcfd: {folder}: a copy of {source} ({what}); its parameters: {made.parameters} ({where}); run it "
+          f"with bgkcfd run-case {folder} or {folder / 'Allrun'}; {folder / 'Allclean'} removes what a run wrote")
     return 0
 
 
@@ -217,14 +289,39 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--version", action="version", version=f"bgkcfd {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     sub.add_parser("list", help="the built-in cases, one line each", description="The built-in cases of cases/.")
-    p = sub.add_parser("run-case", help="run a built-in case folder and write its results",
+    p = sub.add_parser("run-case", help="run a case folder: a built-in case with its analysis, or any folder",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
-                       description="Run a built-in case folder (the folder's name selects the case): its runs "
+                       description="Run a case folder.\n\n"
+                                   "A folder named like a built-in case (below) runs that case's driver: its runs "
                                    "into CASE_DIR/output, its results into CASE_DIR/output/results, or with "
-                                   "--write-results into CASE_DIR/results (the committed ones). An option a "
-                                   "case does not take is refused, naming it.",
+                                   "--write-results into CASE_DIR/results (the committed ones).\n"
+                                   "Any other folder runs as it is: with a coupled.toml as a coupled run (as "
+                                   "bgkcfd run-coupled), else its one in.* file as a LIGGGHTS run (liggghts-bgk "
+                                   "in the folder, log log.liggghts). Such a folder takes --dem-ranks, --quiet "
+                                   "and, coupled, --cfd-ranks and --restart.\n"
+                                   "An option a case does not take is refused, naming it.",
                        epilog="built-in cases:\n" + _case_table())
     add_run_case_options(p)
+    n = sub.add_parser("new-case", help="write a standalone copy of a built-in case, to change and run",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Write a standalone copy of one run of a built-in case into DIR (new, or "
+                                   "empty; not named like a built-in case), every value filled in. It runs with "
+                                   "bgkcfd run-case DIR or DIR/Allrun; DIR/Allclean removes what a run wrote. "
+                                   "The scene's parameters are in DIR/coupled.toml's [dem.variables] "
+                                   "(relaxation-box: the variable lines of DIR/in.relaxation-box), one comment "
+                                   "per group saying what each name is and its unit.",
+                       epilog="variants of a copy (--variant; the default first):\n" + _copy_table()
+                              + "\nchannel-injection: --variant is the grid (or a noise-floor feed), --cases N the "
+                                "Table 1 case (default: the grid's first); fluidized-bed: the start-up of the "
+                                "variant.")
+    n.add_argument("case_dir", type=Path, metavar="DIR", help="the new case folder")
+    n.add_argument("--from", dest="source", required=True, choices=list(BUILTIN), metavar="NAME",
+                   help=f"the built-in case: {', '.join(BUILTIN)}")
+    n.add_argument("--variant", "--grid", dest="variant", metavar="V",
+                   help="its variant (default: the case's first; channel-injection: the grid)")
+    n.add_argument("--cases", dest="number", type=int, metavar="N",
+                   help="channel-injection only: the Table 1 case")
+    n.add_argument("--quick", action="store_true", help="the case's small version (as bgkcfd run-case --quick)")
     c = sub.add_parser("run-coupled", help="run one coupled LIGGGHTS + OpenFOAM case folder (coupled.toml)",
                        description="Run one coupled case folder: coupled.toml, the LIGGGHTS input and the "
                                    "OpenFOAM case it names; logs stay in the folder.")
@@ -246,6 +343,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "run-case":
         name = args.case_dir.resolve().name
         return _guarded(lambda: run_case(args.case_dir, _options(args, name, argv)))
+    if args.command == "new-case":
+        return _guarded(lambda: make_case(args.case_dir, args.source, variant=args.variant, number=args.number,
+                                          quick=args.quick, command=" ".join(["bgkcfd", *argv])))
 
     def coupled() -> int:
         if not args.case_dir.exists():
