@@ -126,7 +126,10 @@ SCHEMA: tuple[Key, ...] = (
     Key("coupling.bind_all_interfaces", "bool", False, "allow a tcp endpoint on `*`, `0.0.0.0` or a network "
         "address: the CFD then accepts connections from other machines (warned at start); "
         "--bind-all-interfaces sets it"),
-    Key("case.*", "table", {}, "free-form values for a case driver (CoupledCase.extra); not read by the runner",
+    Key("case.*", "table", {}, "free-form values for a case driver (CoupledCase.extra); not read by the runner "
+        "itself. `bgkcfd run-case` reads `case.cfd_variables` (a path inside the case, e.g. "
+        "`cfd/constant/caseVariables`): before each run it writes `[dem.variables]` there for the OpenFOAM "
+        "dictionaries to `#include` (cases written by `bgkcfd new-case`, docs/new-case.md)",
         form="a table (any keys)"),
 )
 
