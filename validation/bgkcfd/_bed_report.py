@@ -23,16 +23,14 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 # one formatting and one provenance rendering for the case reports
-from ._channel_report import (DASH, NOT_RECORDED, ROUND_OFF, _analysed_by, _command, _commit, _e, _f, _g, _link,
-                              _load, _machine, _pct, _table, _tree)
-from ._report import replace_block
+from ._report import (DASH, NOT_RECORDED, ROUND_OFF, _analysed_by, _command, _commit, _e, _f, _g, _link, _load,
+                      _machine, _pct, _table, _tree, write_blocks)
 
 REPORT = Path(__file__).resolve().parents[1] / "fluidized-bed.md"
 RESULTS = Path(__file__).resolve().parents[2] / "cases" / "fluidized-bed" / "results"
@@ -595,18 +593,7 @@ def render_bed_report(results_dir: Path, report: Path) -> None:
     if not report.is_file():
         raise ValueError(f"report {report}: no such file (expected the Markdown report with the bed- markers)")
     blocks = render_blocks(results_dir, report)
-    text = report.read_text()
-    for name in blocks:
-        for marker in (f"<!-- begin {name} -->", f"<!-- end {name} -->"):
-            if text.count(marker) != 1:
-                raise ValueError(f"report {report}: marker '{marker}' found {text.count(marker)} times: expected "
-                                 "once")
-    unknown = sorted(set(re.findall(rf"<!-- begin ({re.escape(BLOCK_PREFIX)}[\w-]+) -->", text)) - set(blocks))
-    if unknown:
-        raise ValueError(f"report {report}: block(s) {', '.join(unknown)}: not rendered from the results "
-                         f"(known: {', '.join(blocks)})")
-    for name, markdown in blocks.items():
-        replace_block(report, name, markdown)
+    write_blocks(report, blocks, BLOCK_PREFIX)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -23,24 +23,20 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import re
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from ._report import replace_block
+from ._report import (DASH, NOT_RECORDED, ROUND_OFF, _analysed_by, _command, _commit, _e, _f, _g, _link, _load,
+                      _machine, _pct, _table, _tree, write_blocks)
 
 REPORT = Path(__file__).resolve().parents[1] / "channel.md"
 RESULTS = Path(__file__).resolve().parents[2] / "cases" / "channel-injection" / "results"
 
 BLOCK_PREFIX = "channel-"
-ROUND_OFF = 1e-12      # relative liquid balance error, or u_eq difference in m/s, still called round-off
 NEAR, FAR = 0.10, 0.20  # distances from the inlet [m] of the "10 cm" and "20 cm" values of the grid tables
 DOWNSTREAM = 0.40       # the cells from here to the outlet [m] show the u_rms left after the jet relaxed
-NOT_RECORDED = "not recorded"
-DASH = "–"
 
 
 class Run:
@@ -233,24 +229,6 @@ def need(runs: dict[str, Run], name: str) -> Run:
 # ----------------------------------------------------------------------------------------- formatting
 
 
-def _tidy(number: str) -> str:
-    """An exponent without sign padding or leading zeros: 5e-05 -> 5e-5, 1e+04 -> 1e4."""
-    return re.sub(r"e([+-])0*(\d)", lambda m: "e" + ("-" if m[1] == "-" else "") + m[2], number)
-
-
-def _e(value: float | None, digits: int = 1) -> str:
-    """Scientific notation: 2.2e-4."""
-    return DASH if value is None else _tidy(f"{value:.{digits}e}")
-
-
-def _f(value: float | None, decimals: int = 2) -> str:
-    return DASH if value is None else f"{value:.{decimals}f}"
-
-
-def _g(value: float | None, digits: int = 3) -> str:
-    return DASH if value is None else _tidy(f"{value:.{digits}g}")
-
-
 def _share(value: float | None) -> str:
     """A share of the liquid: two decimals, or two digits below 0.1 (0.84, 0.021)."""
     return DASH if value is None else f"{value:.2f}" if value >= 0.1 else f"{value:.2g}"
@@ -259,10 +237,6 @@ def _share(value: float | None) -> str:
 def _cm(distance: float | None) -> str:
     """A distance [m] in cm, as few digits as a cell centre needs (7.5, 3.75, 2.8)."""
     return DASH if distance is None else f"{round(distance * 100, 4):g}"
-
-
-def _pct(value: float | None, decimals: int = 0) -> str:
-    return DASH if value is None else f"{100 * value:.{decimals}f} %"
 
 
 def _signed_pct(value: float | None) -> str:
@@ -315,70 +289,12 @@ def _cells(run: Run) -> str:
     return " × ".join(str(c) for c in run.get("grid", "cells"))
 
 
-def _link(png: Path, report: Path) -> str:
-    """Markdown path of a picture as seen from the report; ValueError if the picture is missing."""
-    if not png.is_file():
-        raise ValueError(f"{png}: missing (the report shows it)")
-    return Path(os.path.relpath(png, report.parent)).as_posix()
-
-
-def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
-    return lines
-
-
 def _word(a: float | None, b: float | None, more: str, less: str, same: str = "the same as") -> str:
     """``more`` if a > b, ``less`` if a < b (after rounding to 3 digits), else ``same``."""
     if a is None or b is None:
         return "not comparable with"
     ra, rb = float(f"{a:.3g}"), float(f"{b:.3g}")
     return more if ra > rb else less if ra < rb else same
-
-
-# ----------------------------------------------------------------------------------------- provenance
-
-
-def _commit(record: dict[str, Any]) -> str:
-    commit = record.get("commit")
-    return NOT_RECORDED if not commit else commit if commit == "unknown" else f"`{commit[:10]}`"
-
-
-def _tree(record: dict[str, Any]) -> str:
-    dirty = record.get("dirty")
-    return NOT_RECORDED if dirty is None else "modified" if dirty else "clean"
-
-
-def _machine(record: dict[str, Any]) -> str:
-    """Host, CPU, cores and platform; older files keep machine (or node), cpu and platform at the top."""
-    machine = record.get("machine")
-    if isinstance(machine, dict):
-        parts = [machine.get("node"), machine.get("cpu"),
-                 f"{machine['cores']} cores" if machine.get("cores") else None, machine.get("platform")]
-    else:
-        parts = [machine or record.get("node"), record.get("cpu"),
-                 f"{record['cores']} cores" if record.get("cores") else None, record.get("platform")]
-    text = ", ".join(str(p) for p in parts if p)
-    return text or NOT_RECORDED
-
-
-def _load(record: dict[str, Any]) -> str:
-    load = record.get("load_average")
-    return ", ".join(f"{v:.2f}" for v in load) if load else NOT_RECORDED
-
-
-def _analysed_by(record: dict[str, Any]) -> str:
-    again = record.get("analysed_by")
-    if again is None:
-        return DASH
-    if isinstance(again, str):
-        return f"`{again}` (commit {NOT_RECORDED})"
-    return f"`{again.get('command', NOT_RECORDED)}` (commit {_commit(again)}, tree {_tree(again)})"
-
-
-def _command(record: dict[str, Any]) -> str:
-    command = record.get("command")
-    return f"`{command}`" if command else NOT_RECORDED
 
 
 # ----------------------------------------------------------------------------------------------- blocks
@@ -974,18 +890,7 @@ def render_channel_report(results_dir: Path, report: Path) -> None:
     if not report.is_file():
         raise ValueError(f"report {report}: no such file (expected the Markdown report with the channel- markers)")
     blocks = render_blocks(results_dir, report)
-    text = report.read_text()
-    for name in blocks:
-        for marker in (f"<!-- begin {name} -->", f"<!-- end {name} -->"):
-            if text.count(marker) != 1:
-                raise ValueError(f"report {report}: marker '{marker}' found {text.count(marker)} times: expected "
-                                 "once")
-    unknown = sorted(set(re.findall(rf"<!-- begin ({re.escape(BLOCK_PREFIX)}[\w-]+) -->", text)) - set(blocks))
-    if unknown:
-        raise ValueError(f"report {report}: block(s) {', '.join(unknown)}: not rendered from the results "
-                         f"(known: {', '.join(blocks)})")
-    for name, markdown in blocks.items():
-        replace_block(report, name, markdown)
+    write_blocks(report, blocks, BLOCK_PREFIX)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
