@@ -792,8 +792,11 @@ def block_grid_findings(runs: dict[str, Run]) -> str:
         f"On the coarse grid (Case 3's nozzle: {_g(c3.nozzle_areas)} nozzle areas per cell cross-section) the axis "
         f"stays at θ_p {_range(theta_c, _f)}; on the paper grid ({_g(p3.nozzle_areas)} nozzle areas) θ_p reaches "
         f"**{_f(tp[top])} at {_cm(p3.x[top])} cm** (mean of the snapshots from "
-        f"{p3.get('profiles', 'times')[0]:g} s), {_f(tp[-1])} at the outlet. The channel case has no particle "
-        "normal stress (`packingModel` is left at its default, `none`; the fluidized bed uses `HarrisCrighton`).")
+        f"{p3.get('profiles', 'times')[0]:g} s), {_f(tp[-1])} at the outlet. "
+        + ("These runs had the HarrisCrighton particle stress (`packingModel`, the driver's `PACKING`)."
+           if p3.data["case"].get("packing") else
+           "These runs had no particle normal stress (`packingModel none`; the fluidized bed uses "
+           "`HarrisCrighton`)."))
     s, e = p3.mean("sigma_hat"), p3.sem("sigma_hat")
     low = min((i for i, v in enumerate(s) if v is not None), key=lambda i: s[i])
     z = (s[-1] - s[low]) / math.sqrt(e[-1] ** 2 + e[low] ** 2)
@@ -806,7 +809,7 @@ def block_grid_findings(runs: dict[str, Run]) -> str:
         f"{'then rises to' if s[-1] > s[low] else 'is'} {_e(s[-1])} (± {_e(e[-1])}) at the outlet, "
         f"{len(s) - 1 - low} steps on; the per-cell test of the harness (no step up by more than 3 standard "
         f"errors) flags {flagged or 'none'} of the steps: outlet against minimum is {_g(z, 2)} combined standard "
-        "errors. Beyond {_cm(FAR)} cm the droplets hold "
+        f"errors. Beyond {_cm(FAR)} cm the droplets hold "
         f"{_pct_range(p3.values('jet_liquid_fraction', beyond))} of the liquid and u_rms is "
         f"{_range(p3.values('u_rms', beyond), lambda v: _f(v, 3))} m/s: σ̂ there measures how unevenly the feed "
         f"particles got the liquid. On the coarse grid σ̂ falls to {_e(c3.at('sigma_hat', -1))} at the outlet."
