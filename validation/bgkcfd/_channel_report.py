@@ -28,6 +28,8 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ._report import (DASH, NOT_RECORDED, ROUND_OFF, _analysed_by, _command, _commit, _e, _f, _g, _link, _load,
                       _machine, _pct, _table, _tree, write_blocks)
 
@@ -845,6 +847,87 @@ def block_open_points(runs: dict[str, Run]) -> str:
 # ---------------------------------------------------------------------------------------------- render
 
 
+NOISE_FILE = "noise-floor.json"
+NOISE_STATIONS = (0.05, 0.15, 0.25, 0.35, 0.45, 0.55)  # distances from the inlet of the noise table [m]
+NOISE_FAR = 0.25        # the far field of the noise-floor comparison starts here [m]
+
+
+def _noise_runs(data: dict[str, Any]) -> tuple[list[tuple[str, dict[str, Any]]], list[tuple[str, dict[str, Any]]]]:
+    """The parcels-per-cell series (names feed<N>, by N) and the variants (feed<N>-<what>) of noise-floor.json."""
+    runs = data.get("runs")
+    if not isinstance(runs, dict) or not runs:
+        raise ValueError(f"{NOISE_FILE}: no 'runs'")
+    series = sorted(((n, r) for n, r in runs.items() if "-" not in n), key=lambda nr: nr[1]["parcels_per_cell"])
+    return series, [(n, r) for n, r in runs.items() if "-" in n]
+
+
+def _nearest(x: Sequence[float], at: float) -> int:
+    return min(range(len(x)), key=lambda i: abs(x[i] - at))
+
+
+def block_noise_floor(results_dir: Path, report: Path) -> str:
+    """The feed alone at several parcels per cell (``--grid noise``): u_rms and tau_coll along the axis, their
+    scaling with parcels per cell, how far the far field is from converged, and what makes the spread."""
+    path = results_dir / NOISE_FILE
+    if not path.is_file():
+        return (f"No committed noise-floor results (`{NOISE_FILE}`); "
+                "`bgkcfd run-case cases/channel-injection --grid noise --write-results` makes them.")
+    data = json.loads(path.read_text())
+    series, variants = _noise_runs(data)
+    x = series[0][1]["x"]
+    stations = [_nearest(x, s) for s in NOISE_STATIONS]
+    far = [i for i, xi in enumerate(x) if xi >= NOISE_FAR]
+
+    def prof(r: dict[str, Any], q: str) -> list[float | None]:
+        return r["profiles"][q]["mean"]
+
+    out = [f"Results `{NOISE_FILE}` (commit {_commit(data)}, tree {_tree(data)}; {_command(data)}; "
+           f"{_machine(data)}; load {_load(data)}); picture: "
+           f"![noise floor]({_link(results_dir / 'noise-floor.png', report)})", ""]
+    rows = []
+    for name, r in series + variants:
+        rows.append([f"`{name}`", f"{r['parcels_per_cell']:g}", f"{r['grid']['smoothing_length'] * 100:g} cm",
+                     "on" if r["grid"]["collision_rates"][0] > 1e-6 else "off",
+                     *(f"{_e(prof(r, 'u_rms')[i])} / {_e(prof(r, 'tau_coll')[i])}" for i in stations),
+                     f"{r['wall_time']:.0f} s" if isinstance(r.get("wall_time"), (int, float)) else NOT_RECORDED])
+    out += _table(["run", "feed parcels per cell", "kernel radius", "collisions",
+                   *(f"u_rms [m/s] / τ_coll [s] at {_cm(x[i])} cm" for i in stations), "wall time"], rows)
+    # scaling: log-log slope of u_rms against parcels per cell, per station
+    if len(series) >= 2:
+        ppc = np.log([r["parcels_per_cell"] for _, r in series])
+        slopes = []
+        for i in stations:
+            u = [prof(r, "u_rms")[i] for _, r in series]
+            if all(v is not None and v > 0 for v in u):
+                slopes.append((x[i], float(np.polyfit(ppc, np.log(u), 1)[0])))
+        out += ["", "u_rms against the feed's parcels per cell N, fitted as u_rms ∝ N^a per station: "
+                + ", ".join(f"a = {a:.2f} at {_cm(xi)} cm" for xi, a in slopes)
+                + " (a = −0.5: a spread made by the sampling noise of N parcels)."]
+        (n1, r1), (n2, r2) = series[-2], series[-1]
+        changes = [abs(b / a - 1.0) for a, b in ((prof(r1, "tau_coll")[i], prof(r2, "tau_coll")[i]) for i in far)
+                   if a and b]
+        if changes:
+            out += ["", f"Far field (x ≥ {_cm(NOISE_FAR)} cm): τ_coll changes between {r1['parcels_per_cell']:g} and "
+                    f"{r2['parcels_per_cell']:g} parcels per cell by {_pct(float(np.mean(changes)))} on average and "
+                    f"{_pct(max(changes))} at most (cells: {len(changes)})."]
+    # what makes the spread: parcels' and gas-seen x-variance, their growth along the duct
+    base = series[0][1]
+    i0, i1 = stations[0], stations[-1]
+    pv, gv = base["spread"]["parcel_variance"]["x"], base["spread"]["gas_variance"]["x"]
+    out += ["", f"What makes the spread (`{series[0][0]}`): the mass-weighted x-velocity variance of the parcels in a "
+            f"cell grows from {_e(pv[i0])} to {_e(pv[i1])} m²/s² between {_cm(x[i0])} and {_cm(x[i1])} cm, that "
+            f"of the gas velocity the same parcels see from {_e(gv[i0])} to {_e(gv[i1])} m²/s² (y and z: "
+            f"{_e(base['spread']['parcel_variance']['y'][i1])}, {_e(base['spread']['parcel_variance']['z'][i1])} "
+            f"for the parcels at {_cm(x[i1])} cm); the effective number of parcels of a cell, (Σw)²/Σw², is "
+            f"{_f(base['spread']['n_eff'][i1], 1)} there."]
+    for name, r in variants:
+        ratio = [b / a for a, b in ((prof(base, "u_rms")[i], prof(r, "u_rms")[i]) for i in far) if a and b]
+        if ratio:
+            out += ["", f"`{name}` against `{series[0][0]}`: far-field u_rms × {_g(float(np.mean(ratio)), 2)} on "
+                    f"average ({_g(min(ratio), 2)}–{_g(max(ratio), 2)})."]
+    return "\n".join(out)
+
+
 def render_blocks(results_dir: Path, report: Path) -> dict[str, str]:
     """Every block of the report, by name, rendered from ``results_dir`` (figure paths as seen from ``report``).
 
@@ -866,6 +949,7 @@ def render_blocks(results_dir: Path, report: Path) -> dict[str, str]:
         "channel-grid-study": block_grid_study(runs, report, results_dir),
         "channel-grid-findings": block_grid_findings(runs),
         "channel-open-points": block_open_points(runs),
+        "channel-noise-floor": block_noise_floor(results_dir, report),
     }
 
 
