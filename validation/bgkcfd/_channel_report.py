@@ -928,6 +928,39 @@ def block_noise_floor(results_dir: Path, report: Path) -> str:
     return "\n".join(out)
 
 
+SPEED_ACCURACY = Path(__file__).resolve().parents[1] / "speed-accuracy.md"
+
+
+def block_parcels_noise(results_dir: Path) -> str:
+    """The parcels-per-cell knob in a coupled scene, for validation/speed-accuracy.md: wall time and
+    far-field u_rms and tau_coll of the feed alone against parcels per cell, each against the largest."""
+    path = results_dir / NOISE_FILE
+    if not path.is_file():
+        return f"No committed noise-floor results (`cases/channel-injection/results/{NOISE_FILE}`)."
+    data = json.loads(path.read_text())
+    series, _ = _noise_runs(data)
+    x = series[0][1]["x"]
+    far = [i for i, xi in enumerate(x) if xi >= NOISE_FAR]
+    ref = series[-1][1]
+
+    def far_mean(r: dict[str, Any], q: str) -> float:
+        return float(np.mean([r["profiles"][q]["mean"][i] for i in far]))
+
+    def worst(r: dict[str, Any], q: str) -> float:
+        return max(abs(r["profiles"][q]["mean"][i] / ref["profiles"][q]["mean"][i] - 1.0) for i in far)
+
+    rows = [[f"{r['parcels_per_cell']:g}", f"{r['wall_time']:.0f} s", _e(far_mean(r, "u_rms")),
+             _e(far_mean(r, "tau_coll")), DASH if r is ref else _pct(worst(r, "tau_coll")),
+             DASH if r is ref else _pct(worst(r, "u_rms"))] for _, r in series]
+    return "\n".join([
+        f"Channel feed alone, paper mesh, x ≥ {_cm(NOISE_FAR)} cm (`cases/channel-injection/results/{NOISE_FILE}`, "
+        f"commit {_commit(data)}; {_command(data)}; load {_load(data)}; the wall times are of runs that shared the "
+        "machine with other work):", "",
+        *_table(["feed parcels per cell", "wall time (1 s simulated)", "far-field u_rms [m/s]",
+                 "far-field τ_coll [s]", f"largest τ_coll change vs {ref['parcels_per_cell']:g}",
+                 f"largest u_rms change vs {ref['parcels_per_cell']:g}"], rows)])
+
+
 def render_blocks(results_dir: Path, report: Path) -> dict[str, str]:
     """Every block of the report, by name, rendered from ``results_dir`` (figure paths as seen from ``report``).
 

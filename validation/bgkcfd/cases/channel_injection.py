@@ -42,10 +42,12 @@ import numpy as np
 
 from .._channel import (Column, centreline_profiles, decreasing, equilibrium_distance, liquid_balance,
                         monotone_toward, noise_profiles, read_thermo_runs, render_slice, subcell_profiles)
-from .._channel_report import REPORT as CHANNEL_REPORT, RESULTS as CHANNEL_RESULTS, render_channel_report
+from .._channel_report import REPORT as CHANNEL_REPORT, RESULTS as CHANNEL_RESULTS, SPEED_ACCURACY
+from .._channel_report import block_parcels_noise, render_channel_report
 from .._coupled import run_coupled
 from .._machine import provenance
 from .._profile_fits import decay_length, decay_to_plateau
+from .._report import replace_block
 from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached, previous_results,
                       require_run, results_dir)
 
@@ -467,6 +469,9 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
                         dem_ranks=dem_ranks, cfd_ranks=cfd_ranks,
                         command=command or f"bgkcfd run-case cases/{case_dir.name} --grid noise")
         plot_noise(res, res_dir / "noise-floor.png")
+        if write_results and res_dir.resolve() == CHANNEL_RESULTS.resolve():
+            render_channel_report(res_dir, CHANNEL_REPORT)
+            replace_block(SPEED_ACCURACY, "parcels-noise", block_parcels_noise(res_dir))
         return res
     g = GRIDS["smoke" if quick else (grid or "coarse")]
     numbers = list(cases or g.cases)
