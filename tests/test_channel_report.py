@@ -133,3 +133,23 @@ def test_report_without_a_marker_is_refused(copied: tuple[Path, Path]) -> None:
     with pytest.raises(ValueError, match=r"marker '<!-- end channel-slices -->' found 0 times"):
         render_channel_report(results, report)
     assert report.read_text() == before
+
+
+def test_committed_speed_accuracy_noise_block_is_what_the_results_render(tmp_path: Path) -> None:
+    """The parcels-per-cell block of validation/speed-accuracy.md is the committed noise-floor results,
+    rendered (no drift), and a changed wall time changes it."""
+    from bgkcfd._channel_report import NOISE_FILE, SPEED_ACCURACY, block_parcels_noise
+    from bgkcfd._report import replace_block
+
+    copy = tmp_path / "speed-accuracy.md"
+    shutil.copy(SPEED_ACCURACY, copy)
+    replace_block(copy, "parcels-noise", block_parcels_noise(RESULTS))
+    assert copy.read_text() == SPEED_ACCURACY.read_text()
+    if (RESULTS / NOISE_FILE).is_file():
+        results = tmp_path / "results"
+        results.mkdir()
+        data = json.loads((RESULTS / NOISE_FILE).read_text())
+        first = next(iter(data["runs"]))
+        data["runs"][first]["wall_time"] = 123456.0
+        (results / NOISE_FILE).write_text(json.dumps(data))
+        assert "123456 s" in block_parcels_noise(results)
