@@ -881,17 +881,19 @@ def block_noise_floor(results_dir: Path, report: Path) -> str:
     def prof(r: dict[str, Any], q: str) -> list[float | None]:
         return r["profiles"][q]["mean"]
 
-    out = [f"Results `{NOISE_FILE}` (commit {_commit(data)}, tree {_tree(data)}; {_command(data)}; "
-           f"{_machine(data)}; load {_load(data)}); picture: "
+    out = [f"Results `{NOISE_FILE}` (written at commit {_commit(data)}, tree {_tree(data)}; {_command(data)}; "
+           f"{_machine(data)}; the commit that made each run is in the table); picture: "
            f"![noise floor]({_link(results_dir / 'noise-floor.png', report)})", ""]
     rows = []
     for name, r in series + variants:
         rows.append([f"`{name}`", f"{r['parcels_per_cell']:g}", f"{r['grid']['smoothing_length'] * 100:g} cm",
                      "on" if r["grid"]["collision_rates"][0] > 1e-6 else "off",
                      *(f"{_e(prof(r, 'u_rms')[i])} / {_e(prof(r, 'tau_coll')[i])}" for i in stations),
-                     f"{r['wall_time']:.0f} s" if isinstance(r.get("wall_time"), (int, float)) else NOT_RECORDED])
+                     f"{r['wall_time']:.0f} s" if isinstance(r.get("wall_time"), (int, float)) else NOT_RECORDED,
+                     f"{_commit(r)}, load {_load(r)}"])
     out += _table(["run", "feed parcels per cell", "kernel radius", "collisions",
-                   *(f"u_rms [m/s] / τ_coll [s] at {_cm(x[i])} cm" for i in stations), "wall time"], rows)
+                   *(f"u_rms [m/s] / τ_coll [s] at {_cm(x[i])} cm" for i in stations), "wall time",
+                   "made by commit"], rows)
     # scaling: log-log slope of u_rms against parcels per cell, per station
     if len(series) >= 2:
         ppc = np.log([r["parcels_per_cell"] for _, r in series])
@@ -954,7 +956,7 @@ def block_parcels_noise(results_dir: Path) -> str:
              DASH if r is ref else _pct(worst(r, "u_rms"))] for _, r in series]
     return "\n".join([
         f"Channel feed alone, paper mesh, x ≥ {_cm(NOISE_FAR)} cm (`cases/channel-injection/results/{NOISE_FILE}`, "
-        f"commit {_commit(data)}; {_command(data)}; load {_load(data)}; the wall times are of runs that shared the "
+        f"written at commit {_commit(data)}; {_command(data)}; the wall times are of runs that shared the "
         "machine with other work):", "",
         *_table(["feed parcels per cell", "wall time (1 s simulated)", "far-field u_rms [m/s]",
                  "far-field τ_coll [s]", f"largest τ_coll change vs {ref['parcels_per_cell']:g}",

@@ -380,24 +380,35 @@ def run_one(case_dir: Path, res_dir: Path, case: Case, grid: Grid, *, quiet: boo
 def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_only: bool = False,
               restart: bool = False, dem_ranks: int | None = None, cfd_ranks: int | None = None,
               command: str, names: list[str] | None = None) -> dict[str, Any]:
-    """The feed-only runs of ``NOISE_GRIDS`` (``--grid noise``): centreline u_rms, tau_coll and what makes
-    the spread, against the feed's parcels per cell; ``noise-floor.json`` and ``noise-floor.png``.
-    ``names``: a subset of ``NOISE_GRIDS`` (default: all).
+    """The feed-only runs of ``NOISE_GRIDS`` (``--grid noise``, or one of them by name): centreline u_rms,
+    tau_coll and what makes the spread, against the feed's parcels per cell; ``noise-floor.json`` and
+    ``noise-floor.png``.
 
-    A finished run in ``output/`` is analysed again rather than rerun; with ``restart`` an unfinished one
-    continues from its latest checkpoint.
+    ``names``: the runs to make (default: all). The results of the others already in ``noise-floor.json``
+    are kept if their grid is still the one ``NOISE_GRIDS`` defines (each run records its own provenance),
+    so the runs can be made one at a time. A finished run in ``output/`` is analysed again rather than
+    rerun; with ``restart`` an unfinished one continues from its latest checkpoint; with ``analyse_only``
+    the runs in ``output/`` are analysed again.
     """
     case = CASES[1]
-    out: dict[str, Any] = {"case": "channel-injection", "study": "noise floor", "feed": asdict(case), "runs": {}}
     path = res_dir / "noise-floor.json"
     before = json.loads(path.read_text())["runs"] if path.exists() else {}
-    for name, grid in NOISE_GRIDS.items():
-        if names is not None and name not in names:
-            continue
+
+    def grid_record(grid: Grid) -> dict[str, Any]:
+        return json.loads(json.dumps({**asdict(grid), "cfd_dt": grid.cfd_dt, "smoothing_length": grid.smoothing_length}))
+
+    runs = {n: r for n, r in before.items() if n in NOISE_GRIDS and r.get("grid") == grid_record(NOISE_GRIDS[n])}
+    todo = [n for n in NOISE_GRIDS if names is None or n in names]
+    if analyse_only:
+        todo = [n for n in todo if (case_dir / "output" / f"{n}-case1").is_dir()]
+        if not todo:
+            require_run(case_dir / "output" / f"{(names or list(NOISE_GRIDS))[0]}-case1", "--analyse-only")
+    for name in todo:
+        grid = NOISE_GRIDS[name]
         run_dir = case_dir / "output" / f"{name}-case1"
+        made = runs.get(name, {})
         if analyse_only:
-            require_run(run_dir, "--analyse-only")
-            wall = before.get(name, {}).get("wall_time", float("nan"))
+            wall = made.get("wall_time", cfd_clock_time(run_dir / "cfd" / "log.bgkParcelFoam"))
         elif checkpoint_reached(run_dir, grid.end):
             wall = cfd_clock_time(run_dir / "cfd" / "log.bgkParcelFoam")
         elif restart and (run_dir / "coupled.toml").exists():
@@ -406,27 +417,34 @@ def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_onl
             wall = cfd_clock_time(run_dir / "cfd" / "log.bgkParcelFoam")
         else:
             write_run(case_dir, run_dir, case, grid)
+            # what made the run, kept with it: a later --analyse-only records it rather than itself
+            (run_dir / "provenance.json").write_text(json.dumps(provenance(command), indent=1))
             run_coupled(run_dir, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, progress=None if quiet else sys.stderr)
             wall = cfd_clock_time(run_dir / "cfd" / "log.bgkParcelFoam")
         column = Column(grid.cells, LENGTH)
         prof = centreline_profiles(run_dir / "dem", column, dt=grid.dem_dt, t_from=grid.average_from,
                                    rho_s=RHO_S, rho_l=RHO_L)
-        out["runs"][name] = {
-            "parcels_per_cell": grid.parcels_per_cell,
-            "grid": {**asdict(grid), "cfd_dt": grid.cfd_dt, "smoothing_length": grid.smoothing_length},
+        kept = run_dir / "provenance.json"
+        record = (json.loads(kept.read_text()) if kept.is_file() else
+                  {k: made[k] for k in ("command", "commit", "dirty", "machine", "load_average") if k in made})
+        runs[name] = {
+            "parcels_per_cell": grid.parcels_per_cell, "grid": grid_record(grid),
             "setup": parcel_setup(case, grid), "wall_time": wall,
             "profiles": {q: prof[q] for q in ("u_rms", "tau_coll", "u_eq", "theta_p", "parcels")},
             "x": prof["x"], "snapshots": len(prof["times"]),
-            "spread": noise_profiles(run_dir / "dem", column, dt=grid.dem_dt, t_from=grid.average_from)}
-        out.update(provenance(command))
+            "spread": noise_profiles(run_dir / "dem", column, dt=grid.dem_dt, t_from=grid.average_from),
+            # what made the run (none recorded: older run folders) and what analysed it
+            **record, "analysed_by": provenance(command)}
+        out = {"case": "channel-injection", "study": "noise floor", "feed": asdict(case), **provenance(command),
+               "runs": {n: runs[n] for n in NOISE_GRIDS if n in runs}}
         path.write_text(json.dumps(out, indent=1))
-    return out
+    return json.loads(path.read_text())
 
 
 CASE = CaseInfo(
     name="channel-injection",
     summary="the paper's section 6: a liquid or solid jet into a dense gas-solid channel flow, Cases 1-5 (coupled)",
-    variants=("coarse", "paper", "fine", "noise"), default=("coarse",), one_variant=True,
+    variants=("coarse", "paper", "fine", "noise", *NOISE_GRIDS), default=("coarse",), one_variant=True,
     required=("coupled.toml", "dem/in.dem", "cfd/0/U", "cfd/constant/couplingProperties", "cfd/system/fvSchemes"))
 
 
@@ -458,16 +476,16 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
     write_results
         Write into ``results/`` (the committed results) instead of ``output/results/``.
     """
-    if grid == "noise" and not quick:
+    if (grid == "noise" or grid in NOISE_GRIDS) and not quick:
         if cases:
-            raise CaseOptionError("cases/channel-injection: --cases with --grid noise: the noise floor runs the "
+            raise CaseOptionError(f"cases/channel-injection: --cases with --grid {grid}: the noise floor runs the "
                                   "Case 1 feed alone")
         res_dir = results_dir(case_dir, write_results)
         res_dir.mkdir(parents=True, exist_ok=True)
         (case_dir / "output").mkdir(exist_ok=True)
         res = run_noise(case_dir, res_dir, quiet=quiet, analyse_only=analyse_only, restart=restart,
-                        dem_ranks=dem_ranks, cfd_ranks=cfd_ranks,
-                        command=command or f"bgkcfd run-case cases/{case_dir.name} --grid noise")
+                        dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, names=None if grid == "noise" else [grid],
+                        command=command or f"bgkcfd run-case cases/{case_dir.name} --grid {grid}")
         plot_noise(res, res_dir / "noise-floor.png")
         if write_results and res_dir.resolve() == CHANNEL_RESULTS.resolve():
             render_channel_report(res_dir, CHANNEL_REPORT)
