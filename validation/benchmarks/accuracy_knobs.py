@@ -1,6 +1,6 @@
 """Accuracy of fix bgk/collision against a converged reference, one speed knob at a time.
 
-    python validation/benchmarks/accuracy_knobs.py [--quick] [--out PREFIX]
+    python validation/benchmarks/accuracy_knobs.py [--quick] [--write-results | --out PREFIX]
 
 Two scenes, both periodic, nothing acting but fix bgk/collision and nve/sphere:
 
@@ -27,8 +27,10 @@ times). The relaxation box reads the fix's global vector (thermo) and its
 per-cell VTK files; the wet stream reads per-parcel dumps and measures
 everything on fixed analysis bins along x, so that runs on different grids are
 compared on the same bins. Cost: loop time of each run (LIGGGHTS' "Loop time"
-minus its output time) and ns per parcel-step. Writes PREFIX.json and
-PREFIX_<knob>.png (default PREFIX: accuracy_knobs next to this script).
+minus its output time) and ns per parcel-step. Writes accuracy_knobs.json and
+accuracy_knobs_<knob>.png into output/ next to this script (ignored by git),
+the committed ones next to it with --write-results, or PREFIX.json and
+PREFIX_<knob>.png with --out.
 """
 
 from __future__ import annotations
@@ -49,8 +51,8 @@ import numpy as np
 
 from bgkcfd import (ParcelScene, cell_measures, dump_commands, provenance, read_cells, read_dump, read_thermo,
                     run_liggghts)
+from bgkcfd.benchmarks._outputs import add_output_options, results_of
 
-HERE = Path(__file__).resolve().parent
 RADIUS = 1e-4  # particle radius [m]
 RHO_S = 2500.0  # solid density [kg/m^3]
 M_S = RHO_S * 4.0 / 3.0 * math.pi * RADIUS**3  # solid mass of one particle [kg]
@@ -681,9 +683,14 @@ def run_all(quick: bool) -> list[dict[str, Any]]:
     return knobs
 
 
-def write_results(knobs: list[dict[str, Any]], out: Path, *, quick: bool, wall_seconds: float) -> dict[str, Any]:
-    """Write ``out``.json (with the command and the machine) and ``out``_{every,ppc,grid}.png."""
-    info = provenance("python validation/benchmarks/accuracy_knobs.py" + (" --quick" if quick else ""))
+def write_results(knobs: list[dict[str, Any]], out: Path, *, quick: bool, wall_seconds: float,
+                  command: str | None = None) -> dict[str, Any]:
+    """Write ``out``.json (with the command and the machine) and ``out``_{every,ppc,grid}.png.
+
+    ``command`` is the command recorded (default: the benchmark's, ``--quick`` if ``quick``, without
+    ``--write-results``).
+    """
+    info = provenance(command or "python validation/benchmarks/accuracy_knobs.py" + (" --quick" if quick else ""))
     cpu = str(info["machine"]["cpu"])  # type: ignore[index]
     result = {
         **info,
@@ -713,12 +720,14 @@ def write_results(knobs: list[dict[str, Any]], out: Path, *, quick: bool, wall_s
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="fewer knob values, smaller scenes (~2-3 min)")
-    p.add_argument("--out", default=str(HERE / "accuracy_knobs"), help="prefix of the JSON and PNG files")
+    add_output_options(p, "accuracy_knobs", out="prefix of the JSON and PNG files")
     a = p.parse_args(argv)
+    target = results_of(a, "accuracy_knobs")
     start = time.monotonic()
     knobs = run_all(a.quick)
-    write_results(knobs, Path(a.out), quick=a.quick, wall_seconds=time.monotonic() - start)
-    _log(f"wrote {a.out}.json and {a.out}_*.png in {time.monotonic() - start:.0f} s")
+    write_results(knobs, target.prefix, quick=a.quick, wall_seconds=time.monotonic() - start,
+                  command=target.command("accuracy_knobs", ["--quick"] if a.quick else []))
+    _log(f"wrote {target.prefix}.json and {target.prefix}_*.png in {time.monotonic() - start:.0f} s")
     return 0
 
 

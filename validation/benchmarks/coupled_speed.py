@@ -1,7 +1,7 @@
 """Wall time per simulated second of two coupled scenes, for builds and coupling modes side by side.
 
     python validation/benchmarks/coupled_speed.py [--scenes bed channel] [--lags 0 1]
-        [--before CHECKOUT CACHE] [--out PREFIX]
+        [--before CHECKOUT CACHE] [--write-results | --out PREFIX]
 
 Scenes (short spans of the real cases, run by the case drivers' own writers):
 
@@ -21,7 +21,10 @@ CACHE`` runs the same scenes with another checkout of this project and its
 build cache (``BGK_CFDEM_CACHE``), e.g. the commit before a change, lock step
 only (older builds have no lag), back to back with this one. Run it on an
 otherwise idle machine: the JSON records the load average before and after.
-Writes PREFIX.json and PREFIX.png (default coupled_speed next to this script).
+Writes coupled_speed.json and coupled_speed.png into output/ next to this
+script (ignored by git), or PREFIX.json and PREFIX.png with --out; with
+--write-results it replaces the committed ones next to this script and
+renders them into the block coupled-speed of validation/speed-accuracy.md.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from bgkcfd import provenance, replace_block
+from bgkcfd.benchmarks._outputs import add_output_options, given_arguments, results_of
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
@@ -149,10 +153,12 @@ def main() -> None:
     p.add_argument("--lags", nargs="+", type=int, choices=(0, 1), default=[0, 1])
     p.add_argument("--before", nargs=2, metavar=("CHECKOUT", "CACHE"), default=None)
     p.add_argument("--before-label", default="before", help="name of the --before build in the results")
-    p.add_argument("--out", default=str(HERE / "coupled_speed"))
+    add_output_options(p, "coupled_speed", out="prefix of the JSON and PNG files",
+                       renders="the block coupled-speed of validation/speed-accuracy.md")
     a = p.parse_args()
-    command = "python validation/benchmarks/coupled_speed.py " + " ".join(sys.argv[1:])
-    results: dict[str, Any] = {**provenance(command.strip()), "spans": SPANS, "scenes": {}}
+    target = results_of(a, "coupled_speed")
+    command = target.command("coupled_speed", given_arguments(sys.argv[1:]))
+    results: dict[str, Any] = {**provenance(command), "spans": SPANS, "scenes": {}}
     what = {"bed": "fluidized bed, coarse, L3 gas velocity", "channel": "channel Case 1, paper grid"}
     with tempfile.TemporaryDirectory(prefix="coupled-speed-") as tmp_name:
         tmp = Path(tmp_name)
@@ -170,10 +176,9 @@ def main() -> None:
             results["scenes"][scene] = entry
             print(scene, json.dumps(entry), flush=True)
     results["load_average_after"] = provenance(command)["load_average"]
-    out = Path(a.out)
-    out.with_suffix(".json").write_text(json.dumps(results, indent=1) + "\n")
-    plot(results, out.with_suffix(".png"))
-    if out.parent == HERE:
+    target.file(".json").write_text(json.dumps(results, indent=1) + "\n")
+    plot(results, target.file(".png"))
+    if target.committed:
         render(results)
     print(json.dumps(results["scenes"], indent=1))
 

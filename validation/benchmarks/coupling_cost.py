@@ -1,7 +1,7 @@
 """Cost of one coupling exchange per parcel next to a DEM step per parcel.
 
     python validation/benchmarks/coupling_cost.py [--parcels 20000] [--windows 100]
-        [--void-fraction centre|divided] [--out PREFIX]
+        [--void-fraction centre|divided] [--write-results | --out PREFIX]
 
 A coupled LIGGGHTS + bgkParcelFoam run (the settling case's templates, with
 parcels on a lattice, no contacts, exchange every DEM step) and, in the same
@@ -20,8 +20,11 @@ session, the same DEM run without coupling. Two measures of one exchange:
   changes it little: the measure to compare across runs on a shared machine.
 
 The ratio is what a coupled run pays per exchange, in DEM steps. Writes
-PREFIX.json (default coupling_cost[_divided].json next to this script) with
-the command, commit, machine and load average.
+coupling_cost[_divided].json (with the command, commit, machine and load
+average) into output/ next to this script (ignored by git), or PREFIX.json
+with --out; with --write-results it replaces the committed one next to this
+script and renders the committed results into the block coupling-cost of
+validation/speed-accuracy.md.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from bgkcfd import provenance, read_thermo, replace_block, run_coupled, run_liggghts
+from bgkcfd.benchmarks._outputs import COMMITTED, add_output_options, results_of
 from bgkcfd.cases import settling
 
 HERE = Path(__file__).resolve().parent
@@ -99,7 +103,7 @@ def render(report: Path = REPORT) -> None:
             "| exchange, CPU [ns/parcel] | DEM step, CPU [ns/parcel] | ratio (CPU) | load average before/after "
             "| commit |", "|---|---|---|---|---|---|---|---|---|"]
     for label, name in RENDERED:
-        f = HERE / name
+        f = COMMITTED / name
         if not f.exists():
             continue
         r = json.loads(f.read_text())
@@ -116,13 +120,14 @@ def main() -> None:
     p.add_argument("--parcels", type=int, default=20000)
     p.add_argument("--windows", type=int, default=100, help="exchanges of the longer coupled run (the shorter: half)")
     p.add_argument("--void-fraction", choices=("centre", "divided"), default="centre")
-    p.add_argument("--out", default=None, help="prefix of the JSON file")
+    add_output_options(p, "coupling_cost[_divided]", out="prefix of the JSON file",
+                       renders="the block coupling-cost of validation/speed-accuracy.md")
     a = p.parse_args()
     if a.parcels < 1 or a.windows < 4:
         sys.exit("coupling_cost.py: --parcels must be >= 1 and --windows >= 4")
-    out = Path(a.out) if a.out else HERE / ("coupling_cost" + ("" if a.void_fraction == "centre" else "_divided"))
-    command = (f"python validation/benchmarks/coupling_cost.py --parcels {a.parcels} --windows {a.windows}"
-               f" --void-fraction {a.void_fraction}")
+    target = results_of(a, "coupling_cost" + ("" if a.void_fraction == "centre" else "_divided"))
+    command = target.command("coupling_cost", ["--parcels", str(a.parcels), "--windows", str(a.windows),
+                                               "--void-fraction", a.void_fraction])
     info = provenance(command)
 
     tmp = Path(tempfile.mkdtemp(prefix="coupling-cost-"))
@@ -157,9 +162,9 @@ def main() -> None:
     result["ratio"] = result["exchange_ns_per_parcel"] / result["dem_step_ns_per_parcel"]
     result["cpu_ratio"] = result["exchange_cpu_ns_per_parcel"] / result["dem_step_cpu_ns_per_parcel"]
     result["load_average_after"] = provenance(command)["load_average"]
-    out.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
+    target.file(".json").write_text(json.dumps(result, indent=1) + "\n")
     print(json.dumps(result, indent=1))
-    if out.parent == HERE:
+    if target.committed:
         render()
 
 

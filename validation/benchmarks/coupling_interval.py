@@ -1,6 +1,6 @@
 """Accuracy cost of the coupling interval: parcels accelerating to terminal velocity, two-way coupled.
 
-    python validation/benchmarks/coupling_interval.py [--quick] [--out PREFIX]
+    python validation/benchmarks/coupling_interval.py [--quick] [--write-results | --out PREFIX]
 
 Scenes (LIGGGHTS + bgkParcelFoam, the templates of cases/settling written by
 its driver, ``settling._write_variant``; only the parcels and the thermo
@@ -27,8 +27,9 @@ parcel velocity history v(t) (rms and max over the run, sampled every 5 ms by
 thermo), the final velocity, and (cloud) the mean gas velocity the parcels
 see, u_f(t) (max over the run). Cost: wall time of the coupled run, DEM wall
 time in exchanges (fix cfd/coupling's global vector element 8), OpenFOAM's
-ExecutionTime. Writes PREFIX.json and PREFIX.png (default PREFIX:
-coupling_interval next to this script).
+ExecutionTime. Writes coupling_interval.json and coupling_interval.png into
+output/ next to this script (ignored by git), the committed ones next to it
+with --write-results, or PREFIX.json and PREFIX.png with --out.
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from bgkcfd import provenance, read_dump, read_thermo, run_coupled
+from bgkcfd.benchmarks._outputs import add_output_options, results_of
 from bgkcfd.cases import settling
 
 HERE = Path(__file__).resolve().parent
@@ -277,7 +279,7 @@ def print_table(results: dict[str, Any]) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="cloud scene only, 4 + 2 windows (~1.5 min)")
-    p.add_argument("--out", default=str(HERE / "coupling_interval"), help="output prefix (.json, .png)")
+    add_output_options(p, "coupling_interval", out="prefix of the JSON and PNG files")
     p.add_argument("--keep", action="store_true", help="keep the run folders (printed)")
     a = p.parse_args()
     windows = QUICK_WINDOWS if a.quick else WINDOWS
@@ -285,9 +287,8 @@ def main() -> None:
     scenes = ["cloud"] if a.quick else list(SCENES)
     tmp = Path(tempfile.mkdtemp(prefix="coupling-interval-"))
     t0 = time.monotonic()
-    command = "python validation/benchmarks/coupling_interval.py" + (" --quick" if a.quick else "")
-    if a.out != str(HERE / "coupling_interval"):
-        command += f" --out {a.out}"
+    target = results_of(a, "coupling_interval")
+    command = target.command("coupling_interval", ["--quick"] if a.quick else [])
     results: dict[str, Any] = {
         **provenance(command), "tau_p": tau_p(), "dem_dt": DEM_DT, "end": END,
         "base": {k: (list(v) if isinstance(v, tuple) else v) for k, v in BASE.items()
@@ -299,9 +300,8 @@ def main() -> None:
                                             seed=7919 + list(SCENES).index(name),
                                             lag_windows=QUICK_LAG_WINDOWS if a.quick else LAG_WINDOWS)
     results["wall_total_s"] = time.monotonic() - t0
-    out = Path(a.out)
-    out.with_suffix(".json").write_text(json.dumps(results, indent=1))
-    plot(results, out.with_suffix(".png"))
+    target.file(".json").write_text(json.dumps(results, indent=1))
+    plot(results, target.file(".png"))
     print_table(results)
     print(f"\ntotal wall {results['wall_total_s']:.0f} s")
     if a.keep:

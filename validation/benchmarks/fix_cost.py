@@ -1,6 +1,7 @@
 """Cost of fix bgk/collision per parcel-step next to the integrator, same atoms, same run.
 
     python validation/benchmarks/fix_cost.py [--parcels 100000] [--steps 200] [--repeat 7]
+        [--write-results | --out PREFIX]
 
 One LIGGGHTS process builds N parcels (no contacts: pair_style none) and then
 runs, after one warm-up run, `--repeat` rounds of: a run with only `fix
@@ -19,7 +20,9 @@ slices given to other processes do not inflate as they do the wall-clock loop
 time (it includes the run's setup, a few ms); both are recorded, and the
 loop time is used where schedstat is missing. Reported per set-up: the median over the rounds, the interquartile
 range and the extremes. Writes fix_cost.json (with the command, commit,
-machine and load average) and fix_cost.png next to this script, or at --out.
+machine and load average) and fix_cost.png into output/ next to this script
+(ignored by git), the committed ones next to it with --write-results, or at
+the --out prefix.
 """
 
 from __future__ import annotations
@@ -33,8 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from bgkcfd import provenance, run_liggghts
+from bgkcfd.benchmarks._outputs import add_output_options, results_of
 
-HERE = Path(__file__).resolve().parent
 # set-up: (fix bgk/collision arguments after the grid, the filmMass property it needs)
 SETUPS: dict[str, tuple[str, str]] = {
     "dry": ("species 0", ""),
@@ -178,13 +181,14 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--repeat", type=int, default=7, help="rounds of runs (each set-up once per round)")
     p.add_argument("--parcels-per-cell", type=float, default=20.0)
-    p.add_argument("--out", default=str(HERE / "fix_cost"), help="prefix of the JSON and PNG files")
+    add_output_options(p, "fix_cost", out="prefix of the JSON and PNG files")
     a = p.parse_args()
     if a.repeat < 1 or a.steps < 1 or min(a.parcels) < 1:
         p.error(f"--repeat, --steps and --parcels must be >= 1, got {a.repeat}, {a.steps}, {a.parcels}")
-    command = "python validation/benchmarks/fix_cost.py " + " ".join(
+    target = results_of(a, "fix_cost")
+    command = target.command("fix_cost", [
         f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
-        for k, v in vars(a).items() if k != "out")
+        for k, v in vars(a).items() if k not in ("out", "write_results")])
     result = {**provenance(command), "ranks": 1, "setups": {k: v[0] for k, v in SETUPS.items()}, "runs": []}
     for n in a.parcels:
         cells = max(1, round((n / a.parcels_per_cell) ** (1 / 3)))
@@ -198,8 +202,8 @@ def main() -> None:
         result["runs"].append(run)
         print(summary(run), flush=True)
     result["load_average_after"] = provenance(command)["load_average"]
-    Path(a.out + ".json").write_text(json.dumps(result, indent=1) + "\n")
-    plot(result, Path(a.out + ".png"))
+    target.file(".json").write_text(json.dumps(result, indent=1) + "\n")
+    plot(result, target.file(".png"))
 
 
 def summary(run: dict) -> str:

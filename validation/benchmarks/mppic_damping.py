@@ -2,6 +2,7 @@
 
     python validation/benchmarks/mppic_damping.py [--parcels 40000] [--steps 150] [--repeats 3]
                                                    [--attribute] [--timeout 180] [--keep]
+                                                   [--write-results | --out FILE]
 
 A closed, orthogonal blockMesh box (template: mppic-damping-case/ next to this
 script) holding a fixed set of parcels, put in at the first step by
@@ -26,9 +27,11 @@ Measured from OpenFOAM's own timing, over the steps after a warm-up window:
 * damping: relaxation - none of each adjacent pair, from both; mean, smallest
   and largest over the pairs.
 
-Writes mppic_damping.json next to this script and prints the ns per
-parcel-step of damping and of the whole step. Exits non-zero with a message
-when a run fails or diverges, or when the parcel count is not steady.
+Writes mppic_damping.json into output/ next to this script (ignored by git),
+the committed one next to it with --write-results, or the --out file, and
+prints the ns per parcel-step of damping and of the whole step. Exits
+non-zero with a message when a run fails or diverges, or when the parcel
+count is not steady.
 """
 
 from __future__ import annotations
@@ -49,10 +52,10 @@ from typing import Any
 import numpy as np
 
 from bgkcfd import CoupledRunError, machine_info, run_openfoam
+from bgkcfd.benchmarks._outputs import add_output_options, given_arguments, results_of
 
 HERE = Path(__file__).resolve().parent
 TEMPLATE = HERE / "mppic-damping-case"
-OUT = HERE / "mppic_damping.json"
 
 #: MPPIC sub-models of each variant (the cloud properties' packing, damping, isotropy)
 VARIANTS: dict[str, dict[str, str]] = {
@@ -279,8 +282,9 @@ def main() -> int:
     p.add_argument("--attribute", action="store_true", help="also isotropy-only and packing-only runs")
     p.add_argument("--timeout", type=float, default=180, help="wall-time limit of one solver run [s]")
     p.add_argument("--keep", action="store_true", help="keep the run folders (printed)")
-    p.add_argument("--out", default=str(OUT), help="JSON file to write")
+    add_output_options(p, "mppic_damping.json", out="the JSON file", metavar="FILE")
     a = p.parse_args()
+    target = results_of(a, "mppic_damping.json")
     if a.steps % a.window or a.steps < 2 * a.window:
         p.error("--steps must be a multiple of --window and at least two windows")
     order = ["none", "relaxation"] + (["isotropy", "packing"] if a.attribute else [])
@@ -311,9 +315,8 @@ def main() -> int:
         extra[variant] = {
             key: spread([b - n for b, n in zip(of(variant, key), of("none", key))])
             for key in ("step_cpu_ns", "step_clock_ns", "cloud_ns")}
-    command = "python validation/benchmarks/mppic_damping.py " + " ".join(sys.argv[1:])
     result = {
-        "command": command.strip(), "machine": machine_info(),
+        "command": target.command("mppic_damping", given_arguments(sys.argv[1:])), "machine": machine_info(),
         "openfoam": "Debian OpenFOAM v1912, /usr/bin/MPPICFoam, 1 rank",
         "case": {"box_side_m": SIDE, "cells": CELLS**3, "dt_s": DT, "parcels": a.parcels,
                  "particle_diameter_m": DIAMETER, "particle_density": RHO, "mean_solid_fraction": ALPHA_P,
@@ -325,7 +328,8 @@ def main() -> int:
         "cloud_solve_ns_per_parcel": {v: spread(of(v, "cloud_ns")) for v in order},
         "added_ns_per_parcel_step": extra,
     }
-    Path(a.out).write_text(json.dumps(result, indent=2) + "\n")
+    json_file = target.file("")
+    json_file.write_text(json.dumps(result, indent=2) + "\n")
     d = extra["relaxation"]
     print(f"damping (relaxation - none), {a.repeats} pairs: "
           f"{d['step_cpu_ns']['mean']:.0f} ns/parcel-step from ExecutionTime "
@@ -338,7 +342,7 @@ def main() -> int:
     for variant in order[2:]:
         print(f"{variant} alone adds {extra[variant]['step_cpu_ns']['mean']:.0f} ns/parcel-step "
               f"(cloud::solve {extra[variant]['cloud_ns']['mean']:.0f})")
-    print(f"wrote {a.out}" + (f"; run folders in {tmp}" if a.keep else ""))
+    print(f"wrote {json_file}" + (f"; run folders in {tmp}" if a.keep else ""))
     if not a.keep:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

@@ -1,6 +1,7 @@
 """fix bgk/collision on 1 and 2 MPI ranks: parallel efficiency and cell-exchange traffic.
 
     python validation/benchmarks/parallel_cost.py [--parcels 1000000] [--steps 100]
+        [--write-results | --out PREFIX]
 
 For each rank count and two grids (about 20 and 2 parcels per cell), one
 LIGGGHTS run alternates a run with only nve/sphere and a run with the fix
@@ -8,7 +9,9 @@ LIGGGHTS run alternates a run with only nve/sphere and a run with the fix
 parcel-step of the fix, its parallel efficiency T1 / (2 T2), the share of the
 fix's time spent in the cell exchange (global value NS+11), and the doubles
 and cells the exchange moved per collision step (NS+9, NS+10), next to the
-number of cells. Writes parallel_cost.json next to this script.
+number of cells. Writes parallel_cost.json into output/ next to this script
+(ignored by git), the committed one next to it with --write-results, or at
+the --out prefix.
 """
 
 from __future__ import annotations
@@ -20,9 +23,8 @@ import tempfile
 from pathlib import Path
 
 from bgkcfd import provenance, read_thermo, run_liggghts
+from bgkcfd.benchmarks._outputs import add_output_options, results_of
 from bgkcfd.benchmarks.fix_cost import parcel_lattice  # the shared parcel scene
-
-HERE = Path(__file__).resolve().parent
 
 
 def deck(n: int, steps: int, grid: int) -> str:
@@ -42,9 +44,10 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--parcels", type=int, default=1000000)
     p.add_argument("--steps", type=int, default=100)
-    p.add_argument("--out", default=str(HERE / "parallel_cost"), help="prefix of the JSON file")
+    add_output_options(p, "parallel_cost", out="prefix of the JSON file")
     a = p.parse_args()
-    result = {**provenance(f"python validation/benchmarks/parallel_cost.py --parcels {a.parcels} --steps {a.steps}"),
+    target = results_of(a, "parallel_cost")
+    result = {**provenance(target.command("parallel_cost", ["--parcels", str(a.parcels), "--steps", str(a.steps)])),
               "runs": []}
     for grid in (round((a.parcels / 20) ** (1 / 3)), round((a.parcels / 2) ** (1 / 3))):
         for ranks in (1, 2):
@@ -70,7 +73,7 @@ def main() -> None:
             one = next(x for x in result["runs"] if x["ranks"] == 1 and x["grid"] == r["grid"])
             r["fix_parallel_efficiency"] = one["fix_ns"] / (2 * r["fix_ns"])
             r["integrator_parallel_efficiency"] = one["integrator_ns"] / (2 * r["integrator_ns"])
-    Path(a.out + ".json").write_text(json.dumps(result, indent=1))
+    target.file(".json").write_text(json.dumps(result, indent=1))
     print(json.dumps(result["runs"], indent=1))
 
 

@@ -1,6 +1,6 @@
 """Resolved DEM with liquid transfer against fix bgk/collision on the same scene.
 
-    python validation/benchmarks/resolved_dem.py [--quick]
+    python validation/benchmarks/resolved_dem.py [--quick] [--write-results | --out PREFIX]
 
 A periodic box of equal 1 mm spheres on a jittered lattice, half of them wet
 (LIGGGHTS' `surfaceLiquidContent` = liquid volume / particle volume), random
@@ -27,7 +27,8 @@ time of the model run over the same physical time and the same particles
 (output time excluded), with the model at 10 resolved time steps per step
 and at the same time step. Writes
 resolved_dem.json, resolved_dem_curves.png and resolved_dem_constants.png
-next to this script (or to --out).
+into output/ next to this script (ignored by git), the committed ones next to
+it with --write-results, or at the --out prefix.
 """
 
 from __future__ import annotations
@@ -48,8 +49,7 @@ from typing import Any
 import numpy as np
 
 from bgkcfd import ParcelScene, cell_measures, dump_commands, provenance, read_dump, read_thermo, run_liggghts
-
-HERE = Path(__file__).resolve().parent
+from bgkcfd.benchmarks._outputs import add_output_options, results_of
 
 DIAMETER = 1e-3  # particle diameter [m]
 RHO_S = 2500.0  # solid density [kg/m3]
@@ -397,12 +397,13 @@ def run_scene(solid_fraction: float, restitution: float, mode: dict[str, Any]) -
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="1000 particles, 2 scenes (about 1 minute)")
-    p.add_argument("--out", default=str(HERE / "resolved_dem"), help="prefix of the .json and .png files")
+    add_output_options(p, "resolved_dem", out="prefix of the .json and .png files")
     a = p.parse_args(argv)
+    target = results_of(a, "resolved_dem")
     mode = MODES["quick" if a.quick else "default"]
     start = time.monotonic()
     result: dict[str, Any] = {
-        **provenance("python validation/benchmarks/resolved_dem.py" + (" --quick" if a.quick else "")),
+        **provenance(target.command("resolved_dem", ["--quick"] if a.quick else [])),
         "ranks": 1, "mode": mode,
         "scene": {"diameter": DIAMETER, "rho_s": RHO_S, "rho_l": RHO_L, "wet_content": WET_CONTENT,
                   "wet_share": 0.5, "velocity": "uniform [-1, 1] m/s per component, zero mean",
@@ -413,10 +414,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         for e in mode["restitutions"]:
             result["scenes"].append(run_scene(theta, e, mode))
     result["wall_seconds"] = time.monotonic() - start
-    Path(a.out + ".json").write_text(json.dumps(result, indent=1))
-    plot_curves(result, Path(a.out + "_curves.png"))
-    plot_constants(result, Path(a.out + "_constants.png"))
-    print(f"done in {result['wall_seconds']:.0f} s: {a.out}.json", file=sys.stderr)
+    json_file = target.file(".json")
+    json_file.write_text(json.dumps(result, indent=1))
+    plot_curves(result, target.file("_curves.png"))
+    plot_constants(result, target.file("_constants.png"))
+    print(f"done in {result['wall_seconds']:.0f} s: {json_file}", file=sys.stderr)
     return result
 
 

@@ -2,11 +2,16 @@
 MPPICFoam's damping for comparison, accuracy per knob, coupling interval, and
 resolved DEM vs BGK.
 
-    python validation/benchmarks/run_all.py            # the committed results (about 1 h on 2 cores)
-    python validation/benchmarks/run_all.py --quick    # small versions into a temporary folder (a few minutes)
+    python validation/benchmarks/run_all.py --write-results  # the committed results (about 1 h on 2 cores)
+    python validation/benchmarks/run_all.py                  # the same runs into output/ next to this script
+    python validation/benchmarks/run_all.py --quick          # small versions into a temporary folder (a few minutes)
 
-The full mode rewrites the JSON and PNG files next to this script with the
-commands recorded in each; the quick mode writes into --out (default: a new
+The full mode writes each benchmark's results where the benchmark writes them
+by default, output/ next to this script (ignored by git), or into --out; only
+with --write-results does it pass --write-results on, so that the benchmarks
+rewrite the committed JSON and PNG files next to this script (with the
+commands recorded in each) and the blocks of validation/speed-accuracy.md
+rendered from them. The quick mode writes into --out (default: a new
 temporary folder) and leaves the committed results alone. Each benchmark runs
 in its own process; the suite stops at the first one that fails.
 """
@@ -19,6 +24,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from bgkcfd.benchmarks._outputs import COMMITTED, OUTPUT
 
 HERE = Path(__file__).resolve().parent
 
@@ -38,24 +45,35 @@ SUITE: dict[str, tuple[list[str], list[str]]] = {
 
 
 def output_option(name: str, out_dir: Path) -> list[str]:
-    """--out for a quick run: a JSON file (mppic_damping) or a prefix (the others)."""
+    """--out into a folder: a JSON file (mppic_damping) or a prefix (the others)."""
     target = out_dir / name
     return ["--out", str(target) + ".json" if name == "mppic_damping" else str(target)]
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="small versions, results into --out")
-    p.add_argument("--out", type=Path, help="folder for the quick results (default: a new temporary folder)")
+    p.add_argument("--write-results", action="store_true",
+                   help="full mode only: pass --write-results to each benchmark, which then rewrites the committed "
+                        "results next to this script and the blocks of validation/speed-accuracy.md made from "
+                        "them (default: each benchmark's output/ folder, ignored by git)")
+    p.add_argument("--out", type=Path, metavar="FOLDER",
+                   help="folder for the results (default with --quick: a new temporary folder; without: each "
+                        "benchmark's default, output/ next to this script)")
     p.add_argument("--only", nargs="+", choices=sorted(SUITE), help="run only these benchmarks")
     a = p.parse_args(argv)
-    out_dir = a.out or Path(tempfile.mkdtemp(prefix="bgk-benchmarks-"))
-    if a.quick:
+    if a.write_results and (a.quick or a.out):
+        p.error(f"--write-results with {'--quick' if a.quick else f'--out {a.out}'}: expected one of them "
+                "(--write-results writes the committed results of the full runs)")
+    out_dir = a.out or (Path(tempfile.mkdtemp(prefix="bgk-benchmarks-")) if a.quick else None)
+    if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
     for name, (full, quick) in SUITE.items():
         if a.only and name not in a.only:
             continue
-        args = quick + output_option(name, out_dir) if a.quick else full
+        args = quick if a.quick else full + (["--write-results"] if a.write_results else [])
+        if out_dir is not None:
+            args = args + output_option(name, out_dir)
         cmd = [sys.executable, str(HERE / f"{name}.py"), *args]
         print(f"[run_all] {name}: {' '.join(cmd[1:])}", flush=True)
         t0 = time.monotonic()
@@ -63,8 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[run_all] {name}: exit {code} after {time.monotonic() - t0:.0f} s", flush=True)
         if code != 0:
             return code
-    if a.quick:
-        print(f"[run_all] quick results in {out_dir}")
+    print(f"[run_all] results in {out_dir or (COMMITTED if a.write_results else OUTPUT)}")
     return 0
 
 
