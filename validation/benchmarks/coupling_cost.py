@@ -5,7 +5,7 @@
 
 A coupled LIGGGHTS + bgkParcelFoam run (the settling case's templates, with
 parcels on a lattice, no contacts, exchange every DEM step) and, in the same
-session, the same DEM run without coupling. Two measures of one exchange:
+invocation, the same DEM run without coupling. Two measures of one exchange:
 
 * wall: wall time the DEM spends in exchanges (fix cfd/coupling's f_ID[8]:
   serialize, send, the CFD side's receive + locate + volume fraction + drag

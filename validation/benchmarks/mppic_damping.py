@@ -11,7 +11,7 @@ the parcel count is the same at every step. MPPICFoam (Debian's OpenFOAM
 v1912) runs the same case with ``dampingModel none`` and with ``dampingModel
 relaxation`` (the injectionChannel tutorial's coefficients), everything else
 equal (packing and isotropy off), alternately: none, relaxation, none,
-relaxation, ... in one session. ``--attribute`` adds, per repeat, a run with
+relaxation, ... in one invocation. ``--attribute`` adds, per repeat, a run with
 only ``isotropyModel stochastic`` and one with only ``packingModel implicit``.
 
 Measured from OpenFOAM's own timing, over the steps after a warm-up window:
