@@ -241,3 +241,31 @@ def test_collision_magnitude_next_to_the_nozzle_as_committed(smoke, q, cell):
     noise = math.hypot(run["sem"][cell], committed["sem"][cell])
     assert abs(run["mean"][cell] - committed["mean"][cell]) < 3.0 * noise, (run["mean"][cell], committed["mean"][cell],
                                                                            noise)
+
+
+@pytest.mark.openfoam
+@pytest.mark.parametrize("number", [1, 3])
+def test_particle_stress_is_written_for_the_dense_feed_only(tmp_path, number):
+    """Case 3 (feed 0.4) runs with HarrisCrighton, the others without, as OpenFOAM reads the written dictionary
+    (a placeholder left in a comment once hid the block from the solver)."""
+    import subprocess
+
+    from bgkcfd._coupled import OPENFOAM_ENV
+    from bgkcfd.cases.channel_injection import CASES, CLOSEPACK, GRIDS, write_run
+
+    run = tmp_path / "run"
+    write_run(Path(__file__).resolve().parents[1] / "cases" / "channel-injection", run, CASES[number], GRIDS["coarse"])
+    (run / "cfd" / "constant" / "couplingRun").write_text('endpoint "ipc";\n')  # written by the runner at run time
+    props = run / "cfd" / "constant" / "couplingProperties"
+    assert "PACKING_MODEL" not in props.read_text() and "SMOOTHING_LENGTH" not in props.read_text()
+
+    def entry(name: str) -> str:
+        out = subprocess.run(["bash", "-c", f'source "{OPENFOAM_ENV}" && foamDictionary -entry {name} -value "{props}"'],
+                             capture_output=True, text=True, check=True)
+        return out.stdout.strip()
+
+    if number == 3:
+        assert entry("packingModel") == "HarrisCrighton"
+        assert float(entry("HarrisCrightonCoeffs/alphaPacked")) == CLOSEPACK
+    else:
+        assert entry("packingModel") == "none"

@@ -272,7 +272,11 @@ def write_run(case_dir: Path, run_dir: Path, case: Case, grid: Grid) -> None:
         "purgeWrite 0;\nwriteFormat ascii;\nwritePrecision 10;\nwriteCompression off;\ntimeFormat general;\n"
         "timePrecision 6;\nrunTimeModifiable false;\nadjustTimeStep no;\n")
     props = cfd / "constant" / "couplingProperties"
-    props.write_text(props.read_text().replace("SMOOTHING_LENGTH", repr(grid.smoothing_length)).replace(
+    text = props.read_text()
+    for placeholder in ("SMOOTHING_LENGTH", "PACKING_MODEL"):
+        if text.count(placeholder) != 1:
+            raise ValueError(f"{props}: placeholder {placeholder} found {text.count(placeholder)} times: expected once")
+    props.write_text(text.replace("SMOOTHING_LENGTH", repr(grid.smoothing_length)).replace(
         "PACKING_MODEL", PACKING if case.packing else "packingModel        none;"))
     u_file = cfd / "0" / "U"
     u_file.write_text(u_file.read_text().replace("U_INLET", repr(case.feed_speed)))
