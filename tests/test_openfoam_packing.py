@@ -130,6 +130,19 @@ def test_stress_field_matches_formula_and_gas_is_untouched(tmp_path: Path) -> No
     assert rows[-1, 2] == pytest.approx(tau.max(), rel=1e-9)
 
 
+def test_packing_without_parcels_runs(tmp_path: Path) -> None:
+    """A step without parcels (a case that inserts them later) with a packing model: no stable-window bound
+    to report, and no floating-point trap (the bound once divided GREAT by VSMALL)."""
+    case = tmp_path / "packedBed"
+    shutil.copytree(PACKED_BED, case)
+    subprocess.run(["bash", "-c", f'source "{OPENFOAM_ENV}" && blockMesh > log.blockMesh 2>&1'], cwd=case, check=True)
+    (case / "constant" / "parcels").write_text("")
+    run = run_static(case, packing_entry("HarrisCrighton"))
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
+    assert "sigFpe" not in run.stdout + run.stderr
+    assert read_internal_field(case / "0.01" / "thetaParcels").max() == 0.0
+
+
 @pytest.mark.parametrize("key,value,expected", [
     ("alphaPacked", "1.5", "(0, 1)"),
     ("pSolid", "-1", "(0, "),

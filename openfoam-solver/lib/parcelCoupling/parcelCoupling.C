@@ -151,8 +151,12 @@ void Foam::parcelCoupling::writePacking
     reduce(rhoMin, minOp<scalar>());
     const label nCapped = returnReduce(nPackingLimited_, sumOp<label>());
     const scalar dx = Foam::cbrt(gMin(mesh_.V()));
+    // no parcels (rhoMin = GREAT): no stable-window bound; GREAT/VSMALL
+    // would overflow (a floating-point trap under FOAM_SIGFPE)
     const scalar windowNow =
-        dx*Foam::sqrt(rhoMin/max(maxStiffness, VSMALL));
+        rhoMin < GREAT
+      ? dx*Foam::sqrt(rhoMin/max(maxStiffness, VSMALL))
+      : GREAT;
 
     if (!packingWindowReported_ && rhoMin < GREAT)
     {
