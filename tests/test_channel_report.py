@@ -145,11 +145,10 @@ def test_committed_speed_accuracy_noise_block_is_what_the_results_render(tmp_pat
     shutil.copy(SPEED_ACCURACY, copy)
     replace_block(copy, "parcels-noise", block_parcels_noise(RESULTS))
     assert copy.read_text() == SPEED_ACCURACY.read_text()
-    if (RESULTS / NOISE_FILE).is_file():
-        results = tmp_path / "results"
-        results.mkdir()
-        data = json.loads((RESULTS / NOISE_FILE).read_text())
-        first = next(iter(data["runs"]))
-        data["runs"][first]["wall_time"] = 123456.0
-        (results / NOISE_FILE).write_text(json.dumps(data))
-        assert "123456 s" in block_parcels_noise(results)
+    results = tmp_path / "results"
+    results.mkdir()
+    data = json.loads((RESULTS / NOISE_FILE).read_text())
+    first = next(iter(data["runs"]))
+    data["runs"][first]["wall_time"] = 123456.0
+    (results / NOISE_FILE).write_text(json.dumps(data))
+    assert "123456 s" in block_parcels_noise(results)
