@@ -37,6 +37,7 @@ REPORT = Path(__file__).resolve().parents[1] / "channel.md"
 RESULTS = Path(__file__).resolve().parents[2] / "cases" / "channel-injection" / "results"
 
 BLOCK_PREFIX = "channel-"
+CLOSE_PACK = 0.58       # theta_cp,s of the scene (the fix's closepack, the packing model's alphaPacked)
 NEAR, FAR = 0.10, 0.20  # distances from the inlet [m] of the "10 cm" and "20 cm" values of the grid tables
 DOWNSTREAM = 0.40       # the cells from here to the outlet [m] show the u_rms left after the jet relaxed
 
@@ -787,7 +788,10 @@ def block_grid_findings(runs: dict[str, Run]) -> str:
     top = max((i for i, v in enumerate(tp) if v is not None), key=lambda i: tp[i])
     out += ["", "Case 3 (the dense feed):", ""]
     out.append(
-        "* **Case 3's jet piles up on the axis on the paper grid.** The jet adds its own mass flux (equal to "
+        (f"* **Case 3's jet piles up on the axis beyond close pack ({CLOSE_PACK:g}) on the paper grid.** "
+         if tp[top] >= CLOSE_PACK else
+         f"* **Case 3's axis stays below close pack ({CLOSE_PACK:g}) on the paper grid.** ")
+        + "The jet adds its own mass flux (equal to "
         f"the feed's solids flux over the nozzle) to a feed at θ_p = {p3.number_at('case', 'feed_fraction'):g}; "
         f"slowed to {_f(slowed)} m/s (paper grid, outlet), its droplets would occupy θ ≈ {_g(jet_fraction, 2)} · "
         f"{u_jet:g} / {_f(slowed)} ≈ {_f(jet_fraction * u_jet / slowed)} on top of the feed if nothing spread them. "
