@@ -18,20 +18,30 @@ find_package(cppzmq REQUIRED)
 find_library(ISAL_LIBRARY isal REQUIRED)
 set(BGK_COUPLING_INCLUDE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../coupling/cpp/include)
 
+# No -ffast-math: the relaxation weights rely on IEEE infinities (Eqs. 53-54
+# at dt/tau -> inf) and on NaN checks of user input. -fno-math-errno only lets
+# sqrt be inlined; it changes no result.
+set(BGK_COMPILE_OPTIONS -Wall -Wextra -Wno-unused-parameter -O3 -g -fno-math-errno)
+
+# The collision cells and their exchange between ranks: no LIGGGHTS class,
+# shared by the launcher and the unit tests.
+add_library(bgk-cells STATIC
+  src/cell_grid.cpp
+  src/cell_map.cpp
+  src/cell_exchange.cpp)
+target_include_directories(bgk-cells PUBLIC src)
+target_link_libraries(bgk-cells PUBLIC MPI::MPI_CXX)
+target_compile_options(bgk-cells PRIVATE ${BGK_COMPILE_OPTIONS})
+
 add_executable(liggghts-bgk
   src/main.cpp
   src/style_registry.cpp
-  src/cell_grid.cpp
-  src/cell_exchange.cpp
   src/vtk_cell_writer.cpp
   src/fix_bgk_collision.cpp
   src/fix_cfd_coupling.cpp
   src/fix_wall_reflect.cpp)
 target_include_directories(liggghts-bgk PRIVATE src ${LIGGGHTS_INCLUDE_DIR} ${BGK_COUPLING_INCLUDE_DIR})
-target_link_libraries(liggghts-bgk PRIVATE ${LIGGGHTS_LIBRARY} MPI::MPI_CXX cppzmq ${ISAL_LIBRARY})
-# No -ffast-math: the relaxation weights rely on IEEE infinities (Eqs. 53-54
-# at dt/tau -> inf) and on NaN checks of user input. -fno-math-errno only lets
-# sqrt be inlined; it changes no result.
-target_compile_options(liggghts-bgk PRIVATE -Wall -Wextra -Wno-unused-parameter -O3 -g -fno-math-errno)
+target_link_libraries(liggghts-bgk PRIVATE bgk-cells ${LIGGGHTS_LIBRARY} MPI::MPI_CXX cppzmq ${ISAL_LIBRARY})
+target_compile_options(liggghts-bgk PRIVATE ${BGK_COMPILE_OPTIONS})
 
 install(TARGETS liggghts-bgk RUNTIME DESTINATION bin)

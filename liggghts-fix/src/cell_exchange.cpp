@@ -1,5 +1,6 @@
 #include "cell_exchange.h"
 
+#include <algorithm>
 #include <numeric>
 
 using namespace BGK;
@@ -14,12 +15,12 @@ CellExchange::CellExchange(MPI_Comm world) : world_(world)
   recv_displs_.assign(nprocs_, 0);
 }
 
-void CellExchange::plan(const std::vector<int> &active, const std::vector<CellId> &slot_cell,
-                        const std::vector<int> &slot_owner, const std::function<int(CellId)> &slot_for_cell)
+void CellExchange::plan(CellMap &cells)
 {
+  const std::vector<int> &active = cells.active();
   std::fill(send_counts_.begin(), send_counts_.end(), 0);
   for (int s : active)
-    if (slot_owner[s] != me_) send_counts_[slot_owner[s]]++;
+    if (cells.owner(s) != me_) send_counts_[cells.owner(s)]++;
   std::exclusive_scan(send_counts_.begin(), send_counts_.end(), send_displs_.begin(), 0);
   const int nsend = send_displs_[nprocs_ - 1] + send_counts_[nprocs_ - 1];
 
@@ -27,10 +28,10 @@ void CellExchange::plan(const std::vector<int> &active, const std::vector<CellId
   send_ids_.resize(nsend);
   fill_.assign(send_displs_.begin(), send_displs_.end());
   for (int s : active) {
-    const int p = slot_owner[s];
+    const int p = cells.owner(s);
     if (p == me_) continue;
     send_slots_[fill_[p]] = s;
-    send_ids_[fill_[p]++] = slot_cell[s];
+    send_ids_[fill_[p]++] = cells.cell(s);
   }
 
   MPI_Alltoall(send_counts_.data(), 1, MPI_INT, recv_counts_.data(), 1, MPI_INT, world_);
@@ -41,7 +42,7 @@ void CellExchange::plan(const std::vector<int> &active, const std::vector<CellId
                 recv_counts_.data(), recv_displs_.data(), MPI_INT64_T, world_);
 
   recv_slots_.resize(nrecv);
-  for (int r = 0; r < nrecv; r++) recv_slots_[r] = slot_for_cell(recv_ids_[r]);
+  for (int r = 0; r < nrecv; r++) recv_slots_[r] = cells.owned_slot(recv_ids_[r]);
 }
 
 void CellExchange::complete(double *sums, int stride, int nvalues)

@@ -1,19 +1,19 @@
 /* ----------------------------------------------------------------------
    Completes per-cell sums across MPI ranks without global arrays.
 
-   Each rank accumulates partial sums for the cells its atoms are in. A
-   cell's owner (RegularCellGrid::owner) receives the partial sums of every
-   other rank that has atoms in the cell, adds them to its own, and returns
-   the totals to those ranks. Traffic is proportional to the number of cells
-   shared across sub-domain boundaries, not to the total number of cells.
+   Each rank accumulates partial sums for the cells its atoms are in, one
+   slot per cell (cell_map.h). A cell's owner (CellMap::owner) receives the
+   partial sums of every other rank that has atoms in the cell, adds them to
+   its own, and returns the totals to those ranks. Traffic is proportional
+   to the number of cells shared across sub-domain boundaries, not to the
+   total number of cells.
 ------------------------------------------------------------------------- */
 
 #ifndef BGK_CELL_EXCHANGE_H
 #define BGK_CELL_EXCHANGE_H
 
-#include "cell_grid.h"
+#include "cell_map.h"
 
-#include <functional>
 #include <mpi.h>
 #include <vector>
 
@@ -23,14 +23,12 @@ class CellExchange {
  public:
   explicit CellExchange(MPI_Comm world);
 
-  // Builds the communication pattern for this step. `active` lists the
-  // local slots holding partial sums, `slot_cell` their global cell ids and
-  // `slot_owner` their owner ranks. `slot_for_cell` maps a received cell id
-  // to a local slot (the window always contains the owned cells); slots it
-  // returns that are not yet active are appended to `active` by the caller's
-  // function, which therefore must be idempotent.
-  void plan(const std::vector<int> &active, const std::vector<CellId> &slot_cell,
-            const std::vector<int> &slot_owner, const std::function<int(CellId)> &slot_for_cell);
+  // Builds the communication pattern for this step from the active slots
+  // of `cells` (the local slots holding partial sums), their cell ids and
+  // owner ranks. The cells other ranks send sums for are activated on their
+  // owner (CellMap::owned_slot), which may add slots: size the per-slot
+  // arrays after this call.
+  void plan(CellMap &cells);
 
   // Replaces the partial sums (nvalues per slot, stride `stride`) of every
   // planned slot by the total over all ranks.

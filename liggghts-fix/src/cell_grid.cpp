@@ -1,8 +1,5 @@
 #include "cell_grid.h"
 
-#include "comm.h"
-#include "domain.h"
-
 #include <algorithm>
 #include <cmath>
 
@@ -12,35 +9,33 @@ RegularCellGrid::RegularCellGrid(int nx, int ny, int nz) : n_{nx, ny, nz}, n_rea
 {
 }
 
-void RegularCellGrid::update(const LAMMPS_NS::Domain *domain, const LAMMPS_NS::Comm *comm)
+void RegularCellGrid::update(const Decomposition &dec)
 {
-  const int periodic[3] = {domain->xperiodic, domain->yperiodic, domain->zperiodic};
-  const double *split[3] = {comm->xsplit, comm->ysplit, comm->zsplit};
   for (int d = 0; d < 3; d++) {
-    lo_[d] = domain->boxlo[d];
-    h_[d] = domain->prd[d] / n_[d];
-    inv_h_[d] = n_[d] / domain->prd[d];
-    periodic_[d] = periodic[d] != 0;
+    lo_[d] = dec.boxlo[d];
+    h_[d] = dec.prd[d] / n_[d];
+    inv_h_[d] = n_[d] / dec.prd[d];
+    periodic_[d] = dec.periodic[d];
 
     // Owner of a cell index: the processor slab containing the cell centre.
     proc_coord_[d].resize(n_[d]);
     int p = 0;
-    const int np = comm->procgrid[d];
+    const int np = dec.procgrid[d];
     owned_lo_[d] = 0;
     owned_hi_[d] = -1;
     bool found = false;
     for (int i = 0; i < n_[d]; i++) {
       const double centre = (i + 0.5) / n_[d];
-      while (p < np - 1 && centre >= split[d][p + 1]) p++;
+      while (p < np - 1 && centre >= dec.split[d][p + 1]) p++;
       proc_coord_[d][i] = p;
-      if (p == comm->myloc[d]) {
+      if (p == dec.myloc[d]) {
         if (!found) owned_lo_[d] = i;
         owned_hi_[d] = i;
         found = true;
       }
     }
   }
-  grid2proc_ = comm->grid2proc;
+  grid2proc_ = dec.grid2proc;
 }
 
 int RegularCellGrid::outside(int i, int d) const

@@ -4,7 +4,8 @@
    The grid is global and fixed: cell (i,j,k) depends only on the box and on
    nx, ny, nz, never on the number of MPI ranks. Each cell is owned by the
    rank whose sub-domain contains the cell centre; owners combine the partial
-   sums of all ranks (see cell_exchange.h).
+   sums of all ranks (see cell_exchange.h). The fix holds it in a
+   GridCellMap (cell_map.h).
 ------------------------------------------------------------------------- */
 
 #ifndef BGK_CELL_GRID_H
@@ -13,18 +14,28 @@
 #include <cstdint>
 #include <vector>
 
-namespace LAMMPS_NS { class Domain; class Comm; }
-
 namespace BGK {
 
 using CellId = int64_t;
+
+// The box and the processor grid cells are laid on: LIGGGHTS' Domain and
+// Comm as plain values (not owned), so that the cell code needs neither.
+struct Decomposition {
+  double boxlo[3] = {0, 0, 0};
+  double prd[3] = {1, 1, 1};        // box lengths (Domain::prd)
+  bool periodic[3] = {false, false, false};
+  int procgrid[3] = {1, 1, 1};      // processors along each direction
+  int myloc[3] = {0, 0, 0};         // this rank's position in the processor grid
+  const double *split[3] = {nullptr, nullptr, nullptr};  // procgrid[d] + 1 sub-domain bounds as box fractions (Comm::xsplit)
+  int ***grid2proc = nullptr;       // rank at each processor-grid position (Comm::grid2proc)
+};
 
 class RegularCellGrid {
  public:
   RegularCellGrid(int nx, int ny, int nz);
 
   // Re-reads box bounds, periodicity and the processor decomposition.
-  void update(const LAMMPS_NS::Domain *domain, const LAMMPS_NS::Comm *comm);
+  void update(const Decomposition &d);
 
   // Cell indices of position x. Periodic directions wrap (atoms may sit
   // slightly outside the box between re-neighborings), others clamp.
@@ -107,8 +118,8 @@ class CellWindow {
 // Window slot of a position: RegularCellGrid::locate, CellWindow::contains
 // and CellWindow::slot in one step. It copies the parameters of both, so a
 // per-parcel loop holding it as a local keeps them in registers (members
-// reached through a pointer are reloaded after every store into the
-// per-cell sums, which the compiler cannot prove unrelated).
+// reached through a pointer are reloaded after stores the compiler cannot
+// prove unrelated, such as those into the slots it binds).
 class SlotLocator {
  public:
   SlotLocator(const RegularCellGrid &grid, const CellWindow &window) : grid_(&grid)

@@ -48,8 +48,6 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kRestartVersion = 2.0;
 constexpr int kRestartLayout = 7;
 constexpr int kRestartTotals = 4;
-constexpr int kWindowMargin = 2;     // cells around the parcels' bounding box in a new window
-constexpr int kWindowFitEvery = 50;  // passes between comparisons of the window with its use
 
 // per-slot totals (Eqs. 4-19); the film and thermal parts follow S_FILM
 enum : int {
@@ -156,7 +154,7 @@ std::string count_text(double n)
 /* ---------------------------------------------------------------------- */
 
 FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), grid(1, 1, 1), closepack_solids(0.58), k_solid(0.01), k_liquid(0.1), k_ratio(4.0),
+    Fix(lmp, narg, arg), closepack_solids(0.58), k_solid(0.01), k_liquid(0.1), k_ratio(4.0),
     tau_fixed(false), tau_u_fixed(0.0), tau_t_fixed(0.0), solid_density(-1.0), nspecies(0), thermal(false),
     collide_every(1), output_every(0), fix_count(nullptr), fix_solid(nullptr), fix_film(nullptr),
     fix_temp(nullptr), cell_info(nullptr), diag_step(-1)
@@ -185,13 +183,16 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
     const int ny = parse.integer("grid ny", arg[iarg + 2], 1, 1 << 20);
     const int nz = parse.integer("grid nz", arg[iarg + 3], 1, 1 << 20);
     if (double(nx) * ny * nz > 2e9) parse.fail("grid: nx*ny*nz is larger than 2e9 cells");
-    grid = BGK::RegularCellGrid(nx, ny, nz);
+    cells = std::make_unique<BGK::GridCellMap>(nx, ny, nz);
     iarg += 4;
   } else if (cells_kw == "cells") {
     parse.need(iarg, narg, 2, "cells", "coupled FIX-ID");
     if (strcmp(arg[iarg + 1], "coupled") != 0)
       parse.fail(std::string("cells = '") + arg[iarg + 1] + "': expected 'coupled FIX-ID'");
     coupled_fix_id = arg[iarg + 2];
+    // the fix is found in init(); the map reads its per-atom array at every pass
+    cells = std::make_unique<BGK::CoupledCellMap>([this] { return coupled_fix->array_atom; },
+                                                  FixCfdCoupling::CELL_ID, FixCfdCoupling::CELL_VOLUME, comm->nprocs);
     iarg += 3;
   } else {
     parse.fail("expected 'grid nx ny nz' or 'cells coupled FIX-ID' after the style name, got '" + cells_kw + "'");
@@ -285,7 +286,7 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
   }
 
   if (solid_density < 0.0) parse.fail("keyword 'solid_density rho_s' is required");
-  if (coupled() && !output_prefix.empty())
+  if (!cells->writes_cell_files() && !output_prefix.empty())
     parse.fail("output: per-cell VTK files need 'grid' cells; with 'cells coupled' write the CFD side's fields");
   if (thermal_given) {
     if (nspecies == 0) parse.fail("thermal needs at least one film species ('species NS ...')");
@@ -307,8 +308,8 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
   nsums = S_DRY_END + (nspecies > 0 ? 2 + nspecies : 0) + (thermal ? 2 : 0);
   s_film = S_FILM;
   s_cap = S_FILM + nspecies;
-  s_volume = nsums;  // coupled cells: sum of the CFD cell volume over the cell's parcels
-  if (coupled()) nsums++;
+  s_map = nsums;  // the cell map's values (CFD cells: the sum of the cell volume over the cell's parcels)
+  nsums += cells->nvalues();
   nstate = Q_PHI + nspecies;
   q_phi = Q_PHI;
 
@@ -408,7 +409,7 @@ void FixBGKCollision::init()
   if (domain->triclinic)
     fail("does not support triclinic boxes (the box was made triclinic after the fix was defined, "
          "e.g. by change_box ... triclinic)");
-  if (coupled()) {
+  if (!coupled_fix_id.empty()) {
     coupled_fix = modify->find_fix_id(coupled_fix_id.c_str());
     if (!coupled_fix) fail("cells coupled: no fix with ID '" + coupled_fix_id + "'");
     if (strcmp(coupled_fix->style, "cfd/coupling") != 0)
@@ -416,7 +417,7 @@ void FixBGKCollision::init()
            " fix, expected a cfd/coupling fix");
   }
   check_fix_order();
-  if (!coupled()) {
+  if (cells->grid()) {
     // Grid cells are laid on the box; a box that moves or resizes during a
     // run would move the cells with it (cell volumes, hence theta_p and
     // tau, following the outermost parcels or the deformation). Refused
@@ -457,6 +458,7 @@ void FixBGKCollision::init()
       fail("output: folder '" + dir + "' of FILE-PREFIX '" + output_prefix +
            "' does not exist or is not writable");
     // MPI counts are int: rank 0 gathers ncells rows of the cell file
+    const BGK::RegularCellGrid &grid = *cells->grid();  // 'output' needs grid cells (see the constructor)
     const double values = double(grid.ncells()) * (1 + cell_file_values());
     if (values > double(std::numeric_limits<int>::max()))
       fail("output: per-cell files of " + count_text(double(grid.ncells())) + " cells need " + count_text(values) +
@@ -515,7 +517,7 @@ bool FixBGKCollision::peratom_wanted() const
 // the cells of the exchange before.
 void FixBGKCollision::check_fix_order()
 {
-  if (!coupled()) return;
+  if (!coupled_fix) return;
   int mine = -1, theirs = -1;
   for (int k = 0; k < modify->nfix; k++) {
     if (modify->fix[k] == this) mine = k;
@@ -528,9 +530,11 @@ void FixBGKCollision::check_fix_order()
 }
 
 // Grid cells stay on the box of the fix's first run: a box changed since
-// (change_box between runs, or anything during a run) is refused.
+// (change_box between runs, or anything during a run) is refused. CFD cells
+// do not depend on the box.
 void FixBGKCollision::check_box()
 {
+  if (!cells->grid()) return;
   const double *lo = domain->boxlo, *hi = domain->boxhi;
   if (!have_box) {
     for (int d = 0; d < 3; d++) {
@@ -563,29 +567,27 @@ int FixBGKCollision::cell_file_values() const
   return 10 + nspecies + (thermal ? 1 : 0) + (nspecies > 0 ? 1 : 0) + 1;
 }
 
-// Bytes of one window slot: sums, fluct, state, slot_cell, slot_owner.
+// Bytes of one cell slot: sums, fluct, state and the map's bookkeeping.
 double FixBGKCollision::slot_bytes() const
 {
-  return double((nsums + F_N + nstate) * sizeof(double) + sizeof(BGK::CellId) + sizeof(int));
+  return double((nsums + F_N + nstate) * sizeof(double)) + cells->slot_bytes();
 }
 
 // A grid whose cells do not fit: refused before the first step, with the
 // memory it needs. Each rank stores at least its owned cells densely (plus
 // a margin), rank 0 the whole grid for per-cell files; the ranks of one
-// node share its memory.
+// node share its memory. (CFD cells are stored as parcels bring them.)
 void FixBGKCollision::check_memory()
 {
-  double cells = 1.0;
-  for (int d = 0; d < 3; d++) {
-    const int lo = grid.owned_lo(d), hi = grid.owned_hi(d);
-    if (hi >= lo) cells *= std::min(grid.n(d), hi - lo + 1 + 2 * kWindowMargin);
-  }
-  double bytes = cells * slot_bytes();
+  if (!cells->grid()) return;
+  const BGK::RegularCellGrid &grid = *cells->grid();
+  const double stored = cells->min_slots();
+  double bytes = stored * slot_bytes();
   if (comm->me == 0 && output_every > 0)
     bytes += double(grid.ncells()) * (2 * cell_file_values() + 1) * sizeof(double);
 
   // the window of an earlier run is held already: it counts as available
-  const double held = double(window.nslots()) * slot_bytes();
+  const double held = double(cells->nslots()) * slot_bytes();
 
   MPI_Comm node;
   MPI_Comm_split_type(world, MPI_COMM_TYPE_SHARED, comm->me, MPI_INFO_NULL, &node);
@@ -605,7 +607,7 @@ void FixBGKCollision::check_memory()
   } mine{avail > 0.0 ? node_bytes / avail : 0.0, comm->me}, worst;
   MPI_Allreduce(&mine, &worst, 1, MPI_DOUBLE_INT, MPI_MAXLOC, world);
   if (!(worst.excess > 1.0)) return;
-  double info[5] = {cells, bytes, node_bytes, double(node_ranks), avail};
+  double info[5] = {stored, bytes, node_bytes, double(node_ranks), avail};
   MPI_Bcast(info, 5, MPI_DOUBLE, worst.rank, world);
   std::ostringstream s;
   s << "grid " << grid.n(0) << " " << grid.n(1) << " " << grid.n(2) << " (" << count_text(double(grid.ncells()))
@@ -673,10 +675,7 @@ void FixBGKCollision::check_parcel_data()
     if (temp && !std::isfinite(temp[i])) complain(i, "filmTemp = " + value(temp[i]) + ": expected a finite number");
     for (int d = 0; d < 3; d++)
       if (!std::isfinite(v[i][d])) complain(i, "velocity component " + std::to_string(d) + " = " + value(v[i][d]));
-    int ijk[3];
-    const double *x = atom->x[i];
-    if (coupled() ? !(std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2])) : !grid.locate(x, ijk))
-      complain(i, position_problem(i));
+    if (!cells->holds(atom->x[i])) complain(i, position_problem(i));
   }
 
   // collective error: the rank holding the lowest bad tag reports it
@@ -740,8 +739,7 @@ std::string FixBGKCollision::position_problem(int i) const
 {
   const double *x = atom->x[i];
   const bool finite = std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]);
-  int ijk[3];
-  if (finite && (coupled() || grid.locate(x, ijk))) return "";
+  if (finite && cells->holds(x)) return "";
   std::string box;
   for (int d = 0; d < 3; d++)
     box += std::string(d ? " x " : "") + "[" + BGK::format_real(domain->boxlo[d]) + ", " +
@@ -755,8 +753,10 @@ std::string FixBGKCollision::position_problem(int i) const
 
 [[noreturn]] void FixBGKCollision::bad_position(int i)
 {
+  const std::string problem = position_problem(i);
   std::ostringstream s;
-  s << "fix bgk/collision: atom " << atom->tag[i] << " at step " << update->ntimestep << ": " << position_problem(i);
+  s << "fix bgk/collision: atom " << atom->tag[i] << " at step " << update->ntimestep << ": "
+    << (problem.empty() ? "internal error: a cell holds its position, but the cell map gave it no slot" : problem);
   BGK::fail_one(error, s.str());
 }
 
@@ -805,11 +805,9 @@ inline void FixBGKCollision::sync_parcel(int i, double mass, double volume)
 void FixBGKCollision::setup(int)
 {
   if (!(update->dt > 0.0)) fail("the time step must be > 0");
-  if (!coupled()) {
-    check_box();
-    grid.update(domain, comm);
-    check_memory();
-  }
+  check_box();
+  cells->update(decomposition());
+  check_memory();
   check_parcel_data();
   diag_step = -1;
   new_parcels = 0;  // check_parcel_data adopted the marked parcels, the others are explicit
@@ -843,6 +841,24 @@ double FixBGKCollision::compute_vector(int n)
   return diag[n];
 }
 
+// The box and processor grid of LIGGGHTS, for the cell map.
+BGK::Decomposition FixBGKCollision::decomposition() const
+{
+  BGK::Decomposition dec;
+  const int periodic[3] = {domain->xperiodic, domain->yperiodic, domain->zperiodic};
+  double *const split[3] = {comm->xsplit, comm->ysplit, comm->zsplit};
+  for (int d = 0; d < 3; d++) {
+    dec.boxlo[d] = domain->boxlo[d];
+    dec.prd[d] = domain->prd[d];
+    dec.periodic[d] = periodic[d] != 0;
+    dec.procgrid[d] = comm->procgrid[d];
+    dec.myloc[d] = comm->myloc[d];
+    dec.split[d] = split[d];
+  }
+  dec.grid2proc = comm->grid2proc;
+  return dec;
+}
+
 /* ----------------------------------------------------------------------
    One pass over the cells. Collide: the update of Eqs. 53-57 with the cell
    state before the step. Measure: the same cell state, for diagnostics.
@@ -853,22 +869,14 @@ void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_fil
   // the traffic diagnostic counts this collision step only, not the
   // measure passes (thermo, output) since the last one
   if (pass == Pass::Collide) exchange->reset_traffic();
-  if (coupled()) {
-    accumulate_coupled();
-  } else {
-    check_box();
-    grid.update(domain, comm);
-    bin_and_accumulate();
-  }
+  check_box();
+  cells->update(decomposition());
+  bin_and_accumulate();
   local_sums();
   const double t_exchange = MPI_Wtime();
   if (comm->nprocs > 1) {
-    exchange->plan(active, slot_cell, slot_owner, [this](BGK::CellId id) {
-      if (coupled()) return coupled_slot(id);
-      int ijk[3];
-      grid.indices(id, ijk);
-      return activate(window.slot(ijk));
-    });
+    exchange->plan(*cells);
+    size_slot_arrays();  // owned cells other ranks have parcels in may be new here
     exchange->complete(sums.data(), nsums, nsums);
   }
   double exchange_wall = MPI_Wtime() - t_exchange;
@@ -897,134 +905,57 @@ void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_fil
   reset_cells();
 }
 
-// Window slot of every local parcel and the cell totals. The window (dense
-// per-cell storage of this rank) must hold the rank's owned cells and every
-// parcel's cell; when it does not, it is rebuilt and the totals redone.
+// The cell slot of every local parcel (cells->bin), then the cell totals.
 void FixBGKCollision::bin_and_accumulate()
 {
   const int nlocal = atom->nlocal;
   atom_slot.resize(nlocal);
   atom_mass.resize(nlocal);
-
-  int lo[3], hi[3];
-  bool owned_inside = true;
-  for (int d = 0; d < 3; d++) {
-    lo[d] = grid.owned_lo(d);
-    hi[d] = grid.owned_hi(d);
-    if (hi[d] < lo[d]) {  // owns no cells along d
-      lo[d] = grid.n(d);
-      hi[d] = -1;
-    } else if (lo[d] < window.lo[d] || hi[d] > window.hi[d]) {
-      owned_inside = false;
-    }
-  }
-  if (owned_inside && window.nslots() > 0 && accumulate_totals()) return;
-
-  // bounding box of owned cells and parcels, then a new window
-  const int *mask = atom->mask;
-  double **x = atom->x;
-  for (int i = 0; i < nlocal; i++) {
-    if (!(mask[i] & groupbit)) continue;
-    int ijk[3];
-    if (!grid.locate(x[i], ijk)) bad_position(i);
-    for (int d = 0; d < 3; d++) {
-      lo[d] = std::min(lo[d], ijk[d]);
-      hi[d] = std::max(hi[d], ijk[d]);
-    }
-  }
-  reallocate_window(lo, hi);
-  if (!accumulate_totals()) fail("internal error: a parcel lies outside the rebuilt cell window");
-}
-
-// The window covering [lo, hi] plus a margin, so that drifting parcels do
-// not re-allocate it every step.
-static void window_bounds(const BGK::RegularCellGrid &grid, const int lo[3], const int hi[3], int new_lo[3],
-                          int new_hi[3])
-{
-  for (int d = 0; d < 3; d++) {
-    if (hi[d] < lo[d]) {  // no parcels and no owned cells: a single cell
-      new_lo[d] = new_hi[d] = 0;
-      continue;
-    }
-    new_lo[d] = std::max(0, lo[d] - kWindowMargin);
-    new_hi[d] = std::min(grid.n(d) - 1, hi[d] + kWindowMargin);
-  }
-}
-
-// A new window for [lo, hi]: zeroes all per-slot data. The old arrays are
-// released first, so that a smaller window returns the memory.
-void FixBGKCollision::reallocate_window(const int lo[3], const int hi[3])
-{
-  int new_lo[3], new_hi[3];
-  window_bounds(grid, lo, hi, new_lo, new_hi);
-  window.set(new_lo, new_hi);
-  const size_t n = size_t(window.nslots());
-  std::vector<double>().swap(sums);
-  std::vector<double>().swap(fluct);
-  std::vector<double>().swap(state);
-  std::vector<BGK::CellId>().swap(slot_cell);
-  std::vector<int>().swap(slot_owner);
+  int outside;
   try {
-    sums.assign(n * nsums, 0.0);
-    fluct.assign(n * F_N, 0.0);
-    state.assign(n * nstate, 0.0);
-    slot_cell.assign(n, -1);
-    slot_owner.assign(n, -1);
+    outside = cells->bin({nlocal, atom->mask, groupbit, atom->x}, atom_slot.data());
   } catch (const std::bad_alloc &) {
-    std::ostringstream s;
-    s << "fix bgk/collision: rank " << comm->me << " cannot allocate its cell window of " << count_text(double(n))
-      << " cells (" << gigabytes(double(n) * slot_bytes()) << ") at step " << update->ntimestep
-      << ": use a coarser grid or more ranks";
-    BGK::fail_one(error, s.str());
+    no_memory_for_cells();
   }
-  active.clear();
-  passes_since_fit = 0;
+  if (outside >= 0) bad_position(outside);
+  size_slot_arrays();
+  cells->add_values(sums.data(), nsums, s_map);
+  accumulate_totals();
 }
 
-// A window much larger than its cells in use (after parcels wrapped a
-// periodic seam, or left the rank) is rebuilt for them, every
-// kWindowFitEvery passes: true if it was (then all per-slot data are zero).
-// At most one rebuild per kWindowFitEvery passes comes from here, so
-// parcels going back and forth cost little.
-bool FixBGKCollision::fit_window()
+// Per-slot arrays for the map's slots: new and zero when the map laid its
+// slots out anew (released first, so that a smaller window returns the
+// memory), else extended with zeros for the slots it added.
+void FixBGKCollision::size_slot_arrays()
 {
-  int lo[3], hi[3];
-  for (int d = 0; d < 3; d++) {
-    lo[d] = grid.owned_lo(d);
-    hi[d] = grid.owned_hi(d);
-    if (hi[d] < lo[d]) {
-      lo[d] = grid.n(d);
-      hi[d] = -1;
+  const size_t n = cells->nslots();
+  try {
+    if (cells->layout() != slot_layout) {
+      std::vector<double>().swap(sums);
+      std::vector<double>().swap(fluct);
+      std::vector<double>().swap(state);
+      sums.assign(n * nsums, 0.0);
+      fluct.assign(n * F_N, 0.0);
+      state.assign(n * nstate, 0.0);
+      slot_layout = cells->layout();
+    } else if (n * F_N > fluct.size()) {
+      sums.resize(n * nsums, 0.0);
+      fluct.resize(n * F_N, 0.0);
+      state.resize(n * nstate, 0.0);
     }
+  } catch (const std::bad_alloc &) {
+    no_memory_for_cells();
   }
-  for (int slot : active) {
-    int ijk[3];
-    window.indices(slot, ijk);
-    for (int d = 0; d < 3; d++) {
-      lo[d] = std::min(lo[d], ijk[d]);
-      hi[d] = std::max(hi[d], ijk[d]);
-    }
-  }
-  int new_lo[3], new_hi[3];
-  window_bounds(grid, lo, hi, new_lo, new_hi);
-  double needed = 1.0;
-  for (int d = 0; d < 3; d++) needed *= new_hi[d] - new_lo[d] + 1;
-  if (1.25 * needed >= double(window.nslots())) return false;  // a quarter more than needed is kept
-  reallocate_window(lo, hi);
-  return true;
 }
 
-// Marks a slot as holding parcels this pass (idempotent).
-int FixBGKCollision::activate(int slot)
+[[noreturn]] void FixBGKCollision::no_memory_for_cells()
 {
-  if (slot_cell[slot] < 0) {
-    int ijk[3];
-    window.indices(slot, ijk);
-    slot_cell[slot] = grid.id(ijk);
-    slot_owner[slot] = grid.owner(ijk);
-    active.push_back(slot);
-  }
-  return slot;
+  const double n = double(cells->nslots());
+  std::ostringstream s;
+  s << "fix bgk/collision: rank " << comm->me << " cannot allocate its cell window of " << count_text(n)
+    << " cells (" << gigabytes(n * slot_bytes()) << ") at step " << update->ntimestep
+    << ": use a coarser grid or more ranks";
+  BGK::fail_one(error, s.str());
 }
 
 /* ----------------------------------------------------------------------
@@ -1035,60 +966,21 @@ int FixBGKCollision::activate(int slot)
 
 // Dispatches to the loop specialised for the scene: a dry scene runs no film
 // code at all, one species reads a scalar property, isothermal skips heat.
-bool FixBGKCollision::accumulate_totals()
+void FixBGKCollision::accumulate_totals()
 {
-  if (nspecies == 0) return accumulate_totals_for<0, false, false>();
-  if (nspecies == 1)
-    return thermal ? accumulate_totals_for<1, true, false>() : accumulate_totals_for<1, false, false>();
-  return thermal ? accumulate_totals_for<-1, true, false>() : accumulate_totals_for<-1, false, false>();
+  if (nspecies == 0) return accumulate_totals_for<0, false>();
+  if (nspecies == 1) return thermal ? accumulate_totals_for<1, true>() : accumulate_totals_for<1, false>();
+  return thermal ? accumulate_totals_for<-1, true>() : accumulate_totals_for<-1, false>();
 }
 
-// Cells of the CFD mesh: the cell id and volume of each parcel come from the
-// cfd/coupling fix (its per-atom columns CELL_ID, CELL_VOLUME); parcels
-// outside the mesh (id -1) take no part.
-void FixBGKCollision::accumulate_coupled()
+// NS = number of species, or -1 for "nspecies (>= 2)". The parcels' slots
+// are those of bin_and_accumulate.
+template <int NS, bool THERMAL> void FixBGKCollision::accumulate_totals_for()
 {
-  const int nlocal = atom->nlocal;
-  atom_slot.resize(nlocal);
-  atom_mass.resize(nlocal);
-  if (nspecies == 0) accumulate_totals_for<0, false, true>();
-  else if (nspecies == 1)
-    thermal ? accumulate_totals_for<1, true, true>() : accumulate_totals_for<1, false, true>();
-  else
-    thermal ? accumulate_totals_for<-1, true, true>() : accumulate_totals_for<-1, false, true>();
-}
-
-// Slot of a CFD cell id, created (zeroed) on first use in this pass. Owner:
-// id modulo the rank count, the same on every rank.
-int FixBGKCollision::coupled_slot(BGK::CellId id)
-{
-  auto found = slot_of_cell.emplace(id, int(slot_of_cell.size()));
-  const int slot = found.first->second;
-  if (found.second) {
-    const size_t n = size_t(slot) + 1;
-    if (slot_cell.size() < n) {
-      sums.resize(n * nsums, 0.0);
-      fluct.resize(n * F_N, 0.0);
-      state.resize(n * nstate, 0.0);
-      slot_cell.resize(n, -1);
-      slot_owner.resize(n, -1);
-    }
-    slot_cell[slot] = id;
-    slot_owner[slot] = int(id % comm->nprocs);
-    active.push_back(slot);
-  }
-  return slot;
-}
-
-// NS = number of species, or -1 for "nspecies (>= 2)"; COUPLED = CFD cells
-template <int NS, bool THERMAL, bool COUPLED> bool FixBGKCollision::accumulate_totals_for()
-{
-  double **cfd = COUPLED ? coupled_fix->array_atom : nullptr;
   const int nlocal = atom->nlocal;
   const int ns = NS >= 0 ? NS : nspecies;
   const int *mask = atom->mask;
   const int bit = groupbit;
-  double **x = atom->x;
   double **v = atom->v;
   const double *radius = atom->radius;
   const double *rmass = atom->rmass;
@@ -1103,37 +995,19 @@ template <int NS, bool THERMAL, bool COUPLED> bool FixBGKCollision::accumulate_t
   const int stride = nsums, film0 = s_film, cap0 = s_cap;
   double *sum = sums.data();
   double *fl = fluct.data();
-  int *slots = atom_slot.data();
+  const int *slots = atom_slot.data();
   double *masses = atom_mass.data();
-  const BGK::SlotLocator locator(grid, window);
   // only parcels inserted since the last pass can need adopting
   const bool adopting = new_parcels > 0;
 
   for (int i = 0; i < nlocal; i++) {
-    if (!(mask[i] & bit)) {
-      slots[i] = -1;
-      if (adopting && cell_info[i][0] == kNewParcel) cell_info[i][0] = -1.0;  // no parcel of this fix
-      continue;
-    }
     // before any skip: a parcel not yet in a cell must still get its core
-    if (adopting && cell_info[i][0] == kNewParcel) adopt_new_parcel(i);
-    int slot;
-    if (COUPLED) {
-      const double id = cfd[i][FixCfdCoupling::CELL_ID];
-      if (!(id >= 0.0)) {  // outside the CFD mesh, or not yet exchanged
-        slots[i] = -1;
-        continue;
-      }
-      slot = coupled_slot(BGK::CellId(id));
-      sum = sums.data();  // coupled_slot may have grown the arrays
-      fl = fluct.data();
-      sum[size_t(slot) * stride + s_volume] += cfd[i][FixCfdCoupling::CELL_VOLUME];
-    } else {
-      slot = locator.slot(x[i]);
-      if (slot < 0) return false;
-      if (slot_cell[slot] < 0) activate(slot);
+    if (adopting && cell_info[i][0] == kNewParcel) {
+      if (mask[i] & bit) adopt_new_parcel(i);
+      else cell_info[i][0] = -1.0;  // no parcel of this fix
     }
-    slots[i] = slot;
+    const int slot = slots[i];
+    if (slot < 0) continue;
     double *s = sum + size_t(slot) * stride;
     const double n = count[i], ms = solid[i];
     double mass = ms, volume = ms * inv_rho_s;
@@ -1181,13 +1055,12 @@ template <int NS, bool THERMAL, bool COUPLED> bool FixBGKCollision::accumulate_t
     s[S_NR3] += nr2 * r;
   }
   new_parcels = 0;
-  return true;
 }
 
 // u_eq (Eq. 4), phi_i (Eq. 8), T_f,eq (Eq. 9) of every active cell.
 void FixBGKCollision::cell_equilibria()
 {
-  for (int slot : active) {
+  for (int slot : cells->active()) {
     const double *s = &sums[size_t(slot) * nsums];
     double *q = &state[size_t(slot) * nstate];
     const double inv_m = 1.0 / s[S_NM];
@@ -1207,7 +1080,7 @@ void FixBGKCollision::cell_equilibria()
 void FixBGKCollision::local_sums()
 {
   const double inv_rho_s = 1.0 / solid_density;
-  for (int slot : active) {
+  for (int slot : cells->active()) {
     double *s = &sums[size_t(slot) * nsums];
     double *f = &fluct[size_t(slot) * F_N];
     // a non-finite velocity (or one whose square overflows) makes its cell's sums so
@@ -1225,7 +1098,7 @@ void FixBGKCollision::local_sums()
 // size of the spread, not of |u|^2 (no cancellation when the cell moves fast).
 void FixBGKCollision::velocity_fluctuations()
 {
-  for (int slot : active) {
+  for (int slot : cells->active()) {
     const double *q = &state[size_t(slot) * nstate];
     double *f = &fluct[size_t(slot) * F_N];
     double cross = 0.0, e2 = 0.0;
@@ -1264,12 +1137,10 @@ void FixBGKCollision::film_spread()
 // collision times (Eqs. 11-13, 36, 61) and the weights of Eqs. 53-54.
 void FixBGKCollision::cell_weights(double dt)
 {
-  const double grid_inv_volume = coupled() ? 0.0 : 1.0 / grid.cell_volume();
-  for (int slot : active) {
+  for (int slot : cells->active()) {
     const double *s = &sums[size_t(slot) * nsums];
     double *q = &state[size_t(slot) * nstate];
-    // coupled cells: every parcel of the cell carried the same CFD cell volume
-    const double inv_volume = coupled() ? s[S_COUNT] / s[s_volume] : grid_inv_volume;
+    const double inv_volume = cells->inv_volume(s[S_COUNT], s + s_map);
     const double u_rms = std::sqrt(fluct[size_t(slot) * F_N + F_NMDU2] / s[S_NM]);
     const double theta_p = s[S_NV] * inv_volume, theta_s = s[S_NVS] * inv_volume;
     const double theta_cp = BGK::close_pack(closepack_solids, theta_p, theta_s);
@@ -1287,7 +1158,7 @@ void FixBGKCollision::cell_weights(double dt)
     q[Q_THS] = theta_s;
     q[Q_THCP] = theta_cp;
     q[Q_TAU] = tau_out(1.0 / frequency);
-    q[Q_CELL] = double(slot_cell[slot]);
+    q[Q_CELL] = double(cells->cell(slot));
     double x, y;  // dt / tau_u, dt / tau_t
     if (tau_fixed) {
       q[Q_TAUU] = tau_u_fixed;
@@ -1404,19 +1275,16 @@ void FixBGKCollision::write_cell_info()
   }
 }
 
+// The end of a pass: the active slots' sums back to zero, then the map
+// releases the slots (a grid may refit its window to the cells in use).
 void FixBGKCollision::reset_cells()
 {
-  if (!coupled() && ++passes_since_fit >= kWindowFitEvery) {
-    passes_since_fit = 0;
-    if (fit_window()) return;
-  }
-  for (int slot : active) {
+  for (int slot : cells->active()) {
     std::fill_n(&sums[size_t(slot) * nsums], nsums, 0.0);
     std::fill_n(&fluct[size_t(slot) * F_N], F_N, 0.0);
-    slot_cell[slot] = -1;
   }
-  active.clear();
-  slot_of_cell.clear();
+  cells->end_pass();
+  size_slot_arrays();
 }
 
 /* ----------------------------------------------------------------------
@@ -1462,8 +1330,8 @@ void FixBGKCollision::measure_globals()
   local[nspecies + 10] = exchange_seconds / comm->nprocs;  // mean over ranks
   // cell sums once per cell: by its owner
   double spread_sum = 0.0, film_sum = 0.0;
-  for (int slot : active) {
-    if (slot_owner[slot] != comm->me) continue;
+  for (int slot : cells->active()) {
+    if (cells->owner(slot) != comm->me) continue;
     const double *f = &fluct[size_t(slot) * F_N];
     local[nspecies + 4] += 0.5 * f[F_NMDU2];
     local[nspecies + 6] += 1.0;
@@ -1503,11 +1371,11 @@ void FixBGKCollision::write_cells(const std::string &path)
 
   // owned cells of this rank: id, then the values in layout order
   std::vector<double> mine;
-  for (int slot : active) {
-    if (slot_owner[slot] != comm->me) continue;
+  for (int slot : cells->active()) {
+    if (cells->owner(slot) != comm->me) continue;
     const double *s = &sums[size_t(slot) * nsums];
     const double *q = &state[size_t(slot) * nstate];
-    mine.push_back(double(slot_cell[slot]));
+    mine.push_back(double(cells->cell(slot)));
     const double values[] = {q[Q_THP], q[Q_THS], q[Q_THCP], q[Q_URMS], q[Q_TAU], q[Q_TAUU],
                              q[Q_TAUT], q[Q_UEQ], q[Q_UEQ + 1], q[Q_UEQ + 2]};
     mine.insert(mine.end(), std::begin(values), std::end(values));
@@ -1533,6 +1401,7 @@ void FixBGKCollision::write_cells(const std::string &path)
   int ok = 1;
   std::string why;
   if (comm->me == 0) {
+    const BGK::RegularCellGrid &grid = *cells->grid();  // 'output' needs grid cells (see the constructor)
     const size_t ncells = size_t(grid.ncells());
     std::vector<BGK::VtkCellField> fields;
     for (const auto &f : layout) fields.push_back({f.first, f.second, std::vector<double>(ncells * f.second, 0.0)});
@@ -1565,6 +1434,12 @@ void FixBGKCollision::write_cells(const std::string &path)
    restore (it matches fixes by ID) is not taken for the restarted data.
    Per atom it stores the mark of parcels inserted but not yet adopted.
 ------------------------------------------------------------------------- */
+
+// nx, ny, nz of the restart record: the grid's, 1 1 1 for CFD cells.
+void FixBGKCollision::grid_size(int n[3]) const
+{
+  for (int d = 0; d < 3; d++) n[d] = cells->grid() ? cells->grid()->n(d) : 1;
+}
 
 // Totals of the per-parcel properties over all atoms (collective).
 FixBGKCollision::PropertyTotals FixBGKCollision::property_totals()
@@ -1603,7 +1478,9 @@ void FixBGKCollision::write_restart(FILE *fp)
   find_properties();
   const PropertyTotals t = property_totals();
   if (comm->me != 0) return;
-  std::vector<double> list = {kRestartVersion,   double(grid.n(0)), double(grid.n(1)),     double(grid.n(2)),
+  int n[3];
+  grid_size(n);
+  std::vector<double> list = {kRestartVersion,   double(n[0]),      double(n[1]),          double(n[2]),
                               double(nspecies),  thermal ? 1.0 : 0.0, double(collide_every), t.natoms,
                               t.count,           t.solid,           t.temp};
   list.insert(list.end(), t.film.begin(), t.film.end());
@@ -1631,7 +1508,9 @@ void FixBGKCollision::restart(char *buf)
       << nspecies << (thermal ? " with" : " without") << " thermal";
     fail(s.str());
   }
-  if ((int(layout[1]) != grid.n(0) || int(layout[2]) != grid.n(1) || int(layout[3]) != grid.n(2)) && comm->me == 0) {
+  int n[3];
+  grid_size(n);
+  if ((int(layout[1]) != n[0] || int(layout[2]) != n[1] || int(layout[3]) != n[2]) && comm->me == 0) {
     std::ostringstream s;
     s << "fix bgk/collision: restart file used grid " << int(layout[1]) << " " << int(layout[2]) << " "
       << int(layout[3]) << ", continuing with the grid of this input";
@@ -1832,6 +1711,6 @@ double FixBGKCollision::memory_usage()
   double bytes = double(nmax_old) * kCellInfoCols * sizeof(double);
   bytes += atom_slot.capacity() * sizeof(int);
   bytes += (atom_mass.capacity() + sums.capacity() + fluct.capacity() + state.capacity()) * sizeof(double);
-  bytes += slot_cell.capacity() * sizeof(BGK::CellId) + (slot_owner.capacity() + active.capacity()) * sizeof(int);
+  bytes += cells->memory_usage();
   return bytes;
 }

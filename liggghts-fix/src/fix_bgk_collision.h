@@ -2,7 +2,8 @@
    fix bgk/collision: the collisional-exchange model of O'Rourke, Zhao &
    Snider, Chem. Eng. Sci. 64 (2009) 1784, for LIGGGHTS 3.8.
 
-   Groups the parcels of each cell of a global grid and relaxes parcel
+   Groups the parcels of each cell (of a global grid, or the CFD cells of
+   fix cfd/coupling: cell_map.h) and relaxes parcel
    velocity, liquid-film species masses and film temperature toward the
    cell's equilibrium with the implicit update of Eqs. 53-57, conserving
    species mass, momentum and film enthalpy. Documentation:
@@ -19,11 +20,10 @@ FixStyle(bgk/collision,FixBGKCollision)
 #define LMP_FIX_BGK_COLLISION_H
 
 #include "cell_exchange.h"
-#include "cell_grid.h"
+#include "cell_map.h"
 #include "fix.h"
 
 #include <memory>
-#include <unordered_map>
 #include <string>
 #include <vector>
 
@@ -76,7 +76,7 @@ class FixBGKCollision : public Fix {
   };
 
   // ---- parameters
-  BGK::RegularCellGrid grid;          // global collision cells (grid mode)
+  std::unique_ptr<BGK::CellMap> cells;  // the collision cells: a grid, or those of coupled_fix
   std::string coupled_fix_id;         // cells coupled: ID of the cfd/coupling fix, else empty
   Fix *coupled_fix = nullptr;         // that fix (found in init)
   double closepack_solids;            // theta_cp,s of Eq. 17
@@ -115,19 +115,14 @@ class FixBGKCollision : public Fix {
 
   // ---- work data of one pass, sized once and reused
   std::unique_ptr<BGK::CellExchange> exchange;
-  BGK::CellWindow window;             // cells stored densely on this rank
-  int passes_since_fit = 0;           // passes since the window size was last compared with its use
-  std::vector<int> atom_slot;         // window slot per local atom
+  std::vector<int> atom_slot;         // cell slot per local atom (cells->bin), -1 = in no cell
   std::vector<double> atom_mass;      // M_p per local atom
-  std::vector<double> sums;           // per slot: totals of Eqs. 4-19 (layout S_*)
+  std::vector<double> sums;           // per slot: totals of Eqs. 4-19 (layout S_*), then the map's values
   std::vector<double> fluct;          // per slot: sum N M |u-u_eq|^2, film spread (layout F_*)
   std::vector<double> state;          // per slot: equilibrium and weights (layout Q_*)
-  std::vector<int> active;            // slots with parcels this pass
-  std::vector<BGK::CellId> slot_cell; // global cell id of each active slot
-  std::vector<int> slot_owner;        // owner rank of each active slot
-  std::unordered_map<BGK::CellId, int> slot_of_cell;  // cells coupled: slot of each CFD cell this pass
+  unsigned slot_layout = 0;           // cells->layout() the per-slot arrays follow
   int nsums, nstate;                  // values per slot
-  int s_film, s_cap, s_volume, q_phi; // offsets of the variable-length parts
+  int s_film, s_cap, s_map, q_phi;    // offsets of the variable-length parts
 
   // ---- diagnostics (compute_vector), measured on demand
   bigint diag_step;
@@ -143,6 +138,7 @@ class FixBGKCollision : public Fix {
   void check_box();
   void check_memory();
   PropertyTotals property_totals();
+  void grid_size(int n[3]) const;
   void check_restart_totals();
   void restart_from_other_id();
   void check_parcel_data();
@@ -151,19 +147,16 @@ class FixBGKCollision : public Fix {
   void adopt_new_parcel(int i);
   [[noreturn]] void bad_position(int i);
   [[noreturn]] void bad_velocity(int slot);
+  BGK::Decomposition decomposition() const;
   void run_pass(Pass pass, double dt, const std::string *cell_file = nullptr);
   void bin_and_accumulate();
-  void reallocate_window(const int lo[3], const int hi[3]);
-  bool fit_window();
+  void size_slot_arrays();
+  [[noreturn]] void no_memory_for_cells();
   double slot_bytes() const;
   int cell_file_values() const;
   std::string position_problem(int i) const;
-  int activate(int slot);
-  bool accumulate_totals();
-  template <int NS, bool THERMAL, bool COUPLED> bool accumulate_totals_for();
-  void accumulate_coupled();
-  int coupled_slot(BGK::CellId id);
-  bool coupled() const { return !coupled_fix_id.empty(); }
+  void accumulate_totals();
+  template <int NS, bool THERMAL> void accumulate_totals_for();
   void cell_equilibria();
   void local_sums();
   void velocity_fluctuations();
