@@ -44,4 +44,16 @@ target_include_directories(liggghts-bgk PRIVATE src ${LIGGGHTS_INCLUDE_DIR} ${BG
 target_link_libraries(liggghts-bgk PRIVATE bgk-cells ${LIGGGHTS_LIBRARY} MPI::MPI_CXX cppzmq ${ISAL_LIBRARY})
 target_compile_options(liggghts-bgk PRIVATE ${BGK_COMPILE_OPTIONS})
 
+# Unit tests of the cell maps and the cell exchange, next to liggghts-bgk in
+# the build folder; tests/test_bgk_cell_maps.py runs them on 1, 2 and 4 ranks.
+# GoogleTest: Debian's libgtest-dev (DEBIAN-PACKAGES).
+find_package(GTest QUIET)
+if(GTest_FOUND)
+  add_executable(bgk-cell-tests tests/test_cell_maps.cpp)
+  target_link_libraries(bgk-cell-tests PRIVATE bgk-cells GTest::gtest)
+  target_compile_options(bgk-cell-tests PRIVATE -Wall -Wextra -O2 -g)
+else()
+  message(STATUS "GoogleTest not found: bgk-cell-tests not built")
+endif()
+
 install(TARGETS liggghts-bgk RUNTIME DESTINATION bin)

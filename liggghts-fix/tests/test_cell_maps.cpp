@@ -1,0 +1,643 @@
+/* ----------------------------------------------------------------------
+   Unit tests of the cell maps (src/cell_map.h) and the cell exchange
+   (src/cell_exchange.h), without LIGGGHTS. Run under mpirun on 1, 2 and 4
+   ranks (tests/test_bgk_cell_maps.py): the map tests lay out processor
+   grids of their own on every rank, the exchange tests use the real ranks.
+------------------------------------------------------------------------- */
+
+#include "cell_exchange.h"
+#include "cell_map.h"
+
+#include <gtest/gtest.h>
+#include <mpi.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <map>
+#include <vector>
+
+using namespace BGK;
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// A box and a processor grid over it as LIGGGHTS' Domain and Comm describe
+// them: sub-domain bounds as box fractions, ranks in the order of
+// MPI_Cart_create ((i * py + j) * pz + k).
+class Layout {
+ public:
+  Layout(const double lo[3], const double hi[3], bool periodic, const int procs[3])
+  {
+    for (int d = 0; d < 3; d++) {
+      lo_[d] = lo[d];
+      hi_[d] = hi[d];
+      procs_[d] = procs[d];
+      periodic_ = periodic;
+      for (int p = 0; p <= procs[d]; p++) split_[d].push_back(double(p) / procs[d]);
+    }
+    ranks_.resize(size_t(procs[0]) * procs[1] * procs[2]);
+    for (size_t r = 0; r < ranks_.size(); r++) ranks_[r] = int(r);
+    rows_.resize(size_t(procs[0]) * procs[1]);
+    for (size_t r = 0; r < rows_.size(); r++) rows_[r] = &ranks_[r * procs[2]];
+    planes_.resize(procs[0]);
+    for (int i = 0; i < procs[0]; i++) planes_[i] = &rows_[size_t(i) * procs[1]];
+  }
+  Layout(const Layout &) = delete;
+
+  // sub-domain bounds along d, as fractions of the box (procs[d] + 1 values)
+  void set_split(int d, std::vector<double> split) { split_[d] = std::move(split); }
+
+  int nranks() const { return int(ranks_.size()); }
+
+  // The decomposition as the given rank sees it.
+  Decomposition seen_by(int rank) const
+  {
+    Decomposition dec;
+    const int loc[3] = {rank / (procs_[1] * procs_[2]), rank / procs_[2] % procs_[1], rank % procs_[2]};
+    for (int d = 0; d < 3; d++) {
+      dec.boxlo[d] = lo_[d];
+      dec.prd[d] = hi_[d] - lo_[d];
+      dec.periodic[d] = periodic_;
+      dec.procgrid[d] = procs_[d];
+      dec.myloc[d] = loc[d];
+      dec.split[d] = split_[d].data();
+    }
+    dec.grid2proc = const_cast<int ***>(planes_.data());
+    return dec;
+  }
+
+ private:
+  double lo_[3], hi_[3];
+  int procs_[3];
+  bool periodic_ = false;
+  std::vector<double> split_[3];
+  std::vector<int> ranks_;
+  std::vector<int *> rows_;
+  std::vector<int **> planes_;
+};
+
+// Positions and a group mask, viewed as LocalParcels.
+struct Parcels {
+  std::vector<std::vector<double>> x;
+  std::vector<int> mask;
+  std::vector<const double *> rows;
+
+  void add(double px, double py, double pz, bool in_group = true)
+  {
+    x.push_back({px, py, pz});
+    mask.push_back(in_group ? 1 : 2);
+  }
+  LocalParcels view()
+  {
+    rows.clear();
+    for (const auto &p : x) rows.push_back(p.data());
+    return {int(x.size()), mask.data(), 1, rows.data()};
+  }
+};
+
+// Bins all parcels; -1 or the index of a parcel no cell holds.
+int bin(CellMap &cells, Parcels &parcels, std::vector<int> &slot)
+{
+  slot.assign(parcels.x.size(), -7);
+  return cells.bin(parcels.view(), slot.data());
+}
+
+CellId grid_id(const int n[3], int i, int j, int k)
+{
+  return i + CellId(n[0]) * (j + CellId(n[1]) * k);
+}
+
+int world_rank()
+{
+  int me;
+  MPI_Comm_rank(MPI_COMM_WORLD, &me);
+  return me;
+}
+
+int world_size()
+{
+  int n;
+  MPI_Comm_size(MPI_COMM_WORLD, &n);
+  return n;
+}
+
+}  // namespace
+
+/* ----------------------------------------------------------------------
+   GridCellMap
+------------------------------------------------------------------------- */
+
+// Box [0, 1] x [0, 2] x [-1, 1], grid 4 x 2 x 2: cells 0.25 x 1 x 1.
+class GridCells : public ::testing::Test {
+ protected:
+  static constexpr double lo[3] = {0.0, 0.0, -1.0}, hi[3] = {1.0, 2.0, 1.0};
+  static constexpr int n[3] = {4, 2, 2}, one[3] = {1, 1, 1};
+};
+
+TEST_F(GridCells, SlotCellOwnerAndVolumeOfKnownPositions)
+{
+  Layout layout(lo, hi, false, one);
+  GridCellMap cells(n[0], n[1], n[2]);
+  cells.update(layout.seen_by(0));
+
+  Parcels p;
+  p.add(0.1, 0.5, -0.5);                       // (0, 0, 0)
+  p.add(0.3, 1.5, 0.5);                        // (1, 1, 1)
+  p.add(0.25, 0.0, -1.0);                      // on the lower faces of (1, 0, 0)
+  p.add(0.0, 0.0, -1.0);                       // the box's lower corner: (0, 0, 0)
+  p.add(1.0, 2.0, 1.0);                        // the upper corner, in the last cell: (3, 1, 1)
+  p.add(0.75, 1.0, 0.0);                       // on the lower faces of (3, 1, 1)
+  p.add(std::nextafter(0.75, 0.0), 1.0, 0.0);  // just below them: (2, 1, 1)
+  p.add(-0.1, 0.5, 0.0);                       // outside, non-periodic: clamped to (0, 0, 1)
+  p.add(1.9, -1.5, -1.9);                      // less than a box length outside: (3, 0, 0)
+  p.add(0.6, 0.6, 0.6, false);                 // not in the group
+  const CellId expected[] = {grid_id(n, 0, 0, 0), grid_id(n, 1, 1, 1), grid_id(n, 1, 0, 0), grid_id(n, 0, 0, 0),
+                             grid_id(n, 3, 1, 1), grid_id(n, 3, 1, 1), grid_id(n, 2, 1, 1), grid_id(n, 0, 0, 1),
+                             grid_id(n, 3, 0, 0), -1};
+
+  std::vector<int> slot;
+  EXPECT_EQ(bin(cells, p, slot), -1);
+  for (size_t i = 0; i < p.x.size(); i++) {
+    if (expected[i] < 0) {
+      EXPECT_EQ(slot[i], -1) << "parcel " << i;
+      continue;
+    }
+    ASSERT_GE(slot[i], 0) << "parcel " << i;
+    ASSERT_LT(size_t(slot[i]), cells.nslots());
+    EXPECT_EQ(cells.cell(slot[i]), expected[i]) << "parcel " << i;
+    EXPECT_EQ(cells.owner(slot[i]), 0) << "parcel " << i;
+    EXPECT_TRUE(cells.holds(p.x[i].data()));
+  }
+  // one slot per cell, active once, in the order the parcels reached them
+  EXPECT_EQ(slot[0], slot[3]);
+  EXPECT_EQ(slot[4], slot[5]);
+  const std::vector<CellId> order = {grid_id(n, 0, 0, 0), grid_id(n, 1, 1, 1), grid_id(n, 1, 0, 0), grid_id(n, 3, 1, 1),
+                                     grid_id(n, 2, 1, 1), grid_id(n, 0, 0, 1), grid_id(n, 3, 0, 0)};
+  ASSERT_EQ(cells.active().size(), order.size());
+  for (size_t k = 0; k < order.size(); k++) EXPECT_EQ(cells.cell(cells.active()[k]), order[k]);
+
+  EXPECT_EQ(cells.inv_volume(3.0, nullptr), 1.0 / (0.25 * 1.0 * 1.0));
+  EXPECT_EQ(cells.nvalues(), 0);
+  ASSERT_NE(cells.grid(), nullptr);
+  EXPECT_EQ(cells.grid()->ncells(), 16);
+}
+
+TEST_F(GridCells, PeriodicPositionsWrap)
+{
+  Layout layout(lo, hi, true, one);
+  GridCellMap cells(n[0], n[1], n[2]);
+  cells.update(layout.seen_by(0));
+  Parcels p;
+  p.add(1.0, 2.0, 1.0);     // the upper faces are the lower ones: (0, 0, 0)
+  p.add(-0.1, -0.5, -1.5);  // below: (3, 1, 1)
+  p.add(1.9, 3.5, 2.9);     // almost a box length above: (3, 1, 1)
+  std::vector<int> slot;
+  EXPECT_EQ(bin(cells, p, slot), -1);
+  EXPECT_EQ(cells.cell(slot[0]), grid_id(n, 0, 0, 0));
+  EXPECT_EQ(cells.cell(slot[1]), grid_id(n, 3, 1, 1));
+  EXPECT_EQ(cells.cell(slot[2]), grid_id(n, 3, 1, 1));
+}
+
+TEST_F(GridCells, NoCellHoldsFarOrNonFinitePositions)
+{
+  for (const bool periodic : {false, true}) {
+    Layout layout(lo, hi, periodic, one);
+    GridCellMap cells(n[0], n[1], n[2]);
+    cells.update(layout.seen_by(0));
+    const double bad[][3] = {{2.01, 0.5, 0.0}, {0.5, -2.01, 0.0}, {0.5, 0.5, 3.01}, {kNaN, 0.5, 0.0},
+                             {0.5, kInf, 0.0}, {0.5, 0.5, -kInf}};
+    for (const auto &x : bad) {
+      EXPECT_FALSE(cells.holds(x)) << x[0] << " " << x[1] << " " << x[2] << (periodic ? " periodic" : "");
+      Parcels p;
+      p.add(0.1, 0.1, 0.1);
+      p.add(x[0], x[1], x[2]);
+      std::vector<int> slot;
+      EXPECT_EQ(bin(cells, p, slot), 1);  // the index of the parcel no cell holds
+    }
+    // outside the group, it is not binned at all
+    Parcels p;
+    p.add(kNaN, 0.5, 0.0, false);
+    std::vector<int> slot;
+    EXPECT_EQ(bin(cells, p, slot), -1);
+    EXPECT_EQ(slot[0], -1);
+  }
+}
+
+// Grid 3 x 4 x 1 over the unit cube, processor grid 2 x 2 x 1: a cell
+// belongs to the sub-domain holding its centre; a centre on a sub-domain
+// bound (x = 0.5) belongs to the upper one.
+TEST(GridCellOwners, OwnerHoldsTheCellCentre)
+{
+  const double lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
+  const int procs[3] = {2, 2, 1}, n[3] = {3, 4, 1};
+  for (const bool uneven : {false, true}) {
+    Layout layout(lo, hi, true, procs);
+    if (uneven) layout.set_split(0, {0.0, 0.6, 1.0});  // x centres 1/6 and 1/2 below 0.6
+    const int px_of_i[2][3] = {{0, 1, 1}, {0, 0, 1}};
+    const int py_of_j[4] = {0, 0, 1, 1};
+    for (int me = 0; me < layout.nranks(); me++) {
+      GridCellMap cells(n[0], n[1], n[2]);
+      cells.update(layout.seen_by(me));
+      Parcels p;
+      std::vector<CellId> ids;
+      std::vector<int> owners;
+      for (int j = 0; j < n[1]; j++)
+        for (int i = 0; i < n[0]; i++) {
+          p.add((i + 0.5) / n[0], (j + 0.5) / n[1], 0.5);
+          ids.push_back(grid_id(n, i, j, 0));
+          owners.push_back(px_of_i[uneven][i] * procs[1] + py_of_j[j]);
+        }
+      std::vector<int> slot;
+      EXPECT_EQ(bin(cells, p, slot), -1);
+      int owned = 0;
+      for (size_t c = 0; c < ids.size(); c++) {
+        EXPECT_EQ(cells.cell(slot[c]), ids[c]);
+        EXPECT_EQ(cells.owner(slot[c]), owners[c]) << "cell " << ids[c] << " seen by rank " << me;
+        owned += owners[c] == me;
+      }
+      // the cells it owns, stored at the least, with the window's margin (all of a 3 x 4 grid)
+      EXPECT_EQ(cells.min_slots(), owned > 0 ? 12.0 : 1.0) << "rank " << me;
+    }
+  }
+}
+
+// The window of a rank that owns few cells follows its parcels, and is
+// refitted to the cells in use every kWindowFitEvery passes.
+TEST(GridCellWindow, FollowsTheParcelsAndIsRefitted)
+{
+  const double lo[3] = {0, 0, 0}, hi[3] = {20, 1, 1};
+  const int procs[3] = {4, 1, 1}, n[3] = {20, 1, 1};
+  Layout layout(lo, hi, false, procs);
+  GridCellMap cells(n[0], n[1], n[2]);
+  cells.update(layout.seen_by(0));  // owns cells 0-4
+  EXPECT_EQ(cells.min_slots(), 5.0 + 2 * GridCellMap::kWindowMargin);
+
+  Parcels near;
+  near.add(1.5, 0.5, 0.5);
+  std::vector<int> slot;
+  EXPECT_EQ(bin(cells, near, slot), -1);
+  EXPECT_EQ(cells.nslots(), 7u);  // cells 0-4 and the margin
+  EXPECT_EQ(cells.cell(slot[0]), 1);
+  const unsigned first = cells.layout();
+  cells.end_pass();
+
+  Parcels far = near;
+  far.add(15.5, 0.5, 0.5);  // a parcel far from the owned cells: the window grows
+  EXPECT_EQ(bin(cells, far, slot), -1);
+  EXPECT_NE(cells.layout(), first);
+  EXPECT_EQ(cells.nslots(), 18u);  // cells 0-17
+  EXPECT_EQ(cells.cell(slot[1]), 15);
+  EXPECT_EQ(cells.owner(slot[1]), 3);
+  const unsigned grown = cells.layout();
+  cells.end_pass();
+
+  // back near the owned cells: the large window stays until the refit, at
+  // the kWindowFitEvery-th pass since it was laid out
+  for (int pass = 2; pass < GridCellMap::kWindowFitEvery; pass++) {
+    EXPECT_EQ(bin(cells, near, slot), -1);
+    EXPECT_EQ(cells.cell(slot[0]), 1);
+    cells.end_pass();
+  }
+  EXPECT_EQ(cells.layout(), grown);
+  EXPECT_EQ(cells.nslots(), 18u);
+  EXPECT_EQ(bin(cells, near, slot), -1);
+  cells.end_pass();  // the refit
+  EXPECT_NE(cells.layout(), grown);
+  EXPECT_EQ(cells.nslots(), 7u);
+  EXPECT_TRUE(cells.active().empty());
+  EXPECT_EQ(bin(cells, near, slot), -1);
+  EXPECT_EQ(cells.cell(slot[0]), 1);
+
+  // an owned cell without parcels gets its slot when another rank sends sums for it
+  const int s = cells.owned_slot(4);
+  EXPECT_EQ(cells.cell(s), 4);
+  EXPECT_EQ(cells.owner(s), 0);
+  EXPECT_EQ(cells.active().size(), 2u);
+  EXPECT_EQ(cells.owned_slot(4), s);  // once
+  EXPECT_EQ(cells.active().size(), 2u);
+}
+
+/* ----------------------------------------------------------------------
+   CoupledCellMap
+------------------------------------------------------------------------- */
+
+// Per-atom rows as fix cfd/coupling holds them: cell id in column 1,
+// cell volume in column 2.
+struct CfdRows {
+  std::vector<std::vector<double>> values;
+  std::vector<double *> rows;
+
+  void add(double id, double volume) { values.push_back({0.0, id, volume}); }
+  double **get()
+  {
+    rows.clear();
+    for (auto &r : values) rows.push_back(r.data());
+    return rows.data();
+  }
+};
+
+TEST(CoupledCells, CellsOwnersAndVolumesFromTheCfdColumns)
+{
+  CfdRows cfd;
+  const int nprocs = 4;
+  CoupledCellMap cells([&cfd] { return cfd.get(); }, 1, 2, nprocs);
+  const CellId big = CellId(1) << 40;
+  Parcels p;
+  const struct {
+    double id, volume;
+    bool in_group;
+    int cell_order;  // order of the cell's first parcel, -1 = no slot
+  } parcels[] = {{7, 0.1, true, 0},          {3, 2.5, true, 1},      {7, 0.1, true, 0},    {-1, 0.0, true, -1},
+                 {double(big), 1e-9, true, 2}, {kNaN, 1.0, true, -1}, {12, 3.0, false, -1}, {7, 0.1, true, 0}};
+  for (const auto &q : parcels) {
+    cfd.add(q.id, q.volume);
+    p.add(0.0, 0.0, 0.0, q.in_group);  // the CFD side placed them: positions play no part
+  }
+  std::vector<int> slot;
+  EXPECT_EQ(bin(cells, p, slot), -1);
+  ASSERT_EQ(cells.active().size(), 3u);
+  ASSERT_EQ(cells.nslots(), 3u);
+  for (size_t i = 0; i < p.x.size(); i++) {
+    EXPECT_EQ(slot[i], parcels[i].cell_order) << "parcel " << i;  // slots in the order the cells came
+    if (slot[i] < 0) continue;
+    EXPECT_EQ(cells.cell(slot[i]), CellId(parcels[i].id));
+    EXPECT_EQ(cells.owner(slot[i]), int(CellId(parcels[i].id) % nprocs));
+  }
+
+  // the volume sums, added to the cell sums at the map's offset
+  ASSERT_EQ(cells.nvalues(), 1);
+  const int stride = 3, offset = 1;
+  std::vector<double> sums(cells.nslots() * stride, 0.0);
+  cells.add_values(sums.data(), stride, offset);
+  EXPECT_EQ(sums[0 * stride + offset], 0.1 + 0.1 + 0.1);
+  EXPECT_EQ(sums[1 * stride + offset], 2.5);
+  EXPECT_EQ(sums[2 * stride + offset], 1e-9);
+  EXPECT_EQ(sums[0 * stride], 0.0);  // nothing else written
+  EXPECT_EQ(sums[0 * stride + 2], 0.0);
+  EXPECT_EQ(cells.inv_volume(3.0, &sums[offset]), 3.0 / (0.1 + 0.1 + 0.1));
+  EXPECT_DOUBLE_EQ(cells.inv_volume(3.0, &sums[offset]), 10.0);
+  EXPECT_EQ(cells.inv_volume(1.0, &sums[stride + offset]), 1.0 / 2.5);
+
+  EXPECT_TRUE(cells.holds(p.x[0].data()));
+  const double nan_x[3] = {kNaN, 0, 0}, inf_x[3] = {0, 0, kInf};
+  EXPECT_FALSE(cells.holds(nan_x));
+  EXPECT_FALSE(cells.holds(inf_x));
+  EXPECT_EQ(cells.grid(), nullptr);
+
+  // the next pass numbers its cells from 0 again, from the rows of that pass
+  const unsigned layout = cells.layout();
+  cells.end_pass();
+  EXPECT_TRUE(cells.active().empty());
+  CfdRows moved;
+  moved.add(3, 2.5);
+  moved.add(5, 1.0);
+  cfd = moved;
+  Parcels q;
+  q.add(0, 0, 0);
+  q.add(0, 0, 0);
+  EXPECT_EQ(bin(cells, q, slot), -1);
+  EXPECT_EQ(slot[0], 0);
+  EXPECT_EQ(slot[1], 1);
+  EXPECT_EQ(cells.cell(0), 3);
+  EXPECT_EQ(cells.cell(1), 5);
+  EXPECT_EQ(cells.owner(1), 1);
+  EXPECT_EQ(cells.layout(), layout);  // slots are only added: per-slot data stay
+  EXPECT_EQ(cells.nslots(), 3u);
+  std::fill(sums.begin(), sums.end(), 0.0);
+  cells.add_values(sums.data(), stride, offset);
+  EXPECT_EQ(sums[offset], 2.5);  // the volume of the pass before was released
+  EXPECT_EQ(sums[2 * stride + offset], 0.0);
+
+  // a cell this rank owns, without parcels: a new slot after the others
+  const int s = cells.owned_slot(8);
+  EXPECT_EQ(s, 2);
+  EXPECT_EQ(cells.cell(s), 8);
+  EXPECT_EQ(cells.owned_slot(3), 0);
+  EXPECT_EQ(cells.active().size(), 3u);
+}
+
+/* ----------------------------------------------------------------------
+   CellExchange on the ranks of MPI_COMM_WORLD
+------------------------------------------------------------------------- */
+
+namespace {
+
+// Cell c has parcels on rank r when (c + r) % 3 != 0; on one rank, cells
+// with c % 3 == 0 have none.
+bool has_parcels(CellId c, int rank) { return (c + rank) % 3 != 0; }
+
+// Sums per slot: [0] ranks with parcels in the cell, [1] sum of (rank + 1)
+// over them, [2] the cell id times [0], [3] a value the exchange must leave
+// alone (stride 4, 3 values exchanged).
+constexpr int kStride = 4, kExchanged = 3;
+constexpr double kUntouched = -7.0;
+
+void fill_sums(const CellMap &cells, std::vector<double> &sums, int me)
+{
+  for (int s : cells.active()) {
+    double *row = &sums[size_t(s) * kStride];
+    row[0] = 1.0;
+    row[1] = me + 1.0;
+    row[2] = double(cells.cell(s));
+    row[3] = kUntouched;
+  }
+}
+
+// The sizing the fix does after bin() and plan(): zeros for new slots.
+void size_sums(const CellMap &cells, std::vector<double> &sums)
+{
+  if (sums.size() < cells.nslots() * kStride) sums.resize(cells.nslots() * kStride, 0.0);
+}
+
+// Every active slot of this rank holds its cell's totals over all ranks,
+// and every cell with parcels anywhere is active on its owner.
+void expect_totals(const CellMap &cells, const std::vector<double> &sums, CellId ncells,
+                   const std::function<int(CellId)> &owner_of)
+{
+  const int me = world_rank(), nprocs = world_size();
+  std::map<CellId, int> slot_of;
+  for (int s : cells.active()) {
+    EXPECT_TRUE(slot_of.emplace(cells.cell(s), s).second) << "cell " << cells.cell(s) << " active twice";
+  }
+  for (CellId c = 0; c < ncells; c++) {
+    double ranks = 0.0, rank_sum = 0.0;
+    for (int r = 0; r < nprocs; r++)
+      if (has_parcels(c, r)) {
+        ranks += 1.0;
+        rank_sum += r + 1.0;
+      }
+    const auto found = slot_of.find(c);
+    const bool mine = has_parcels(c, me), owned = owner_of(c) == me;
+    if (!(mine || (owned && ranks > 0))) {
+      EXPECT_TRUE(found == slot_of.end()) << "cell " << c << " active on rank " << me << " without parcels";
+      continue;
+    }
+    if (found == slot_of.end()) {
+      ADD_FAILURE() << "cell " << c << " (owner " << owner_of(c) << ") not active on rank " << me;
+      continue;
+    }
+    const double *row = &sums[size_t(found->second) * kStride];
+    EXPECT_EQ(cells.owner(found->second), owner_of(c));
+    EXPECT_EQ(row[0], ranks) << "cell " << c << " on rank " << me;
+    EXPECT_EQ(row[1], rank_sum) << "cell " << c << " on rank " << me;
+    EXPECT_EQ(row[2], double(c) * ranks) << "cell " << c << " on rank " << me;
+    EXPECT_EQ(row[3], mine ? kUntouched : 0.0) << "cell " << c << " on rank " << me;
+  }
+}
+
+}  // namespace
+
+TEST(CellExchange, DeliversEveryGridCellsSumsToItsOwner)
+{
+  const int me = world_rank(), nprocs = world_size();
+  int procs[3] = {0, 0, 0};
+  MPI_Dims_create(nprocs, 3, procs);
+  const double lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
+  const int n[3] = {5, 4, 3};
+  Layout layout(lo, hi, true, procs);
+  GridCellMap cells(n[0], n[1], n[2]);
+  cells.update(layout.seen_by(me));
+
+  // a parcel of this rank in each of its cells, in random order of cells
+  Parcels p;
+  const CellId ncells = CellId(n[0]) * n[1] * n[2];
+  for (CellId c = ncells - 1; c >= 0; c--) {
+    if (!has_parcels((c * 7) % ncells, me)) continue;
+    const CellId id = (c * 7) % ncells;
+    const int i = int(id % n[0]), j = int(id / n[0] % n[1]), k = int(id / (n[0] * n[1]));
+    p.add((i + 0.3) / n[0], (j + 0.6) / n[1], (k + 0.9) / n[2]);
+  }
+  std::vector<int> slot;
+  EXPECT_EQ(bin(cells, p, slot), -1);
+  std::vector<double> sums;
+  size_sums(cells, sums);
+  fill_sums(cells, sums, me);
+
+  CellExchange exchange(MPI_COMM_WORLD);
+  exchange.plan(cells);
+  size_sums(cells, sums);
+  exchange.complete(sums.data(), kStride, kExchanged);
+
+  expect_totals(cells, sums, ncells, [&cells, n](CellId c) {
+    const int ijk[3] = {int(c % n[0]), int(c / n[0] % n[1]), int(c / (n[0] * n[1]))};
+    return cells.grid()->owner(ijk);
+  });
+  int shared = 0;
+  for (int s : cells.active()) shared += cells.owner(s) != me && has_parcels(cells.cell(s), me);
+  EXPECT_EQ(exchange.shared_cells(), shared);
+  if (nprocs > 1) {
+    EXPECT_GT(shared, 0) << "rank " << me << " shares no cells: the test would not exchange anything";
+  }
+}
+
+TEST(CellExchange, DeliversEveryCfdCellsSumsToItsOwner)
+{
+  const int me = world_rank(), nprocs = world_size();
+  // sparse, large CFD cell ids; two parcels per cell, the cell's volume 1 + c
+  const CellId ncells = 30, spacing = 1000003;
+  CfdRows cfd;
+  Parcels p;
+  for (CellId c = 0; c < ncells; c++) {
+    if (!has_parcels(c, me)) continue;
+    for (int twice = 0; twice < 2; twice++) {
+      cfd.add(double(c * spacing), 1.0 + c);
+      p.add(0, 0, 0);
+    }
+  }
+  CoupledCellMap cells([&cfd] { return cfd.get(); }, 1, 2, nprocs);
+  std::vector<int> slot;
+  EXPECT_EQ(bin(cells, p, slot), -1);
+
+  // the fix's layout: its sums (parcels, rank + 1, cell id), the map's
+  // volume sum, then a value that is not exchanged
+  const int stride = 5, offset = 3, exchanged = 4;
+  std::vector<double> sums(cells.nslots() * stride, 0.0);
+  for (int s : cells.active()) {
+    double *row = &sums[size_t(s) * stride];
+    row[0] = 2.0;
+    row[1] = me + 1.0;
+    row[2] = double(cells.cell(s));
+    row[4] = kUntouched;
+  }
+  cells.add_values(sums.data(), stride, offset);
+
+  CellExchange exchange(MPI_COMM_WORLD);
+  exchange.plan(cells);
+  if (sums.size() < cells.nslots() * stride) sums.resize(cells.nslots() * stride, 0.0);
+  exchange.complete(sums.data(), stride, exchanged);
+
+  std::map<CellId, int> slot_of;
+  for (int s : cells.active()) slot_of[cells.cell(s)] = s;
+  for (CellId c = 0; c < ncells; c++) {
+    const CellId id = c * spacing;
+    int ranks = 0;
+    double rank_sum = 0.0;
+    for (int r = 0; r < nprocs; r++)
+      if (has_parcels(c, r)) {
+        ranks++;
+        rank_sum += r + 1.0;
+      }
+    const bool expect_active = has_parcels(c, me) || (int(id % nprocs) == me && ranks > 0);
+    const auto found = slot_of.find(id);
+    EXPECT_EQ(found != slot_of.end(), expect_active) << "cell " << id << " on rank " << me;
+    if (found == slot_of.end()) continue;
+    const double *row = &sums[size_t(found->second) * stride];
+    EXPECT_EQ(cells.owner(found->second), int(id % nprocs));
+    EXPECT_EQ(row[0], 2.0 * ranks) << "cell " << id << " on rank " << me;
+    EXPECT_EQ(row[1], rank_sum) << "cell " << id << " on rank " << me;
+    EXPECT_EQ(row[2], double(id) * ranks) << "cell " << id << " on rank " << me;
+    EXPECT_EQ(row[offset], 2.0 * ranks * (1.0 + c)) << "cell " << id << " on rank " << me;
+    EXPECT_EQ(cells.inv_volume(row[0], &row[offset]), 1.0 / (1.0 + c)) << "cell " << id << " on rank " << me;
+    EXPECT_EQ(row[4], has_parcels(c, me) ? kUntouched : 0.0) << "cell " << id << " on rank " << me;
+  }
+  if (nprocs > 1) {
+    EXPECT_GT(exchange.shared_cells(), 0) << "rank " << me << " shares no cells";
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+namespace {
+
+// Rank 0 prints GoogleTest's report; the other ranks print their failures.
+class RankFailurePrinter : public ::testing::EmptyTestEventListener {
+ public:
+  explicit RankFailurePrinter(int rank) : rank_(rank) {}
+  void OnTestPartResult(const ::testing::TestPartResult &result) override
+  {
+    if (!result.failed()) return;
+    std::printf("[rank %d] %s:%d: Failure\n%s\n", rank_, result.file_name() ? result.file_name() : "?",
+                result.line_number(), result.summary());
+    std::fflush(stdout);
+  }
+
+ private:
+  int rank_;
+};
+
+}  // namespace
+
+int main(int argc, char **argv)
+{
+  MPI_Init(&argc, &argv);
+  ::testing::InitGoogleTest(&argc, argv);
+  const int me = world_rank();
+  ::testing::TestEventListeners &listeners = ::testing::UnitTest::GetInstance()->listeners();
+  if (me != 0) {
+    delete listeners.Release(listeners.default_result_printer());
+    listeners.Append(new RankFailurePrinter(me));
+  }
+  const int failed = RUN_ALL_TESTS() != 0 ? 1 : 0;
+  int any_failed = 0;
+  MPI_Allreduce(&failed, &any_failed, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);
+  if (me == 0) {
+    std::printf("ranks: %d, %s\n", world_size(), any_failed ? "FAILED on some rank" : "passed on every rank");
+    std::fflush(stdout);
+  }
+  MPI_Finalize();
+  return any_failed;
+}
