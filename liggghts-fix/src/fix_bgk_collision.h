@@ -3,10 +3,10 @@
    Snider, Chem. Eng. Sci. 64 (2009) 1784, for LIGGGHTS 3.8.
 
    Groups the parcels of each cell (of a global grid, or the CFD cells of
-   fix cfd/coupling: cell_map.h) and relaxes parcel
-   velocity, liquid-film species masses and film temperature toward the
-   cell's equilibrium with the implicit update of Eqs. 53-57, conserving
-   species mass, momentum and film enthalpy. Documentation:
+   fix cfd/coupling; cell_map.h) and relaxes parcel velocity, liquid-film
+   species masses and film temperature toward the cell's equilibrium with
+   the implicit update of Eqs. 53-57, conserving species mass, momentum and
+   film enthalpy. Documentation:
    liggghts-fix/doc/fix_bgk_collision.md; the model: docs/model.md.
 ------------------------------------------------------------------------- */
 
@@ -76,7 +76,7 @@ class FixBGKCollision : public Fix {
   };
 
   // ---- parameters
-  std::unique_ptr<BGK::CellMap> cells;  // the collision cells: a grid, or those of coupled_fix
+  std::unique_ptr<BGK::CellMap> cells;  // collision cells: a grid, or the CFD cells of coupled_fix
   std::string coupled_fix_id;         // cells coupled: ID of the cfd/coupling fix, else empty
   Fix *coupled_fix = nullptr;         // that fix (found in init)
   double closepack_solids;            // theta_cp,s of Eq. 17
