@@ -1,6 +1,8 @@
 """Tests of the CFD-DEM coupler (coupling/): Python <-> C++ over real ZeroMQ
-sockets between real processes, file record/replay, and the failure modes
-(checksum, schema version, fields, tags, dead or stalled peer).
+sockets between real processes, file record/replay, the failure modes
+(checksum, schema version, fields, tags, dead or stalled peer), and admission:
+strangers and stale runs refused by the run's token without taking the
+channel, endpoints beyond loopback and unbounded timeouts refused.
 
 The C++ peer is built with coupling/build.sh if needed.  Every subprocess has
 a timeout, so a hang fails the test instead of blocking the run.
@@ -10,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -31,7 +34,8 @@ try:
 except ImportError:  # not installed: use the source tree
     sys.path.insert(0, str(COUPLING))
     import bgk_coupling as bc
-from bgk_coupling.testing import cfd_reply, count_mismatches, dem_parcels
+from bgk_coupling._channel import parse_entries
+from bgk_coupling.testing import Stranger, cfd_reply, count_mismatches, dem_parcels, hello
 
 PROC_TIMEOUT = 20.0  # seconds; no subprocess may live longer
 
@@ -67,8 +71,11 @@ def free_tcp_port() -> int:
 class Proc:
     """A peer subprocess that is always reaped."""
 
-    def __init__(self, args: list[str]) -> None:
+    def __init__(self, args: list[str], token: str | None = None) -> None:
         env = dict(os.environ, PYTHONPATH=str(COUPLING) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        env.pop(bc.TOKEN_VARIABLE, None)
+        if token is not None:
+            env[bc.TOKEN_VARIABLE] = token
         self.p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         self.out = self.err = ""
 
@@ -98,14 +105,14 @@ def procs() -> Iterator[list[Proc]]:
             pr.kill()
 
 
-def cpp(procs: list[Proc], exe: Path, *args: str) -> Proc:
-    pr = Proc([str(exe), *args])
+def cpp(procs: list[Proc], exe: Path, *args: str, token: str | None = None) -> Proc:
+    pr = Proc([str(exe), *args], token)
     procs.append(pr)
     return pr
 
 
-def py_peer(procs: list[Proc], *args: str) -> Proc:
-    pr = Proc([sys.executable, "-m", "bgk_coupling.peer", *args])
+def py_peer(procs: list[Proc], *args: str, token: str | None = None) -> Proc:
+    pr = Proc([sys.executable, "-m", "bgk_coupling.peer", *args], token)
     procs.append(pr)
     return pr
 
@@ -385,22 +392,27 @@ def test_corrupted_message_from_python_detected_by_cpp(peer_exe: Path, procs: li
 
 
 def test_schema_version_mismatch_rejected_both_ways(peer_exe: Path, procs: list[Proc], ipc_base: str) -> None:
-    dem = cpp(procs, peer_exe, "--role", "dem", "--endpoint", ipc_base, "--timeout", "5", "--wire-version", "2")
-    ch = cfd_channel(bc.ZmqTransport(bc.channel_endpoint(ipc_base, 0), bind=True))
-    with pytest.raises(bc.SchemaVersionError, match="schema version mismatch: message has version 2, this side speaks 1"):
+    """A HELLO of another version is refused like a stranger's: the DEM is told at once, the CFD goes on
+    waiting and names the refusal when its handshake times out."""
+    other = str(bc.SCHEMA_VERSION + 1)
+    words = f"schema version mismatch: message has version {other}, this side speaks {bc.SCHEMA_VERSION}"
+    dem = cpp(procs, peer_exe, "--role", "dem", "--endpoint", ipc_base, "--timeout", "5", "--wire-version", other)
+    ch = cfd_channel(bc.ZmqTransport(bc.channel_endpoint(ipc_base, 0), bind=True), handshake_timeout=3.0)
+    with pytest.raises(bc.PeerTimeoutError, match="1 connection\\(s\\) refused, the first: channel 0: refused a "
+                       f"connection \\(no readable header\\): {words}"):
         ch.handshake()
     ch.close()
     assert dem.wait() == 1
-    assert "schema version mismatch" in dem.err, dem.err
+    assert "handshake refused by the CFD side of channel 0: " + words in dem.err, dem.err
 
     base2 = ipc_base.replace("/ch{channel}", "/v{channel}")
-    cfd = cpp(procs, peer_exe, "--role", "cfd", "--endpoint", base2, "--timeout", "5")
-    ch = dem_channel(_Tamper(bc.ZmqTransport(bc.channel_endpoint(base2, 0), bind=False), version=2))
-    with pytest.raises(bc.PeerAbortError, match="schema version mismatch: message has version 2, this side speaks 1"):
+    cfd = cpp(procs, peer_exe, "--role", "cfd", "--endpoint", base2, "--timeout", "5", "--handshake-timeout", "3")
+    ch = dem_channel(_Tamper(bc.ZmqTransport(bc.channel_endpoint(base2, 0), bind=False), version=int(other)))
+    with pytest.raises(bc.PeerAbortError, match=words):
         ch.handshake()
     ch.close()
     assert cfd.wait() == 1
-    assert "error: schema version mismatch" in cfd.err, cfd.err
+    assert "error: peer timeout after 3 s at step 0 (handshake)" in cfd.err and words in cfd.err, cfd.err
 
 
 def test_field_mismatch_rejected_with_names(peer_exe: Path, procs: list[Proc], ipc_base: str) -> None:
@@ -436,12 +448,18 @@ def test_cpp_peer_killed_mid_run_python_times_out(peer_exe: Path, procs: list[Pr
     assert cfd.wait() == -signal.SIGKILL
 
 
-def test_python_peer_killed_mid_run_cpp_times_out(peer_exe: Path, procs: list[Proc], ipc_base: str) -> None:
-    cfd = py_peer(procs, "--role", "cfd", "--endpoint", ipc_base, "--timeout", "5")
+def test_python_peer_killed_mid_run_cpp_times_out(peer_exe: Path, procs: list[Proc], ipc_base: str,
+                                                   tmp_path: Path) -> None:
+    rec = tmp_path / "rec"  # the CFD's recording shows when the exchanges run
+    cfd = py_peer(procs, "--role", "cfd", "--endpoint", ipc_base, "--timeout", "5", "--record", str(rec))
     dem = cpp(procs, peer_exe, "--role", "dem", "--endpoint", ipc_base, "--timeout", "1", "--handshake-timeout", "10",
               "--exchanges", "100000000")
-    time.sleep(1.0)  # handshake done and exchanges running (100000000 of them would take hours)
-    assert dem.p.poll() is None and cfd.p.poll() is None
+    second_answer = bc.message_path(rec, 0, "cfd", 2)  # WELCOME, then two answers
+    deadline = time.monotonic() + PROC_TIMEOUT
+    while not second_answer.exists() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert second_answer.exists(), "the exchanges did not start"
+    assert dem.p.poll() is None and cfd.p.poll() is None  # 100000000 exchanges would take hours
     cfd.p.send_signal(signal.SIGKILL)
     t0 = time.monotonic()
     rc = dem.wait(timeout=5)
@@ -466,3 +484,151 @@ def test_stalled_cfd_and_absent_peer_time_out(peer_exe: Path, procs: list[Proc],
     with pytest.raises(bc.PeerTimeoutError, match=r"at step 0 \(handshake\).*waiting for WELCOME"):
         dem_channel(bc.ZmqTransport(nobody, bind=False), handshake_timeout=0.5).handshake()
     assert time.monotonic() - t0 < 2.0
+
+
+# -- admission: the run's token, endpoints, timeouts -------------------------------------
+def refusal_lines(err: str) -> list[str]:
+    return [ln for ln in err.splitlines() if "refused a connection" in ln]
+
+
+@pytest.mark.parametrize("cfd_side", ["cpp", "python"])
+def test_strangers_first_are_refused_and_the_run_then_completes(peer_exe: Path, procs: list[Proc],
+                                                                 cfd_side: str) -> None:
+    """A connection with another run's token and one without any come first; the CFD refuses each (an ABORT to
+    it, one log line, its later messages ignored) and its DEM, which comes last, runs the whole exchange."""
+    token, stale = secrets.token_hex(32), secrets.token_hex(32)
+    ep = f"tcp://127.0.0.1:{free_tcp_port()}"
+    args = ("--role", "cfd", "--endpoint", ep, "--timeout", "10")
+    cfd = cpp(procs, peer_exe, *args, token=token) if cfd_side == "cpp" else py_peer(procs, *args, token=token)
+    other = Stranger(ep, hello(token=stale))
+    assert other.answer(timeout=10) == "handshake refused by the CFD side of channel 0: its HELLO carries another " \
+                                       "run's token"
+    other.send(hello(token=stale))  # ignored from now on: neither answered nor logged again
+    anonymous = Stranger(ep, hello(token=None))
+    assert anonymous.answer(timeout=10) == "handshake refused by the CFD side of channel 0: its HELLO carries no " \
+                                           "token, this run requires one"
+    assert cfd.p.poll() is None  # still waiting for its DEM
+    dem_args = ("--role", "dem", "--endpoint", ep, "--timeout", "10", "--exchanges", "5")
+    dem = py_peer(procs, *dem_args, token=token) if cfd_side == "cpp" else cpp(procs, peer_exe, *dem_args, token=token)
+    assert dem.wait() == 0, dem.err
+    assert dem.summary()["exchanges"] == 5 and dem.summary()["mismatches"] == 0
+    assert cfd.wait() == 0, cfd.err
+    assert cfd.summary()["exchanges"] == 5
+    assert other.answer(timeout=0.2) is None and anonymous.answer(timeout=0.2) is None
+    other.close()
+    anonymous.close()
+    lines = refusal_lines(cfd.err)
+    assert len(lines) == 2, cfd.err
+    assert "channel 0: refused a connection (role 'dem', channel '0'): its HELLO carries another run's token; " \
+           "still waiting for this run's DEM" in lines[0]
+    assert "its HELLO carries no token, this run requires one" in lines[1]
+    for text in (cfd.err, cfd.out, dem.err, dem.out):
+        assert token not in text and stale not in text
+
+
+def test_a_stale_runs_recorded_hello_is_refused(peer_exe: Path, procs: list[Proc], ipc_base: str,
+                                                tmp_path: Path) -> None:
+    """The HELLO of an earlier run, byte for byte (as its recording holds it, token included), is refused by the
+    next run, whose DEM then couples."""
+    first, second = secrets.token_hex(32), secrets.token_hex(32)
+    rec = tmp_path / "rec"
+    cfd = cpp(procs, peer_exe, "--role", "cfd", "--endpoint", ipc_base, "--timeout", "5", "--record", str(rec),
+              token=first)
+    dem = py_peer(procs, "--role", "dem", "--endpoint", ipc_base, "--timeout", "5", "--exchanges", "2", token=first)
+    assert dem.wait() == 0, dem.err
+    assert cfd.wait() == 0, cfd.err
+    recorded = (rec / "channel-0000" / "dem" / "00000000.bgkc").read_bytes()
+    assert parse_entries(bc.decode(recorded).text)["token"] == first  # a recording holds the run's token
+
+    cfd = py_peer(procs, "--role", "cfd", "--endpoint", ipc_base, "--timeout", "5", token=second)
+    stale = Stranger(bc.channel_endpoint(ipc_base, 0), recorded)
+    assert stale.answer(timeout=10) == "handshake refused by the CFD side of channel 0: its HELLO carries another " \
+                                       "run's token"
+    dem = cpp(procs, peer_exe, "--role", "dem", "--endpoint", ipc_base, "--timeout", "5", "--exchanges", "3",
+              token=second)
+    assert dem.wait() == 0, dem.err
+    assert cfd.wait() == 0, cfd.err
+    assert cfd.summary()["exchanges"] == 3
+    stale.close()
+    assert refusal_lines(cfd.err) == ["warning: channel 0: refused a connection (role 'dem', channel '0'): its HELLO "
+                                      "carries another run's token; still waiting for this run's DEM"]
+
+
+def test_token_on_one_side_only_is_refused(peer_exe: Path, procs: list[Proc], ipc_base: str) -> None:
+    """By hand, the token is optional only if neither code has one: a DEM with a token is refused by a CFD
+    without, and the other way round; each CFD goes on waiting (until it is stopped here)."""
+    cfd = cpp(procs, peer_exe, "--role", "cfd", "--endpoint", ipc_base, "--timeout", "20")
+    dem = py_peer(procs, "--role", "dem", "--endpoint", ipc_base, "--timeout", "20", token=secrets.token_hex(16))
+    assert dem.wait() == 1
+    assert "its HELLO carries a token and this CFD has none (give BGK_COUPLING_TOKEN to both codes or to neither)" \
+        in dem.err, dem.err
+    assert cfd.p.poll() is None
+    cfd.kill()
+    assert len(refusal_lines(cfd.err)) == 1, cfd.err
+
+    base2 = ipc_base.replace("/ch{channel}", "/t{channel}")
+    cfd = py_peer(procs, "--role", "cfd", "--endpoint", base2, "--timeout", "20", token=secrets.token_hex(16))
+    dem = cpp(procs, peer_exe, "--role", "dem", "--endpoint", base2, "--timeout", "20")
+    assert dem.wait() == 1
+    assert "its HELLO carries no token, this run requires one" in dem.err, dem.err
+    assert cfd.p.poll() is None
+    cfd.kill()
+    assert len(refusal_lines(cfd.err)) == 1, cfd.err
+
+
+def test_without_tokens_tcp_is_warned_and_ipc_is_not(peer_exe: Path, procs: list[Proc], ipc_base: str) -> None:
+    ep = f"tcp://127.0.0.1:{free_tcp_port()}"
+    cfd = cpp(procs, peer_exe, "--role", "cfd", "--endpoint", ep, "--timeout", "5")
+    dem = py_peer(procs, "--role", "dem", "--endpoint", ep, "--timeout", "5")
+    assert dem.wait() == 0 and cfd.wait() == 0, cfd.err + dem.err
+    for pr in (cfd, dem):
+        assert f"warning: no BGK_COUPLING_TOKEN: the CFD side admits whichever process connects to {ep} first" \
+            in pr.err, pr.err
+    cfd = py_peer(procs, "--role", "cfd", "--endpoint", ipc_base, "--timeout", "5")
+    dem = cpp(procs, peer_exe, "--role", "dem", "--endpoint", ipc_base, "--timeout", "5")
+    assert dem.wait() == 0 and cfd.wait() == 0, cfd.err + dem.err
+    assert "warning" not in cfd.err + dem.err
+
+
+def test_bad_token_in_the_environment_is_named_not_shown(peer_exe: Path, procs: list[Proc], ipc_base: str) -> None:
+    for pr in (cpp(procs, peer_exe, "--role", "cfd", "--endpoint", ipc_base, token="hushhush"),
+               py_peer(procs, "--role", "cfd", "--endpoint", ipc_base, token="hushhush")):
+        assert pr.wait() != 0
+        assert "BGK_COUPLING_TOKEN: 8 characters: expected 32 to 1024 printable ASCII characters" in pr.err, pr.err
+        assert "hushhush" not in pr.err
+
+
+@pytest.mark.parametrize("endpoint", ["tcp://*:{port}", "tcp://0.0.0.0:{port}", "tcp://192.0.2.7:{port}"])
+def test_endpoint_beyond_loopback_needs_the_option(peer_exe: Path, procs: list[Proc], endpoint: str) -> None:
+    ep = endpoint.format(port=free_tcp_port())
+    for pr in (cpp(procs, peer_exe, "--role", "cfd", "--endpoint", ep),
+               py_peer(procs, "--role", "cfd", "--endpoint", ep)):
+        assert pr.wait() == 2
+        assert f"--endpoint {ep}: host '{ep[6:].rsplit(':', 1)[0]}' is" in pr.err and "--bind-all-interfaces" in pr.err
+    with pytest.raises(ValueError, match="so other machines could reach the channel"):
+        bc.ZmqTransport(ep, bind=True)
+
+
+def test_all_interfaces_with_the_option_run_and_warn(peer_exe: Path, procs: list[Proc]) -> None:
+    port = free_tcp_port()
+    token = secrets.token_hex(32)
+    cfd = cpp(procs, peer_exe, "--role", "cfd", "--endpoint", f"tcp://*:{port}", "--bind-all-interfaces",
+              "--timeout", "5", token=token)
+    dem = py_peer(procs, "--role", "dem", "--endpoint", f"tcp://127.0.0.1:{port}", "--timeout", "5", token=token)
+    assert dem.wait() == 0 and cfd.wait() == 0, cfd.err + dem.err
+    assert f"warning: --endpoint tcp://*:{port}: host '*' is every network interface (--bind-all-interfaces): " \
+           "other machines can reach the channel" in cfd.err, cfd.err
+
+
+@pytest.mark.parametrize("option", ["--timeout", "--handshake-timeout"])
+@pytest.mark.parametrize("value", ["1e20", "0", "0.05", "nan"])
+def test_unbounded_timeouts_refused(peer_exe: Path, procs: list[Proc], ipc_base: str, option: str,
+                                    value: str) -> None:
+    cpp_peer_run = cpp(procs, peer_exe, "--role", "cfd", "--endpoint", ipc_base, option, value)
+    assert cpp_peer_run.wait() == 2
+    assert f"option {option}: '" in cpp_peer_run.err and "expected seconds in [0.1, 86400]" in cpp_peer_run.err
+    py_peer_run = py_peer(procs, "--role", "cfd", "--endpoint", ipc_base, option, value)
+    assert py_peer_run.wait() == 2
+    assert f"{option} = {float(value)!r}: expected a number of seconds in [0.1, 86400]" in py_peer_run.err
+    with pytest.raises(ValueError, match="expected > 0 and <= 86400 s"):
+        cfd_channel(bc.ReplayTransport.__new__(bc.ReplayTransport), timeout=1e20)

@@ -12,6 +12,16 @@ Examples
 ('BYE', 5)
 """
 
+from ._access import (
+    MAX_TIMEOUT,
+    MIN_TIMEOUT,
+    TOKEN_VARIABLE,
+    check_timeout,
+    check_token,
+    exposure,
+    same_token,
+    token_from_environment,
+)
 from ._channel import Channel, serve_cfd, tag_changes
 from ._codec import (
     HEADER_SIZE,
@@ -39,6 +49,7 @@ from ._errors import (
     SchemaVersionError,
 )
 from ._transport import (
+    Gate,
     RecordingTransport,
     ReplayTransport,
     Transport,
@@ -51,13 +62,17 @@ __version__ = "0.1.0"
 
 __all__ = [
     "HEADER_SIZE",
+    "MAX_TIMEOUT",
+    "MIN_TIMEOUT",
     "SCHEMA_VERSION",
+    "TOKEN_VARIABLE",
     "Channel",
     "serve_cfd",
     "ChecksumError",
     "CouplingError",
     "FieldMismatchError",
     "FieldSpec",
+    "Gate",
     "HandshakeError",
     "Header",
     "Message",
@@ -73,11 +88,16 @@ __all__ = [
     "Transport",
     "ZmqTransport",
     "channel_endpoint",
+    "check_timeout",
+    "check_token",
     "crc32",
     "decode",
     "default_schema",
     "encode",
+    "exposure",
     "message_path",
     "peek_header",
+    "same_token",
     "tag_changes",
+    "token_from_environment",
 ]

@@ -4,10 +4,16 @@ A :class:`Channel` does the handshake, enforces the lock-step order
 (DEM sends parcels for step N, CFD answers for the same tags at step N),
 matches replies to requests by LIGGGHTS tag, and turns every failure into a
 specific exception, after telling the peer with an ABORT message.
+
+On the CFD side it also decides who the peer is: the first connection whose
+HELLO carries this run's token (PROTOCOL.md section 5).  Any other
+connection is refused, told why in an ABORT, logged once, and ignored; the
+CFD goes on waiting for its DEM until the handshake timeout.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import platform
 from types import TracebackType
@@ -16,15 +22,22 @@ from typing import Callable, Literal, Mapping, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from ._codec import SCHEMA_VERSION, Message, MessageType, Schema, decode, default_schema, encode
+from ._access import MAX_TIMEOUT, TOKEN_VARIABLE, check_token, same_token
+from ._codec import SCHEMA_VERSION, Message, MessageType, Schema, decode, default_schema, encode, peek_header
 from ._errors import (
     CouplingError,
     HandshakeError,
     PeerAbortError,
     PeerTimeoutError,
     ProtocolError,
+    SchemaVersionError,
 )
 from ._transport import Transport
+
+_log = logging.getLogger("bgk_coupling")
+
+MAX_LOGGED_REFUSALS = 10
+"""Refused connections logged per channel; later ones are only counted (a flood cannot fill the log)."""
 
 __all__ = ["Channel", "tag_changes", "parse_entries", "format_entries"]
 
@@ -74,6 +87,12 @@ def _check_unique(tags: npt.NDArray[np.int64], what: str) -> None:
         raise ProtocolError(f"{what}: duplicate tags {vals[counts > 1][:10].tolist()}")
 
 
+def _shown(value: object, limit: int = 40) -> str:
+    """A peer's claim as it may be logged: repr, at most ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _int_entry(entries: Mapping[str, str], key: str) -> int:
     try:
         return int(entries[key])
@@ -104,9 +123,15 @@ class Channel:
     schema
         Field lists; :func:`~bgk_coupling.default_schema` if omitted.
     timeout
-        Seconds to wait for any message after the handshake.
+        Seconds to wait for any message after the handshake (> 0, at most 86400).
     handshake_timeout
         Seconds to wait for the handshake (peer start-up); ``timeout`` if omitted.
+    token
+        The run's token (`check_token`; usually `token_from_environment`). DEM side: sent in the
+        HELLO. CFD side: a HELLO is admitted only if it carries the same token, or neither has one.
+    on_refusal
+        CFD side: called with one line for each refused connection (claimed role and channel, why;
+        never a token); default: a warning on the ``bgk_coupling`` logger.
 
     Examples
     --------
@@ -133,6 +158,8 @@ class Channel:
         timeout: float = 30.0,
         handshake_timeout: float | None = None,
         software: str = "",
+        token: str | None = None,
+        on_refusal: Callable[[str], None] | None = None,
     ) -> None:
         if role not in ("dem", "cfd"):
             raise ValueError(f"role {role!r}: expected 'dem' or 'cfd'")
@@ -142,8 +169,11 @@ class Channel:
             raise ValueError(f"coupling_interval {coupling_interval}: expected >= 1")
         if role == "cfd" and not (cfd_ranks >= 1 and channel % cfd_ranks == cfd_rank):
             raise ValueError(f"channel {channel} is owned by CFD rank {channel % cfd_ranks}, not {cfd_rank}")
-        if timeout <= 0:
-            raise ValueError(f"timeout {timeout}: expected > 0")
+        for name, value in (("timeout", timeout), ("handshake_timeout", handshake_timeout)):
+            if value is not None and not 0 < value <= MAX_TIMEOUT:
+                raise ValueError(f"{name} {value}: expected > 0 and <= {MAX_TIMEOUT:g} s")
+        if token is not None:
+            check_token(token, "token")
         self.transport = transport
         self.role: Role = role
         self.channel = channel
@@ -155,7 +185,15 @@ class Channel:
         self.handshake_timeout = float(handshake_timeout if handshake_timeout is not None else timeout)
         self.rank = channel if role == "dem" else cfd_rank
         self.software = software or f"bgk_coupling-python {platform.python_version()} pid {os.getpid()}"
+        self.token = token
         self.peer_entries: dict[str, str] = {}
+        self._on_refusal = on_refusal or _log.warning
+        self._admitted = False  # CFD: a connection was admitted as the peer
+        self._refusals: list[str] = []  # CFD: one line per refused connection
+        if role == "cfd":
+            set_gate = getattr(transport, "set_gate", None)
+            if set_gate is not None:
+                set_gate(self._judge)
         self._seq = 0
         self._step = -(2**62)  # last step sent (dem) or received (cfd)
         self._pending_tags: npt.NDArray[np.int64] | None = None
@@ -213,7 +251,62 @@ class Channel:
             e["cfd_rank"] = str(self.rank)
         e.update(self.schema.texts())
         e["software"] = self.software
+        if self.role == "dem" and self.token is not None:
+            e["token"] = self.token
         return e
+
+    # -- admission (CFD side) ------------------------------------------------
+    def _admission_problem(self, data: bytes) -> tuple[str | None, str]:
+        """Why the first message of a connection is refused (None: admitted), and what it claims to be."""
+        claim = "no readable header"
+        try:
+            header = peek_header(data)
+            claim = f"channel {header.channel} in its header"
+            msg = decode(data, self.schema)
+        except SchemaVersionError as exc:
+            return str(exc), claim
+        except ProtocolError as exc:
+            return f"not a message of this protocol: {exc}", claim
+        if self._admitted:
+            return f"channel {self.channel} already has its DEM", claim
+        if msg.msg_type != MessageType.HELLO:
+            return f"its first message is {msg.msg_type.name}, expected HELLO", claim
+        try:
+            entries = parse_entries(msg.text)
+        except ProtocolError as exc:
+            return f"its HELLO is not key=value lines: {exc}", claim
+        claim = f"role {_shown(entries.get('role'))}, channel {_shown(entries.get('channel'))}"
+        given = entries.get("token")
+        if self.token is None:
+            if given is not None:
+                return (f"its HELLO carries a token and this CFD has none (give {TOKEN_VARIABLE} to both codes or "
+                        "to neither)"), claim
+            return None, claim
+        if given is None:
+            return "its HELLO carries no token, this run requires one", claim
+        if not same_token(given, self.token):
+            return "its HELLO carries another run's token", claim
+        return None, claim
+
+    def _judge(self, data: bytes) -> bytes | None:
+        """The gate of the CFD-side transport (see `bgk_coupling.Gate`)."""
+        problem, claim = self._admission_problem(data)
+        if problem is None:
+            self._admitted = True
+            return None
+        line = f"channel {self.channel}: refused a connection ({claim}): {problem}"
+        self._refusals.append(line)
+        if len(self._refusals) <= MAX_LOGGED_REFUSALS:
+            self._on_refusal(line + ("; still waiting for this run's DEM" if not self._admitted else ""))
+        elif len(self._refusals) == MAX_LOGGED_REFUSALS + 1:
+            self._on_refusal(f"channel {self.channel}: more connections refused, no longer logged one by one")
+        reason = f"handshake refused by the CFD side of channel {self.channel}: {problem}"
+        return encode(self._simple(MessageType.ABORT, 0, reason[:4000]), self.schema)
+
+    def _refusal_summary(self) -> str:
+        if not self._refusals:
+            return ""
+        return f"; {len(self._refusals)} connection(s) refused, the first: {self._refusals[0]}"
 
     def _check_peer(self, peer: dict[str, str]) -> None:
         want_role = "cfd" if self.role == "dem" else "dem"
@@ -268,12 +361,15 @@ class Channel:
                 self._fail(f"handshake: expected WELCOME, got {msg.msg_type.name}")
             self._check_peer(parse_entries(msg.text))
         else:
-            msg = self._recv("HELLO", "0 (handshake)", t)
+            try:
+                msg = self._recv("HELLO", "0 (handshake)", t)
+            except PeerTimeoutError as exc:
+                raise PeerTimeoutError(str(exc) + self._refusal_summary()) from None
             if msg.msg_type != MessageType.HELLO:
                 self._fail(f"handshake: expected HELLO, got {msg.msg_type.name}")
             self._check_peer(parse_entries(msg.text))
             self._send(self._simple(MessageType.WELCOME, 0, text), timeout=t)
-        self.peer_entries = parse_entries(msg.text)
+        self.peer_entries = {k: v for k, v in parse_entries(msg.text).items() if k != "token"}
         self._handshaken = True
         return self.peer_entries
 

@@ -33,7 +33,7 @@ __all__ = [
     "peek_header",
 ]
 
-SCHEMA_VERSION: int = 1
+SCHEMA_VERSION: int = 2
 """Schema version spoken by this implementation."""
 
 MAGIC: bytes = b"BGKC"

@@ -1,7 +1,9 @@
 """Transports move whole encoded messages; they know nothing of their content
-except in replay verification.
+except in replay verification, and a gate's verdict.
 
-* :class:`ZmqTransport` - one ZeroMQ ``PAIR`` socket per channel.
+* :class:`ZmqTransport` - one ZeroMQ socket per channel: ``ROUTER`` on the
+  CFD side (it binds; one connection is admitted as the peer, any other is
+  refused without taking its place), ``DEALER`` on the DEM side.
 * :class:`RecordingTransport` - wraps another transport and writes every
   message sent or received to the recording directory.
 * :class:`ReplayTransport` - plays one side's recorded messages back to the
@@ -10,17 +12,21 @@ except in replay verification.
 
 from __future__ import annotations
 
+import errno
 import os
 import re
+import time
 from pathlib import Path
-from typing import Literal, Protocol
+from typing import Callable, Literal, Protocol
 
 import zmq
 
+from ._access import exposure
 from ._codec import peek_header
 from ._errors import CouplingError, PeerTimeoutError, ReplayError
 
 __all__ = [
+    "Gate",
     "Transport",
     "ZmqTransport",
     "RecordingTransport",
@@ -31,9 +37,19 @@ __all__ = [
 
 Role = Literal["dem", "cfd"]
 
+Gate = Callable[[bytes], bytes | None]
+"""Judges the first message of each connection to a binding transport: ``None`` admits the connection
+as the channel's peer (only while there is none); bytes refuse it: they are sent back to that connection
+(an ABORT saying why), and everything else it sends is dropped."""
+
 
 class Transport(Protocol):
-    """What :class:`~bgk_coupling.Channel` needs from a transport."""
+    """What :class:`~bgk_coupling.Channel` needs from a transport.
+
+    A transport whose peer is whoever connects (:class:`ZmqTransport` binding) also has
+    ``set_gate(gate: Gate)``; the CFD-side :class:`~bgk_coupling.Channel` installs its admission
+    check through it.  Transports without it (replay) have no strangers to refuse.
+    """
 
     def send(self, data: bytes, *, timeout: float) -> None:
         """Send one message; raise :class:`PeerTimeoutError` if not possible within ``timeout`` s."""
@@ -69,10 +85,16 @@ def channel_endpoint(base: str, channel: int) -> str:
 
 
 CLOSE_LINGER_MS = 1000  # at most this long to flush the last message on close
+_SEND_RETRY_S = 0.001  # a full peer pipe is retried this often until the send timeout
 
 
 class ZmqTransport:
-    """ZeroMQ ``PAIR`` socket; the CFD side binds, the DEM side connects.
+    """ZeroMQ socket of one channel; the CFD side binds (``ROUTER``), the DEM side connects (``DEALER``).
+
+    The binding side serves one peer: the first connection whose first message the gate admits
+    (``set_gate``; without a gate, the first connection that sends anything).  Connections refused by
+    the gate get the gate's answer and are ignored from then on; connections after the admitted one
+    are judged the same way, so a stranger neither takes the peer's place nor disturbs it.
 
     Parameters
     ----------
@@ -82,14 +104,37 @@ class ZmqTransport:
         ``True`` on the CFD side (server), ``False`` on the DEM side.
     context
         Optional shared :class:`zmq.Context`.
+    bind_all_interfaces
+        Allow an endpoint that reaches other machines (a wildcard, a network address: `exposure`);
+        refused otherwise.
+
+    Raises
+    ------
+    ValueError
+        ``endpoint`` reaches other machines and ``bind_all_interfaces`` is false.
+    CouplingError
+        ZeroMQ cannot bind or connect it.
     """
 
-    def __init__(self, endpoint: str, *, bind: bool, context: zmq.Context[zmq.Socket[bytes]] | None = None) -> None:
+    def __init__(self, endpoint: str, *, bind: bool, context: zmq.Context[zmq.Socket[bytes]] | None = None,
+                 bind_all_interfaces: bool = False) -> None:
+        problem = exposure(endpoint)
+        if problem is not None and not bind_all_interfaces:
+            raise ValueError(f"endpoint {endpoint!r}: {problem}, so other machines could reach the channel: "
+                             "expected a loopback host (127.0.0.1, ::1, localhost) or an ipc:// address, "
+                             "or bind_all_interfaces=True")
         self.endpoint = endpoint
+        self._bind = bind
         self._own_ctx = context is None
         self._ctx = context if context is not None else zmq.Context()
-        self._sock: zmq.Socket[bytes] = self._ctx.socket(zmq.PAIR)
+        self._sock: zmq.Socket[bytes] = self._ctx.socket(zmq.ROUTER if bind else zmq.DEALER)
         self._sock.setsockopt(zmq.LINGER, 0)
+        if bind:
+            # a send to a connection that is gone fails instead of vanishing
+            self._sock.setsockopt(zmq.ROUTER_MANDATORY, 1)
+        self._gate: Gate | None = None
+        self._peer: bytes | None = None  # routing id of the admitted connection
+        self._refused: set[bytes] = set()  # routing ids of refused connections
         try:
             if bind:
                 self._sock.bind(endpoint)
@@ -99,15 +144,62 @@ class ZmqTransport:
             self._sock.close(0)
             raise CouplingError(f"cannot {'bind' if bind else 'connect'} {endpoint}: {exc}") from None
 
+    def set_gate(self, gate: Gate | None) -> None:
+        """Judge the first message of every connection with ``gate`` (binding side; see `Gate`)."""
+        self._gate = gate
+
     def send(self, data: bytes, *, timeout: float) -> None:
-        if not self._sock.poll(int(timeout * 1000), zmq.POLLOUT):
-            raise PeerTimeoutError(f"peer timeout after {timeout:g} s: cannot send on {self.endpoint}")
-        self._sock.send(data, zmq.NOBLOCK, copy=True)
+        if not self._bind:
+            if not self._sock.poll(int(timeout * 1000), zmq.POLLOUT):
+                raise PeerTimeoutError(f"peer timeout after {timeout:g} s: cannot send on {self.endpoint}")
+            self._sock.send(data, zmq.NOBLOCK, copy=True)
+            return
+        if self._peer is None:
+            raise PeerTimeoutError(f"cannot send on {self.endpoint}: no peer has been admitted")
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                self._sock.send_multipart([self._peer, data], zmq.NOBLOCK, copy=True)
+                return
+            except zmq.Again:
+                if time.monotonic() >= deadline:
+                    raise PeerTimeoutError(f"peer timeout after {timeout:g} s: cannot send on {self.endpoint}") from None
+                time.sleep(_SEND_RETRY_S)
+            except zmq.ZMQError as exc:
+                if exc.errno == errno.EHOSTUNREACH:
+                    raise PeerTimeoutError(f"cannot send on {self.endpoint}: the peer has disconnected") from None
+                raise CouplingError(f"cannot send on {self.endpoint}: {exc}") from None
 
     def recv(self, *, timeout: float) -> bytes | None:
-        if not self._sock.poll(int(timeout * 1000), zmq.POLLIN):
-            return None
-        return self._sock.recv(zmq.NOBLOCK, copy=True)
+        if not self._bind:
+            if not self._sock.poll(int(timeout * 1000), zmq.POLLIN):
+                return None
+            return self._sock.recv(zmq.NOBLOCK, copy=True)
+        deadline = time.monotonic() + timeout
+        first = True
+        while True:
+            left = deadline - time.monotonic()
+            if not first and left <= 0:  # strangers that keep sending do not prolong the wait
+                return None
+            first = False
+            if not self._sock.poll(max(0, int(left * 1000)), zmq.POLLIN):
+                return None
+            ident, *frames = self._sock.recv_multipart(zmq.NOBLOCK, copy=True)
+            data = frames[0] if len(frames) == 1 else b"".join(frames)
+            if ident == self._peer:
+                return data
+            if ident in self._refused:
+                continue
+            reply = self._gate(data) if self._gate is not None else None
+            if reply is None and self._peer is None:
+                self._peer = ident
+                return data
+            self._refused.add(ident)
+            if reply is not None:
+                try:  # best effort: a stranger that does not read is not waited for
+                    self._sock.send_multipart([ident, reply], zmq.NOBLOCK, copy=True)
+                except zmq.ZMQError:
+                    pass
 
     def close(self) -> None:
         # a last ABORT or BYE may still be queued: give it up to CLOSE_LINGER_MS
@@ -180,6 +272,12 @@ class RecordingTransport:
             _write_atomic(message_path(self._dir, self._channel, self._peer, self._n_recv), data)
             self._n_recv += 1
         return data
+
+    def set_gate(self, gate: Gate | None) -> None:
+        """Forward the gate to the live transport: refused connections are not recorded."""
+        set_gate = getattr(self._inner, "set_gate", None)
+        if set_gate is not None:
+            set_gate(gate)
 
     def close(self) -> None:
         self._inner.close()

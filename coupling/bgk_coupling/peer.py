@@ -4,6 +4,9 @@ The Python twin of ``bgk-coupling-peer`` (C++), with the same options for the
 common cases; the CFD role can serve several channels in one process, as a
 CFD rank that owns several DEM ranks does.  Prints a JSON summary on success;
 exits 1 with ``error: ...`` on stderr on any coupling error.
+
+The run's token comes from the environment variable ``BGK_COUPLING_TOKEN``
+(PROTOCOL.md section 5); without it, a tcp endpoint is warned about.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from typing import Mapping, Sequence
 
 import numpy.typing as npt
 
+from ._access import TOKEN_VARIABLE, check_timeout, exposure, token_from_environment
 from ._channel import Channel, serve_cfd, tag_changes
 from ._codec import Message
 from ._errors import CouplingError
@@ -37,6 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--dt", type=float, default=1e-5)
     p.add_argument("--timeout", type=float, default=10.0)
     p.add_argument("--handshake-timeout", type=float, default=None)
+    p.add_argument("--bind-all-interfaces", action="store_true",
+                   help="allow an endpoint that other machines can reach (a wildcard or a network address)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--record", default=None)
     g.add_argument("--replay", default=None)
@@ -51,6 +57,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     if a.role == "dem" and len(channels) != 1:
         print("error: the DEM role serves exactly one channel", file=sys.stderr)
         return 2
+    try:
+        check_timeout(a.timeout, "--timeout")
+        if a.handshake_timeout is not None:
+            check_timeout(a.handshake_timeout, "--handshake-timeout")
+        token = token_from_environment()
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if not a.replay:
+        problem = exposure(a.endpoint)
+        if problem is not None and not a.bind_all_interfaces:
+            print(f"error: --endpoint {a.endpoint}: {problem}: expected a loopback host (127.0.0.1, ::1, localhost) "
+                  "or an ipc:// address, or --bind-all-interfaces", file=sys.stderr)
+            return 2
+        if problem is not None:
+            print(f"warning: --endpoint {a.endpoint}: {problem} (--bind-all-interfaces): other machines can reach "
+                  "the channel", file=sys.stderr)
+        if token is None and a.endpoint.startswith("tcp://"):
+            print(f"warning: no {TOKEN_VARIABLE}: the CFD side admits whichever process connects to {a.endpoint} "
+                  "first", file=sys.stderr)
     chans: list[Channel] = []
     summary = {"role": a.role, "channels": channels, "exchanges": 0, "parcels": 0, "inserted": 0, "deleted": 0,
                "mismatches": 0}
@@ -60,12 +86,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             if a.replay:
                 t = ReplayTransport(a.replay, channel=c, role=a.role, verify=a.verify)
             else:
-                t = ZmqTransport(channel_endpoint(a.endpoint, c), bind=a.role == "cfd")
+                t = ZmqTransport(channel_endpoint(a.endpoint, c), bind=a.role == "cfd",
+                                 bind_all_interfaces=a.bind_all_interfaces)
                 if a.record:
                     t = RecordingTransport(t, a.record, channel=c, role=a.role)
             chans.append(Channel(t, role=a.role, channel=c, dem_ranks=a.dem_ranks, cfd_ranks=a.cfd_ranks,
                                  cfd_rank=a.cfd_rank, coupling_interval=a.interval, timeout=a.timeout,
-                                 handshake_timeout=a.handshake_timeout, software="bgk_coupling.peer (Python)"))
+                                 handshake_timeout=a.handshake_timeout, software="bgk_coupling.peer (Python)",
+                                 token=token, on_refusal=lambda line: print(f"warning: {line}", file=sys.stderr,
+                                                                            flush=True)))
         for ch in chans:
             ch.handshake()
         if a.role == "dem":

@@ -1,8 +1,11 @@
-"""Deterministic stand-ins for LIGGGHTS parcels and OpenFOAM fields.
+"""Deterministic stand-ins for LIGGGHTS parcels and OpenFOAM fields, and a stranger.
 
-Identical to ``coupling/cpp/peer/fake_physics.hpp``, so a Python side and a
-C++ side can check each other's data without either real code.  Not part of
-the coupling itself; used by the test peers and the tests.
+The fake physics is identical to ``coupling/cpp/peer/fake_physics.hpp``, so a
+Python side and a C++ side can check each other's data without either real
+code.  `Stranger` is a connection that is not the run's DEM: it sends a HELLO
+with another run's token, none, or any bytes, and stays connected, so that a
+test can see the CFD side refuse it without giving it the channel.  Not part
+of the coupling itself; used by the test peers and the tests.
 
 Examples
 --------
@@ -20,7 +23,11 @@ from typing import Mapping
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["tags_at", "dem_parcels", "cfd_reply", "count_mismatches"]
+from ._channel import format_entries
+from ._codec import SCHEMA_VERSION, Message, MessageType, decode, default_schema, encode
+from ._transport import ZmqTransport
+
+__all__ = ["tags_at", "dem_parcels", "cfd_reply", "count_mismatches", "hello", "Stranger"]
 
 Arrays = dict[str, npt.NDArray[np.generic]]
 
@@ -85,3 +92,60 @@ def count_mismatches(request: Mapping[str, npt.NDArray[np.generic]], reply: Mapp
         else:
             bad += int(np.count_nonzero(np.abs(a - b) > 1e-12 * np.maximum(1.0, np.abs(a))))
     return bad
+
+
+def hello(*, token: str | None, channel: int = 0, dem_ranks: int = 1, coupling_interval: int = 10,
+          software: str = "bgk_coupling.testing.Stranger") -> bytes:
+    """An encoded DEM HELLO with the default fields, carrying ``token`` (None: no token entry)."""
+    entries = {"schema_version": str(SCHEMA_VERSION), "role": "dem", "channel": str(channel),
+               "dem_ranks": str(dem_ranks), "coupling_interval": str(coupling_interval), "timeout": "10",
+               **default_schema().texts(), "software": software}
+    if token is not None:
+        entries["token"] = token
+    return encode(Message(MessageType.HELLO, step=0, time=0.0, sender_rank=channel, channel=channel,
+                          text=format_entries(entries)))
+
+
+class Stranger:
+    """A connection to a CFD channel that is not the run's DEM; it stays open until `close`.
+
+    Parameters
+    ----------
+    endpoint
+        The channel's endpoint (the CFD side need not be up yet: ZeroMQ connects when it binds).
+    message
+        What it sends first: `hello` with another run's token or none, a recorded HELLO, any bytes.
+
+    Examples
+    --------
+    ::
+
+        s = Stranger("tcp://127.0.0.1:5600", hello(token=None))
+        assert "carries no token" in s.answer(timeout=30)
+    """
+
+    def __init__(self, endpoint: str, message: bytes) -> None:
+        self.transport = ZmqTransport(endpoint, bind=False)
+        self.send(message)
+
+    def send(self, data: bytes) -> None:
+        """Send one more message on the same connection."""
+        self.transport.send(data, timeout=5.0)
+
+    def answer(self, *, timeout: float) -> str | None:
+        """The text of the ABORT the CFD side answered with (None: no answer within ``timeout`` s).
+
+        Raises
+        ------
+        AssertionError
+            The answer is not an ABORT (the stranger was admitted).
+        """
+        data = self.transport.recv(timeout=timeout)
+        if data is None:
+            return None
+        msg = decode(data)
+        assert msg.msg_type == MessageType.ABORT, f"a stranger got {msg.msg_type.name}: it was admitted"
+        return msg.text
+
+    def close(self) -> None:
+        self.transport.close()

@@ -3,6 +3,7 @@
 #pragma once
 #include "bgkcoupling/errors.hpp"
 #include "bgkcoupling/codec.hpp"
+#include "bgkcoupling/access.hpp"
 #include "bgkcoupling/transport.hpp"
 #include "bgkcoupling/zmq_transport.hpp"
 #include "bgkcoupling/channel.hpp"

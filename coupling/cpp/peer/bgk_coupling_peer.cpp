@@ -1,6 +1,8 @@
 // bgk-coupling-peer - a stand-in for either side of the coupling, for tests across
 // languages and processes.  DEM role: sends bgkfake::dem_parcels and checks the answers;
 // CFD role: answers with bgkfake::cfd_reply.  Run with --help for the options.
+// The run's token comes from the environment variable BGK_COUPLING_TOKEN (PROTOCOL.md
+// section 5); without it, a tcp endpoint is warned about.
 #include <csignal>
 #include <cstdlib>
 #include <iostream>
@@ -19,6 +21,7 @@ struct Options {
   int channel = 0, dem_ranks = 1, cfd_ranks = 1, cfd_rank = 0, interval = 10, exchanges = 5;
   double timeout = 10.0, handshake_timeout = -1.0, dt = 1e-5;
   std::string record, replay, verify = "header", drop_field;
+  bool all_interfaces = false;           // allow an endpoint that other machines can reach
   int wire_version = -1;                 // forge this schema version on outgoing messages
   long long corrupt_step = -1, die_step = -1, stall_step = -1;
 };
@@ -28,7 +31,8 @@ const char* kUsage =
     "  --endpoint E            base endpoint (tcp://host:port -> port+channel, or '{channel}')\n"
     "  --channel C --dem-ranks N --cfd-ranks M --cfd-rank R\n"
     "  --interval K --exchanges X (DEM: number of exchanges) --dt S\n"
-    "  --timeout S --handshake-timeout S\n"
+    "  --timeout S --handshake-timeout S   (0.1 to 86400 s)\n"
+    "  --bind-all-interfaces   allow an endpoint other machines can reach (a wildcard or a network address)\n"
     "  --record DIR | --replay DIR [--verify none|header|exact]\n"
     "  test faults: --wire-version V --drop-field NAME --corrupt-step N --die-step N --stall-step N\n";
 
@@ -62,6 +66,7 @@ Options parse(int argc, char** argv) {
   while (iarg < argc) {
     const std::string k = argv[iarg];
     if (k == "--help" || k == "-h") { std::cout << kUsage; std::exit(0); }
+    if (k == "--bind-all-interfaces") { o.all_interfaces = true; ++iarg; continue; }
     if (iarg + 1 >= argc) usage_error("option " + k + " needs a value");
     const std::string v = argv[iarg + 1];
     if (k == "--role") {
@@ -92,6 +97,13 @@ Options parse(int argc, char** argv) {
     iarg += 2;
   }
   if (!o.record.empty() && !o.replay.empty()) usage_error("--record and --replay exclude each other");
+  for (const auto& [key, value] : {std::pair<const char*, double>{"--timeout", o.timeout},
+                                   std::pair<const char*, double>{"--handshake-timeout", o.handshake_timeout}}) {
+    if (key == std::string("--handshake-timeout") && value < 0) continue;  // not given: the timeout
+    if (!(value >= bc::kMinTimeout && value <= bc::kMaxTimeout))
+      usage_error(std::string("option ") + key + ": '" + bc::format_g(value) + "': expected seconds in [" +
+                  bc::format_g(bc::kMinTimeout) + ", " + bc::format_g(bc::kMaxTimeout) + "]");
+  }
   return o;
 }
 
@@ -115,6 +127,7 @@ class FaultyTransport : public bc::Transport {
   }
   std::optional<bc::Bytes> recv(double timeout) override { return inner_->recv(timeout); }
   void close() override { inner_->close(); }
+  void set_gate(bc::Gate gate) override { inner_->set_gate(std::move(gate)); }
 
  private:
   std::unique_ptr<bc::Transport> inner_;  ///< real transport
@@ -144,6 +157,19 @@ int run(const Options& o) {
   cfg.timeout_s = o.timeout;
   cfg.handshake_timeout_s = o.handshake_timeout;
   cfg.software = "bgk-coupling-peer (C++)";
+  cfg.token = bc::token_from_environment();
+  if (o.replay.empty()) {
+    const std::string problem = bc::exposure(o.endpoint);
+    if (!problem.empty() && !o.all_interfaces)
+      usage_error("--endpoint " + o.endpoint + ": " + problem +
+                  ": expected a loopback host (127.0.0.1, ::1, localhost) or an ipc:// address, or --bind-all-interfaces");
+    if (!problem.empty())
+      std::cerr << "bgk-coupling-peer: warning: --endpoint " << o.endpoint << ": " << problem
+                << " (--bind-all-interfaces): other machines can reach the channel" << std::endl;
+    if (!cfg.token && o.endpoint.rfind("tcp://", 0) == 0)
+      std::cerr << "bgk-coupling-peer: warning: no " << bc::kTokenVariable
+                << ": the CFD side admits whichever process connects to " << o.endpoint << " first" << std::endl;
+  }
   const bc::Schema full = bc::default_schema();
   if (!o.drop_field.empty()) {
     auto& fl = cfg.schema.dem_to_cfd;
@@ -156,7 +182,8 @@ int run(const Options& o) {
     const bc::Verify v = o.verify == "none" ? bc::Verify::None : o.verify == "exact" ? bc::Verify::Exact : bc::Verify::Header;
     t = std::make_unique<bc::ReplayTransport>(o.replay, o.channel, o.role, v);
   } else {
-    t = std::make_unique<bc::ZmqTransport>(bc::channel_endpoint(o.endpoint, o.channel), o.role == bc::Role::Cfd);
+    t = std::make_unique<bc::ZmqTransport>(bc::channel_endpoint(o.endpoint, o.channel), o.role == bc::Role::Cfd,
+                                           nullptr, o.all_interfaces);
     if (o.wire_version >= 0 || o.corrupt_step >= 0)
       t = std::make_unique<FaultyTransport>(std::move(t), o.wire_version, o.corrupt_step);
     if (!o.record.empty()) t = std::make_unique<bc::RecordingTransport>(std::move(t), o.record, o.channel, o.role);

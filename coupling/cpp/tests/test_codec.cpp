@@ -1,4 +1,4 @@
-// Unit tests of the C++ codec, tag matching and file transports.
+// Unit tests of the C++ codec, tag matching, file transports, admission and endpoint checks.
 #include <gtest/gtest.h>
 
 #include <condition_variable>
@@ -133,7 +133,7 @@ TEST(Codec, VersionTruncationAndFieldErrors) {
   const auto s = bc::default_schema();
   auto b = bc::encode(sample(s), &s);
   auto v = b;
-  v[4] = 2;
+  v[4] = bc::kSchemaVersion + 1;
   EXPECT_THROW(bc::decode(v, &s), bc::SchemaVersionError);
   EXPECT_THROW(bc::decode(bc::Bytes(b.begin(), b.begin() + 40), &s), bc::ProtocolError);
   EXPECT_THROW(bc::decode(bc::Bytes(b.begin(), b.end() - 8), &s), bc::ProtocolError);
@@ -190,4 +190,116 @@ TEST(Channel, MismatchedFieldsAbortBothSides) {
   cfd.join();
   EXPECT_NE(err.find("field mismatch in cfd_to_dem at index 1: this side has ksl:f64:1, peer has kappa:f64:1"),
             std::string::npos) << err;
+}
+
+TEST(Access, EndpointsBeyondLoopbackAreNamed) {
+  for (const char* local : {"tcp://127.0.0.1:5600", "tcp://127.5.6.7:1", "tcp://localhost:5600", "tcp://[::1]:5600",
+                            "ipc:///tmp/run/ch0", "inproc://x"})
+    EXPECT_EQ(bc::exposure(local), "") << local;
+  EXPECT_EQ(bc::exposure("tcp://*:5600"), "host '*' is every network interface");
+  EXPECT_EQ(bc::exposure("tcp://0.0.0.0:5600"), "host '0.0.0.0' is every network interface");
+  EXPECT_EQ(bc::exposure("tcp://[::]:5600"), "host '[::]' is every network interface");
+  EXPECT_EQ(bc::exposure("tcp://192.0.2.7:5600"), "host '192.0.2.7' is not a loopback address");
+  EXPECT_EQ(bc::exposure("tcp://eth0:5600"), "host 'eth0' is a name or an interface, not a loopback address");
+  EXPECT_EQ(bc::exposure("tcp://127.0.0.1:5601;192.0.2.7:5600"), "host '192.0.2.7' is not a loopback address");
+  EXPECT_NE(bc::exposure("pgm://eth0;239.192.1.1:5555").find("transport 'pgm'"), std::string::npos);
+  EXPECT_THROW(bc::ZmqTransport("tcp://*:5600", true), std::invalid_argument);
+}
+
+TEST(Access, TokensAreCheckedAndComparedWithoutNamingThem) {
+  const std::string a(32, 'a'), b = std::string(31, 'a') + "b";
+  EXPECT_TRUE(bc::same_token(a, a));
+  EXPECT_FALSE(bc::same_token(a, b));
+  EXPECT_FALSE(bc::same_token(a, a + "a"));
+  EXPECT_FALSE(bc::same_token("", a));
+  EXPECT_EQ(bc::check_token(a), a);
+  try {
+    bc::check_token("hushhush-16chars");
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()).find("hushhush"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("BGK_COUPLING_TOKEN: 16 characters: expected 32 to 1024"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_THROW(bc::check_token(std::string(20, 'x') + " " + std::string(20, 'x')), std::invalid_argument);
+}
+
+// A stranger: a raw DEALER that sends one HELLO (with `token`, or none) and keeps its connection open.
+struct Stranger {
+  zmq::context_t ctx{1};
+  zmq::socket_t sock{ctx, zmq::socket_type::dealer};
+  Stranger(const std::string& ep, const std::optional<std::string>& token) {
+    sock.set(zmq::sockopt::linger, 0);
+    sock.connect(ep);
+    bc::Entries e{{"schema_version", std::to_string(bc::kSchemaVersion)}, {"role", "dem"}, {"channel", "0"},
+                  {"dem_ranks", "1"}, {"coupling_interval", "1"}, {"timeout", "2"}};
+    if (token) e.emplace_back("token", *token);
+    bc::Message m;
+    m.type = bc::MessageType::Hello;
+    m.text = bc::format_entries(e);
+    const bc::Bytes b = bc::encode(m);
+    sock.send(zmq::buffer(b), zmq::send_flags::none);
+  }
+  /// The text of the ABORT it got back (empty: nothing within 5 s).
+  std::string answer() {
+    zmq::pollitem_t item{sock.handle(), 0, ZMQ_POLLIN, 0};
+    if (zmq::poll(&item, 1, std::chrono::milliseconds(5000)) <= 0) return "";
+    zmq::message_t m;
+    (void)sock.recv(m);
+    const auto* p = static_cast<const std::uint8_t*>(m.data());
+    const bc::Message a = bc::decode(bc::Bytes(p, p + m.size()));
+    return a.type == bc::MessageType::Abort ? a.text : std::string("not an ABORT");
+  }
+};
+
+TEST(Admission, StrangersAreRefusedWithoutTakingThePeersPlace) {
+  const auto dir = std::filesystem::temp_directory_path() / ("bgkc-adm-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string ep = "ipc://" + (dir / "ch0").string();
+  const std::string token(64, 'c'), stale(64, 'd');
+  std::vector<std::string> refusals;
+  std::string err;
+  std::thread cfd([&] {
+    try {
+      auto c = config(bc::Role::Cfd);
+      c.token = token;
+      c.handshake_timeout_s = 20.0;
+      c.on_refusal = [&](const std::string& line) { refusals.push_back(line); };
+      bc::Channel ch(std::make_unique<bc::ZmqTransport>(ep, true), c);
+      ch.handshake();
+      EXPECT_EQ(ch.peer_entries().count("token"), 0U);  // never kept where it could be printed
+      while (auto req = ch.recv_parcels()) ch.send_parcels(bgkfake::cfd_reply(ch.schema(), *req));
+    } catch (const std::exception& e) {
+      err = e.what();
+    }
+  });
+  // one after the other (each answer arrives before the next stranger connects); both stay connected
+  Stranger none(ep, std::nullopt);
+  EXPECT_EQ(none.answer(), "handshake refused by the CFD side of channel 0: its HELLO carries no token, this run requires one");
+  Stranger other(ep, stale);
+  EXPECT_EQ(other.answer(), "handshake refused by the CFD side of channel 0: its HELLO carries another run's token");
+  auto d = config(bc::Role::Dem);
+  d.token = token;
+  bc::Channel dem(std::make_unique<bc::ZmqTransport>(ep, false), d);
+  dem.handshake();
+  for (int k = 0; k < 3; ++k) {
+    auto m = bgkfake::dem_parcels(dem.schema(), k, 0);
+    m.step = k + 1;
+    const auto req = m;
+    dem.send_parcels(std::move(m));
+    auto rep = dem.recv_parcels();
+    ASSERT_TRUE(rep.has_value());
+    EXPECT_EQ(bgkfake::count_mismatches(dem.schema(), req, *rep), 0U);
+  }
+  dem.close();
+  cfd.join();
+  EXPECT_EQ(err, "");
+  ASSERT_EQ(refusals.size(), 2U);
+  EXPECT_EQ(refusals[0], "channel 0: refused a connection (role 'dem', channel '0'): its HELLO carries no token, this "
+                         "run requires one; still waiting for this run's DEM");
+  for (const auto& line : refusals) {
+    EXPECT_EQ(line.find(token), std::string::npos);
+    EXPECT_EQ(line.find(stale), std::string::npos);
+  }
+  std::filesystem::remove_all(dir);
 }

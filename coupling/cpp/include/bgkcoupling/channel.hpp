@@ -1,16 +1,22 @@
 // bgkcoupling/channel.hpp - protocol logic of one channel (one DEM rank and its CFD owner).
 // Mirrors bgk_coupling.Channel (Python): handshake, lock-step exchange, tag matching,
-// ABORT/BYE, timeouts with messages naming step and channel.
+// ABORT/BYE, timeouts with messages naming step and channel.  On the CFD side it also
+// decides who the peer is: the first connection whose HELLO carries this run's token
+// (PROTOCOL.md section 5); any other is refused, told why, logged once and ignored.
 #pragma once
 
 #include <algorithm>
+#include <cmath>
 #include <deque>
+#include <functional>
+#include <iostream>
 #include <limits>
 #include <memory>
 #include <optional>
 #include <unordered_map>
 #include <unordered_set>
 
+#include "access.hpp"
 #include "tag_set.hpp"
 #include "transport.hpp"
 
@@ -29,7 +35,16 @@ struct ChannelConfig {
   double handshake_timeout_s = -1.0;  ///< wait for the handshake; < 0: timeout_s
   Schema schema = default_schema();   ///< field lists of both directions
   std::string software = "bgkcoupling-cpp";  ///< free text for the handshake
+  /// The run's token (check_token; usually token_from_environment()). DEM: sent in the HELLO.
+  /// CFD: a HELLO is admitted only if it carries the same token, or neither side has one.
+  std::optional<std::string> token;
+  /// CFD: one line per refused connection (claimed role and channel, why; never a token).
+  /// Default: "bgkcoupling: warning: ..." on stderr.
+  std::function<void(const std::string&)> on_refusal;
 };
+
+/// Refused connections logged per channel; later ones are only counted (a flood cannot fill the log).
+constexpr std::size_t kMaxLoggedRefusals = 10;
 
 class Channel {
  public:
@@ -39,7 +54,15 @@ class Channel {
       throw std::invalid_argument("channel " + std::to_string(c_.channel) + ": expected 0 <= channel < dem_ranks=" +
                                   std::to_string(c_.dem_ranks));
     if (c_.coupling_interval < 1) throw std::invalid_argument("coupling_interval must be >= 1");
-    if (c_.timeout_s <= 0) throw std::invalid_argument("timeout must be > 0");
+    if (!(c_.timeout_s > 0 && c_.timeout_s <= kMaxTimeout))
+      throw std::invalid_argument("timeout " + format_g(c_.timeout_s) + ": expected > 0 and <= " +
+                                  format_g(kMaxTimeout) + " s");
+    if (c_.handshake_timeout_s > kMaxTimeout || std::isnan(c_.handshake_timeout_s))
+      throw std::invalid_argument("handshake timeout " + format_g(c_.handshake_timeout_s) + ": expected <= " +
+                                  format_g(kMaxTimeout) + " s (< 0: the timeout)");
+    if (c_.token) check_token(*c_.token, "token");
+    if (!c_.on_refusal)
+      c_.on_refusal = [](const std::string& line) { std::cerr << "bgkcoupling: warning: " << line << std::endl; };
     if (c_.lag < 0 || c_.lag > 1 || (c_.lag && c_.role != Role::Dem))
       throw std::invalid_argument("lag " + std::to_string(c_.lag) + ": expected 0 or 1, and 1 only on the DEM side");
     if (c_.handshake_timeout_s < 0) c_.handshake_timeout_s = c_.timeout_s;
@@ -48,6 +71,7 @@ class Channel {
                                   std::to_string(c_.channel % std::max(c_.cfd_ranks, 1)) + ", not " +
                                   std::to_string(c_.cfd_rank));
     rank_ = c_.role == Role::Dem ? c_.channel : c_.cfd_rank;
+    if (c_.role == Role::Cfd) t_->set_gate([this](const Bytes& data) { return judge(data); });
   }
   ~Channel() {
     try { close(); } catch (...) {}
@@ -73,12 +97,17 @@ class Channel {
       if (m.type != MessageType::Welcome) fail<ProtocolError>(std::string("handshake: expected WELCOME, got ") + type_name(m.type));
       check_peer(parse_entries(m.text));
     } else {
-      m = recv_("HELLO", "0 (handshake)", t);
+      try {
+        m = recv_("HELLO", "0 (handshake)", t);
+      } catch (const PeerTimeoutError& e) {
+        throw PeerTimeoutError(e.what() + refusal_summary());
+      }
       if (m.type != MessageType::Hello) fail<ProtocolError>(std::string("handshake: expected HELLO, got ") + type_name(m.type));
       check_peer(parse_entries(m.text));
       send_(simple(MessageType::Welcome, 0, text), t);
     }
     peer_ = parse_entries(m.text);
+    peer_.erase("token");
     handshaken_ = true;
   }
 
@@ -240,7 +269,69 @@ class Channel {
     e.emplace_back("fields.dem_to_cfd", fields_text(c_.schema.dem_to_cfd));
     e.emplace_back("fields.cfd_to_dem", fields_text(c_.schema.cfd_to_dem));
     e.emplace_back("software", c_.software);
+    if (c_.role == Role::Dem && c_.token) e.emplace_back("token", *c_.token);
     return e;
+  }
+  /// A peer's claim as it may be logged: printable ASCII, at most 40 characters.
+  static std::string shown(const std::string& v) {
+    std::string out = "'";
+    for (std::size_t i = 0; i < v.size() && i < 37; ++i) out += (v[i] >= ' ' && v[i] <= '~') ? v[i] : '?';
+    return out + (v.size() > 37 ? "...'" : "'");
+  }
+  /// Why the first message of a connection is refused (empty: admitted); `claim` gets what it claims to be.
+  std::string admission_problem(const Bytes& data, std::string& claim) const {
+    claim = "no readable header";
+    Message m;
+    try {
+      const Header h = peek_header(data);
+      claim = "channel " + std::to_string(h.channel) + " in its header";
+      m = decode(data, &c_.schema);
+    } catch (const SchemaVersionError& e) {
+      return e.what();
+    } catch (const ProtocolError& e) {
+      return std::string("not a message of this protocol: ") + e.what();
+    }
+    if (admitted_) return "channel " + std::to_string(c_.channel) + " already has its DEM";
+    if (m.type != MessageType::Hello) return std::string("its first message is ") + type_name(m.type) + ", expected HELLO";
+    std::map<std::string, std::string> e;
+    try {
+      e = parse_entries(m.text);
+    } catch (const ProtocolError& x) {
+      return std::string("its HELLO is not key=value lines: ") + x.what();
+    }
+    const auto role = e.find("role"), channel = e.find("channel"), token = e.find("token");
+    claim = "role " + (role == e.end() ? std::string("None") : shown(role->second)) + ", channel " +
+            (channel == e.end() ? std::string("None") : shown(channel->second));
+    if (!c_.token) {
+      if (token != e.end())
+        return std::string("its HELLO carries a token and this CFD has none (give ") + kTokenVariable +
+               " to both codes or to neither)";
+      return "";
+    }
+    if (token == e.end()) return "its HELLO carries no token, this run requires one";
+    if (!same_token(token->second, *c_.token)) return "its HELLO carries another run's token";
+    return "";
+  }
+  /// The gate of the CFD-side transport (see Gate).
+  std::optional<Bytes> judge(const Bytes& data) {
+    std::string claim;
+    const std::string problem = admission_problem(data, claim);
+    if (problem.empty()) {
+      admitted_ = true;
+      return std::nullopt;
+    }
+    const std::string line = "channel " + std::to_string(c_.channel) + ": refused a connection (" + claim + "): " + problem;
+    refusals_.push_back(line);
+    if (refusals_.size() <= kMaxLoggedRefusals)
+      c_.on_refusal(line + (admitted_ ? "" : "; still waiting for this run's DEM"));
+    else if (refusals_.size() == kMaxLoggedRefusals + 1)
+      c_.on_refusal("channel " + std::to_string(c_.channel) + ": more connections refused, no longer logged one by one");
+    const std::string reason = "handshake refused by the CFD side of channel " + std::to_string(c_.channel) + ": " + problem;
+    return encode(simple(MessageType::Abort, 0, reason.substr(0, 4000)), &c_.schema);
+  }
+  std::string refusal_summary() const {
+    if (refusals_.empty()) return "";
+    return "; " + std::to_string(refusals_.size()) + " connection(s) refused, the first: " + refusals_.front();
   }
   static long long int_entry(const std::map<std::string, std::string>& e, const std::string& key) {
     const auto it = e.find(key);
@@ -346,6 +437,8 @@ class Channel {
   };
   std::deque<Sent> sent_;                        ///< DEM: requests awaiting their reply, oldest first
   bool handshaken_ = false;                      ///< handshake completed
+  bool admitted_ = false;                        ///< CFD: a connection was admitted as the peer
+  std::vector<std::string> refusals_;            ///< CFD: one line per refused connection
   bool closed_ = false;                          ///< ABORT/BYE sent or received
   TagSet tag_set_;                               ///< duplicate check of each message's tags
 };

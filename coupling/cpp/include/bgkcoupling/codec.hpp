@@ -22,7 +22,7 @@ namespace bgkcoupling {
 
 using Bytes = std::vector<std::uint8_t>;
 
-constexpr std::uint16_t kSchemaVersion = 1;      ///< schema version spoken here
+constexpr std::uint16_t kSchemaVersion = 2;      ///< schema version spoken here
 constexpr std::size_t kHeaderSize = 64;          ///< fixed header size in bytes
 constexpr std::size_t kCrcOffset = 60;           ///< offset of the CRC-32 field
 constexpr char kMagic[4] = {'B', 'G', 'K', 'C'};  ///< first four bytes of a message

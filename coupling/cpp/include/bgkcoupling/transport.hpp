@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <regex>
@@ -14,6 +15,11 @@
 #include "codec.hpp"
 
 namespace bgkcoupling {
+
+/// Judges the first message of each connection to a binding transport: std::nullopt admits
+/// the connection as the channel's peer (only while there is none); bytes refuse it: they are
+/// sent back to that connection (an ABORT saying why), and everything else it sends is dropped.
+using Gate = std::function<std::optional<Bytes>(const Bytes&)>;
 
 /// Moves whole encoded messages of one channel.
 class Transport {
@@ -25,6 +31,9 @@ class Transport {
   virtual std::optional<Bytes> recv(double timeout_s) = 0;
   /// Release resources; never blocks.
   virtual void close() = 0;
+  /// Judge the connections with `gate` (a transport whose peer is whoever connects, i.e.
+  /// ZmqTransport binding). Others have no strangers to refuse: replay ignores it.
+  virtual void set_gate(Gate) {}
 };
 
 enum class Role { Dem, Cfd };
@@ -97,6 +106,8 @@ class RecordingTransport : public Transport {
     return data;
   }
   void close() override { inner_->close(); }
+  /// Forwarded to the live transport: refused connections are not recorded.
+  void set_gate(Gate gate) override { inner_->set_gate(std::move(gate)); }
 
  private:
   std::unique_ptr<Transport> inner_;  ///< live transport

@@ -1,12 +1,16 @@
-// bgkcoupling/zmq_transport.hpp - ZeroMQ PAIR transport (cppzmq, libzmq >= 4.3).
-// The CFD side binds, the DEM side connects; one socket per channel.
+// bgkcoupling/zmq_transport.hpp - ZeroMQ ROUTER/DEALER transport (cppzmq, libzmq >= 4.3).
+// The CFD side binds (ROUTER), the DEM side connects (DEALER); one socket per channel.
 #pragma once
 
 #include <malloc.h>
 
+#include <cerrno>
 #include <chrono>
+#include <set>
+#include <thread>
 #include <zmq.hpp>
 
+#include "access.hpp"
 #include "transport.hpp"
 
 namespace bgkcoupling {
@@ -30,14 +34,28 @@ inline void keep_message_memory() {
 }
 }  // namespace detail
 
+/// One channel's ZeroMQ socket: ROUTER on the CFD side (it binds), DEALER on the DEM side.
+/// The binding side serves one peer: the first connection whose first message the gate admits
+/// (set_gate; without a gate, the first connection that sends anything). Connections the gate
+/// refuses get its answer and are ignored from then on; connections after the admitted one are
+/// judged the same way, so a stranger neither takes the peer's place nor disturbs it.
 class ZmqTransport : public Transport {
  public:
-  /// bind = true on the CFD side.  `context` may be shared by several channels.
-  ZmqTransport(const std::string& endpoint, bool bind, std::shared_ptr<zmq::context_t> context = nullptr)
-      : endpoint_(endpoint), ctx_(context ? std::move(context) : std::make_shared<zmq::context_t>(1)),
-        sock_(*ctx_, zmq::socket_type::pair) {
+  /// bind = true on the CFD side.  `context` may be shared by several channels.  An endpoint
+  /// that reaches other machines (exposure()) is refused unless all_interfaces is true.
+  ZmqTransport(const std::string& endpoint, bool bind, std::shared_ptr<zmq::context_t> context = nullptr,
+               bool all_interfaces = false)
+      : endpoint_(endpoint), bind_(bind), ctx_(context ? std::move(context) : std::make_shared<zmq::context_t>(1)),
+        sock_(*ctx_, bind ? zmq::socket_type::router : zmq::socket_type::dealer) {
     detail::keep_message_memory();
+    const std::string problem = exposure(endpoint);
+    if (!problem.empty() && !all_interfaces)
+      throw std::invalid_argument("endpoint '" + endpoint + "': " + problem +
+                                  ", so other machines could reach the channel: expected a loopback host "
+                                  "(127.0.0.1, ::1, localhost) or an ipc:// address");
     sock_.set(zmq::sockopt::linger, 0);
+    // a send to a connection that is gone fails instead of vanishing
+    if (bind) sock_.set(zmq::sockopt::router_mandatory, 1);
     try {
       if (bind) sock_.bind(endpoint);
       else sock_.connect(endpoint);
@@ -47,18 +65,74 @@ class ZmqTransport : public Transport {
   }
   ~ZmqTransport() override { close(); }
 
+  void set_gate(Gate gate) override { gate_ = std::move(gate); }
+
   void send(const Bytes& data, double timeout_s) override {
-    if (!wait(ZMQ_POLLOUT, timeout_s))
-      throw PeerTimeoutError("peer timeout after " + format_g(timeout_s) + " s: cannot send on " + endpoint_);
-    sock_.send(zmq::buffer(data), zmq::send_flags::dontwait);
+    if (!bind_) {
+      if (!wait(ZMQ_POLLOUT, timeout_s))
+        throw PeerTimeoutError("peer timeout after " + format_g(timeout_s) + " s: cannot send on " + endpoint_);
+      sock_.send(zmq::buffer(data), zmq::send_flags::dontwait);
+      return;
+    }
+    if (!peer_) throw PeerTimeoutError("cannot send on " + endpoint_ + ": no peer has been admitted");
+    const auto deadline = std::chrono::steady_clock::now() + seconds(timeout_s);
+    for (;;) {
+      try {
+        if (send_to(*peer_, data)) return;
+      } catch (const zmq::error_t& e) {
+        if (e.num() == EHOSTUNREACH)
+          throw PeerTimeoutError("cannot send on " + endpoint_ + ": the peer has disconnected");
+        throw CouplingError("cannot send on " + endpoint_ + ": " + e.what());
+      }
+      // the peer's pipe is full: retry until the timeout
+      if (std::chrono::steady_clock::now() >= deadline)
+        throw PeerTimeoutError("peer timeout after " + format_g(timeout_s) + " s: cannot send on " + endpoint_);
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
   }
+
   std::optional<Bytes> recv(double timeout_s) override {
-    if (!wait(ZMQ_POLLIN, timeout_s)) return std::nullopt;
-    zmq::message_t m;
-    if (!sock_.recv(m, zmq::recv_flags::dontwait)) return std::nullopt;
-    const auto* p = static_cast<const std::uint8_t*>(m.data());
-    return Bytes(p, p + m.size());
+    if (!bind_) {
+      if (!wait(ZMQ_POLLIN, timeout_s)) return std::nullopt;
+      zmq::message_t m;
+      if (!sock_.recv(m, zmq::recv_flags::dontwait)) return std::nullopt;
+      const auto* p = static_cast<const std::uint8_t*>(m.data());
+      return Bytes(p, p + m.size());
+    }
+    const auto deadline = std::chrono::steady_clock::now() + seconds(timeout_s);
+    for (bool first = true;; first = false) {
+      const double left = std::chrono::duration<double>(deadline - std::chrono::steady_clock::now()).count();
+      if (!first && left <= 0) return std::nullopt;  // strangers that keep sending do not prolong the wait
+      if (!wait(ZMQ_POLLIN, std::max(left, 0.0))) return std::nullopt;
+      zmq::message_t id;
+      if (!sock_.recv(id, zmq::recv_flags::dontwait)) continue;
+      const std::string ident(static_cast<const char*>(id.data()), id.size());
+      Bytes data;
+      for (bool more = id.more(); more;) {  // the frames after the routing id, joined
+        zmq::message_t part;
+        (void)sock_.recv(part, zmq::recv_flags::none);  // the rest of a message is there at once
+        const auto* p = static_cast<const std::uint8_t*>(part.data());
+        data.insert(data.end(), p, p + part.size());
+        more = part.more();
+      }
+      if (peer_ && ident == *peer_) return data;
+      if (refused_.count(ident)) continue;
+      std::optional<Bytes> reply;
+      if (gate_) reply = gate_(data);
+      if (!reply && !peer_) {
+        peer_ = ident;
+        return data;
+      }
+      refused_.insert(ident);
+      if (reply) {
+        try {  // best effort: a stranger that does not read is not waited for
+          (void)send_to(ident, *reply);
+        } catch (const zmq::error_t&) {
+        }
+      }
+    }
   }
+
   void close() override {
     // A last ABORT or BYE may still be queued: give it up to 1 s to leave (a
     // dead peer cannot hold the close longer). zmq_close returns at once; the
@@ -73,14 +147,29 @@ class ZmqTransport : public Transport {
   }
 
  private:
+  static std::chrono::steady_clock::duration seconds(double s) {
+    return std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+        std::chrono::duration<double>(std::min(s, kMaxTimeout)));
+  }
   bool wait(short events, double timeout_s) {
     zmq::pollitem_t item{sock_.handle(), 0, events, 0};
-    const auto ms = std::chrono::milliseconds(static_cast<long long>(timeout_s * 1000.0));
+    // bounded: a huge timeout must not overflow the milliseconds
+    const auto ms = std::chrono::milliseconds(static_cast<long long>(std::min(timeout_s, kMaxTimeout) * 1000.0));
     return zmq::poll(&item, 1, ms) > 0 && (item.revents & events);
   }
+  /// ROUTER: one message to the connection `ident`; false if its pipe is full (EAGAIN).
+  bool send_to(const std::string& ident, const Bytes& data) {
+    if (!sock_.send(zmq::buffer(ident), zmq::send_flags::sndmore | zmq::send_flags::dontwait)) return false;
+    sock_.send(zmq::buffer(data), zmq::send_flags::dontwait);
+    return true;
+  }
   std::string endpoint_;                  ///< endpoint of this channel
+  bool bind_;                             ///< CFD side: ROUTER, binds
   std::shared_ptr<zmq::context_t> ctx_;   ///< ZeroMQ context (shared or own)
-  zmq::socket_t sock_;                    ///< the PAIR socket
+  zmq::socket_t sock_;                    ///< ROUTER (bind) or DEALER (connect)
+  Gate gate_;                             ///< admission check of new connections (bind side)
+  std::optional<std::string> peer_;       ///< routing id of the admitted connection
+  std::set<std::string> refused_;         ///< routing ids of refused connections
 };
 
 }  // namespace bgkcoupling
