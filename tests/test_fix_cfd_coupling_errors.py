@@ -1,5 +1,6 @@
-"""fix cfd/coupling failure modes: bad input, and a CFD peer that dies, stalls,
-corrupts, speaks another version or other fields, or ends early.
+"""fix cfd/coupling failure modes: bad input (endpoints beyond loopback, unbounded
+timeouts, a bad token in the environment among them), and a CFD peer that dies,
+stalls, corrupts, speaks another version or other fields, or ends early.
 
 Every failure must end LIGGGHTS with one clear ERROR line within the
 coupling timeout (plus start-up), never a hang: each run has a hard limit.
@@ -31,6 +32,16 @@ TIMEOUT = 1.5  # s, the fix's coupling timeout in these tests
 SLACK = 6.0  # s, start-up and shutdown on a loaded 2-core machine
 
 
+def wait_bound(peer: Peer, ipc_base: str, channels: int = 1) -> None:
+    """Until the Python peer has bound its sockets: it starts slower on a loaded machine than the fix's
+    1.5 s handshake timeout."""
+    files = [Path(ipc_base.replace("{channel}", str(c))[len("ipc://"):]) for c in range(channels)]
+    deadline = time.monotonic() + 30
+    while not all(f.exists() for f in files) and time.monotonic() < deadline and peer.p.poll() is None:
+        time.sleep(0.01)
+    assert all(f.exists() for f in files), f"the peer did not bind {files}"
+
+
 def run_failing(workdir: Path, text: str, *, limit: float = TIMEOUT + SLACK) -> tuple[str, float]:
     """Run a deck that must fail; returns the ERROR line(s) and the wall time."""
     t0 = time.monotonic()
@@ -57,7 +68,7 @@ def cpp_cfd(peers: list[Peer], exe: Path, endpoint: str, *args: str) -> Peer:
         (["--stall-step", "30"], ["the CFD peer is dead or stalled", "at step 30"]),
         (["--corrupt-step", "20"], ["corrupt message from the CFD peer",
                                     "checksum mismatch in CFD_TO_DEM message at step 20"]),
-        (["--wire-version", "2"], ["handshake failed, the CFD peer speaks another protocol version",
+        (["--wire-version", "3"], ["handshake failed, the CFD peer speaks another protocol version",
                                    "schema version mismatch"]),
         (["--drop-field", "density"], ["the CFD peer aborted", "field mismatch in dem_to_cfd at index 5"]),
         (["--interval", "7"], ["the CFD peer aborted", "coupling_interval is 7 here, 10 on the peer"]),
@@ -80,6 +91,7 @@ def test_peer_killed_from_outside_mid_run(tmp_path: Path, peers: list[Peer], ipc
     """SIGKILL to the Python peer after its 3rd answer; LIGGGHTS fails within the timeout."""
     log = tmp_path / "peer.jsonl"
     peer = py_peer(peers, ipc_base, log, interval=10, ksl=1e-6)
+    wait_bound(peer, ipc_base)
     text = deck(n=3, coupling=f"every 10 endpoint {ipc_base} timeout {TIMEOUT}", steps=100000, dt=1e-4,
                 dump_every=0, thermo_every=1000)
     tmp_path.mkdir(exist_ok=True)
@@ -118,6 +130,7 @@ def test_no_peer_at_all(tmp_path: Path, ipc_base: str) -> None:
 def test_peer_ends_early_with_bye(tmp_path: Path, peers: list[Peer], ipc_base: str) -> None:
     """The CFD ends first; also: a force fix defined after cfd/coupling is warned about."""
     peer = py_peer(peers, ipc_base, tmp_path / "peer.jsonl", interval=10, ksl=1e-6, bye_after=3)
+    wait_bound(peer, ipc_base)
     text = deck(coupling=f"every 10 endpoint {ipc_base} timeout {TIMEOUT}", steps=100, dt=1e-4, dump_every=0)
     text = text.replace("fix integr all nve/sphere\n", "fix integr all nve/sphere\nfix grav all gravity 9.81 vector 0 0 -1\n")
     with pytest.raises(LiggghtsError) as err:
@@ -156,7 +169,9 @@ BAD_INPUT = [
     ("every 10 endpoint", ["keyword 'endpoint' needs 1 value (ADDR), got 0"]),
     ("every 10 endpoint localhost:5600", ["endpoint = 'localhost:5600'", "tcp://host:port", "{channel}"]),
     ("every 10 endpoint " + EP + " timeout", ["keyword 'timeout' needs 1 value (SECONDS), got 0"]),
-    ("every 10 endpoint " + EP + " timeout 0", ["timeout SECONDS = '0': expected a real number > 0"]),
+    ("every 10 endpoint " + EP + " timeout 0", ["timeout SECONDS = '0': expected a real number in [0.1, 86400]"]),
+    ("every 10 endpoint " + EP + " timeout 1e20", ["timeout SECONDS = '1e20': expected a real number in [0.1, 86400]"]),
+    ("every 10 endpoint " + EP + " timeout 0.05", ["timeout SECONDS = '0.05': expected a real number in [0.1, 86400]"]),
     ("every 10 endpoint " + EP + " timeout -3", ["timeout SECONDS = '-3'"]),
     ("every 10 endpoint " + EP + " timeout soon", ["timeout SECONDS = 'soon'"]),
     ("every 10 endpoint " + EP + " timeout nan", ["timeout SECONDS = 'nan'"]),
@@ -169,6 +184,19 @@ BAD_INPUT = [
     ("every 10 endpoint " + EP + " parcel_count", ["keyword 'parcel_count' needs 1 value (yes | no), got 0"]),
     ("every 10 endpoint " + EP + " parcel_count 3", ["parcel_count = '3': expected 'yes' or 'no'"]),
     ("every 10 endpoint " + EP + " colour red", ["unknown keyword 'colour'"]),
+    ("every 10 endpoint tcp://*:5600", ["endpoint = 'tcp://*:5600': host '*' is every network interface, so parcel "
+                                        "data and the run's token would cross the network", "expected a loopback host "
+                                        "(127.0.0.1, ::1, localhost) or an ipc:// address, or the keyword "
+                                        "'bind_all_interfaces yes'"]),
+    ("every 10 endpoint tcp://0.0.0.0:5600", ["endpoint = 'tcp://0.0.0.0:5600': host '0.0.0.0' is every network "
+                                              "interface", "'bind_all_interfaces yes'"]),
+    ("every 10 endpoint tcp://192.0.2.7:5600", ["endpoint = 'tcp://192.0.2.7:5600': host '192.0.2.7' is not a "
+                                                "loopback address", "'bind_all_interfaces yes'"]),
+    ("every 10 endpoint tcp://192.0.2.7:5600 bind_all_interfaces no", ["host '192.0.2.7' is not a loopback address"]),
+    ("every 10 endpoint " + EP + " bind_all_interfaces", ["keyword 'bind_all_interfaces' needs 1 value (yes | no), "
+                                                          "got 0"]),
+    ("every 10 endpoint " + EP + " bind_all_interfaces maybe", ["bind_all_interfaces = 'maybe': expected 'yes' or "
+                                                                "'no'"]),
 ]
 
 
@@ -179,6 +207,21 @@ def test_bad_input(tmp_path: Path, args: str, words: list[str]) -> None:
     for w in words:
         assert w in msg, msg
     assert not (tmp_path / "dump.txt").exists() or "TIMESTEP" not in (tmp_path / "dump.txt").read_text()
+
+
+@pytest.mark.parametrize("token, words", [
+    ("", "BGK_COUPLING_TOKEN: 0 characters: expected 32 to 1024 printable ASCII characters without spaces"),
+    ("hushhush", "BGK_COUPLING_TOKEN: 8 characters: expected 32 to 1024"),
+    ("hush hush " * 4, "BGK_COUPLING_TOKEN: character 5 of 40 is not printable ASCII or is a space"),
+], ids=["empty", "short", "space"])
+def test_bad_token_in_the_environment(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, token: str,
+                                      words: str) -> None:
+    """The message names the variable and what is wrong with it, never its value."""
+    monkeypatch.setenv("BGK_COUPLING_TOKEN", token)
+    msg, _ = run_failing(tmp_path, deck(coupling=f"every 10 endpoint {EP}", steps=5, dt=1e-4, parcel_count=None),
+                         limit=SLACK)
+    assert "fix cfd/coupling: environment: " + words in msg, msg
+    assert token == "" or "hush" not in msg
 
 
 def test_parcel_count_yes_needs_the_property(tmp_path: Path) -> None:

@@ -35,6 +35,9 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr int kVectorSize = 10;
 const char *const kCommand = "fix cfd/coupling";
 
+// the runner's range of coupling.timeout (validation/bgkcfd/_config.py)
+const BGK::RealRange kTimeoutRange{bc::kMinTimeout, bc::kMaxTimeout, false, false};
+
 // "invalid" marker of the tag column: no data from an exchange
 constexpr double kNoTag = -1.0;
 
@@ -75,7 +78,14 @@ FixCfdCoupling::FixCfdCoupling(LAMMPS *lmp, int narg, char **arg) :
       iarg += 2;
     } else if (key == "timeout") {
       parse.need(iarg, narg, 1, "timeout", "SECONDS");
-      timeout_s = parse.real("timeout SECONDS", arg[iarg + 1], BGK::kPositive);
+      timeout_s = parse.real("timeout SECONDS", arg[iarg + 1], kTimeoutRange);
+      iarg += 2;
+    } else if (key == "bind_all_interfaces") {
+      parse.need(iarg, narg, 1, "bind_all_interfaces", "yes | no");
+      const std::string v = arg[iarg + 1];
+      if (v == "yes") all_interfaces = true;
+      else if (v == "no") all_interfaces = false;
+      else parse.fail("bind_all_interfaces = '" + v + "': expected 'yes' or 'no'");
       iarg += 2;
     } else if (key == "transport") {
       parse.need(iarg, narg, 1, "transport", "zmq | record DIR | replay DIR");
@@ -176,6 +186,11 @@ void FixCfdCoupling::open_channel()
   cfg.handshake_timeout_s = timeout_s;
   cfg.software = "LIGGGHTS 3.8 fix cfd/coupling";
   try {
+    cfg.token = bc::token_from_environment();
+  } catch (const std::invalid_argument &e) {
+    BGK::ArgParser(error, kCommand).fail(std::string("environment: ") + e.what());
+  }
+  try {
     std::unique_ptr<bc::Transport> t;
     if (transport == Transport::Replay) {
       t = std::make_unique<bc::ReplayTransport>(transport_dir, comm->me, bc::Role::Dem, bc::Verify::Header);
@@ -187,7 +202,24 @@ void FixCfdCoupling::open_channel()
         BGK::ArgParser(error, kCommand)
             .fail("endpoint = '" + endpoint + "': expected tcp://host:port or an address with '{channel}'");
       }
-      t = std::make_unique<bc::ZmqTransport>(ep, /*bind=*/false);
+      // every rank's endpoint differs in its port only: rank 0 speaks for all
+      const std::string reach = bc::exposure(ep);
+      if (!reach.empty() && !all_interfaces)
+        BGK::ArgParser(error, kCommand)
+            .fail("endpoint = '" + endpoint + "': " + reach + ", so parcel data and the run's token would cross "
+                  "the network: expected a loopback host (127.0.0.1, ::1, localhost) or an ipc:// address, or "
+                  "the keyword 'bind_all_interfaces yes'");
+      if (comm->me == 0 && !reach.empty()) {
+        const std::string msg = std::string(kCommand) + ": endpoint " + endpoint + ": " + reach +
+            " (bind_all_interfaces yes): parcel data cross the network unencrypted";
+        error->warning(FLERR, msg.c_str());
+      }
+      if (comm->me == 0 && !cfg.token && ep.rfind("tcp://", 0) == 0) {
+        const std::string msg = std::string(kCommand) + ": no " + bc::kTokenVariable + " in the environment: the "
+            "CFD side admits whichever process connects to " + endpoint + " first (bgkcfd run-coupled sets it)";
+        error->warning(FLERR, msg.c_str());
+      }
+      t = std::make_unique<bc::ZmqTransport>(ep, /*bind=*/false, nullptr, all_interfaces);
       if (transport == Transport::Record)
         t = std::make_unique<bc::RecordingTransport>(std::move(t), transport_dir, comm->me, bc::Role::Dem);
     }

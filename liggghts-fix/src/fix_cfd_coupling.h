@@ -4,7 +4,11 @@
    channel per DEM rank. Documentation: liggghts-fix/doc/fix_cfd_coupling.md.
 
      fix ID group cfd/coupling every N endpoint ADDR [timeout SECONDS]
-         [transport zmq|record DIR|replay DIR] [parcel_count yes|no]
+         [transport zmq|record DIR|replay DIR] [parcel_count yes|no] [lag 0|1]
+         [bind_all_interfaces yes|no]
+
+   The run's token, if any, comes from the environment (BGK_COUPLING_TOKEN)
+   and goes into the HELLO (coupling/PROTOCOL.md, section 5).
 
    Every N steps (and at the first setup) each rank sends its parcels (tag,
    position, velocity, radius, N_p, density) and receives per parcel the
@@ -86,6 +90,7 @@ class FixCfdCoupling : public Fix {
   int interval;                        // DEM steps between exchanges (every N)
   std::string endpoint;                // base endpoint ADDR, {channel} or tcp port + rank
   double timeout_s;                    // wait for the peer at most this long
+  bool all_interfaces = false;         // an endpoint beyond loopback is allowed (bind_all_interfaces yes)
   Transport transport;                 // zmq, record or replay
   std::string transport_dir;           // DIR of record / replay
   int parcel_count_mode;               // 1 yes, 0 no, -1 if fix parcelCount exists

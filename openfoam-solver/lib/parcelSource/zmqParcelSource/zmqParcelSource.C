@@ -81,6 +81,40 @@ void Foam::parcelSources::zmqParcelSource::readCoeffs()
             << "Keyword 'endpoint' is empty in dictionary " << coeffs_.name()
             << exit(FatalIOError);
     }
+    if (transport_ != "replay")
+    {
+        // every channel's endpoint differs from the base in its port only
+        const std::string reach = bc::exposure(endpoint_);
+        if (!reach.empty() && !bindAllInterfaces_)
+        {
+            FatalIOErrorInFunction(coeffs_)
+                << "Invalid value for keyword 'endpoint': " << endpoint_
+                << " (" << reach.c_str() << ", so other machines could"
+                << " connect; expected a loopback host (127.0.0.1, ::1,"
+                << " localhost) or an ipc:// address, or 'bindAllInterfaces"
+                << " true') in dictionary " << coeffs_.name()
+                << exit(FatalIOError);
+        }
+        if (!reach.empty())
+        {
+            WarningInFunction
+                << "endpoint " << endpoint_ << ": " << reach.c_str()
+                << " (bindAllInterfaces true): other machines can connect;"
+                << (token_.empty()
+                    ? " without a token the first to send a HELLO takes a"
+                      " channel"
+                    : " only a HELLO with this run's token is admitted")
+                << endl;
+        }
+        else if (token_.empty() && endpoint_.rfind("tcp://", 0) == 0)
+        {
+            WarningInFunction
+                << "no " << bc::kTokenVariable << " in the environment: any"
+                << " local process that connects to " << endpoint_
+                << " first takes a channel (bgkcfd run-coupled sets it)"
+                << endl;
+        }
+    }
 
     // The coupling window must be a whole number of CFD steps
     const Time& time = mesh_.time();
@@ -124,6 +158,14 @@ void Foam::parcelSources::zmqParcelSource::connect()
         cfg.timeout_s = timeout_;
         cfg.handshake_timeout_s = handshakeTimeout_;
         cfg.software = "bgkParcelFoam zmqParcelSource (OpenFOAM v1912)";
+        if (transport_ != "replay" && !token_.empty())
+        {
+            cfg.token = token_;   // a replay has no connections to judge
+        }
+        cfg.on_refusal = [](const std::string& line)
+        {
+            Pout<< "zmqParcelSource: " << line.c_str() << endl;
+        };
 
         ownedChannel oc;
         oc.channel = int(c);
@@ -145,7 +187,8 @@ void Foam::parcelSources::zmqParcelSource::connect()
             {
                 t = std::make_unique<bc::ZmqTransport>
                 (
-                    bc::channel_endpoint(endpoint_, int(c)), true, ctx
+                    bc::channel_endpoint(endpoint_, int(c)), true, ctx,
+                    bindAllInterfaces_
                 );
                 if (transport_ == "record")
                 {
@@ -881,16 +924,22 @@ Foam::parcelSources::zmqParcelSource::zmqParcelSource
     (
         bgk::readScalarInRangeOrDefault
         (
-            coeffs_, "timeout", 30, 0, GREAT, true, false
+            coeffs_, "timeout", 30, bc::kMinTimeout, bc::kMaxTimeout
         )
     ),
     handshakeTimeout_
     (
         bgk::readScalarInRangeOrDefault
         (
-            coeffs_, "handshakeTimeout", timeout_, 0, GREAT, true, false
+            coeffs_, "handshakeTimeout", timeout_, bc::kMinTimeout,
+            bc::kMaxTimeout
         )
     ),
+    bindAllInterfaces_
+    (
+        coeffs_.getOrDefault<bool>("bindAllInterfaces", false)
+    ),
+    token_(),
     directory_(),
     replayVerify_(coeffs_.getOrDefault<word>("replayVerify", "exact")),
     nSub_(1),
@@ -905,6 +954,15 @@ Foam::parcelSources::zmqParcelSource::zmqParcelSource
     tagCells_(),
     finished_(false)
 {
+    try
+    {
+        token_ = bc::token_from_environment().value_or("");
+    }
+    catch (const std::invalid_argument& e)
+    {
+        FatalErrorInFunction
+            << "environment: " << e.what() << exit(FatalError);
+    }
     readCoeffs();
 
     if (transport_ == "record" || transport_ == "replay")
@@ -925,7 +983,11 @@ Foam::parcelSources::zmqParcelSource::zmqParcelSource
         << "        transport         " << transport_ << nl;
     if (transport_ != "replay")
     {
-        Info<< "        endpoint          " << endpoint_ << nl;
+        Info<< "        endpoint          " << endpoint_ << nl
+            << "        bindAllInterfaces "
+            << (bindAllInterfaces_ ? "true" : "false") << nl
+            << "        token             "
+            << (token_.empty() ? "none" : "from the environment") << nl;
     }
     if (directory_.size())
     {

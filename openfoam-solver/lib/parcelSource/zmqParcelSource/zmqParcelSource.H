@@ -6,8 +6,21 @@ Class
 
 Description
     Parcels from a live DEM (LIGGGHTS) through the bgk coupling protocol
-    (coupling/PROTOCOL.md, schema version 1), using the header-only C++
+    (coupling/PROTOCOL.md, schema version 2), using the header-only C++
     implementation in coupling/cpp/include.
+
+    Admission: each channel's socket serves the first connection whose
+    HELLO carries the run's token, read from the environment variable
+    BGK_COUPLING_TOKEN (bgkcfd run-coupled sets it for both codes; not a
+    dictionary entry, so that it is never in a file or on a command line).
+    Any other connection is refused with an ABORT, logged once (its claimed
+    role and channel, never a token) and ignored; the channel goes on
+    waiting for its DEM until handshakeTimeout.  Without the variable a
+    HELLO without token is admitted (a tcp endpoint is warned about).
+
+    Endpoints are loopback by default: a tcp host that is not 127.0.0.0/8,
+    ::1 or localhost (a wildcard *, 0.0.0.0, a network address, a name) is
+    refused unless bindAllInterfaces is true, and warned about then.
 
     One channel per DEM rank; channel c is served by CFD rank c % nProcs,
     which binds its socket.  Every coupling window (couplingInterval DEM
@@ -51,7 +64,8 @@ Usage
         couplingInterval 50;         // DEM steps per exchange
         demTimeStep      1e-4;       // DEM time step [s]
         timeout          30;         // [s] every wait after the handshake
-        handshakeTimeout 60;         // [s] default: timeout
+        handshakeTimeout 60;         // [s] default: timeout; both 0.1-86400
+        bindAllInterfaces false;     // allow an endpoint beyond loopback
         recordDirectory  "couplingRecord";   // transport record
         replayDirectory  "couplingRecord";   // transport replay
         replayVerify     exact;      // none | header | exact
@@ -70,6 +84,7 @@ Usage
 #include "tagCellTable.H"
 
 #include <memory>
+#include <string>
 #include <vector>
 
 namespace bgkcoupling
@@ -115,6 +130,12 @@ class zmqParcelSource
         //- Timeouts [s]
         scalar timeout_;
         scalar handshakeTimeout_;
+
+        //- An endpoint beyond the loopback interface is allowed
+        bool bindAllInterfaces_;
+
+        //- The run's token (BGK_COUPLING_TOKEN), empty: none
+        std::string token_;
 
         //- Record / replay directory (absolute)
         fileName directory_;
