@@ -24,9 +24,11 @@ REQUIRED: Any = object()
 """Default of a key that must be given."""
 
 # -var names the runner sets itself; a DEM variable of the same name would replace them
-RUNNER_VARIABLES = ("endpoint", "interval", "timeout", "lag", "dt", "steps", "checkpoint", "restart", "restartfile")
+RUNNER_VARIABLES = ("endpoint", "interval", "timeout", "lag", "bind_all_interfaces", "dt", "steps", "checkpoint",
+                    "restart", "restartfile")
 
 MAX_RANKS = 1024
+# the codes accept the same range (fix cfd/coupling's timeout, zmqParcelSource's timeout and handshakeTimeout)
 MIN_TIMEOUT = 0.1
 MAX_TIMEOUT = 86400.0
 
@@ -124,8 +126,9 @@ SCHEMA: tuple[Key, ...] = (
         "`tcp://HOST:PORT`: channel r on port PORT + r; HOST must be a loopback address unless "
         "bind_all_interfaces is true", form="'ipc' or 'tcp://HOST:PORT' (PORT + dem.ranks - 1 <= 65535)"),
     Key("coupling.bind_all_interfaces", "bool", False, "allow a tcp endpoint on `*`, `0.0.0.0` or a network "
-        "address: the CFD then accepts connections from other machines (warned at start); "
-        "--bind-all-interfaces sets it"),
+        "address: the CFD then accepts connections from other machines, and admits the one with the run's token "
+        "(warned at start); --bind-all-interfaces sets it; written as bindAllInterfaces for the CFD, passed to "
+        "the DEM input as ${bind_all_interfaces} (yes/no) for fix cfd/coupling's keyword of that name"),
     Key("case.*", "table", {}, "free-form values for a case driver (CoupledCase.extra); not read by the runner",
         form="a table (any keys)"),
 )

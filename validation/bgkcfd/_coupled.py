@@ -33,6 +33,17 @@ solver reads them). The run
 checks before starting that the coupling window (interval x DEM dt) is a whole
 number of CFD steps and that the end time is a whole number of windows.
 
+Admission. Each run gets a token of 256 random bits (``secrets``), given to
+both codes in the environment variable ``BGK_COUPLING_TOKEN`` (a process's
+environment is readable by its owner only; ``ps`` shows command lines to
+everyone): the DEM sends it in its HELLO, and the CFD admits only a HELLO
+with it, so a stranger or a DEM of another run that connects first is refused
+without taking the channel (coupling/PROTOCOL.md, section 5). With
+``bind_all_interfaces`` the CFD gets ``bindAllInterfaces true`` and the DEM
+input ``${bind_all_interfaces}`` = ``yes`` (``no`` otherwise), for fix
+cfd/coupling's keyword of that name, which a DEM connecting to a non-loopback
+host needs.
+
 Checkpoints and restart. The DEM input also gets ``${checkpoint}``, the DEM
 steps between two CFD writes (``writeInterval``, 0 when the CFD does not write
 at fixed simulated times), ``${restart}`` (0 or 1) and ``${restartfile}``; an
@@ -72,6 +83,7 @@ from __future__ import annotations
 
 import os
 import re
+import secrets
 import shutil
 import signal
 import subprocess
@@ -84,7 +96,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from ._config import ConfigError, check_config, check_value, parse_endpoint
+from bgk_coupling import TOKEN_VARIABLE
+
+from ._config import ConfigError, Endpoint, check_config, check_value, parse_endpoint
 from ._config import key as schema_key
 from ._liggghts import find_launcher, mpi_environment
 from ._procs import LOCK_NAME, FolderLock, FolderLockedError, RunnerSignal, Watch, child_setup, stop_signals
@@ -311,10 +325,10 @@ def load_case(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
     return case
 
 
-def _bash(script: str, cwd: Path, log: Path) -> subprocess.Popen[bytes]:
-    """Run a bash script with the OpenFOAM environment, in its own process group (stopped by ``_kill``);
-    it gets SIGTERM if this process dies (``bgkcfd._procs.child_setup``)."""
-    env = mpi_environment()
+def _bash(script: str, cwd: Path, log: Path, extra_env: dict[str, str] | None = None) -> subprocess.Popen[bytes]:
+    """Run a bash script with the OpenFOAM environment (and ``extra_env``), in its own process group (stopped
+    by ``_kill``); it gets SIGTERM if this process dies (``bgkcfd._procs.child_setup``)."""
+    env = {**mpi_environment(), **(extra_env or {})}
     with open(log, "wb") as out:
         return subprocess.Popen(["bash", "-c", f'source "{OPENFOAM_ENV}"\n{script}'], cwd=cwd, env=env,
                                 stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
@@ -450,7 +464,8 @@ def prepare_cfd(case: CoupledCase, endpoint: str) -> None:
         "// written by bgkcfd run-coupled for this run; included by couplingProperties\n"
         f'transport        zmq;\nendpoint         "{endpoint}";\ndemRanks         {case.dem_ranks};\n'
         f"couplingInterval {case.interval};\ndemTimeStep      {case.dem_dt!r};\n"
-        f"timeout          {case.timeout!r};\nhandshakeTimeout {case.timeout!r};\n")
+        f"timeout          {case.timeout!r};\nhandshakeTimeout {case.timeout!r};\n"
+        f"bindAllInterfaces {'true' if case.bind_all_interfaces else 'false'};\n")
     for d in cfd.glob("processor*"):
         shutil.rmtree(d)
     if case.cfd_ranks > 1:
@@ -704,28 +719,16 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
                                 ipc_folder=str(sock_dir))
             if ep.exposed:
                 _notice(f"coupling endpoint {case.endpoint}: the CFD listens on {ep.bind} ({case.dem_ranks} "
-                        "port(s) from there), reachable from other machines: the first one to connect takes a "
-                        "channel (the handshake has no per-run token)")
+                        "port(s) from there), reachable from other machines: only a DEM with this run's token is "
+                        "admitted, but the coupling traffic is not encrypted")
             prepare_cfd(case, ep.bind)
-            cfd_log = case.cfd_case / "log.bgkParcelFoam"
-            dem_log = case.dem_input.parent / "log.liggghts"
-            parallel = f"mpirun -np {case.cfd_ranks} bgkParcelFoam -parallel" if case.cfd_ranks > 1 else "bgkParcelFoam"
-            cfd = _bash(f"exec {parallel}", case.cfd_case, cfd_log)
+            token = {TOKEN_VARIABLE: new_token()}
+            cfd = _bash(f"exec {cfd_command(case)}", case.cfd_case, case.cfd_case / "log.bgkParcelFoam", token)
             watch.stop_group(cfd)
-            variables = {"endpoint": ep.connect, "interval": str(case.interval), "timeout": repr(case.timeout),
-                         "lag": str(case.lag),
-                         "dt": repr(case.dem_dt), "steps": str(case.dem_steps),
-                         "checkpoint": str(case.checkpoint_steps), "restart": "1" if case.restart_file else "0",
-                         "restartfile": str(case.restart_file) if case.restart_file else "none",
-                         **case.dem_variables}
-            cmd = [str(find_launcher()), "-in", str(case.dem_input), "-log", str(dem_log)]
-            for k, v in variables.items():
-                cmd += ["-var", k, v]
-            if case.dem_ranks > 1:
-                cmd = ["mpirun", "-np", str(case.dem_ranks)] + cmd
             with open(case.dem_input.parent / "screen.liggghts", "wb") as screen:
-                dem = subprocess.Popen(cmd, cwd=case.dem_input.parent, env=mpi_environment(), stdout=screen,
-                                       stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=child_setup())
+                dem = subprocess.Popen(dem_command(case, ep), cwd=case.dem_input.parent,
+                                       env={**mpi_environment(), **token}, stdout=screen, stderr=subprocess.STDOUT,
+                                       start_new_session=True, preexec_fn=child_setup())
             watch.stop_group(dem)
             _watch_codes(case, cfd, dem, meter)
             if case.cfd_ranks > 1:  # cfd/<time> holds the run that happened
@@ -745,6 +748,32 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
     if meter is not None:
         meter.finish()
     return case
+
+
+def new_token() -> str:
+    """A run's token: 256 random bits from `secrets`, as 64 hex digits."""
+    return secrets.token_hex(32)
+
+
+def cfd_command(case: CoupledCase) -> str:
+    """The solver's command line (mpirun for more than one rank)."""
+    return f"mpirun -np {case.cfd_ranks} bgkParcelFoam -parallel" if case.cfd_ranks > 1 else "bgkParcelFoam"
+
+
+def dem_command(case: CoupledCase, ep: Endpoint) -> list[str]:
+    """LIGGGHTS' command line with the runner's variables (module docstring); never the token."""
+    variables = {"endpoint": ep.connect, "interval": str(case.interval), "timeout": repr(case.timeout),
+                 "lag": str(case.lag), "bind_all_interfaces": "yes" if case.bind_all_interfaces else "no",
+                 "dt": repr(case.dem_dt), "steps": str(case.dem_steps),
+                 "checkpoint": str(case.checkpoint_steps), "restart": "1" if case.restart_file else "0",
+                 "restartfile": str(case.restart_file) if case.restart_file else "none",
+                 **case.dem_variables}
+    cmd = [str(find_launcher()), "-in", str(case.dem_input), "-log", str(case.dem_input.parent / "log.liggghts")]
+    for k, v in variables.items():
+        cmd += ["-var", k, v]
+    if case.dem_ranks > 1:
+        cmd = ["mpirun", "-np", str(case.dem_ranks)] + cmd
+    return cmd
 
 
 def _watch_codes(case: CoupledCase, cfd: subprocess.Popen[bytes], dem: subprocess.Popen[bytes],
