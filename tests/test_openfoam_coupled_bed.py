@@ -10,7 +10,7 @@ couplingInterval 100 -> 2 CFD steps per exchange, 10 exchanges).  Checked:
   1 or 2 DEM channels: pressure within 1e-6, same undecomposed cell ids);
 * record, then replay with ``replayVerify exact`` (no peer) reproduces every
   CFD->DEM message byte for byte; a tampered recording makes replay fail;
-* a DEM killed mid-run ends the solver with a clear timeout error;
+* a DEM killed mid-run ends the solver with a clear error (a timeout, or the connection gone);
 * parcels inserted/deleted between exchanges and parcels outside the mesh
   (cell_id -1, Ksl 0), serial and 2 CFD ranks, against the cell index
   computed from the block geometry;
@@ -234,7 +234,10 @@ def test_peer_killed_mid_run(base_case: Path) -> None:
     log = (case / "log.bgkParcelFoam").read_text()
     print(f"\n[killed] solver exit {rc} after {elapsed:.1f} s")
     assert rc != 0
-    assert "peer timeout after 3 s" in log and "channel 0" in log, log[-2000:]
+    # the request sent just before the death is lost (a wait of one timeout) or answered (the send finds
+    # the connection gone)
+    assert ("peer timeout after 3 s" in log or "the peer has disconnected" in log) and "channel 0" in log, \
+        log[-2000:]
     assert "FOAM FATAL ERROR" in log
     assert elapsed < 3 + 15
 
@@ -247,8 +250,10 @@ def test_peer_killed_parallel(base_case: Path) -> None:
     for ch, extra in ((0, []), (1, ["--die-after", "2"])):
         cmd = [sys.executable, str(FAKE_DEM), "--endpoint", endpoint, "--channel", str(ch),
                "--dem-ranks", "2", "--interval", str(INTERVAL), "--dt", str(DT_DEM),
+               # DEM rank 0 outwaits the solver's start on a loaded machine: the run must end by the
+               # CFD's 3 s timeout on channel 1, not by DEM 0 giving up first
                "--exchanges", str(EXCHANGES), "--parcels", str(case / "constant" / "parcels"),
-               "--timeout", "5", *extra]
+               "--timeout", "30", *extra]
         procs.append(subprocess.Popen(cmd, stdout=open(case / f"log.dem{ch}", "w"),
                                       stderr=subprocess.STDOUT))
     t0 = time.monotonic()
@@ -264,7 +269,10 @@ def test_peer_killed_parallel(base_case: Path) -> None:
     log = (case / "log.bgkParcelFoam").read_text()
     print(f"\n[killed, parallel] solver exit {r.returncode} after {elapsed:.1f} s")
     assert r.returncode != 0
-    assert "peer timeout after 3 s" in log and "channel 1" in log, log[-2000:]
+    # the request sent just before the death is lost (a wait of one timeout) or answered (the send finds
+    # the connection gone)
+    assert ("peer timeout after 3 s" in log or "the peer has disconnected" in log) and "channel 1" in log, \
+        log[-2000:]
     assert elapsed < 3 + 20
 
 
