@@ -494,12 +494,14 @@ def refusal_lines(err: str) -> list[str]:
 @pytest.mark.parametrize("cfd_side", ["cpp", "python"])
 def test_strangers_first_are_refused_and_the_run_then_completes(peer_exe: Path, procs: list[Proc],
                                                                  cfd_side: str) -> None:
-    """A connection with another run's token and one without any come first; the CFD refuses each (an ABORT to
-    it, one log line, its later messages ignored) and its DEM, which comes last, runs the whole exchange."""
+    """A connection that says nothing, one with another run's token, one without any and one that sends no
+    message of this protocol come first; the CFD refuses each that speaks (an ABORT to it, one log line, its
+    later messages ignored), and its DEM, which comes last, runs the whole exchange."""
     token, stale = secrets.token_hex(32), secrets.token_hex(32)
     ep = f"tcp://127.0.0.1:{free_tcp_port()}"
     args = ("--role", "cfd", "--endpoint", ep, "--timeout", "10")
     cfd = cpp(procs, peer_exe, *args, token=token) if cfd_side == "cpp" else py_peer(procs, *args, token=token)
+    silent = bc.ZmqTransport(ep, bind=False)  # connected first, never speaks: holds no place either
     other = Stranger(ep, hello(token=stale))
     assert other.answer(timeout=10) == "handshake refused by the CFD side of channel 0: its HELLO carries another " \
                                        "run's token"
@@ -507,6 +509,9 @@ def test_strangers_first_are_refused_and_the_run_then_completes(peer_exe: Path, 
     anonymous = Stranger(ep, hello(token=None))
     assert anonymous.answer(timeout=10) == "handshake refused by the CFD side of channel 0: its HELLO carries no " \
                                            "token, this run requires one"
+    garbage = Stranger(ep, b"GET / HTTP/1.1\r\n\r\n")
+    assert (garbage.answer(timeout=10) or "").startswith("handshake refused by the CFD side of channel 0: not a "
+                                                         "message of this protocol: bad magic")
     assert cfd.p.poll() is None  # still waiting for its DEM
     dem_args = ("--role", "dem", "--endpoint", ep, "--timeout", "10", "--exchanges", "5")
     dem = py_peer(procs, *dem_args, token=token) if cfd_side == "cpp" else cpp(procs, peer_exe, *dem_args, token=token)
@@ -515,13 +520,15 @@ def test_strangers_first_are_refused_and_the_run_then_completes(peer_exe: Path, 
     assert cfd.wait() == 0, cfd.err
     assert cfd.summary()["exchanges"] == 5
     assert other.answer(timeout=0.2) is None and anonymous.answer(timeout=0.2) is None
-    other.close()
-    anonymous.close()
+    for s in (other, anonymous, garbage, silent):
+        s.close()
     lines = refusal_lines(cfd.err)
-    assert len(lines) == 2, cfd.err
+    assert len(lines) == 3, cfd.err
     assert "channel 0: refused a connection (role 'dem', channel '0'): its HELLO carries another run's token; " \
            "still waiting for this run's DEM" in lines[0]
     assert "its HELLO carries no token, this run requires one" in lines[1]
+    assert "channel 0: refused a connection (no readable header): not a message of this protocol: bad magic" \
+        in lines[2]
     for text in (cfd.err, cfd.out, dem.err, dem.out):
         assert token not in text and stale not in text
 
