@@ -32,6 +32,7 @@ from typing import Literal, TextIO
 from ._config import ConfigError, check_config
 from ._coupled import CoupledRunError, CoupledRunWarning, run_coupled
 from ._liggghts import run_liggghts
+from ._progress import ThermoSteps
 from .cases import BUILTIN
 from .cases._common import RunOptions
 
@@ -211,22 +212,16 @@ class StepProgress:
         self.stream = stream if stream is not None else sys.stderr
         self.started = time.monotonic()
         self.last = -math.inf
-        self.in_thermo = False  # between a thermo header ("Step ...") and the run's "Loop time" line
+        self.thermo = ThermoSteps()
 
     def __call__(self, line: str) -> None:
-        words = line.split()
-        if words[:1] == ["Step"]:
-            self.in_thermo = True
-            return
-        if words[:2] == ["Loop", "time"]:
-            self.in_thermo = False
-            return
-        if not self.in_thermo or len(words) < 2 or not words[0].isdigit():
+        step = self.thermo.step(line)
+        if step is None:
             return
         now = time.monotonic()
         if now - self.last >= self.every:
             self.last = now
-            self.stream.write(f"{self.label}step {words[0]}  wall {now - self.started:6.1f} s\n")
+            self.stream.write(f"{self.label}step {step}  wall {now - self.started:6.1f} s\n")
             self.stream.flush()
 
     def finish(self) -> None:

@@ -300,6 +300,11 @@ def _word(a: float | None, b: float | None, more: str, less: str, same: str = "t
     return more if ra > rb else less if ra < rb else same
 
 
+def _extreme(values: Sequence[float | None], pick: Callable[..., int]) -> int:
+    """Index of the largest (``pick=max``) or smallest (``min``) defined value of a profile."""
+    return pick((i for i, v in enumerate(values) if v is not None), key=lambda i: values[i])
+
+
 # ----------------------------------------------------------------------------------------------- blocks
 
 
@@ -429,7 +434,7 @@ def _profile_rows(members: Sequence[Run]) -> list[list[str]]:
 
     def theta(r: Run) -> str:
         mean = r.mean("theta_p")
-        top = max((i for i, v in enumerate(mean) if v is not None), key=lambda i: mean[i])
+        top = _extreme(mean, max)
         return f"{_f(mean[0])} / {_f(mean[top])} ({_cm(r.x[top])} cm) / {_f(mean[-1])}"
 
     def eq(r: Run) -> str:
@@ -589,12 +594,12 @@ def _grid_rows(members: Sequence[Run]) -> list[list[str]]:
 
     def sigma(r: Run) -> str:
         s, e = r.mean("sigma_hat"), r.sem("sigma_hat")
-        low = min((i for i, v in enumerate(s) if v is not None), key=lambda i: s[i])
+        low = _extreme(s, min)
         return (f"{_e(s[0])} / {_e(s[low])} ({_cm(r.x[low])} cm) / {_e(s[-1])} ± {_e(e[-1])}")
 
     def theta(r: Run) -> str:
         t = r.mean("theta_p")
-        top = max((i for i, v in enumerate(t) if v is not None), key=lambda i: t[i])
+        top = _extreme(t, max)
         return f"{_f(t[top], 3)} ({_cm(r.x[top])} cm) / {_f(t[-1], 3)}"
 
     def eq(r: Run) -> str:
@@ -785,7 +790,7 @@ def block_grid_findings(runs: dict[str, Run]) -> str:
     slowed = p3.at(p3.velocity, -1)
     theta_c = c3.values("theta_p", range(len(c3.x)))
     tp = p3.mean("theta_p")
-    top = max((i for i, v in enumerate(tp) if v is not None), key=lambda i: tp[i])
+    top = _extreme(tp, max)
     out += ["", "Case 3 (the dense feed):", ""]
     out.append(
         (f"* **Case 3's jet piles up on the axis beyond close pack ({CLOSE_PACK:g}) on the paper grid.** "
@@ -804,7 +809,7 @@ def block_grid_findings(runs: dict[str, Run]) -> str:
            "These runs had no particle normal stress (`packingModel none`; the fluidized bed uses "
            "`HarrisCrighton`)."))
     s, e = p3.mean("sigma_hat"), p3.sem("sigma_hat")
-    low = min((i for i, v in enumerate(s) if v is not None), key=lambda i: s[i])
+    low = _extreme(s, min)
     z = (s[-1] - s[low]) / math.sqrt(e[-1] ** 2 + e[low] ** 2)
     rises = s[-1] > s[low] and z > 1
     beyond = p3.beyond(FAR)

@@ -74,6 +74,24 @@ class Progress:
         self.stream.flush()
 
 
+class ThermoSteps:
+    """The step of each thermo row of a LIGGGHTS log read line by line (rows between a thermo header
+    ``Step ...`` and the run's ``Loop time`` line); None for every other line."""
+
+    def __init__(self) -> None:
+        self.in_thermo = False
+
+    def step(self, line: str) -> int | None:
+        words = line.split()
+        if words[:1] == ["Step"]:
+            self.in_thermo = True
+        elif words[:2] == ["Loop", "time"]:
+            self.in_thermo = False
+        elif self.in_thermo and len(words) >= 2 and words[0].isdigit():
+            return int(words[0])
+        return None
+
+
 class ThermoProgress:
     """Callable for ``run_liggghts(on_line=...)``: a `Progress` line from the step of LIGGGHTS' thermo lines.
 
@@ -94,19 +112,12 @@ class ThermoProgress:
         self.progress = Progress(0, total_steps, label=label, position="step {value:.0f}/{end:.0f}",
                                  every_seconds=every_seconds, stream=stream)
         self.step0: int | None = None
-        self.in_thermo = False  # between a thermo header ("Step ...") and the run's "Loop time" line
+        self.thermo = ThermoSteps()
 
     def __call__(self, line: str) -> None:
-        words = line.split()
-        if words[:1] == ["Step"]:
-            self.in_thermo = True
+        step = self.thermo.step(line)
+        if step is None:
             return
-        if words[:2] == ["Loop", "time"]:
-            self.in_thermo = False
-            return
-        if not self.in_thermo or len(words) < 2 or not words[0].isdigit():
-            return
-        step = int(words[0])
         if self.step0 is None:
             self.step0 = step
         self.progress.update(step - self.step0)
