@@ -137,8 +137,19 @@ def batch_stats(series: np.ndarray, batches: int = 5) -> tuple[np.ndarray, np.nd
     return mean, sem, np.isfinite(series).sum(axis=0)
 
 
+Snapshots = list[tuple[float, dict[str, np.ndarray]]]
+
+
+def column_snapshots(dem_dir: Path, *, dt: float, t_from: float) -> Snapshots:
+    """The ``column.<step>.txt`` snapshots of a run with t >= t_from, in time order: (t, columns) each. Read
+    once and passed to the profile functions below (``snapshots=``), which otherwise read them themselves."""
+    files = sorted(dem_dir.glob("column.*.txt"), key=lambda p: int(p.name.split(".")[1]))
+    return [(int(f.name.split(".")[1]) * dt, read_dump(f)[0][1]) for f in files
+            if int(f.name.split(".")[1]) * dt >= t_from - 1e-9]
+
+
 def centreline_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float, rho_s: float,
-                        rho_l: float) -> dict[str, Any]:
+                        rho_l: float, snapshots: Snapshots | None = None) -> dict[str, Any]:
     """Time-averaged centreline profiles over the snapshots with t >= t_from.
 
     tau_coll is averaged as a collision frequency (1/tau, 0 where the fix
@@ -151,13 +162,11 @@ def centreline_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: flo
         ``x`` [m], per quantity ``{"mean", "sem", "samples"}`` lists, the
         snapshot times used, and ``u_eq_fix_max_error``.
     """
-    files = sorted(dem_dir.glob("column.*.txt"), key=lambda p: int(p.name.split(".")[1]))
-    steps = np.array([int(p.name.split(".")[1]) for p in files])
-    use = [f for f, st in zip(files, steps) if st * dt >= t_from - 1e-9]
+    use = column_snapshots(dem_dir, dt=dt, t_from=t_from) if snapshots is None else snapshots
     if len(use) < 5:
         raise RuntimeError(f"{dem_dir}: {len(use)} column snapshots after t = {t_from} s (need >= 5)")
-    per = [cell_snapshot(read_dump(f)[0][1], column, rho_s, rho_l) for f in use]
-    out: dict[str, Any] = {"x": column.x.tolist(), "times": [int(f.name.split(".")[1]) * dt for f in use],
+    per = [cell_snapshot(snap, column, rho_s, rho_l) for _, snap in use]
+    out: dict[str, Any] = {"x": column.x.tolist(), "times": [time for time, _ in use],
                            "u_eq_fix_max_error": float(max(float(p["u_eq_fix_error"]) for p in per))}
     for q in QUANTITIES:
         series = np.array([p[q] for p in per], dtype=float)
@@ -176,7 +185,7 @@ def centreline_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: flo
 
 
 def subcell_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float, cells: int = 4,
-                     bins_per_cell: int = 4) -> dict[str, Any]:
+                     bins_per_cell: int = 4, snapshots: Snapshots | None = None) -> dict[str, Any]:
     """Jet profiles finer than a cell near the inlet, from the parcels' positions in the column snapshots.
 
     The first ``cells`` centreline cells are cut into ``bins_per_cell`` slabs in x; per slab and
@@ -190,15 +199,13 @@ def subcell_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float,
     dict
         ``x`` (slab centres [m]) and per quantity ``{"mean", "sem", "samples"}``.
     """
-    files = sorted(dem_dir.glob("column.*.txt"), key=lambda p: int(p.name.split(".")[1]))
-    use = [f for f in files if int(f.name.split(".")[1]) * dt >= t_from - 1e-9]
+    use = column_snapshots(dem_dir, dt=dt, t_from=t_from) if snapshots is None else snapshots
     dx = column.length[0] / column.cells[0]
     nb = cells * bins_per_cell
     edges = np.linspace(0.0, cells * dx, nb + 1)
     ids = column.ids
     series = {q: np.full((len(use), nb), np.nan) for q in ("u_jet", "u_eq", "gap", "jet_liquid_fraction")}
-    for k, f in enumerate(use):
-        snap = read_dump(f)[0][1]
+    for k, (_, snap) in enumerate(use):
         slot = snap["f_bgk[1]"].astype(int) - int(ids[0])
         b = np.searchsorted(edges, snap["x"], side="right") - 1
         sel = (snap["f_bgk[1]"] >= 0) & (slot >= 0) & (slot < len(ids)) & (b >= 0) & (b < nb)
@@ -221,7 +228,8 @@ def subcell_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float,
     return out
 
 
-def noise_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float) -> dict[str, Any]:
+def noise_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float,
+                   snapshots: Snapshots | None = None) -> dict[str, Any]:
     """What makes the parcel velocity spread of the centreline cells, averaged over the snapshots after
     ``t_from``: per cell and per component, the mass-weighted variance of the parcel velocities and of
     the gas velocity the parcels see (``f_cfd[2..4]``) about their cell means, and the effective number of
@@ -234,13 +242,11 @@ def noise_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float) -
         ``x`` [m]; ``parcel_variance`` and ``gas_variance``: {"x", "y", "z"} -> per-cell means [m^2/s^2];
         ``n_eff``: per-cell mean; ``snapshots``.
     """
-    files = sorted(dem_dir.glob("column.*.txt"), key=lambda p: int(p.name.split(".")[1]))
-    use = [f for f in files if int(f.name.split(".")[1]) * dt >= t_from - 1e-9]
+    use = column_snapshots(dem_dir, dt=dt, t_from=t_from) if snapshots is None else snapshots
     ids = column.ids
     n = len(ids)
     acc = {k: np.zeros((len(use), n)) for k in ("px", "py", "pz", "gx", "gy", "gz", "neff")}
-    for k, f in enumerate(use):
-        snap = read_dump(f)[0][1]
+    for k, (_, snap) in enumerate(use):
         slot = snap["f_bgk[1]"].astype(int) - int(ids[0])
         sel = (snap["f_bgk[1]"] >= 0) & (slot >= 0) & (slot < n)
         s, w = slot[sel], (snap["f_pc"] * snap["mass"])[sel]

@@ -40,8 +40,9 @@ from typing import Any
 
 import numpy as np
 
-from .._channel import (Column, centreline_profiles, decreasing, equilibrium_distance, liquid_balance,
-                        monotone_toward, noise_profiles, read_thermo_runs, render_slice, subcell_profiles)
+from .._channel import (Column, centreline_profiles, column_snapshots, decreasing, equilibrium_distance,
+                        liquid_balance, monotone_toward, noise_profiles, read_thermo_runs, render_slice,
+                        subcell_profiles)
 from .._channel_report import REPORT as CHANNEL_REPORT, RESULTS as CHANNEL_RESULTS, SPEED_ACCURACY
 from .._channel_report import block_parcels_noise, render_channel_report
 from .._coupled import run_coupled
@@ -294,7 +295,9 @@ def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
     setup = parcel_setup(case, grid)
     column = Column(grid.cells, LENGTH)
     dem = run_dir / "dem"
-    prof = centreline_profiles(dem, column, dt=grid.dem_dt, t_from=grid.average_from, rho_s=RHO_S, rho_l=RHO_L)
+    snaps = column_snapshots(dem, dt=grid.dem_dt, t_from=grid.average_from)
+    prof = centreline_profiles(dem, column, dt=grid.dem_dt, t_from=grid.average_from, rho_s=RHO_S, rho_l=RHO_L,
+                               snapshots=snaps)
     velocity = "u_liquid" if case.injected == "liquid" else "u_jet"
     res: dict[str, Any] = {"case": asdict(case), "grid": {**asdict(grid), "cfd_dt": grid.cfd_dt,
                                                           "smoothing_length": grid.smoothing_length},
@@ -315,7 +318,7 @@ def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
     res["equilibrium_criterion"] = "first cell centre where u_jet - u_eq < 0.05 (U_jet - u_feed)"
     # grid-independent measures of the approach: fitted decay lengths, on the cells and on slabs of a
     # quarter cell near the inlet (the parcels' own positions)
-    sub = subcell_profiles(dem, column, dt=grid.dem_dt, t_from=grid.average_from)
+    sub = subcell_profiles(dem, column, dt=grid.dem_dt, t_from=grid.average_from, snapshots=snaps)
     res["subcell"] = sub
     gap_sem = [None if a is None or b is None else math.hypot(a, b) for a, b in zip(sel(velocity, "sem"),
                                                                                   sel("u_eq", "sem"))]
@@ -426,8 +429,9 @@ def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_onl
             run_coupled(run_dir, dem_ranks=dem_ranks, cfd_ranks=cfd_ranks, progress=None if quiet else sys.stderr)
             wall = cfd_clock_time(run_dir / "cfd" / "log.bgkParcelFoam")
         column = Column(grid.cells, LENGTH)
+        snaps = column_snapshots(run_dir / "dem", dt=grid.dem_dt, t_from=grid.average_from)
         prof = centreline_profiles(run_dir / "dem", column, dt=grid.dem_dt, t_from=grid.average_from,
-                                   rho_s=RHO_S, rho_l=RHO_L)
+                                   rho_s=RHO_S, rho_l=RHO_L, snapshots=snaps)
         kept = run_dir / "provenance.json"
         record = (json.loads(kept.read_text()) if kept.is_file() else
                   {k: made[k] for k in ("command", "commit", "dirty", "machine", "load_average") if k in made})
@@ -436,7 +440,8 @@ def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_onl
             "setup": parcel_setup(case, grid), "wall_time": wall,
             "profiles": {q: prof[q] for q in ("u_rms", "tau_coll", "u_eq", "theta_p", "parcels")},
             "x": prof["x"], "snapshots": len(prof["times"]),
-            "spread": noise_profiles(run_dir / "dem", column, dt=grid.dem_dt, t_from=grid.average_from),
+            "spread": noise_profiles(run_dir / "dem", column, dt=grid.dem_dt, t_from=grid.average_from,
+                                     snapshots=snaps),
             # what made the run (none recorded: older run folders) and what analysed it
             **record, "analysed_by": provenance(command)}
         out = {"case": "channel-injection", "study": "noise floor", "feed": asdict(case), **provenance(command),
