@@ -2,9 +2,13 @@
 
 * unit level (bgkParcelFoam on a static parcel file): the written field
   ``tauPacking`` equals tau_p(theta) = P_s theta^beta / max(theta_cp - theta,
-  eps (1 - theta)) of the written ``thetaParcels``; the gas (p, U) is the same
-  with and without packing (the force acts on the parcels only); bad
-  coefficients stop with an error naming keyword and value;
+  eps (1 - theta)) of the written ``thetaParcels`` up to the branch switch
+  theta_s, and beyond it the linear continuation (default) or the floor
+  branch (``denseBranch floor``); with the linear branch the stiffness, and
+  with it the stable window, stays bounded in over-packed cells; the gas
+  (p, U) is the same with and without packing (the force acts on the
+  parcels only); bad coefficients stop with an error naming keyword and
+  value;
 * coupled (real LIGGGHTS ``pair_style none`` + real bgkParcelFoam): parcels of
   150 um, 1500 kg/m^3 (FCC density; larger than FCC's 70 um so that the bed
   comes to rest within 0.4 s) settle in a closed column of air at rest.
@@ -46,16 +50,31 @@ POUR_TOP = 0.016  # parcels start uniformly random in 0 < z < 16 mm (theta ~ 0.3
 DUMP_EVERY = 2000  # DEM steps between snapshots (20 ms)
 
 
-def tau_p(theta: np.ndarray, alphaPacked: float, pSolid: float, beta: float, eps: float) -> np.ndarray:
-    """Harris-Crighton particle stress [Pa], the formula of openfoam-solver/lib/packingModels/packingModel.H."""
+def tau_hc(theta: np.ndarray, alphaPacked: float, pSolid: float, beta: float, eps: float) -> np.ndarray:
+    """Harris-Crighton particle stress [Pa], both branches (``denseBranch floor``)."""
     return pSolid * theta**beta / np.maximum(alphaPacked - theta, eps * (1.0 - theta))
 
 
-def packing_entry(model: str) -> str:
-    """couplingProperties lines selecting a packing model."""
+def dense_branch_start(alphaPacked: float, pSolid: float, beta: float, eps: float) -> tuple[float, float]:
+    """The switch theta_s between the two branches and the first branch's slope there [Pa]."""
+    ts = (alphaPacked - eps) / (1.0 - eps)
+    d = alphaPacked - ts
+    return ts, pSolid * (beta * ts ** (beta - 1) * d + ts**beta) / d**2
+
+
+def tau_p(theta: np.ndarray, alphaPacked: float, pSolid: float, beta: float, eps: float) -> np.ndarray:
+    """The default stress of openfoam-solver/lib/packingModels/packingModel.H: Harris-Crighton up to the
+    switch theta_s, beyond it continued with its slope there."""
+    ts, slope = dense_branch_start(alphaPacked, pSolid, beta, eps)
+    tau_s = tau_hc(np.array(ts), alphaPacked, pSolid, beta, eps)
+    return np.where(theta > ts, tau_s + slope * (theta - ts), tau_hc(theta, alphaPacked, pSolid, beta, eps))
+
+
+def packing_entry(model: str, **extra: str) -> str:
+    """couplingProperties lines selecting a packing model (``extra``: more coefficients)."""
     if model == "none":
         return "packingModel none;\n"
-    coeffs = " ".join(f"{k} {v!r};" for k, v in HC.items())
+    coeffs = " ".join([f"{k} {v!r};" for k, v in HC.items()] + [f"{k} {v};" for k, v in extra.items()])
     return f"packingModel {model};\n{model}Coeffs {{ {coeffs} }}\n"
 
 
@@ -124,10 +143,66 @@ def test_stress_field_matches_formula_and_gas_is_untouched(tmp_path: Path) -> No
     # the packing force acts on the parcels only: gas pressure and velocity unchanged
     assert (case / "0.01" / "p").read_text() == p0
     assert (case / "0.01" / "U").read_text() == u0
-    rows = np.loadtxt(case / "postProcessing" / "bgkParcelCoupling" / "0" / "packing.dat", ndmin=2)
+    rows = packing_rows(case)
     assert np.all(np.isfinite(rows))
     assert rows[-1, 1] == pytest.approx(theta.max(), rel=1e-9)
     assert rows[-1, 2] == pytest.approx(tau.max(), rel=1e-9)
+
+
+def packing_rows(case: Path) -> np.ndarray:
+    """postProcessing/bgkParcelCoupling/0/packing.dat: time maxTheta maxTau maxDTauDTheta sumF_xyz stableWindow
+    nCapped."""
+    return np.loadtxt(case / "postProcessing" / "bgkParcelCoupling" / "0" / "packing.dat", ndmin=2)
+
+
+def over_packed_bed(case: Path) -> None:
+    """packedBed with its bed at a solid fraction of 0.85 (beyond close pack, as a cell of a bed run gets when
+    a compression overshoots)."""
+    shutil.copytree(PACKED_BED, case)
+    subprocess.run(["bash", "-c", f'source "{OPENFOAM_ENV}" && blockMesh > log.blockMesh 2>&1 && '
+                    "python3 generateParcels.py --solid-fraction 0.85 > log.generateParcels"], cwd=case, check=True)
+
+
+def test_dense_branch_bounds_stiffness_beyond_close_pack(tmp_path: Path) -> None:
+    """Beyond the branch switch the default stress continues linearly: tauPacking follows that line, its
+    stiffness and hence the stable window are those of the switch in every cell; the control ``denseBranch
+    floor`` (MPPIC's Harris-Crighton) gives the floor branch, whose stiffness at theta ~ 0.9 exceeds the
+    switch's and shrinks the stable window."""
+    case = tmp_path / "packedBed"
+    over_packed_bed(case)
+    ts, slope = dense_branch_start(**HC)
+    windows, stiffness = {}, {}
+    for branch in ("linear", "floor"):
+        run = run_static(case, packing_entry("HarrisCrighton", denseBranch=branch))
+        assert run.returncode == 0, run.stdout[-2000:]
+        assert f"denseBranch {branch}" in run.stdout
+        theta = read_internal_field(case / "0.01" / "thetaParcels")
+        tau = read_internal_field(case / "0.01" / "tauPacking")
+        assert theta.max() > 0.8, theta.max()   # cells well beyond close pack (0.6)
+        ref = tau_p(theta, **HC) if branch == "linear" else tau_hc(theta, **HC)
+        np.testing.assert_allclose(tau, ref, rtol=2e-8, atol=1e-12)
+        row = packing_rows(case)[-1]
+        stiffness[branch], windows[branch] = row[3], row[7]
+        print(f"\n{branch}: theta max {theta.max():.3f}, tau max {tau.max():.4g} Pa, max dtau/dtheta "
+              f"{row[3]:.4g} Pa, stable window {row[7]:.4g} s")
+    # the window is dx/c with c = sqrt(S/rho_p) of the largest stiffness S met: with the linear branch the
+    # switch's S; with the floor one larger (that of the densest cell)
+    theta_max = read_internal_field(case / "0.01" / "thetaParcels").max()
+    d = HC["eps"] * (1 - theta_max)
+    floor_slope = HC["pSolid"] * (2 * theta_max * d + theta_max**2 * HC["eps"]) / d**2
+    assert floor_slope > 1.5 * slope
+    assert stiffness["linear"] == pytest.approx(slope, rel=1e-9)
+    # theta is written with 10 digits; d ln(S)/d ln(theta) ~ 2/(1 - theta) ~ 13 on the floor branch
+    assert stiffness["floor"] == pytest.approx(floor_slope, rel=1e-7)
+    assert windows["floor"] == pytest.approx(windows["linear"] * math.sqrt(slope / floor_slope), rel=1e-6)
+
+
+def test_unknown_dense_branch_lists_valid_ones(tmp_path: Path) -> None:
+    case = tmp_path / "packedBed"
+    out = run_static(case, packing_entry("HarrisCrighton", denseBranch="cubic"))
+    assert out.returncode != 0
+    text = out.stdout + out.stderr
+    assert "cubic" in text and "linear" in text and "floor" in text
 
 
 def test_packing_without_parcels_runs(tmp_path: Path) -> None:

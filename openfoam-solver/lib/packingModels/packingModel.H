@@ -23,7 +23,10 @@ Description
       HarrisCrighton  tau_p = pSolid theta^beta
                               / max(alphaPacked - theta, eps (1 - theta))
                       (Harris & Crighton 1994, as in Snider 2001 and in
-                      OpenFOAM's MPPIC particleStressModel HarrisCrighton)
+                      OpenFOAM's MPPIC particleStressModel HarrisCrighton),
+                      up to the switch theta_s = (alphaPacked - eps)
+                      / (1 - eps) between the two branches; beyond it see
+                      'denseBranch'
 
     \verbatim
     packingModel        HarrisCrighton;
@@ -34,18 +37,35 @@ Description
         beta            2;      // exponent, in [1, 10]
         eps             0.05;   // denominator floor, in (0, 1)
         maxAcceleration 100;    // optional [m/s^2], cap of |F_pack|/m_parcel
+        denseBranch     linear; // optional: linear (default) or floor
     }
     \endverbatim
+
+    Beyond the switch theta_s.  With 'floor' the stress follows the
+    floor branch pSolid theta^beta / (eps (1 - theta)), as OpenFOAM's MPPIC
+    does: its stiffness drops at theta_s (by ~10x for the bed cases here),
+    so moderate compression pushes cells past alphaPacked, and then grows
+    without bound as theta -> 1, so an explicit force held over a window
+    becomes unstable in any cell that gets there (a 24 s bubbling-bed run
+    passed close pack after ~4.5 s and reached theta ~ 1.9).  With 'linear'
+    (the default) the stress continues from theta_s with its slope there,
+
+        tau_p = tau_p(theta_s) + S (theta - theta_s),   S = dtau_p/dtheta(theta_s-),
+
+    the largest stiffness of the first branch: tau_p and its slope are
+    continuous, the stiffness is bounded by S for every theta (so the
+    stable window below holds in every cell, packed or not), and the stress
+    rises faster than the floor branch up to theta ~ 0.9.  Both agree for
+    theta <= theta_s.
 
     Stability.  The force is explicit and, on the DEM side, held over one
     coupling window T.  Compression waves in the parcel phase travel at
     c = sqrt(dtau/dtheta / rho_p); the window must resolve them on the
-    mesh, T < dx/c.  The floor eps (1 - theta) of the denominator caps the
-    stiffness: dtau/dtheta is largest where the two branches meet, about
-    pSolid alphaPacked^beta / (eps (1 - alphaPacked))^2, and the stress at
-    theta_cp is pSolid alphaPacked^beta / (eps (1 - alphaPacked)).  Beyond
-    theta_cp the stress keeps rising, slowly.  maxStiffness() returns the
-    cap; parcelCoupling prints the stable window from it.
+    mesh, T < dx/c.  On [0, theta_s] dtau/dtheta grows with theta and is
+    largest at theta_s, about pSolid alphaPacked^beta / (eps (1 -
+    alphaPacked))^2.  maxStiffness() returns that bound (with 'floor', the
+    bound for theta <= alphaPacked only); parcelCoupling prints the stable
+    window from it.
 
     Limits of the per-parcel force (parcelCoupling): the stress gradient at a
     parcel is the kernel-interpolated cell gradient plus a linear variation
@@ -63,6 +83,7 @@ Description
 
 #include "dictionary.H"
 #include "autoPtr.H"
+#include "Enum.H"
 #include "runTimeSelectionTables.H"
 
 namespace Foam
@@ -104,7 +125,8 @@ public:
     //- d tau_p / d theta [Pa]
     virtual scalar dTauDTheta(const scalar theta) const = 0;
 
-    //- Upper bound of dTauDTheta for theta <= alphaPacked [Pa]
+    //- Upper bound of dTauDTheta [Pa] (for theta <= alphaPacked, or for
+    //  every theta if the model's stiffness is bounded)
     virtual scalar maxStiffness() const = 0;
 
     //- Cap of the packing acceleration of a parcel [m/s^2]
@@ -137,9 +159,22 @@ public:
 
 
 //- Harris & Crighton: pSolid theta^beta / max(alphaPacked - theta,
-//  eps (1 - theta))
+//  eps (1 - theta)), continued linearly beyond the branch switch by default
 class HarrisCrighton : public packingModel
 {
+public:
+
+    //- The stress beyond the switch between the two branches
+    enum class denseBranch
+    {
+        linear,     //!< tau(theta_s) + S (theta - theta_s): bounded stiffness
+        floor       //!< pSolid theta^beta / (eps (1 - theta)) (MPPIC's)
+    };
+
+    static const Enum<denseBranch> denseBranchNames;
+
+private:
+
     //- Close-pack solid fraction theta_cp
     scalar alphaPacked_;
 
@@ -155,8 +190,23 @@ class HarrisCrighton : public packingModel
     //- Cap of the packing acceleration [m/s^2]
     scalar maxAcceleration_;
 
+    //- The stress beyond the switch
+    denseBranch denseBranch_;
+
+    //- Where the linear continuation starts: the switch theta_s, or
+    //  alphaPacked if eps >= alphaPacked (floor branch everywhere)
+    scalar thetaLinear_;
+
+    //- The stress and its slope there [Pa]
+    scalar tauLinear_;
+    scalar slopeLinear_;
+
     //- The denominator max(alphaPacked - theta, eps (1 - theta))
     scalar denominator(const scalar theta) const;
+
+    //- Harris-Crighton's stress and slope (both branches, no continuation)
+    scalar tauHC(const scalar theta) const;
+    scalar dTauDThetaHC(const scalar theta) const;
 
 public:
     TypeName("HarrisCrighton");

@@ -21,6 +21,14 @@ namespace packingModels
 }
 
 
+const Foam::Enum<Foam::packingModels::HarrisCrighton::denseBranch>
+Foam::packingModels::HarrisCrighton::denseBranchNames
+({
+    { denseBranch::linear, "linear" },
+    { denseBranch::floor, "floor" },
+});
+
+
 Foam::packingModel::packingModel(const word& type, const dictionary& dict)
 :
     coeffs_(dict.subOrEmptyDict(type + "Coeffs"))
@@ -61,8 +69,36 @@ Foam::packingModels::HarrisCrighton::HarrisCrighton(const dictionary& dict)
         (
             coeffs_, "maxAcceleration", 100, 0, GREAT, true, false
         )
-    )
-{}
+    ),
+    denseBranch_
+    (
+        denseBranchNames.getOrDefault
+        (
+            "denseBranch", coeffs_, denseBranch::linear
+        )
+    ),
+    thetaLinear_(alphaPacked_),
+    tauLinear_(0),
+    slopeLinear_(0)
+{
+    // The slope of the first branch grows with theta: its largest value is
+    // the left limit at the switch, where the floor takes over
+    const scalar thetaSwitch = (alphaPacked_ - eps_)/(1 - eps_);
+    if (thetaSwitch > 0)
+    {
+        const scalar d = alphaPacked_ - thetaSwitch;
+        thetaLinear_ = thetaSwitch;
+        slopeLinear_ =
+            pSolid_
+           *(beta_*::pow(thetaSwitch, beta_ - 1)*d + ::pow(thetaSwitch, beta_))
+           /(d*d);
+    }
+    else
+    {
+        slopeLinear_ = dTauDThetaHC(alphaPacked_);
+    }
+    tauLinear_ = tauHC(thetaLinear_);
+}
 
 
 Foam::scalar Foam::packingModels::HarrisCrighton::denominator
@@ -74,7 +110,7 @@ Foam::scalar Foam::packingModels::HarrisCrighton::denominator
 }
 
 
-Foam::scalar Foam::packingModels::HarrisCrighton::tau
+Foam::scalar Foam::packingModels::HarrisCrighton::tauHC
 (
     const scalar theta
 ) const
@@ -84,7 +120,33 @@ Foam::scalar Foam::packingModels::HarrisCrighton::tau
 }
 
 
+Foam::scalar Foam::packingModels::HarrisCrighton::tau
+(
+    const scalar theta
+) const
+{
+    if (denseBranch_ == denseBranch::linear && theta > thetaLinear_)
+    {
+        return tauLinear_ + slopeLinear_*(theta - thetaLinear_);
+    }
+    return tauHC(theta);
+}
+
+
 Foam::scalar Foam::packingModels::HarrisCrighton::dTauDTheta
+(
+    const scalar theta
+) const
+{
+    if (denseBranch_ == denseBranch::linear && theta > thetaLinear_)
+    {
+        return slopeLinear_;
+    }
+    return dTauDThetaHC(theta);
+}
+
+
+Foam::scalar Foam::packingModels::HarrisCrighton::dTauDThetaHC
 (
     const scalar theta
 ) const
@@ -102,21 +164,14 @@ Foam::scalar Foam::packingModels::HarrisCrighton::dTauDTheta
 
 Foam::scalar Foam::packingModels::HarrisCrighton::maxStiffness() const
 {
-    // dTauDTheta grows with theta on each branch, so on [0, alphaPacked]
-    // the largest values are just below the switch (first branch) and at
-    // alphaPacked (floor branch)
-    const scalar thetaSwitch = (alphaPacked_ - eps_)/(1 - eps_);
-    scalar s = dTauDTheta(alphaPacked_);
-    if (thetaSwitch > 0)
+    // Linear: the slope of the continuation bounds every theta.  Floor: the
+    // slope grows with theta on each branch, so on [0, alphaPacked] the
+    // largest values are just below the switch and at alphaPacked
+    if (denseBranch_ == denseBranch::linear)
     {
-        const scalar d = alphaPacked_ - thetaSwitch;
-        const scalar left =
-            pSolid_
-           *(beta_*::pow(thetaSwitch, beta_ - 1)*d + ::pow(thetaSwitch, beta_))
-           /(d*d);
-        s = max(s, left);
+        return slopeLinear_;
     }
-    return s;
+    return max(slopeLinear_, dTauDThetaHC(alphaPacked_));
 }
 
 
@@ -125,6 +180,7 @@ void Foam::packingModels::HarrisCrighton::describe(Ostream& os) const
     os  << type() << " (alphaPacked " << alphaPacked_ << ", pSolid "
         << pSolid_ << " Pa, beta " << beta_ << ", eps " << eps_
         << ", maxAcceleration " << maxAcceleration_ << " m/s^2"
+        << ", denseBranch " << denseBranchNames[denseBranch_]
         << "; tau(alphaPacked) " << tau(alphaPacked_)
         << " Pa, max dtau/dtheta " << maxStiffness() << " Pa)";
 }

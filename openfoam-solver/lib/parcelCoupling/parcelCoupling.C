@@ -167,7 +167,8 @@ void Foam::parcelCoupling::writePacking
             << " a coupling window T; stable for T < dx/c with"
             << " c = sqrt(dtau/dtheta/rho_p): dx " << dx << " m, rho_p "
             << rhoMin << " kg/m^3, T < " << windowCap
-            << " s for theta <= alphaPacked" << endl;
+            << " s while dtau/dtheta <= " << packing_->maxStiffness()
+            << " Pa" << endl;
         if (mesh_.time().deltaTValue() > windowCap)
         {
             WarningInFunction
