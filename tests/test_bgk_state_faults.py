@@ -144,6 +144,16 @@ def test_grid_too_large_for_memory_refused(tmp_path):
     assert steps_run(err.output) == [0]
 
 
+def test_cell_files_beyond_mpi_int_counts_refused(tmp_path):
+    """Rank 0 gathers the cell files with MPI's int counts: a grid whose files need more than INT_MAX values is
+    refused at setup with the count (2e8 cells x 14 values), before any step and before the memory check."""
+    fix = FIX.replace("grid 4 4 4", "grid 1000 1000 200") + " output cells 10"
+    err = run_fails(tmp_path, deck(tmp_path, "run 2\n", fix=fix))
+    assert ("output: per-cell files of 200000000 cells need 2800000000 values gathered on one rank, more than "
+            "MPI's int counts (2147483647) allow: use a coarser grid or no 'output'") in err.message, err.message
+    assert steps_run(err.output) == [0]
+
+
 def memory_lines(output: str) -> list[float]:
     """'Memory usage per processor' of rank 0 at each run's setup [MB]."""
     return [float(x) for x in re.findall(r"Memory usage per processor = ([\d.e+]+) Mbytes", output)]

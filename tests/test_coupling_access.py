@@ -165,6 +165,16 @@ def test_cfd_refuses_an_endpoint_beyond_loopback(tmp_path: Path, host: str, word
 
 
 @pytest.mark.openfoam
+@pytest.mark.parametrize("port", ["99999999999", "70000"])
+def test_cfd_refuses_a_port_outside_its_range(tmp_path: Path, port: str) -> None:
+    cfd = _prepared(tmp_path, f"tcp://127.0.0.1:{port}")
+    with pytest.raises(CoupledRunError) as err:
+        run_openfoam("bgkParcelFoam", cfd, timeout=300)
+    assert f"endpoint 'tcp://127.0.0.1:{port}': port {port}: expected 1 to 65535" in str(err.value), str(err.value)
+    assert "stoi" not in str(err.value)
+
+
+@pytest.mark.openfoam
 def test_cfd_on_all_interfaces_with_the_option_runs_and_warns(tmp_path: Path) -> None:
     """bindAllInterfaces true: tcp://* is taken, with a warning, and the run's DEM is admitted by its token."""
     port = free_port()

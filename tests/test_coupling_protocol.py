@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import secrets
 import shutil
 import signal
@@ -176,6 +177,12 @@ def test_codec_round_trip_and_every_corruption_detected() -> None:
 def test_channel_endpoint_and_owner_rule() -> None:
     assert bc.channel_endpoint("tcp://10.0.0.1:5600", 2) == "tcp://10.0.0.1:5602"
     assert bc.channel_endpoint("ipc:///tmp/x-{channel}", 5) == "ipc:///tmp/x-5"
+    assert bc.channel_endpoint("tcp://127.0.0.1:65534", 1) == "tcp://127.0.0.1:65535"
+    for base, channel, words in [("tcp://127.0.0.1:99999999999", 0, "port 99999999999: expected 1 to 65535"),
+                                 ("tcp://127.0.0.1:0", 0, "port 0: expected 1 to 65535"),
+                                 ("tcp://127.0.0.1:65535", 2, "port 65535 + channel 2 = 65537: expected at most")]:
+        with pytest.raises(ValueError, match=re.escape(words)):
+            bc.channel_endpoint(base, channel)
     with pytest.raises(ValueError, match="owned by CFD rank 1"):
         cfd_channel(bc.ReplayTransport.__new__(bc.ReplayTransport), channel=1, dem_ranks=2, cfd_ranks=2, cfd_rank=0)
 

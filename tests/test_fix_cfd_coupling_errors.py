@@ -167,7 +167,10 @@ BAD_INPUT = [
     ("every ten endpoint " + EP, ["every N = 'ten'"]),
     ("every 2.5 endpoint " + EP, ["every N = '2.5'"]),
     ("every 10 endpoint", ["keyword 'endpoint' needs 1 value (ADDR), got 0"]),
-    ("every 10 endpoint localhost:5600", ["endpoint = 'localhost:5600'", "tcp://host:port", "{channel}"]),
+    ("every 10 endpoint localhost:5600", ["endpoint 'localhost:5600'", "tcp://host:port", "{channel}"]),
+    ("every 10 endpoint tcp://127.0.0.1:99999999999", ["endpoint 'tcp://127.0.0.1:99999999999': port 99999999999: "
+                                                       "expected 1 to 65535"]),
+    ("every 10 endpoint tcp://127.0.0.1:70000", ["endpoint 'tcp://127.0.0.1:70000': port 70000: expected 1 to 65535"]),
     ("every 10 endpoint " + EP + " timeout", ["keyword 'timeout' needs 1 value (SECONDS), got 0"]),
     ("every 10 endpoint " + EP + " timeout 0", ["timeout SECONDS = '0': expected a real number in [0.1, 86400]"]),
     ("every 10 endpoint " + EP + " timeout 1e20", ["timeout SECONDS = '1e20': expected a real number in [0.1, 86400]"]),
@@ -206,6 +209,7 @@ def test_bad_input(tmp_path: Path, args: str, words: list[str]) -> None:
     assert "fix cfd/coupling: " in msg or "fix cfd/coupling (channel 0): " in msg
     for w in words:
         assert w in msg, msg
+    assert "stoi" not in msg
     assert not (tmp_path / "dump.txt").exists() or "TIMESTEP" not in (tmp_path / "dump.txt").read_text()
 
 

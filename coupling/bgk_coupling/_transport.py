@@ -65,7 +65,8 @@ def channel_endpoint(base: str, channel: int) -> str:
     """Endpoint of ``channel`` (= DEM rank) derived from a base endpoint.
 
     ``{channel}`` in ``base`` is replaced by the channel number; otherwise a
-    ``tcp://host:port`` endpoint gets ``port + channel``.
+    ``tcp://host:port`` endpoint gets ``port + channel`` (both in 1..65535,
+    else ValueError).
 
     Examples
     --------
@@ -81,7 +82,14 @@ def channel_endpoint(base: str, channel: int) -> str:
     m = re.fullmatch(r"(tcp://.*):(\d+)", base)
     if not m:
         raise ValueError(f"endpoint {base!r}: expected tcp://host:port or a '{{channel}}' placeholder")
-    return f"{m.group(1)}:{int(m.group(2)) + channel}"
+    digits = m.group(2)
+    port = int(digits) if len(digits) <= 5 else 0
+    if not 1 <= port <= 65535:
+        raise ValueError(f"endpoint {base!r}: port {digits}: expected 1 to 65535")
+    if port + channel > 65535:
+        raise ValueError(f"endpoint {base!r}: port {digits} + channel {channel} = {port + channel}: "
+                         "expected at most 65535")
+    return f"{m.group(1)}:{port + channel}"
 
 
 CLOSE_LINGER_MS = 1000  # at most this long to flush the last message on close

@@ -198,9 +198,8 @@ void FixCfdCoupling::open_channel()
       std::string ep;
       try {
         ep = bc::channel_endpoint(endpoint, comm->me);
-      } catch (const std::invalid_argument &) {
-        BGK::ArgParser(error, kCommand)
-            .fail("endpoint = '" + endpoint + "': expected tcp://host:port or an address with '{channel}'");
+      } catch (const std::invalid_argument &e) {
+        BGK::ArgParser(error, kCommand).fail(e.what());
       }
       // every rank's endpoint differs in its port only: rank 0 speaks for all
       const std::string reach = bc::exposure(ep);

@@ -206,6 +206,24 @@ TEST(Access, EndpointsBeyondLoopbackAreNamed) {
   EXPECT_THROW(bc::ZmqTransport("tcp://*:5600", true), std::invalid_argument);
 }
 
+TEST(Access, PortsOutsideTheirRangeAreNamed) {
+  EXPECT_EQ(bc::channel_endpoint("tcp://127.0.0.1:65534", 1), "tcp://127.0.0.1:65535");
+  const auto message = [](const std::string& base, int channel) {
+    try {
+      bc::channel_endpoint(base, channel);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(message("tcp://127.0.0.1:99999999999", 0),
+            "endpoint 'tcp://127.0.0.1:99999999999': port 99999999999: expected 1 to 65535");
+  EXPECT_EQ(message("tcp://127.0.0.1:70000", 0), "endpoint 'tcp://127.0.0.1:70000': port 70000: expected 1 to 65535");
+  EXPECT_EQ(message("tcp://127.0.0.1:0", 0), "endpoint 'tcp://127.0.0.1:0': port 0: expected 1 to 65535");
+  EXPECT_EQ(message("tcp://127.0.0.1:65535", 2),
+            "endpoint 'tcp://127.0.0.1:65535': port 65535 + channel 2 = 65537: expected at most 65535");
+}
+
 TEST(Access, TokensAreCheckedAndComparedWithoutNamingThem) {
   const std::string a(32, 'a'), b = std::string(31, 'a') + "b";
   EXPECT_TRUE(bc::same_token(a, a));

@@ -46,7 +46,7 @@ inline std::string format_g(double v) {
   return buf;
 }
 
-/// Endpoint of a channel: "{channel}" replaced, or tcp://host:port -> port + channel.
+/// Endpoint of a channel: "{channel}" replaced, or tcp://host:port -> port + channel (ports 1..65535).
 inline std::string channel_endpoint(const std::string& base, int channel) {
   if (channel < 0) throw std::invalid_argument("channel " + std::to_string(channel) + ": expected >= 0");
   const auto pos = base.find("{channel}");
@@ -55,7 +55,15 @@ inline std::string channel_endpoint(const std::string& base, int channel) {
   std::smatch m;
   if (!std::regex_match(base, m, tcp))
     throw std::invalid_argument("endpoint '" + base + "': expected tcp://host:port or a '{channel}' placeholder");
-  return m[1].str() + ":" + std::to_string(std::stoi(m[2].str()) + channel);
+  // at most 5 digits: std::stoi of a longer number throws out_of_range ("stoi")
+  const std::string digits = m[2].str();
+  const long port = digits.size() <= 5 ? std::stol(digits) : 0;
+  if (port < 1 || port > 65535)
+    throw std::invalid_argument("endpoint '" + base + "': port " + digits + ": expected 1 to 65535");
+  if (port + channel > 65535)
+    throw std::invalid_argument("endpoint '" + base + "': port " + digits + " + channel " + std::to_string(channel) +
+                                " = " + std::to_string(port + channel) + ": expected at most 65535");
+  return m[1].str() + ":" + std::to_string(port + channel);
 }
 
 /// Path of the index-th message (0-based) sent by `sender` on `channel`.
