@@ -438,12 +438,12 @@ void FixCfdCoupling::exchange()
     bc::Message m = channel->make_parcels(n);
     m.step = step;
     m.time = update->get_cur_time();
-    auto &c_tag = m.i64("tag");
-    auto &c_x = m.f64("position");
-    auto &c_v = m.f64("velocity");
-    auto &c_r = m.f64("radius");
-    auto &c_np = m.f64("n_p");
-    auto &c_rho = m.f64("density");
+    const auto c_tag = m.i64("tag");
+    const auto c_x = m.f64("position");
+    const auto c_v = m.f64("velocity");
+    const auto c_r = m.f64("radius");
+    const auto c_np = m.f64("n_p");
+    const auto c_rho = m.f64("density");
     for (std::size_t k = 0; k < n; k++) {
       const int i = local[k];
       c_tag[k] = tag[i];
@@ -513,12 +513,12 @@ void FixCfdCoupling::store_answer(const bgkcoupling::Message &reply, const std::
                                   const int *sent_local)
 {
   const int *tag = atom->tag;
-  const auto &r_tag = reply.i64("tag");
-  const auto &r_ksl = reply.f64("ksl");
-  const auto &r_uf = reply.f64("gas_velocity");
-  const auto &r_fe = reply.f64("explicit_force");
-  const auto &r_cell = reply.i64("cell_id");
-  const auto &r_vol = reply.f64("cell_volume");
+  const auto r_tag = reply.i64("tag");
+  const auto r_ksl = reply.f64("ksl");
+  const auto r_uf = reply.f64("gas_velocity");
+  const auto r_fe = reply.f64("explicit_force");
+  const auto r_cell = reply.i64("cell_id");
+  const auto r_vol = reply.f64("cell_volume");
   const std::size_t n = r_tag.size();
   if (!sent_local) {
     // local index of every tag of this rank, in a table indexed by tag

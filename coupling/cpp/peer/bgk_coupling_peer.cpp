@@ -112,20 +112,19 @@ class FaultyTransport : public bc::Transport {
  public:
   FaultyTransport(std::unique_ptr<bc::Transport> inner, int wire_version, long long corrupt_step)
       : inner_(std::move(inner)), wire_version_(wire_version), corrupt_step_(corrupt_step) {}
-  void send(const bc::Bytes& data, double timeout) override {
-    bc::Bytes b = data;
+  void send(bc::Buffer b, double timeout) override {
     const auto type = bc::detail::get<std::uint16_t>(b.data(), 6);
     const auto step = bc::detail::get<std::int64_t>(b.data(), 8);
     if (wire_version_ >= 0) {  // forge another version with a valid CRC
-      bc::detail::put<std::uint16_t>(b, 4, static_cast<std::uint16_t>(wire_version_));
+      bc::detail::put<std::uint16_t>(b.data(), 4, static_cast<std::uint16_t>(wire_version_));
       const auto crc = bc::crc32(b.data() + bc::kHeaderSize, b.size() - bc::kHeaderSize, bc::crc32(b.data(), bc::kCrcOffset));
-      bc::detail::put<std::uint32_t>(b, bc::kCrcOffset, crc);
+      bc::detail::put<std::uint32_t>(b.data(), bc::kCrcOffset, crc);
     }
     if (step == corrupt_step_ && (type == 3 || type == 4) && b.size() > bc::kHeaderSize + 20)
-      b[bc::kHeaderSize + 20] ^= 0x40;  // one flipped bit in the payload, CRC left as is
-    inner_->send(b, timeout);
+      b.data()[bc::kHeaderSize + 20] ^= 0x40;  // one flipped bit in the payload, CRC left as is
+    inner_->send(std::move(b), timeout);
   }
-  std::optional<bc::Bytes> recv(double timeout) override { return inner_->recv(timeout); }
+  std::optional<bc::Buffer> recv(double timeout) override { return inner_->recv(timeout); }
   void close() override { inner_->close(); }
   void set_gate(bc::Gate gate) override { inner_->set_gate(std::move(gate)); }
 
@@ -203,11 +202,11 @@ int run(const Options& o) {
         }
         m.step = static_cast<std::int64_t>(k + 1) * o.interval;
         m.time = static_cast<double>(m.step) * o.dt;
-        const auto& tags = m.i64("tag");
+        const auto tags = m.i64("tag");
         std::unordered_set<std::int64_t> a(prev.begin(), prev.end()), b(tags.begin(), tags.end());
         for (auto x : tags) inserted += !a.count(x);
         for (auto x : prev) deleted += !b.count(x);
-        prev = tags;
+        prev.assign(tags.begin(), tags.end());
         bc::Message req = m;  // keep for checking
         ch.send_parcels(std::move(m));
         fault_point(o, req.step);

@@ -23,8 +23,8 @@ inline std::vector<std::int64_t> tags_at(int k, int channel) {
 inline bgkcoupling::Message dem_parcels(const bgkcoupling::Schema& s, int k, int channel) {
   const auto tags = tags_at(k, channel);
   auto m = bgkcoupling::Message::parcels(bgkcoupling::MessageType::DemToCfd, s, tags.size());
-  auto& x = m.f64("position");
-  auto& v = m.f64("velocity");
+  const auto x = m.f64("position");
+  const auto v = m.f64("velocity");
   for (std::size_t i = 0; i < tags.size(); ++i) {
     const std::int64_t g = tags[i];
     const double t = static_cast<double>(g % 1000000);
@@ -48,8 +48,8 @@ inline bgkcoupling::Message cfd_reply(const bgkcoupling::Schema& s, const bgkcou
   auto m = bgkcoupling::Message::parcels(bgkcoupling::MessageType::CfdToDem, s, n);
   m.step = req.step;
   m.time = req.time;
-  const auto& x = req.f64("position");
-  const auto& v = req.f64("velocity");
+  const auto x = req.f64("position");
+  const auto v = req.f64("velocity");
   for (std::size_t j = 0; j < n; ++j) {
     const std::size_t i = n - 1 - j;  // source row
     const double ksl = req.f64("radius")[i] * req.f64("density")[i] + req.f64("n_p")[i];
@@ -77,13 +77,15 @@ inline std::size_t count_mismatches(const bgkcoupling::Schema& s, const bgkcoupl
   if (bad) return bad;
   for (const auto& c : ref.columns) {
     const std::size_t k = static_cast<std::size_t>(c.spec.components);
+    const std::string& name = c.spec.name;
+    const bool ints = c.spec.dtype == bgkcoupling::DType::I64;
     for (std::size_t i = 0; i < n; ++i)
       for (std::size_t d = 0; d < k; ++d) {
         const std::size_t a = i * k + d, b = (n - 1 - i) * k + d;
-        if (c.spec.dtype == bgkcoupling::DType::I64) {
-          bad += reply.column(c.spec.name).i64[a] != c.i64[b];
+        if (ints) {
+          bad += reply.i64(name)[a] != ref.i64(name)[b];
         } else {
-          const double x = reply.column(c.spec.name).f64[a], y = c.f64[b];
+          const double x = reply.f64(name)[a], y = ref.f64(name)[b];
           bad += std::fabs(x - y) > 1e-12 * std::max(1.0, std::fabs(y));
         }
       }

@@ -19,21 +19,21 @@ namespace {
 struct Pipe {
   std::mutex mu;
   std::condition_variable cv;
-  std::deque<bc::Bytes> q[2];  // q[0]: a -> b, q[1]: b -> a
+  std::deque<bc::Buffer> q[2];  // q[0]: a -> b, q[1]: b -> a
 };
 class MemTransport : public bc::Transport {
  public:
   MemTransport(std::shared_ptr<Pipe> p, int end) : p_(std::move(p)), end_(end) {}
-  void send(const bc::Bytes& d, double) override {
+  void send(bc::Buffer d, double) override {
     std::lock_guard<std::mutex> lk(p_->mu);
-    p_->q[end_].push_back(d);
+    p_->q[end_].push_back(std::move(d));
     p_->cv.notify_all();
   }
-  std::optional<bc::Bytes> recv(double timeout) override {
+  std::optional<bc::Buffer> recv(double timeout) override {
     std::unique_lock<std::mutex> lk(p_->mu);
     auto& q = p_->q[1 - end_];
     if (!p_->cv.wait_for(lk, std::chrono::duration<double>(timeout), [&] { return !q.empty(); })) return std::nullopt;
-    auto d = q.front();
+    auto d = std::move(q.front());
     q.pop_front();
     return d;
   }
@@ -109,6 +109,43 @@ TEST(Codec, RoundTrip) {
   EXPECT_EQ(d.i64("tag"), m.i64("tag"));
   EXPECT_EQ(d.f64("position"), m.f64("position"));
   EXPECT_EQ(bc::encode(d, &s), b);
+}
+
+TEST(Codec, InPlaceEncodingAndDecodingCopyNothing) {
+  const auto s = bc::default_schema();
+  auto m = sample(s);
+  const bc::Bytes copied = bc::encode(m, &s);
+  const std::uint8_t* columns = m.wire.data();
+  bc::Buffer wire = bc::encode_in_place(std::move(m), &s);
+  EXPECT_EQ(wire.data(), columns);  // header and CRC written into the columns' own buffer
+  EXPECT_EQ(wire.bytes(), copied);
+  const std::uint8_t* received = wire.data();
+  const bc::Message d = bc::decode(std::move(wire), &s);
+  EXPECT_EQ(d.wire.data(), received);  // the columns are read where they arrived
+  EXPECT_EQ(reinterpret_cast<const std::uint8_t*>(d.f64("position").data()),
+            received + bc::kHeaderSize + 8 * d.parcel_count());
+  EXPECT_EQ(d.i64("tag"), sample(s).i64("tag"));
+  // a message whose values the memory does not align is copied, with the same values
+  std::vector<std::uint8_t> odd(copied.size() + 1);
+  std::copy(copied.begin(), copied.end(), odd.begin() + 1);
+  const bc::Message u = bc::decode(bc::Buffer(std::shared_ptr<void>(), odd.data() + 1, copied.size()), &s);
+  EXPECT_NE(u.wire.data(), odd.data() + 1);
+  EXPECT_EQ(u.f64("velocity"), d.f64("velocity"));
+  // a copy of a message is a copy of its values
+  bc::Message c = d;
+  c.f64("radius")[0] = 7.0;
+  EXPECT_NE(d.f64("radius")[0], 7.0);
+  // columns out of wire order (a field dropped) are encoded into a new buffer
+  auto r = sample(s);
+  r.columns.erase(r.columns.begin() + 1);
+  auto reduced = s;
+  reduced.dem_to_cfd.erase(reduced.dem_to_cfd.begin() + 1);
+  const bc::Bytes expected = bc::encode(r, &reduced);
+  const std::uint8_t* before = r.wire.data();
+  const bc::Buffer moved = bc::encode_in_place(std::move(r), &reduced);
+  EXPECT_NE(moved.data(), before);
+  EXPECT_EQ(moved.bytes(), expected);
+  EXPECT_EQ(bc::decode(moved, &reduced).f64("velocity"), d.f64("velocity"));
 }
 
 TEST(Codec, EveryFlippedBitIsDetected) {
@@ -265,7 +302,7 @@ struct Stranger {
     zmq::message_t m;
     (void)sock.recv(m);
     const auto* p = static_cast<const std::uint8_t*>(m.data());
-    const bc::Message a = bc::decode(bc::Bytes(p, p + m.size()));
+    const bc::Message a = bc::decode(bc::Buffer(p, m.size()));
     return a.type == bc::MessageType::Abort ? a.text : std::string("not an ABORT");
   }
 };

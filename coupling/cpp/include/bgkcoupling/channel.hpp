@@ -71,7 +71,7 @@ class Channel {
                                   std::to_string(c_.channel % std::max(c_.cfd_ranks, 1)) + ", not " +
                                   std::to_string(c_.cfd_rank));
     rank_ = c_.role == Role::Dem ? c_.channel : c_.cfd_rank;
-    if (c_.role == Role::Cfd) t_->set_gate([this](const Bytes& data) { return judge(data); });
+    if (c_.role == Role::Cfd) t_->set_gate([this](const Buffer& data) { return judge(data); });
   }
   ~Channel() {
     try { close(); } catch (...) {}
@@ -111,15 +111,16 @@ class Channel {
     handshaken_ = true;
   }
 
-  /// Empty parcel message of this side's direction for n parcels (fill, then send_parcels).
-  Message make_parcels(std::size_t n) const {
-    return Message::parcels(c_.role == Role::Dem ? MessageType::DemToCfd : MessageType::CfdToDem, c_.schema, n);
+  /// Parcel message of this side's direction for n parcels (fill, then send_parcels); its
+  /// columns are zeros, or not initialised with Fill::None (every value is then the caller's).
+  Message make_parcels(std::size_t n, Fill fill = Fill::Zeros) const {
+    return Message::parcels(c_.role == Role::Dem ? MessageType::DemToCfd : MessageType::CfdToDem, c_.schema, n, fill);
   }
 
   /// DEM: full snapshot of the rank's parcels at `step`.  CFD: answer for the pending step, same tag set.
   void send_parcels(Message m) {
     if (!handshaken_ || closed_) throw ProtocolError("send_parcels before handshake or after close");
-    const auto& tags = m.i64("tag");
+    const Span<const std::int64_t> tags = m.i64("tag");
     check_unique(tags, "send at step " + std::to_string(m.step));
     if (c_.role == Role::Dem) {
       if (sent_.size() > static_cast<std::size_t>(c_.lag))
@@ -136,13 +137,17 @@ class Channel {
     }
     m.sender_rank = rank_;
     m.channel = c_.channel;
-    send_(m, c_.timeout_s);
-    if (c_.role == Role::Dem) {
-      step_ = m.step;
-      sent_.push_back({m.step, tags});
-    } else {
-      pending_ = false;
+    const std::int64_t step = m.step;
+    // the tags outlive the message, which goes to the transport with its buffer
+    if (c_.role == Role::Dem) sent_.push_back({step, tags.to_vector()});
+    try {
+      send_(std::move(m), c_.timeout_s);
+    } catch (...) {
+      if (c_.role == Role::Dem) sent_.pop_back();
+      throw;
     }
+    if (c_.role == Role::Dem) step_ = step;
+    else pending_ = false;
   }
 
   /// Next parcel message, or std::nullopt if the peer said BYE.  DEM side: rows reordered to the tags sent.
@@ -176,7 +181,8 @@ class Channel {
       fail<ProtocolError>(e.what());
     }
     step_ = m.step;
-    pending_tags_ = m.i64("tag");
+    const Span<const std::int64_t> tags = m.i64("tag");
+    pending_tags_.assign(tags.begin(), tags.end());
     pending_ = true;
     return m;
   }
@@ -225,7 +231,7 @@ class Channel {
   }
   void send_(Message m, double timeout) {
     m.seq = seq_;
-    t_->send(encode(m, &c_.schema), timeout);
+    t_->send(encode_in_place(std::move(m), &c_.schema), timeout);
     ++seq_;
   }
   template <class E>
@@ -240,7 +246,7 @@ class Channel {
                              std::to_string(c_.channel) + ", " + role_name(c_.role) + " side waiting for " + waiting_for + ")");
     Message m;
     try {
-      m = decode(*data, &c_.schema);
+      m = decode(std::move(*data), &c_.schema);
     } catch (const ProtocolError& e) {
       abort(e.what());
       throw;
@@ -279,7 +285,7 @@ class Channel {
     return out + (v.size() > 37 ? "...'" : "'");
   }
   /// Why the first message of a connection is refused (empty: admitted); `claim` gets what it claims to be.
-  std::string admission_problem(const Bytes& data, std::string& claim) const {
+  std::string admission_problem(const Buffer& data, std::string& claim) const {
     claim = "no readable header";
     Message m;
     try {
@@ -313,7 +319,7 @@ class Channel {
     return "";
   }
   /// The gate of the CFD-side transport (see Gate).
-  std::optional<Bytes> judge(const Bytes& data) {
+  std::optional<Buffer> judge(const Buffer& data) {
     std::string claim;
     const std::string problem = admission_problem(data, claim);
     if (problem.empty()) {
@@ -327,7 +333,7 @@ class Channel {
     else if (refusals_.size() == kMaxLoggedRefusals + 1)
       c_.on_refusal("channel " + std::to_string(c_.channel) + ": more connections refused, no longer logged one by one");
     const std::string reason = "handshake refused by the CFD side of channel " + std::to_string(c_.channel) + ": " + problem;
-    return encode(simple(MessageType::Abort, 0, reason.substr(0, 4000)), &c_.schema);
+    return encode_in_place(simple(MessageType::Abort, 0, reason.substr(0, 4000)), &c_.schema);
   }
   std::string refusal_summary() const {
     if (refusals_.empty()) return "";
@@ -379,12 +385,12 @@ class Channel {
       throw;
     }
   }
-  void check_unique(const std::vector<std::int64_t>& tags, const std::string& what) {
+  void check_unique(Span<const std::int64_t> tags, const std::string& what) {
     const std::int64_t k = tag_set_.first_duplicate(tags.data(), tags.size());
     if (k >= 0) throw ProtocolError(what + ": duplicate tag " + std::to_string(tags[static_cast<std::size_t>(k)]));
   }
   /// Same set of (unique) tags; in the same order, which the CFD side keeps, it is one comparison.
-  static bool same_tags(const std::vector<std::int64_t>& a, const std::vector<std::int64_t>& b) {
+  static bool same_tags(Span<const std::int64_t> a, const std::vector<std::int64_t>& b) {
     if (a.size() != b.size()) return false;
     if (std::equal(a.begin(), a.end(), b.begin())) return true;
     std::unordered_set<std::int64_t> set(b.begin(), b.end());
@@ -393,8 +399,9 @@ class Channel {
     return true;
   }
   void reorder(Message& m) {
-    const auto& rep = m.i64("tag");
-    if (rep == pending_tags_) return;  // answered in request order: nothing to move
+    const Span<const std::int64_t> rep = m.i64("tag");
+    if (rep.size() == pending_tags_.size() && std::equal(rep.begin(), rep.end(), pending_tags_.begin()))
+      return;  // answered in request order: nothing to move
     std::unordered_map<std::int64_t, std::size_t> row;
     row.reserve(rep.size());
     for (std::size_t i = 0; i < rep.size(); ++i) row.emplace(rep[i], i);
@@ -410,16 +417,11 @@ class Channel {
       fail<ProtocolError>("CFD_TO_DEM at step " + std::to_string(m.step) + " does not answer the tags sent: " +
                           std::to_string(missing) + " missing, " + std::to_string(rep.size()) + " rows for " +
                           std::to_string(pending_tags_.size()) + " parcels");
-    for (Column& c : m.columns) {
+    for (const Column& c : m.columns) {
       const std::size_t k = static_cast<std::size_t>(c.spec.components);
-      auto permute = [&](auto& v) {
-        auto out = v;
-        for (std::size_t i = 0; i < perm.size(); ++i)
-          std::copy_n(v.begin() + perm[i] * k, k, out.begin() + i * k);
-        v.swap(out);
-      };
-      if (c.spec.dtype == DType::F64) permute(c.f64);
-      else permute(c.i64);
+      const Span<std::uint64_t> v = m.words(c);  // f64 or i64: permuted as 8-byte words
+      const std::vector<std::uint64_t> in = v.to_vector();
+      for (std::size_t i = 0; i < perm.size(); ++i) std::copy_n(in.begin() + perm[i] * k, k, v.begin() + i * k);
     }
   }
 

@@ -6,6 +6,9 @@
 #include <cstdint>
 #include <cstring>
 #include <map>
+#include <memory>
+#include <type_traits>
+#include <algorithm>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -155,14 +158,116 @@ inline Schema default_schema() {
                  {"cell_id", i, 1}, {"cell_volume", f, 1}}};
 }
 
-/// One column of a parcel message: n*components values, parcel-major.
-struct Column {
-  FieldSpec spec;                 ///< what the column holds
-  std::vector<double> f64;        ///< values if spec.dtype == F64
-  std::vector<std::int64_t> i64;  ///< values if spec.dtype == I64
+/// Contiguous bytes of one encoded message: allocated here, or memory adopted from a transport
+/// (a received ZeroMQ message) and released with the buffer. A copy copies the bytes; a move
+/// hands them on, so a message travels from the columns a code fills to the socket and from the
+/// socket to the columns a code reads without being copied.
+class Buffer {
+ public:
+  Buffer() = default;
+  /// n bytes, not initialised.
+  explicit Buffer(std::size_t n) { allocate(n); }
+  /// A copy of n bytes at p.
+  Buffer(const std::uint8_t* p, std::size_t n) {
+    allocate(n);
+    if (n) std::memcpy(data_, p, n);
+  }
+  explicit Buffer(const Bytes& b) : Buffer(b.data(), b.size()) {}
+  /// Adopts n bytes at p that `owner` keeps alive (released when the last buffer holding it is).
+  Buffer(std::shared_ptr<void> owner, std::uint8_t* p, std::size_t n) : owner_(std::move(owner)), data_(p), size_(n) {}
+  Buffer(const Buffer& o) : Buffer(o.data_, o.size_) {}
+  Buffer(Buffer&& o) noexcept : owner_(std::move(o.owner_)), data_(o.data_), size_(o.size_) {
+    o.data_ = nullptr;
+    o.size_ = 0;
+  }
+  Buffer& operator=(const Buffer& o) {
+    if (this != &o) *this = Buffer(o);
+    return *this;
+  }
+  Buffer& operator=(Buffer&& o) noexcept {
+    owner_ = std::move(o.owner_);
+    data_ = o.data_;
+    size_ = o.size_;
+    o.data_ = nullptr;
+    o.size_ = 0;
+    return *this;
+  }
+
+  std::uint8_t* data() { return data_; }
+  const std::uint8_t* data() const { return data_; }
+  std::size_t size() const { return size_; }
+  bool empty() const { return size_ == 0; }
+  Bytes bytes() const { return Bytes(data_, data_ + size_); }
+  /// The owner of the bytes, for a transport that hands them to a library without copying;
+  /// the buffer is empty afterwards.
+  std::shared_ptr<void> release() {
+    data_ = nullptr;
+    size_ = 0;
+    return std::move(owner_);
+  }
+  bool operator==(const Buffer& o) const { return size_ == o.size_ && (!size_ || !std::memcmp(data_, o.data_, size_)); }
+  bool operator!=(const Buffer& o) const { return !(*this == o); }
+
+ private:
+  void allocate(std::size_t n) {
+    // operator new aligns for every fundamental type: the columns (at offset 64) hold doubles
+    auto* p = new std::uint8_t[n ? n : 1];
+    owner_ = std::shared_ptr<void>(p, [](void* q) { delete[] static_cast<std::uint8_t*>(q); });
+    data_ = p;
+    size_ = n;
+  }
+  std::shared_ptr<void> owner_;   ///< keeps the bytes alive
+  std::uint8_t* data_ = nullptr;  ///< first byte
+  std::size_t size_ = 0;          ///< number of bytes
 };
 
-/// A decoded (or to-be-encoded) message.
+/// The values of one column, in place in its message: n*components values, parcel-major.
+template <class T>
+class Span {
+ public:
+  using value_type = std::remove_cv_t<T>;
+  using iterator = T*;
+  using const_iterator = T*;
+  Span() = default;
+  Span(T* p, std::size_t n) : p_(p), n_(n) {}
+  Span(const Span&) = default;
+  /// Not assignable: `m.f64("a") = other` would rebind a view, not copy values (std::copy them)
+  Span& operator=(const Span&) = delete;
+  operator Span<const T>() const { return {p_, n_}; }  // NOLINT: as a const view
+  T* data() const { return p_; }
+  std::size_t size() const { return n_; }
+  bool empty() const { return n_ == 0; }
+  T& operator[](std::size_t i) const { return p_[i]; }
+  T* begin() const { return p_; }
+  T* end() const { return p_ + n_; }
+  std::vector<value_type> to_vector() const { return std::vector<value_type>(p_, p_ + n_); }
+
+ private:
+  T* p_ = nullptr;     ///< first value
+  std::size_t n_ = 0;  ///< number of values
+};
+template <class A, class B>
+bool operator==(const Span<A>& a, const Span<B>& b) {
+  return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin());
+}
+template <class A, class B>
+bool operator!=(const Span<A>& a, const Span<B>& b) {
+  return !(a == b);
+}
+
+/// Where one column of a parcel message lies in the message's buffer.
+struct Column {
+  FieldSpec spec;           ///< what the column holds
+  std::size_t offset = 0;   ///< byte offset of its first value in Message::wire
+  std::size_t values = 0;   ///< number of values (parcels * components)
+};
+
+/// Whether Message::parcels zero-fills the columns (Fill::None: the caller writes every value).
+enum class Fill { Zeros, None };
+
+/// A decoded (or to-be-encoded) message. The columns of a parcel message live in `wire`, the
+/// encoded message itself (header, then the columns in schema order), so that encoding writes
+/// only the header and CRC and decoding copies nothing.
 struct Message {
   MessageType type = MessageType::Bye;  ///< header msg_type
   std::int64_t step = 0;                ///< DEM time step
@@ -172,43 +277,54 @@ struct Message {
   std::uint64_t seq = 0;                ///< per-sender message counter on this channel
   std::string text;                     ///< payload of HELLO/WELCOME/ABORT
   std::vector<Column> columns;          ///< parcel fields in schema order
+  std::size_t parcels_n = 0;            ///< parcels in the columns
+  Buffer wire;                          ///< header + columns (parcel messages)
 
-  /// Parcel message with zero-filled columns for n parcels.
-  static Message parcels(MessageType t, const Schema& s, std::size_t n) {
+  /// Parcel message with columns for n parcels (zero-filled unless fill is Fill::None).
+  static Message parcels(MessageType t, const Schema& s, std::size_t n, Fill fill = Fill::Zeros) {
     Message m;
     m.type = t;
+    m.parcels_n = n;
+    std::size_t off = kHeaderSize;
     for (const auto& f : s.fields(t)) {
-      Column c{f, {}, {}};
-      if (f.dtype == DType::F64) c.f64.assign(n * f.components, 0.0);
-      else c.i64.assign(n * f.components, 0);
-      m.columns.push_back(std::move(c));
+      const std::size_t values = n * static_cast<std::size_t>(f.components);
+      m.columns.push_back(Column{f, off, values});
+      off += 8 * values;
     }
+    m.wire = Buffer(off);
+    std::memset(m.wire.data(), 0, kHeaderSize);
+    if (fill == Fill::Zeros) std::memset(m.wire.data() + kHeaderSize, 0, off - kHeaderSize);
     return m;
   }
-  std::size_t parcel_count() const { return columns.empty() ? 0 : columns[0].i64.size(); }
-  Column& column(const std::string& name) {
-    for (auto& c : columns)
+  std::size_t parcel_count() const { return parcels_n; }
+  const Column& column(const std::string& name) const {
+    for (const auto& c : columns)
       if (c.spec.name == name) return c;
     throw FieldMismatchError("message has no field '" + name + "'");
   }
-  const Column& column(const std::string& name) const { return const_cast<Message*>(this)->column(name); }
-  std::vector<double>& f64(const std::string& name) {
-    Column& c = column(name);
-    if (c.spec.dtype != DType::F64) throw FieldMismatchError("field '" + name + "' is not f64");
-    return c.f64;
+  Span<double> f64(const std::string& name) { return values<double>(column(name), DType::F64, name); }
+  Span<std::int64_t> i64(const std::string& name) { return values<std::int64_t>(column(name), DType::I64, name); }
+  Span<const double> f64(const std::string& n) const { return const_cast<Message*>(this)->f64(n); }
+  Span<const std::int64_t> i64(const std::string& n) const { return const_cast<Message*>(this)->i64(n); }
+  /// The values of column c (of either dtype) as raw 8-byte words.
+  Span<std::uint64_t> words(const Column& c) {
+    return {reinterpret_cast<std::uint64_t*>(wire.data() + c.offset), c.values};
   }
-  std::vector<std::int64_t>& i64(const std::string& name) {
-    Column& c = column(name);
-    if (c.spec.dtype != DType::I64) throw FieldMismatchError("field '" + name + "' is not i64");
-    return c.i64;
+
+ private:
+  template <class T>
+  Span<T> values(const Column& c, DType want, const std::string& name) {
+    if (c.spec.dtype != want)
+      throw FieldMismatchError("field '" + name + "' is not " + (want == DType::F64 ? "f64" : "i64"));
+    return {reinterpret_cast<T*>(wire.data() + c.offset), c.values};
   }
-  const std::vector<double>& f64(const std::string& n) const { return const_cast<Message*>(this)->f64(n); }
-  const std::vector<std::int64_t>& i64(const std::string& n) const { return const_cast<Message*>(this)->i64(n); }
 };
 
 namespace detail {
 template <class T>
-void put(Bytes& b, std::size_t off, T v) { std::memcpy(b.data() + off, &v, sizeof(T)); }
+void put(std::uint8_t* b, std::size_t off, T v) { std::memcpy(b + off, &v, sizeof(T)); }
+template <class T>
+void put(Bytes& b, std::size_t off, T v) { put(b.data(), off, v); }
 template <class T>
 T get(const std::uint8_t* p, std::size_t off) {
   T v;
@@ -220,6 +336,57 @@ inline std::string hex32(std::uint32_t v) {
   std::snprintf(buf, sizeof buf, "0x%08x", v);
   return buf;
 }
+/// Header fields and CRC-32 of a message of n parcels whose payload follows the header at b.
+inline void write_header(std::uint8_t* b, const Message& m, std::size_t n, std::uint64_t payload) {
+  std::memcpy(b, kMagic, 4);
+  put<std::uint16_t>(b, 4, kSchemaVersion);
+  put<std::uint16_t>(b, 6, static_cast<std::uint16_t>(m.type));
+  put<std::int64_t>(b, 8, m.step);
+  put<double>(b, 16, m.time);
+  put<std::int32_t>(b, 24, m.sender_rank);
+  put<std::int32_t>(b, 28, m.channel);
+  put<std::int64_t>(b, 32, static_cast<std::int64_t>(n));
+  put<std::uint64_t>(b, 40, payload);
+  put<std::uint64_t>(b, 48, m.seq);
+  put<std::uint32_t>(b, 56, 0);
+  std::uint32_t crc = crc32(b, kCrcOffset);
+  crc = crc32(b + kHeaderSize, payload, crc);
+  put<std::uint32_t>(b, kCrcOffset, crc);
+}
+/// Payload bytes of a parcel message, after checking its columns against the schema.
+inline std::uint64_t parcel_payload(const Message& m, const Schema* schema) {
+  if (!schema) throw std::invalid_argument("encode: a schema is needed for parcel messages");
+  const FieldList& fl = schema->fields(m.type);
+  if (m.columns.size() != fl.size())
+    throw FieldMismatchError(std::string("encode ") + type_name(m.type) + ": " + std::to_string(m.columns.size()) +
+                             " columns, schema has " + std::to_string(fl.size()) + " fields (" + fields_text(fl) + ")");
+  const std::size_t n = m.parcel_count();
+  std::uint64_t payload = 0;
+  for (std::size_t i = 0; i < fl.size(); ++i) {
+    const Column& c = m.columns[i];
+    if (c.spec != fl[i])
+      throw FieldMismatchError("encode: column " + std::to_string(i) + " is " + c.spec.text() + ", schema has " +
+                               fl[i].text());
+    if (c.values != n * static_cast<std::size_t>(c.spec.components))
+      throw FieldMismatchError("encode: field '" + c.spec.name + "' has " + std::to_string(c.values) +
+                               " values, expected " + std::to_string(n * c.spec.components) + " for " +
+                               std::to_string(n) + " parcels");
+    if (c.offset + 8 * c.values > m.wire.size())
+      throw std::invalid_argument("encode: field '" + c.spec.name + "' lies outside the message's buffer");
+    payload += 8 * c.values;
+  }
+  return payload;
+}
+/// The columns lie one after the other from the end of the header to the end of the buffer.
+inline bool in_wire_order(const Message& m, std::uint64_t payload) {
+  std::size_t off = kHeaderSize;
+  for (const Column& c : m.columns) {
+    if (c.offset != off) return false;
+    off += 8 * c.values;
+  }
+  return m.wire.size() == kHeaderSize + payload;
+}
+inline bool is_parcel(MessageType t) { return t == MessageType::DemToCfd || t == MessageType::CfdToDem; }
 }  // namespace detail
 
 /// Decoded fixed header.
@@ -236,58 +403,42 @@ struct Header {
   std::uint32_t crc;           ///< stored CRC-32
 };
 
-/// Encode with header and CRC-32.  Parcel messages are checked against the schema.
+/// Encode with header and CRC-32 into new bytes.  Parcel messages are checked against the schema.
 inline Bytes encode(const Message& m, const Schema* schema = nullptr) {
-  std::size_t n = 0, payload = 0;
-  const bool parcel = m.type == MessageType::DemToCfd || m.type == MessageType::CfdToDem;
-  if (parcel) {
-    if (!schema) throw std::invalid_argument("encode: a schema is needed for parcel messages");
-    const FieldList& fl = schema->fields(m.type);
-    if (m.columns.size() != fl.size())
-      throw FieldMismatchError(std::string("encode ") + type_name(m.type) + ": " + std::to_string(m.columns.size()) +
-                               " columns, schema has " + std::to_string(fl.size()) + " fields (" + fields_text(fl) + ")");
-    n = m.columns[0].i64.size();
-    for (std::size_t i = 0; i < fl.size(); ++i) {
-      const Column& c = m.columns[i];
-      if (c.spec != fl[i])
-        throw FieldMismatchError("encode: column " + std::to_string(i) + " is " + c.spec.text() + ", schema has " +
-                                 fl[i].text());
-      const std::size_t len = c.spec.dtype == DType::F64 ? c.f64.size() : c.i64.size();
-      if (len != n * static_cast<std::size_t>(c.spec.components))
-        throw FieldMismatchError("encode: field '" + c.spec.name + "' has " + std::to_string(len) + " values, expected " +
-                                 std::to_string(n * c.spec.components) + " for " + std::to_string(n) + " parcels");
-      payload += len * 8;
-    }
-  } else if (m.type != MessageType::Bye) {
-    payload = m.text.size();
-  }
-  Bytes b(kHeaderSize + payload, 0);
-  std::memcpy(b.data(), kMagic, 4);
-  detail::put<std::uint16_t>(b, 4, kSchemaVersion);
-  detail::put<std::uint16_t>(b, 6, static_cast<std::uint16_t>(m.type));
-  detail::put<std::int64_t>(b, 8, m.step);
-  detail::put<double>(b, 16, m.time);
-  detail::put<std::int32_t>(b, 24, m.sender_rank);
-  detail::put<std::int32_t>(b, 28, m.channel);
-  detail::put<std::int64_t>(b, 32, static_cast<std::int64_t>(n));
-  detail::put<std::uint64_t>(b, 40, payload);
-  detail::put<std::uint64_t>(b, 48, m.seq);
-  detail::put<std::uint32_t>(b, 56, 0);
+  const bool parcel = detail::is_parcel(m.type);
+  const std::size_t n = parcel ? m.parcel_count() : 0;
+  const std::uint64_t payload =
+      parcel ? detail::parcel_payload(m, schema) : m.type == MessageType::Bye ? 0 : m.text.size();
+  Bytes b(kHeaderSize + payload);
   std::size_t off = kHeaderSize;
   if (parcel) {
     for (const Column& c : m.columns) {
-      const std::size_t bytes = 8 * (c.spec.dtype == DType::F64 ? c.f64.size() : c.i64.size());
-      if (bytes) std::memcpy(b.data() + off, c.spec.dtype == DType::F64 ? static_cast<const void*>(c.f64.data())
-                                                                        : static_cast<const void*>(c.i64.data()), bytes);
+      const std::size_t bytes = 8 * c.values;
+      if (bytes) std::memcpy(b.data() + off, m.wire.data() + c.offset, bytes);
       off += bytes;
     }
   } else if (payload) {
     std::memcpy(b.data() + off, m.text.data(), payload);
   }
-  std::uint32_t crc = crc32(b.data(), kCrcOffset);
-  crc = crc32(b.data() + kHeaderSize, payload, crc);
-  detail::put<std::uint32_t>(b, kCrcOffset, crc);
+  detail::write_header(b.data(), m, n, payload);
   return b;
+}
+
+/// Encode a message into its own buffer and hand that on: a parcel message made by
+/// Message::parcels or decode() gets its header and CRC-32 written in place, without a copy of
+/// its columns; any other is encoded into a new buffer.
+inline Buffer encode_in_place(Message&& m, const Schema* schema = nullptr) {
+  if (detail::is_parcel(m.type)) {
+    const std::uint64_t payload = detail::parcel_payload(m, schema);
+    if (detail::in_wire_order(m, payload)) {
+      detail::write_header(m.wire.data(), m, m.parcel_count(), payload);
+      m.columns.clear();
+      m.parcels_n = 0;
+      return std::move(m.wire);
+    }
+  }
+  const Bytes b = encode(static_cast<const Message&>(m), schema);
+  return Buffer(b);
 }
 
 /// Check magic, version, length, type and CRC-32; the payload is not interpreted.
@@ -323,14 +474,17 @@ inline Header peek_header(const std::uint8_t* p, std::size_t size) {
   return h;
 }
 inline Header peek_header(const Bytes& b) { return peek_header(b.data(), b.size()); }
+inline Header peek_header(const Buffer& b) { return peek_header(b.data(), b.size()); }
 
-/// Decode and validate bytes produced by encode() (C++ or Python).
-inline Message decode(const Bytes& b, const Schema* schema = nullptr) {
+/// Decode and validate a message produced by encode() (C++ or Python). The columns of a
+/// parcel message stay where they are, in the buffer the message keeps (moved in: no copy;
+/// copied only if the transport's memory does not align the values to 8 bytes).
+inline Message decode(Buffer b, const Schema* schema = nullptr) {
   const Header h = peek_header(b);
   Message m;
   m.type = h.type; m.step = h.step; m.time = h.time; m.sender_rank = h.sender_rank; m.channel = h.channel; m.seq = h.seq;
   const std::uint8_t* p = b.data() + kHeaderSize;
-  if (h.type == MessageType::DemToCfd || h.type == MessageType::CfdToDem) {
+  if (detail::is_parcel(h.type)) {
     if (!schema) throw std::invalid_argument("decode: a schema is needed for parcel messages");
     const FieldList& fl = schema->fields(h.type);
     std::uint64_t per = 0;
@@ -339,19 +493,22 @@ inline Message decode(const Bytes& b, const Schema* schema = nullptr) {
       throw FieldMismatchError(std::string(type_name(h.type)) + " message at step " + std::to_string(h.step) + ": " +
                                std::to_string(h.payload_bytes) + " payload bytes do not fit " +
                                std::to_string(h.parcel_count) + " parcels of fields " + fields_text(fl));
-    m = Message::parcels(h.type, *schema, static_cast<std::size_t>(h.parcel_count));
-    m.step = h.step; m.time = h.time; m.sender_rank = h.sender_rank; m.channel = h.channel; m.seq = h.seq;
-    for (Column& c : m.columns) {
-      const std::size_t bytes = 8 * (c.spec.dtype == DType::F64 ? c.f64.size() : c.i64.size());
-      if (bytes) std::memcpy(c.spec.dtype == DType::F64 ? static_cast<void*>(c.f64.data())
-                                                        : static_cast<void*>(c.i64.data()), p, bytes);
-      p += bytes;
+    const std::size_t n = static_cast<std::size_t>(h.parcel_count);
+    m.parcels_n = n;
+    std::size_t off = kHeaderSize;
+    for (const auto& f : fl) {
+      const std::size_t values = n * static_cast<std::size_t>(f.components);
+      m.columns.push_back(Column{f, off, values});
+      off += 8 * values;
     }
+    if (reinterpret_cast<std::uintptr_t>(p) % alignof(double) != 0) b = Buffer(b.data(), b.size());
+    m.wire = std::move(b);
   } else if (h.type != MessageType::Bye) {
     m.text.assign(reinterpret_cast<const char*>(p), h.payload_bytes);
   }
   return m;
 }
+inline Message decode(const Bytes& b, const Schema* schema = nullptr) { return decode(Buffer(b), schema); }
 
 /// Handshake payload: key=value lines ended by '\n', in insertion order.
 using Entries = std::vector<std::pair<std::string, std::string>>;

@@ -19,16 +19,18 @@ namespace bgkcoupling {
 /// Judges the first message of each connection to a binding transport: std::nullopt admits
 /// the connection as the channel's peer (only while there is none); bytes refuse it: they are
 /// sent back to that connection (an ABORT saying why), and everything else it sends is dropped.
-using Gate = std::function<std::optional<Bytes>(const Bytes&)>;
+using Gate = std::function<std::optional<Buffer>(const Buffer&)>;
 
-/// Moves whole encoded messages of one channel.
+/// Moves whole encoded messages of one channel. A message is handed over with its buffer
+/// (send) and comes back in one (recv), so that a transport can pass the bytes on without
+/// copying them.
 class Transport {
  public:
   virtual ~Transport() = default;
   /// Send one message; throw PeerTimeoutError if impossible within timeout_s.
-  virtual void send(const Bytes& data, double timeout_s) = 0;
+  virtual void send(Buffer data, double timeout_s) = 0;
   /// Receive one message; std::nullopt if nothing arrived within timeout_s.
-  virtual std::optional<Bytes> recv(double timeout_s) = 0;
+  virtual std::optional<Buffer> recv(double timeout_s) = 0;
   /// Release resources; never blocks.
   virtual void close() = 0;
   /// Judge the connections with `gate` (a transport whose peer is whoever connects, i.e.
@@ -75,12 +77,16 @@ inline std::filesystem::path message_path(const std::filesystem::path& dir, int 
 }
 
 namespace detail {
-inline Bytes read_file(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
+inline Buffer read_file(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary | std::ios::ate);
   if (!in) throw CouplingError("cannot read " + p.string());
-  return Bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  Buffer b(static_cast<std::size_t>(in.tellg()));
+  in.seekg(0);
+  in.read(reinterpret_cast<char*>(b.data()), static_cast<std::streamsize>(b.size()));
+  if (!in) throw CouplingError("cannot read " + p.string());
+  return b;
 }
-inline void write_atomic(const std::filesystem::path& p, const Bytes& b) {
+inline void write_atomic(const std::filesystem::path& p, const Buffer& b) {
   std::filesystem::create_directories(p.parent_path());
   auto tmp = p;
   tmp.replace_extension(".tmp");
@@ -104,11 +110,11 @@ class RecordingTransport : public Transport {
         throw CouplingError("recording directory " + d.string() + " is not empty");
     }
   }
-  void send(const Bytes& data, double timeout_s) override {
+  void send(Buffer data, double timeout_s) override {
     detail::write_atomic(message_path(dir_, channel_, role_, n_sent_++), data);
-    inner_->send(data, timeout_s);
+    inner_->send(std::move(data), timeout_s);
   }
-  std::optional<Bytes> recv(double timeout_s) override {
+  std::optional<Buffer> recv(double timeout_s) override {
     auto data = inner_->recv(timeout_s);
     if (data) detail::write_atomic(message_path(dir_, channel_, peer_of(role_), n_recv_++), *data);
     return data;
@@ -137,14 +143,14 @@ class ReplayTransport : public Transport {
       throw ReplayError(std::string("no recording of ") + role_name(peer_of(role_)) + " messages for channel " +
                         std::to_string(channel_) + " in " + dir_.string());
   }
-  void send(const Bytes& data, double) override {
+  void send(Buffer data, double) override {
     const auto idx = n_sent_++;
     if (verify_ == Verify::None) return;
     const auto p = message_path(dir_, channel_, role_, idx);
     if (!std::filesystem::exists(p))
       throw ReplayError(std::string("replay diverges: ") + role_name(role_) + " sent message #" + std::to_string(idx) +
                         ", recording has none (" + p.string() + ")");
-    const Bytes rec = detail::read_file(p);
+    const Buffer rec = detail::read_file(p);
     if (verify_ == Verify::Exact) {
       if (rec != data)
         throw ReplayError(std::string("replay diverges at ") + role_name(role_) + " message #" + std::to_string(idx) +
@@ -158,7 +164,7 @@ class ReplayTransport : public Transport {
                         std::to_string(a.channel) + ", recording has " + type_name(b.type) + " step " +
                         std::to_string(b.step) + " channel " + std::to_string(b.channel) + " (" + p.string() + ")");
   }
-  std::optional<Bytes> recv(double) override {
+  std::optional<Buffer> recv(double) override {
     const auto p = message_path(dir_, channel_, peer_of(role_), n_recv_);
     if (!std::filesystem::exists(p))
       throw ReplayError(std::string("recording exhausted: no ") + role_name(peer_of(role_)) + " message #" +

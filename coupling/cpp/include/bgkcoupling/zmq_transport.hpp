@@ -6,6 +6,9 @@
 
 #include <cerrno>
 #include <chrono>
+#include <cstring>
+#include <memory>
+#include <vector>
 #include <set>
 #include <thread>
 #include <zmq.hpp>
@@ -67,18 +70,19 @@ class ZmqTransport : public Transport {
 
   void set_gate(Gate gate) override { gate_ = std::move(gate); }
 
-  void send(const Bytes& data, double timeout_s) override {
+  void send(Buffer data, double timeout_s) override {
+    zmq::message_t msg = adopt(std::move(data));
     if (!bind_) {
       if (!wait(ZMQ_POLLOUT, timeout_s))
         throw PeerTimeoutError("peer timeout after " + format_g(timeout_s) + " s: cannot send on " + endpoint_);
-      sock_.send(zmq::buffer(data), zmq::send_flags::dontwait);
+      sock_.send(msg, zmq::send_flags::dontwait);
       return;
     }
     if (!peer_) throw PeerTimeoutError("cannot send on " + endpoint_ + ": no peer has been admitted");
     const auto deadline = std::chrono::steady_clock::now() + seconds(timeout_s);
     for (;;) {
       try {
-        if (send_to(*peer_, data)) return;
+        if (send_to(*peer_, msg)) return;
       } catch (const zmq::error_t& e) {
         if (e.num() == EHOSTUNREACH)
           throw PeerTimeoutError("cannot send on " + endpoint_ + ": the peer has disconnected");
@@ -91,13 +95,12 @@ class ZmqTransport : public Transport {
     }
   }
 
-  std::optional<Bytes> recv(double timeout_s) override {
+  std::optional<Buffer> recv(double timeout_s) override {
     if (!bind_) {
       if (!wait(ZMQ_POLLIN, timeout_s)) return std::nullopt;
       zmq::message_t m;
       if (!sock_.recv(m, zmq::recv_flags::dontwait)) return std::nullopt;
-      const auto* p = static_cast<const std::uint8_t*>(m.data());
-      return Bytes(p, p + m.size());
+      return adopt(std::move(m));
     }
     const auto deadline = std::chrono::steady_clock::now() + seconds(timeout_s);
     for (bool first = true;; first = false) {
@@ -107,17 +110,10 @@ class ZmqTransport : public Transport {
       zmq::message_t id;
       if (!sock_.recv(id, zmq::recv_flags::dontwait)) continue;
       const std::string ident(static_cast<const char*>(id.data()), id.size());
-      Bytes data;
-      for (bool more = id.more(); more;) {  // the frames after the routing id, joined
-        zmq::message_t part;
-        (void)sock_.recv(part, zmq::recv_flags::none);  // the rest of a message is there at once
-        const auto* p = static_cast<const std::uint8_t*>(part.data());
-        data.insert(data.end(), p, p + part.size());
-        more = part.more();
-      }
+      Buffer data = frames(id.more());
       if (peer_ && ident == *peer_) return data;
       if (refused_.count(ident)) continue;
-      std::optional<Bytes> reply;
+      std::optional<Buffer> reply;
       if (gate_) reply = gate_(data);
       if (!reply && !peer_) {
         peer_ = ident;
@@ -126,7 +122,8 @@ class ZmqTransport : public Transport {
       refused_.insert(ident);
       if (reply) {
         try {  // best effort: a stranger that does not read is not waited for
-          (void)send_to(ident, *reply);
+          zmq::message_t answer = adopt(std::move(*reply));
+          (void)send_to(ident, answer);
         } catch (const zmq::error_t&) {
         }
       }
@@ -157,11 +154,45 @@ class ZmqTransport : public Transport {
     const auto ms = std::chrono::milliseconds(static_cast<long long>(std::min(timeout_s, kMaxTimeout) * 1000.0));
     return zmq::poll(&item, 1, ms) > 0 && (item.revents & events);
   }
-  /// ROUTER: one message to the connection `ident`; false if its pipe is full (EAGAIN).
-  bool send_to(const std::string& ident, const Bytes& data) {
+  /// ROUTER: one message to the connection `ident`; false if its pipe is full (EAGAIN), and
+  /// `msg` is then still ours to retry with.
+  bool send_to(const std::string& ident, zmq::message_t& msg) {
     if (!sock_.send(zmq::buffer(ident), zmq::send_flags::sndmore | zmq::send_flags::dontwait)) return false;
-    sock_.send(zmq::buffer(data), zmq::send_flags::dontwait);
+    sock_.send(msg, zmq::send_flags::dontwait);
     return true;
+  }
+  /// A buffer handed to ZeroMQ without a copy: released by ZeroMQ's I/O thread once written.
+  static zmq::message_t adopt(Buffer&& b) {
+    std::uint8_t* p = b.data();
+    const std::size_t n = b.size();
+    auto owner = std::make_unique<std::shared_ptr<void>>(b.release());
+    zmq::message_t m(p, n, [](void*, void* hint) { delete static_cast<std::shared_ptr<void>*>(hint); }, owner.get());
+    owner.release();  // ZeroMQ's now
+    return m;
+  }
+  /// A received message as a buffer, without a copy.
+  static Buffer adopt(zmq::message_t&& m) {
+    auto owner = std::make_shared<zmq::message_t>(std::move(m));
+    return Buffer(owner, static_cast<std::uint8_t*>(owner->data()), owner->size());
+  }
+  /// ROUTER: the frames after the routing id (one, from a peer of this protocol), joined if several.
+  Buffer frames(bool more) {
+    std::vector<zmq::message_t> parts;
+    while (more) {
+      parts.emplace_back();
+      (void)sock_.recv(parts.back(), zmq::recv_flags::none);  // the rest of a message is there at once
+      more = parts.back().more();
+    }
+    if (parts.size() == 1) return adopt(std::move(parts[0]));
+    std::size_t n = 0;
+    for (const auto& part : parts) n += part.size();
+    Buffer data(n);
+    std::size_t off = 0;
+    for (const auto& part : parts) {
+      if (part.size()) std::memcpy(data.data() + off, part.data(), part.size());
+      off += part.size();
+    }
+    return data;
   }
   std::string endpoint_;                  ///< endpoint of this channel
   bool bind_;                             ///< CFD side: ROUTER, binds

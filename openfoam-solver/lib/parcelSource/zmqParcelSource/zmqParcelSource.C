@@ -766,7 +766,8 @@ void Foam::parcelSources::zmqParcelSource::exchangeOut
         bc::Message m = oc.link->make_parcels(oc.request->parcel_count());
         m.step = oc.request->step;
         m.time = oc.request->time;
-        m.i64("tag") = oc.request->i64("tag");
+        const auto tags = oc.request->i64("tag");
+        std::copy(tags.begin(), tags.end(), m.i64("tag").begin());
         std::fill(m.i64("cell_id").begin(), m.i64("cell_id").end(), -1);
         reply.push_back(std::move(m));
         bc::Message& r = reply.back();
