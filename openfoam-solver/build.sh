@@ -57,8 +57,16 @@ for d in lib solver tests/cellLocatorCheck; do
     fi
     log "wmake $d"
     target=""; [ "$d" = lib ] && target=libso
-    if ! (cd "$here/$d" && wmake -s $target); then
-        echo "wmake $d failed" >&2; exit 1
+    if ! (cd "$here/$d" && wmake -s $target) 2>&1 | tee "$objDir.log"; then
+        # a header that no longer exists, named by the dependency files of an
+        # earlier build: forget those files (wmake makes them again) and retry
+        if grep -q "No rule to make target" "$objDir.log"; then
+            log "stale dependencies in $objDir: remade"
+            find "$objDir" -name '*.dep' -delete
+            (cd "$here/$d" && wmake -s $target) || { echo "wmake $d failed" >&2; exit 1; }
+        else
+            echo "wmake $d failed" >&2; exit 1
+        fi
     fi
 done
 

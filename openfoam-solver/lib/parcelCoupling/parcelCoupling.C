@@ -110,23 +110,24 @@ void Foam::parcelCoupling::updatePackingStress
 
 Foam::vector Foam::parcelCoupling::packingForce(const label i)
 {
-    const couplingParcel& pc = parcels_[i];
+    const label celli = parcels_.cell()[i];
 
     // Stress gradient at the parcel: kernel interpolation of the cell
     // gradient (as grad p) plus its linear variation inside the parcel's
     // cell
     const vector g =
         atParcel(i, gradTau_().primitiveField())
-      + ((pc.position - mesh_.C()[pc.cell]) & gradGradTau_()[pc.cell]);
+      + ((parcels_.position()[i] - mesh_.C()[celli]) & gradGradTau_()[celli]);
 
     // theta at the parcel includes the parcel's own volume, so it is > 0;
     // the floor only guards against round-off in a dilute kernel
     const scalar thetaP =
         max(atParcel(i, theta_.primitiveField()), scalar(1e-6));
-    vector F = -pc.volume()*g/thetaP;
+    const scalar Vs = parcels_.volume(i);
+    vector F = -Vs*g/thetaP;
 
     // Acceleration cap (lone parcels next to a dense cell)
-    const scalar Fmax = packing_->maxAcceleration()*pc.volume()*pc.density;
+    const scalar Fmax = packing_->maxAcceleration()*Vs*parcels_.density()[i];
     const scalar magF = mag(F);
     if (magF > Fmax)
     {
@@ -376,21 +377,26 @@ void Foam::parcelCoupling::update()
     lastRadius_.setSize(n);
     lastCell_.setSize(n);
 
-    forAll(parcels_, i)
+    const labelUList& tag = parcels_.tag();
+    const UList<point>& position = parcels_.position();
+    const scalarUList& radius = parcels_.radius();
+    labelUList& cell = parcels_.cell();
+    scalarUList& cellVolume = parcels_.cellVolume();
+
+    for (label i = 0; i < n; ++i)
     {
-        couplingParcel& p = parcels_[i];
         kernelStart_[i] = kernelCells_.size();
 
         if
         (
             i < nLast
-         && lastTag_[i] == p.tag
-         && lastPosition_[i] == p.position
-         && lastRadius_[i] == p.radius
+         && lastTag_[i] == tag[i]
+         && lastPosition_[i] == position[i]
+         && lastRadius_[i] == radius[i]
         )
         {
             // Unchanged parcel: its location and kernel stay
-            p.cell = lastCell_[i];
+            cell[i] = lastCell_[i];
             for (label k = lastStart[i]; k < lastStart[i + 1]; ++k)
             {
                 kernelCells_.append(lastCells[k]);
@@ -402,30 +408,33 @@ void Foam::parcelCoupling::update()
             // The cell the source found, or a search seeded by its hint
             if (!located)
             {
-                p.cell = locator_.find(p.position, p.cell);
+                cell[i] = locator_.find(position[i], cell[i]);
             }
-            if (p.cell >= 0)
+            if (cell[i] >= 0)
             {
-                voidFraction_->kernel(locator_, p, p.cell, cells, weights);
+                voidFraction_->kernel
+                (
+                    locator_, position[i], radius[i], cell[i], cells, weights
+                );
                 kernelCells_.append(cells);
                 kernelWeights_.append(weights);
             }
         }
 
-        lastTag_[i] = p.tag;
-        lastPosition_[i] = p.position;
-        lastRadius_[i] = p.radius;
-        lastCell_[i] = p.cell;
+        lastTag_[i] = tag[i];
+        lastPosition_[i] = position[i];
+        lastRadius_[i] = radius[i];
+        lastCell_[i] = cell[i];
 
-        if (p.cell < 0)
+        if (cell[i] < 0)
         {
             ++nOutside_;
-            p.cellVolume = 0;
+            cellVolume[i] = 0;
             continue;
         }
-        p.cellVolume = V[p.cell];
+        cellVolume[i] = V[cell[i]];
 
-        const scalar Vs = p.volume();
+        const scalar Vs = parcels_.volume(i);
         for (label k = kernelStart_[i]; k < kernelCells_.size(); ++k)
         {
             theta[kernelCells_[k]] += kernelWeights_[k]*Vs;
@@ -476,35 +485,42 @@ void Foam::parcelCoupling::computeKsl
     KslUp = Zero;
     nLimited_ = 0;
 
-    forAll(parcels_, i)
+    const labelUList& cell = parcels_.cell();
+    const UList<vector>& velocity = parcels_.velocity();
+    const scalarUList& radius = parcels_.radius();
+    scalarUList& alphacP = parcels_.alphac();
+    UList<vector>& UgasP = parcels_.Ugas();
+    scalarUList& KslP = parcels_.Ksl();
+
+    for (label i = 0; i < parcels_.size(); ++i)
     {
-        couplingParcel& p = parcels_[i];
-        if (p.cell < 0)
+        if (cell[i] < 0)
         {
-            p.Ksl = 0;
+            alphacP[i] = 1;
+            KslP[i] = 0;
             continue;
         }
 
         // Kernel values are convex combinations of limited cell values
-        p.alphac = max(atParcel(i, alphac.primitiveField()), alphaMin_);
-        p.Ugas = atParcel(i, Ugas_.primitiveField());
+        alphacP[i] = max(atParcel(i, alphac.primitiveField()), alphaMin_);
+        UgasP[i] = atParcel(i, Ugas_.primitiveField());
 
         scalar betaHat = drag_->betaHat
         (
-            p.alphac, mag(p.Ugas - p.velocity), 2*p.radius, rho, mu
+            alphacP[i], mag(UgasP[i] - velocity[i]), 2*radius[i], rho, mu
         );
-        const scalar solid = 1 - p.alphac;
+        const scalar solid = 1 - alphacP[i];
         if (betaHat*solid > maxKsl_)
         {
             betaHat = maxKsl_/solid;
             ++nLimited_;
         }
-        p.Ksl = p.volume()*betaHat;
+        KslP[i] = parcels_.volume(i)*betaHat;
 
         for (label k = kernelStart_[i]; k < kernelStart_[i + 1]; ++k)
         {
-            Ksl[kernelCells_[k]] += kernelWeights_[k]*p.Ksl;
-            KslUp[kernelCells_[k]] += kernelWeights_[k]*p.Ksl*p.velocity;
+            Ksl[kernelCells_[k]] += kernelWeights_[k]*KslP[i];
+            KslUp[kernelCells_[k]] += kernelWeights_[k]*KslP[i]*velocity[i];
         }
     }
 
@@ -544,29 +560,33 @@ void Foam::parcelCoupling::evaluate
         updatePackingStress(maxTheta, maxTau, maxStiffness);
     }
 
-    forAll(parcels_, i)
+    const labelUList& cell = parcels_.cell();
+    UList<vector>& UgasP = parcels_.Ugas();
+    UList<vector>& Fexplicit = parcels_.Fexplicit();
+
+    for (label i = 0; i < parcels_.size(); ++i)
     {
-        couplingParcel& pc = parcels_[i];
-        if (pc.cell < 0)
+        if (cell[i] < 0)
         {
-            pc.Ugas = Zero;
-            pc.Fexplicit = Zero;
+            UgasP[i] = Zero;
+            Fexplicit[i] = Zero;
             continue;
         }
-        pc.Ugas = atParcel(i, Ugas_.primitiveField());
-        pc.Fexplicit = -pc.volume()*rho*atParcel(i, gradp.primitiveField());
+        const scalar Vs = parcels_.volume(i);
+        UgasP[i] = atParcel(i, Ugas_.primitiveField());
+        Fexplicit[i] = -Vs*rho*atParcel(i, gradp.primitiveField());
         if (gradTau_.valid())
         {
             // Particle-particle force: to the parcel only, not to the gas
             const vector Fpack = packingForce(i);
-            pc.Fexplicit += Fpack;
+            Fexplicit[i] += Fpack;
             sumPacking += Fpack;
-            rhoMin = min(rhoMin, pc.density);
+            rhoMin = min(rhoMin, parcels_.density()[i]);
         }
 
-        sumDrag += pc.dragForce();
-        sumExplicit += pc.Fexplicit;
-        solidVolume += pc.volume();
+        sumDrag += parcels_.dragForce(i);
+        sumExplicit += Fexplicit[i];
+        solidVolume += Vs;
     }
 
     if (gradTau_.valid())

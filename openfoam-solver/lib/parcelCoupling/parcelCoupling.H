@@ -76,7 +76,7 @@ Description
 #include "fvCFD.H"
 #include "IOdictionary.H"
 #include "OFstream.H"
-#include "couplingParcel.H"
+#include "couplingParcels.H"
 #include "parcelSource.H"
 #include "dragModel.H"
 #include "voidFractionModel.H"
@@ -123,7 +123,7 @@ class parcelCoupling
         cellLocator locator_;
 
         //- Parcels of the current time step
-        DynamicList<couplingParcel> parcels_;
+        couplingParcels parcels_;
 
         //- Kernels of all parcels in one list (compressed rows): parcel i
         //  has cells kernelCells_[kernelStart_[i] .. kernelStart_[i+1]-1]
@@ -245,7 +245,7 @@ public:
         const volScalarField& theta() const { return theta_; }
         const volScalarField& Ksl() const { return Ksl_; }
         const volVectorField& Ugas() const { return Ugas_; }
-        const UList<couplingParcel>& parcels() const { return parcels_; }
+        const couplingParcels& parcels() const { return parcels_; }
 
     // Steps (see class description)
 

@@ -38,7 +38,7 @@ Description
 #define bgkVoidFractionModel_H
 
 #include "cellLocator.H"
-#include "couplingParcel.H"
+#include "point.H"
 #include "DynamicList.H"
 #include "dictionary.H"
 #include "autoPtr.H"
@@ -76,11 +76,13 @@ public:
 
     virtual ~voidFractionModel() = default;
 
-    //- Kernel of parcel p whose centre is in cell centreCell (>= 0)
+    //- Kernel of a parcel of particle radius r whose centre x is in cell
+    //  centreCell (>= 0)
     virtual void kernel
     (
         const cellLocator& locator,
-        const couplingParcel& p,
+        const point& x,
+        const scalar r,
         const label centreCell,
         DynamicList<label>& cells,
         DynamicList<scalar>& weights
@@ -104,7 +106,8 @@ public:
 
     virtual void kernel
     (
-        const cellLocator&, const couplingParcel&, const label centreCell,
+        const cellLocator&, const point&, const scalar,
+        const label centreCell,
         DynamicList<label>& cells, DynamicList<scalar>& weights
     ) const override;
 };
@@ -136,7 +139,8 @@ public:
 
     virtual void kernel
     (
-        const cellLocator&, const couplingParcel&, const label centreCell,
+        const cellLocator&, const point& x, const scalar r,
+        const label centreCell,
         DynamicList<label>& cells, DynamicList<scalar>& weights
     ) const override;
 

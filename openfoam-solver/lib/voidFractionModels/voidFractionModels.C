@@ -40,7 +40,8 @@ Foam::autoPtr<Foam::voidFractionModel> Foam::voidFractionModel::New
 void Foam::voidFractionModels::centre::kernel
 (
     const cellLocator&,
-    const couplingParcel&,
+    const point&,
+    const scalar,
     const label centreCell,
     DynamicList<label>& cells,
     DynamicList<scalar>& weights
@@ -113,7 +114,8 @@ Foam::voidFractionModels::divided::divided(const dictionary& dict)
 void Foam::voidFractionModels::divided::kernel
 (
     const cellLocator& locator,
-    const couplingParcel& p,
+    const point& x,
+    const scalar r,
     const label centreCell,
     DynamicList<label>& cells,
     DynamicList<scalar>& weights
@@ -122,18 +124,18 @@ void Foam::voidFractionModels::divided::kernel
     cells.clear();
     weights.clear();
 
-    const scalar R = max(radiusFactor_*p.radius, smoothingLength_);
+    const scalar R = max(radiusFactor_*r, smoothingLength_);
 
     // Kernel inside the centre cell (most parcels, when kernels are smaller
     // than cells): every sub-point would be found there, weight 1
-    if (locator.holdsBall(p.position, R*maxUnitRadius_, centreCell))
+    if (locator.holdsBall(x, R*maxUnitRadius_, centreCell))
     {
         cells.append(centreCell);
         weights.append(1.0);
         return;
     }
 
-    locator.findOffsets(p.position, R, unitPoints_, centreCell, subCells_);
+    locator.findOffsets(x, R, unitPoints_, centreCell, subCells_);
     label nIn = 0;
     for (const label c : subCells_)
     {

@@ -9,10 +9,11 @@ Description
     by the keyword 'parcelSource' of constant/couplingProperties.
 
     Once per CFD time step the coupling calls
-      - receive(parcels): fill the "in" members of every couplingParcel
-        (tag, position, velocity, radius, nParticle, density); the list may
-        change size and order between calls (parcels are matched by tag);
-      - send(parcels): hand back the "out" members (Ksl, Ugas, Fexplicit,
+      - receive(parcels): set the number of parcels and their "in" lists
+        (tag, position, velocity, radius, nParticle, density; see
+        couplingParcels); the parcels may change in number and order
+        between calls (they are matched by tag);
+      - send(parcels): hand back the "out" lists (Ksl, Ugas, Fexplicit,
         cell, cellVolume) computed on the CFD side.
     write() is called at CFD write times.
 
@@ -26,9 +27,8 @@ Description
 
 #include "fvMesh.H"
 #include "dictionary.H"
-#include "DynamicList.H"
 #include "runTimeSelectionTables.H"
-#include "couplingParcel.H"
+#include "couplingParcels.H"
 
 namespace Foam
 {
@@ -70,10 +70,10 @@ public:
     // Member Functions
 
         //- Fill the input members of the parcels for the coming time step
-        virtual void receive(DynamicList<couplingParcel>& parcels) = 0;
+        virtual void receive(couplingParcels& parcels) = 0;
 
         //- Hand back the CFD results for the parcels
-        virtual void send(const UList<couplingParcel>& parcels) = 0;
+        virtual void send(const couplingParcels& parcels) = 0;
 
         //- True if receive() sets each parcel's cell (the local cell
         //  holding its centre, -1 outside this subdomain), so that the
@@ -84,7 +84,7 @@ public:
         }
 
         //- Write (at CFD write times); default: nothing
-        virtual void write(const UList<couplingParcel>& parcels) const
+        virtual void write(const couplingParcels& parcels) const
         {}
 };
 

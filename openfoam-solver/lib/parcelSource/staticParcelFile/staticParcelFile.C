@@ -38,7 +38,7 @@ void Foam::parcelSources::staticParcelFile::read()
             << file_ << ")" << exit(FatalIOError);
     }
 
-    DynamicList<couplingParcel> list;
+    couplingParcels list;
     labelHashSet tags;
     std::istream& in = is.stdStream();
     std::string line;
@@ -52,13 +52,12 @@ void Foam::parcelSources::staticParcelFile::read()
             line.erase(hash);
         }
         std::istringstream ls(line);
-        couplingParcel p;
         long id;
         if (!(ls >> id))
         {
             continue;   // blank or comment line
         }
-        p.tag = label(id);
+        const label tag = label(id);
         double v[9];
         for (double& x : v)
         {
@@ -77,26 +76,28 @@ void Foam::parcelSources::staticParcelFile::read()
                 << path << ':' << lineNo << ": more than 10 columns: "
                 << line.c_str() << exit(FatalError);
         }
-        p.position = point(v[0], v[1], v[2]);
-        p.velocity = vector(v[3], v[4], v[5]);
-        p.radius = v[6];
-        p.nParticle = v[7];
-        p.density = v[8];
-        if (!(p.radius > 0) || !(p.nParticle > 0) || !(p.density > 0))
+        const scalar radius = v[6], nParticle = v[7], density = v[8];
+        if (!(radius > 0) || !(nParticle > 0) || !(density > 0))
         {
             FatalErrorInFunction
-                << path << ':' << lineNo << ": parcel " << p.tag
+                << path << ':' << lineNo << ": parcel " << tag
                 << " needs radius, Np and density > 0, got radius "
-                << p.radius << ", Np " << p.nParticle << ", density "
-                << p.density << exit(FatalError);
+                << radius << ", Np " << nParticle << ", density "
+                << density << exit(FatalError);
         }
-        if (!tags.insert(p.tag))
+        if (!tags.insert(tag))
         {
             FatalErrorInFunction
                 << path << ':' << lineNo << ": duplicate parcel id "
-                << p.tag << exit(FatalError);
+                << tag << exit(FatalError);
         }
-        list.append(p);
+        const label i = list.size();
+        list.setSize(i + 1);
+        list.set
+        (
+            i, tag, point(v[0], v[1], v[2]), vector(v[3], v[4], v[5]),
+            radius, nParticle, density
+        );
     }
 
     const label nRead = list.size();
@@ -104,17 +105,22 @@ void Foam::parcelSources::staticParcelFile::read()
     {
         // Keep the parcels whose centre lies in this subdomain
         (void)mesh_.tetBasePtIs();    // collective on first use
-        DynamicList<couplingParcel> mine(list.size()/Pstream::nProcs() + 1);
-        for (const couplingParcel& p : list)
+        label nMine = 0;
+        forAll(list.tag(), i)
         {
-            if (mesh_.findCell(p.position) >= 0)
+            if (mesh_.findCell(list.position()[i]) >= 0)
             {
-                mine.append(p);
+                list.set
+                (
+                    nMine++, list.tag()[i], list.position()[i],
+                    list.velocity()[i], list.radius()[i],
+                    list.nParticle()[i], list.density()[i]
+                );
             }
         }
-        list.transfer(mine);
+        list.setSize(nMine);
     }
-    parcels_.transfer(list);
+    parcels_ = list;
     Info<< "    staticParcelFile: read " << nRead << " parcels from " << path;
     if (Pstream::parRun())
     {
@@ -140,7 +146,7 @@ Foam::parcelSources::staticParcelFile::staticParcelFile
 
 void Foam::parcelSources::staticParcelFile::receive
 (
-    DynamicList<couplingParcel>& parcels
+    couplingParcels& parcels
 )
 {
     // Static parcels: the same input every step
@@ -148,18 +154,9 @@ void Foam::parcelSources::staticParcelFile::receive
 }
 
 
-void Foam::parcelSources::staticParcelFile::send
-(
-    const UList<couplingParcel>& parcels
-)
-{
-    results_ = parcels;
-}
-
-
 void Foam::parcelSources::staticParcelFile::write
 (
-    const UList<couplingParcel>& parcels
+    const couplingParcels& parcels
 ) const
 {
     // In parallel: processor*/<time>/parcelCoupling, local parcels
@@ -170,14 +167,16 @@ void Foam::parcelSources::staticParcelFile::write
     os  << "# id cell cellVolume alphac Ksl[kg/s] Ugas_x Ugas_y Ugas_z"
         << " Fdrag_x Fdrag_y Fdrag_z Fexplicit_x Fexplicit_y Fexplicit_z"
         << nl;
-    for (const couplingParcel& p : parcels)
+    for (label i = 0; i < parcels.size(); ++i)
     {
-        const vector Fd(p.dragForce());
-        os  << p.tag << ' ' << p.cell << ' ' << p.cellVolume << ' '
-            << p.alphac << ' ' << p.Ksl << ' '
-            << p.Ugas.x() << ' ' << p.Ugas.y() << ' ' << p.Ugas.z() << ' '
+        const vector Fd(parcels.dragForce(i));
+        const vector& Ug = parcels.Ugas()[i];
+        const vector& Fe = parcels.Fexplicit()[i];
+        os  << parcels.tag()[i] << ' ' << parcels.cell()[i] << ' '
+            << parcels.cellVolume()[i] << ' ' << parcels.alphac()[i] << ' '
+            << parcels.Ksl()[i] << ' '
+            << Ug.x() << ' ' << Ug.y() << ' ' << Ug.z() << ' '
             << Fd.x() << ' ' << Fd.y() << ' ' << Fd.z() << ' '
-            << p.Fexplicit.x() << ' ' << p.Fexplicit.y() << ' '
-            << p.Fexplicit.z() << nl;
+            << Fe.x() << ' ' << Fe.y() << ' ' << Fe.z() << nl;
     }
 }

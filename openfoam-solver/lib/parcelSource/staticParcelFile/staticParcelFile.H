@@ -48,10 +48,7 @@ class staticParcelFile
         fileName file_;
 
         //- The parcels as read
-        List<couplingParcel> parcels_;
-
-        //- Last results handed back by the coupling
-        List<couplingParcel> results_;
+        couplingParcels parcels_;
 
         //- Parse the file
         void read();
@@ -70,11 +67,13 @@ public:
 
     // Member Functions
 
-        virtual void receive(DynamicList<couplingParcel>& parcels) override;
+        virtual void receive(couplingParcels& parcels) override;
 
-        virtual void send(const UList<couplingParcel>& parcels) override;
+        //- Nothing to hand back: the results are written at write times
+        virtual void send(const couplingParcels&) override
+        {}
 
-        virtual void write(const UList<couplingParcel>& parcels) const override;
+        virtual void write(const couplingParcels& parcels) const override;
 };
 
 } // End namespace parcelSources

@@ -10,9 +10,7 @@
 #include "checkedRead.H"
 #include "addToRunTimeSelectionTable.H"
 #include "labelIOList.H"
-#include "PstreamBuffers.H"
-#include "HashSet.H"
-#include "ListOps.H"
+#include "mapDistributeBase.H"
 #include "Time.H"
 
 #include <cmath>
@@ -274,6 +272,85 @@ namespace
         return std::isfinite(x) && x > lo && x <= hi;
     }
 
+    // Every check of checkRequest passed (the common case, without a word
+    // of the message it would build)
+    inline bool acceptable
+    (
+        const std::int64_t tag, const double* x, const double* v,
+        const double r, const double nParticle, const double density
+    )
+    {
+        return
+            tag >= 0 && tag <= std::int64_t(std::numeric_limits<Foam::label>::max())
+         && std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2])
+         && slowerThanLight(v)
+         && std::isfinite(r) && r >= minRadius && r <= maxRadius
+         && inRange(nParticle, 0, maxParticles)
+         && inRange(density, 0, maxDensity);
+    }
+
+    // Every check of checkAnswer passed
+    inline bool acceptableAnswer
+    (
+        const double Ksl, const Foam::vector& Ugas, const Foam::vector& F,
+        const double cellVolume
+    )
+    {
+        return
+            std::isfinite(Ksl) && Ksl >= 0
+         && std::isfinite(Ugas.x()) && std::isfinite(Ugas.y())
+         && std::isfinite(Ugas.z())
+         && std::isfinite(F.x()) && std::isfinite(F.y()) && std::isfinite(F.z())
+         && std::isfinite(cellVolume) && cellVolume >= 0;
+    }
+
+    // The columns of a request, read in place (the fields looked up once
+    // per message, not per row)
+    struct requestColumns
+    {
+        Foam::label n = 0;
+        const std::int64_t* tag = nullptr;
+        const double* position = nullptr;
+        const double* velocity = nullptr;
+        const double* radius = nullptr;
+        const double* nParticle = nullptr;
+        const double* density = nullptr;
+
+        requestColumns() = default;
+
+        explicit requestColumns(const bgkcoupling::Message& m)
+        :
+            n(Foam::label(m.parcel_count())),
+            tag(m.i64("tag").data()),
+            position(m.f64("position").data()),
+            velocity(m.f64("velocity").data()),
+            radius(m.f64("radius").data()),
+            nParticle(m.f64("n_p").data()),
+            density(m.f64("density").data())
+        {}
+    };
+
+    // The columns of a reply, written in place
+    struct replyColumns
+    {
+        const std::int64_t* tag;
+        double* ksl;
+        double* gasVelocity;
+        double* explicitForce;
+        std::int64_t* cell;
+        double* cellVolume;
+
+        explicit replyColumns(bgkcoupling::Message& r)
+        :
+            tag(r.i64("tag").data()),
+            ksl(r.f64("ksl").data()),
+            gasVelocity(r.f64("gas_velocity").data()),
+            explicitForce(r.f64("explicit_force").data()),
+            cell(r.i64("cell_id").data()),
+            cellVolume(r.f64("cell_volume").data())
+        {}
+    };
+
     std::string fieldText(const char* field, const double* v, int n)
     {
         std::string s = std::string("'") + field + "' = ";
@@ -407,12 +484,9 @@ void Foam::parcelSources::zmqParcelSource::checkAnswer
 
 void Foam::parcelSources::zmqParcelSource::exchangeIn
 (
-    DynamicList<couplingParcel>& parcels
+    couplingParcels& parcels
 )
 {
-    const label me = Pstream::myProcNo();
-    const label nProcs = Pstream::nProcs();
-
     // 1. Requests of the owned channels
     bool ended = false;
     for (ownedChannel& oc : channels_)
@@ -504,280 +578,294 @@ void Foam::parcelSources::zmqParcelSource::exchangeIn
         prevTime_ = channels_[0].request->time;
     }
 
-    // 2. Unpack, check, locate locally (seeded by the previous cell of the
-    //    tag); the parcels found here go straight into the coupling's list
-    parcels.clear();
-    originProc_.clear();
-    originChannel_.clear();
-    originRow_.clear();
-    // parcels not found here: channel index, row, parcel
-    DynamicList<couplingParcel> away;
-    DynamicList<label> awayChannel, awayRow;
+    // 2. Check, locate locally (seeded by the previous cell of the tag);
+    //    the parcels found here go straight into the coupling's list, in
+    //    the order of the channels and rows
+    label nRows = 0;
+    for (const ownedChannel& oc : channels_)
+    {
+        nRows += label(oc.request->parcel_count());
+    }
+    parcels.setSize(nRows);
+    originChannel_.setSize(nRows);
+    originRow_.setSize(nRows);
+    awayChannel_.clear();
+    awayRow_.clear();
+    answerMap_.clear();
 
     // Seeds of the next exchange, recorded as the parcels are located; a
     // tag twice on this rank (from two channels) is coupled twice, with a
     // warning
     tagCells_.newPass();
-    auto record = [&](const label tag, const label cell)
-    {
-        if (!tagCells_.set(tag, cell))
-        {
-            WarningInFunction
-                << "tag " << tag << " arrives twice on CFD rank " << me
-                << " (from two channels); both copies are coupled" << endl;
-        }
-    };
 
+    label n = 0;
     for (std::size_t ci = 0; ci < channels_.size(); ++ci)
     {
-        const bc::Message& m = *channels_[ci].request;
-        const std::size_t n = m.parcel_count();
-        const std::int64_t* tag = m.i64("tag").data();
-        const double* x = m.f64("position").data();
-        const double* v = m.f64("velocity").data();
-        const double* r = m.f64("radius").data();
-        const double* np = m.f64("n_p").data();
-        const double* rho = m.f64("density").data();
-        parcels.reserve(parcels.size() + label(n));
-        for (std::size_t i = 0; i < n; ++i)
+        const requestColumns c(*channels_[ci].request);
+        const long long step = channels_[ci].request->step;
+        for (label row = 0; row < c.n; ++row)
         {
-            checkRequest(ci, m.step, tag[i], x + 3*i, v + 3*i, r[i], np[i], rho[i]);
-            couplingParcel p;
-            p.tag = label(tag[i]);
-            p.position = point(x[3*i], x[3*i + 1], x[3*i + 2]);
-            p.velocity = vector(v[3*i], v[3*i + 1], v[3*i + 2]);
-            p.radius = r[i];
-            p.nParticle = np[i];
-            p.density = rho[i];
-            p.cell = locator_.find(p.position, tagCells_.seed(p.tag));
-            if (p.cell >= 0 || !Pstream::parRun())
+            const double* x = c.position + 3*row;
+            const double* v = c.velocity + 3*row;
+            if
+            (
+                !acceptable
+                (
+                    c.tag[row], x, v, c.radius[row], c.nParticle[row],
+                    c.density[row]
+                )
+            )
             {
-                record(p.tag, p.cell);
-                parcels.append(p);
-                originProc_.append(me);
-                originChannel_.append(label(ci));
-                originRow_.append(label(i));
+                checkRequest
+                (
+                    ci, step, c.tag[row], x, v, c.radius[row],
+                    c.nParticle[row], c.density[row]
+                );
+            }
+            const label tag = label(c.tag[row]);
+            const point position(x[0], x[1], x[2]);
+            const label celli = locator_.find(position, tagCells_.seed(tag));
+            if (celli >= 0 || !Pstream::parRun())
+            {
+                parcels.set
+                (
+                    n, tag, position, vector(v[0], v[1], v[2]),
+                    c.radius[row], c.nParticle[row], c.density[row]
+                );
+                parcels.cell()[n] = celli;
+                record(tag, celli);
+                originChannel_[n] = label(ci);
+                originRow_[n] = row;
+                ++n;
             }
             else
             {
-                away.append(p);
-                awayChannel.append(label(ci));
-                awayRow.append(label(i));
+                awayChannel_.append(label(ci));
+                awayRow_.append(row);
             }
         }
     }
 
-    sentRows_.setSize(nProcs);
-    sentChannels_.setSize(nProcs);
-    for (label proc = 0; proc < nProcs; ++proc)
-    {
-        sentRows_[proc].clear();
-        sentChannels_[proc].clear();
-    }
-
+    // 3. Parallel: the others to the rank that finds them
     if (Pstream::parRun())
     {
-        // 3. Ask the processors whose box holds the point
-        List<DynamicList<label>> asked(nProcs);     // indices into away
+        route(parcels, n);
+    }
+    parcels.setSize(n);
+    originChannel_.setSize(n);
+    originRow_.setSize(n);
+}
+
+
+void Foam::parcelSources::zmqParcelSource::record
+(
+    const label tag,
+    const label celli
+)
+{
+    if (!tagCells_.set(tag, celli))
+    {
+        WarningInFunction
+            << "tag " << tag << " arrives twice on CFD rank "
+            << Pstream::myProcNo() << " (from two channels); both copies are"
+            << " coupled" << endl;
+    }
+}
+
+
+void Foam::parcelSources::zmqParcelSource::route
+(
+    couplingParcels& parcels,
+    label& n
+)
+{
+    const label me = Pstream::myProcNo();
+    const label nProcs = Pstream::nProcs();
+    const label nAway = awayRow_.size();
+
+    // The values of the parcels not found here, from their requests
+    labelList tag(nAway);
+    List<point> position(nAway);
+    List<vector> velocity(nAway);
+    scalarList radius(nAway), nParticle(nAway), density(nAway);
+    {
+        List<requestColumns> c;
+        c.setSize(label(channels_.size()));
+        forAll(c, ci)
         {
-            PstreamBuffers pb(Pstream::commsTypes::nonBlocking);
-            List<DynamicList<point>> pos(nProcs);
-            List<DynamicList<label>> tags(nProcs);
-            forAll(away, k)
-            {
-                for (label proc = 0; proc < nProcs; ++proc)
-                {
-                    if (proc != me && procBoxes_[proc].contains(away[k].position))
-                    {
-                        asked[proc].append(k);
-                        pos[proc].append(away[k].position);
-                        tags[proc].append(away[k].tag);
-                    }
-                }
-            }
-            for (label proc = 0; proc < nProcs; ++proc)
-            {
-                if (proc != me && asked[proc].size())
-                {
-                    UOPstream os(proc, pb);
-                    os << pos[proc] << tags[proc];
-                }
-            }
-            labelList sizes;
-            pb.finishedSends(sizes);
-
-            // 4. Locate the points asked for; reply found yes/no
-            PstreamBuffers pb2(Pstream::commsTypes::nonBlocking);
-            for (label proc = 0; proc < nProcs; ++proc)
-            {
-                if (proc == me || !sizes[proc])
-                {
-                    continue;
-                }
-                UIPstream is(proc, pb);
-                List<point> qp(is);
-                labelList qt(is);
-                boolList found(qp.size());
-                forAll(qp, k)
-                {
-                    found[k] = locator_.find(qp[k], tagCells_.seed(qt[k])) >= 0;
-                }
-                UOPstream os(proc, pb2);
-                os << found;
-            }
-            labelList sizes2;
-            pb2.finishedSends(sizes2);
-
-            labelList owner(away.size(), -1);
-            for (label proc = 0; proc < nProcs; ++proc)
-            {
-                if (proc == me || !sizes2[proc])
-                {
-                    continue;
-                }
-                UIPstream is(proc, pb2);
-                boolList found(is);
-                forAll(found, k)
-                {
-                    const label a = asked[proc][k];
-                    if (found[k] && (owner[a] < 0 || proc < owner[a]))
-                    {
-                        owner[a] = proc;
-                    }
-                }
-            }
-
-            // 5. Send each parcel to its owner; keep the unowned ones here
-            PstreamBuffers pb3(Pstream::commsTypes::nonBlocking);
-            List<DynamicList<couplingParcel>> out(nProcs);
-            forAll(away, k)
-            {
-                const label o = owner[k];
-                if (o < 0)
-                {
-                    record(away[k].tag, -1);
-                    parcels.append(away[k]);        // outside the mesh
-                    originProc_.append(me);
-                    originChannel_.append(awayChannel[k]);
-                    originRow_.append(awayRow[k]);
-                }
-                else
-                {
-                    out[o].append(away[k]);
-                    sentChannels_[o].append(awayChannel[k]);
-                    sentRows_[o].append(awayRow[k]);
-                }
-            }
-            for (label proc = 0; proc < nProcs; ++proc)
-            {
-                if (proc == me || out[proc].empty())
-                {
-                    continue;
-                }
-                const label n = out[proc].size();
-                labelList tg(n);
-                pointField xp(n);
-                vectorField up(n);
-                scalarField rp(n), npp(n), rhop(n);
-                forAll(out[proc], k)
-                {
-                    const couplingParcel& p = out[proc][k];
-                    tg[k] = p.tag;
-                    xp[k] = p.position;
-                    up[k] = p.velocity;
-                    rp[k] = p.radius;
-                    npp[k] = p.nParticle;
-                    rhop[k] = p.density;
-                }
-                UOPstream os(proc, pb3);
-                os << tg << xp << up << rp << npp << rhop;
-            }
-            labelList sizes3;
-            pb3.finishedSends(sizes3);
-            for (label proc = 0; proc < nProcs; ++proc)
-            {
-                if (proc == me || !sizes3[proc])
-                {
-                    continue;
-                }
-                UIPstream is(proc, pb3);
-                labelList tg(is);
-                pointField xp(is);
-                vectorField up(is);
-                scalarField rp(is), npp(is), rhop(is);
-                forAll(tg, k)
-                {
-                    couplingParcel p;
-                    p.tag = tg[k];
-                    p.position = xp[k];
-                    p.velocity = up[k];
-                    p.radius = rp[k];
-                    p.nParticle = npp[k];
-                    p.density = rhop[k];
-                    p.cell = locator_.find(p.position, tagCells_.seed(p.tag));
-                    record(p.tag, p.cell);
-                    parcels.append(p);
-                    originProc_.append(proc);
-                    originChannel_.append(-1);
-                    originRow_.append(k);
-                }
-            }
+            c[ci] = requestColumns(*channels_[ci].request);
+        }
+        forAll(awayRow_, k)
+        {
+            const requestColumns& r = c[awayChannel_[k]];
+            const label row = awayRow_[k];
+            tag[k] = label(r.tag[row]);
+            position[k] = point
+            (
+                r.position[3*row], r.position[3*row + 1], r.position[3*row + 2]
+            );
+            velocity[k] = vector
+            (
+                r.velocity[3*row], r.velocity[3*row + 1], r.velocity[3*row + 2]
+            );
+            radius[k] = r.radius[row];
+            nParticle[k] = r.nParticle[row];
+            density[k] = r.density[row];
         }
     }
 
+    // Asked: the ranks whose bounding box holds the centre
+    mapDistributeBase askMap;
+    {
+        List<DynamicList<label>> asked(nProcs);
+        forAll(position, k)
+        {
+            for (label proc = 0; proc < nProcs; ++proc)
+            {
+                if (proc != me && procBoxes_[proc].contains(position[k]))
+                {
+                    asked[proc].append(k);
+                }
+            }
+        }
+        labelListList subMap(nProcs);
+        forAll(subMap, proc)
+        {
+            subMap[proc].transfer(asked[proc]);
+        }
+        askMap = mapDistributeBase(std::move(subMap));
+    }
+
+    // The parcels asked about (all values: the rank that owns one needs
+    // them), located seeded by the last cell of the tag here
+    labelList qTag(tag);
+    List<point> qPosition(position);
+    List<vector> qVelocity(velocity);
+    scalarList qRadius(radius), qParticles(nParticle), qDensity(density);
+    askMap.distribute(qTag);
+    askMap.distribute(qPosition);
+    askMap.distribute(qVelocity);
+    askMap.distribute(qRadius);
+    askMap.distribute(qParticles);
+    askMap.distribute(qDensity);
+    labelList qCell(qTag.size());
+    labelList owner(qTag.size());
+    forAll(qCell, q)
+    {
+        qCell[q] = locator_.find(qPosition[q], tagCells_.seed(qTag[q]));
+        owner[q] = qCell[q] >= 0 ? me : labelMax;
+    }
+
+    // The lowest rank that finds a parcel owns it: back to the asking rank
+    // (smallest of the answers), then to the ranks asked
+    mapDistributeBase::distribute
+    (
+        Pstream::commsTypes::nonBlocking, List<labelPair>(), nAway,
+        askMap.constructMap(), false, askMap.subMap(), false,
+        owner, minEqOp<label>(), flipOp(), labelMax
+    );
+    const labelList awayOwner(owner);
+    askMap.distribute(owner);
+
+    // Parcels found by no rank stay here, answered as outside the mesh
+    parcels.setSize(n + nAway + qTag.size());
+    originChannel_.setSize(parcels.size());
+    originRow_.setSize(parcels.size());
+    forAll(awayOwner, k)
+    {
+        if (awayOwner[k] == labelMax)
+        {
+            parcels.set
+            (
+                n, tag[k], position[k], velocity[k], radius[k], nParticle[k],
+                density[k]
+            );
+            record(tag[k], -1);
+            originChannel_[n] = awayChannel_[k];
+            originRow_[n] = awayRow_[k];
+            ++n;
+        }
+    }
+
+    // The parcels this rank owns, in the order of the asking ranks; their
+    // answers go back through answerMap_ (parcel list here -> away list
+    // there)
+    labelListList answerSub(nProcs), answerConstruct(nProcs);
+    for (label proc = 0; proc < nProcs; ++proc)
+    {
+        DynamicList<label> sub;
+        for (const label q : askMap.constructMap()[proc])
+        {
+            if (owner[q] == me)
+            {
+                parcels.set
+                (
+                    n, qTag[q], qPosition[q], qVelocity[q], qRadius[q],
+                    qParticles[q], qDensity[q]
+                );
+                parcels.cell()[n] = qCell[q];
+                record(qTag[q], qCell[q]);
+                originChannel_[n] = -1;
+                originRow_[n] = -1;
+                sub.append(n);
+                ++n;
+            }
+        }
+        answerSub[proc].transfer(sub);
+
+        DynamicList<label> construct;
+        for (const label k : askMap.subMap()[proc])
+        {
+            if (awayOwner[k] == proc)
+            {
+                construct.append(k);
+            }
+        }
+        answerConstruct[proc].transfer(construct);
+    }
+    answerMap_.reset
+    (
+        new mapDistributeBase
+        (
+            nAway, std::move(answerSub), std::move(answerConstruct)
+        )
+    );
 }
 
 
 void Foam::parcelSources::zmqParcelSource::exchangeOut
 (
-    const UList<couplingParcel>& parcels
+    const couplingParcels& parcels
 )
 {
-    const label me = Pstream::myProcNo();
-    const label nProcs = Pstream::nProcs();
-
-    if (parcels.size() != originProc_.size())
+    if (parcels.size() != originRow_.size())
     {
         fail
         (
             "the coupling returned " + std::to_string(parcels.size())
-          + " parcels, " + std::to_string(originProc_.size()) + " were given"
+          + " parcels, " + std::to_string(originRow_.size()) + " were given"
         );
     }
 
-    // Replies, zero-filled: rows not set below stay 'outside the mesh'.
-    // The rows keep the request's order, so the DEM side matches them by
-    // one comparison of the tag columns.
-    struct replyColumns
-    {
-        const std::int64_t* tag;
-        double* ksl;
-        double* gasVelocity;
-        double* explicitForce;
-        std::int64_t* cell;
-        double* cellVolume;
-    };
+    // Replies: every row is written below (rows of parcels outside the
+    // mesh with cell_id -1 and zeros). The rows keep the request's order,
+    // so the DEM side matches them by one comparison of the tag columns.
     std::vector<bc::Message> reply;
     std::vector<replyColumns> columns;
     reply.reserve(channels_.size());
     columns.reserve(channels_.size());
     for (ownedChannel& oc : channels_)
     {
-        bc::Message m = oc.link->make_parcels(oc.request->parcel_count());
+        const std::size_t nc = oc.request->parcel_count();
+        bc::Message m = oc.link->make_parcels(nc, bc::Fill::None);
         m.step = oc.request->step;
         m.time = oc.request->time;
         const auto tags = oc.request->i64("tag");
         std::copy(tags.begin(), tags.end(), m.i64("tag").begin());
-        std::fill(m.i64("cell_id").begin(), m.i64("cell_id").end(), -1);
         reply.push_back(std::move(m));
-        bc::Message& r = reply.back();
-        columns.push_back
-        ({
-            r.i64("tag").data(), r.f64("ksl").data(),
-            r.f64("gas_velocity").data(), r.f64("explicit_force").data(),
-            r.i64("cell_id").data(), r.f64("cell_volume").data()
-        });
+        columns.push_back(replyColumns(reply.back()));
     }
+    std::vector<label> written(channels_.size(), 0);
 
     auto fill = [&](const label ci, const label row, const label tag,
                     const scalar Ksl, const vector& Ug, const vector& F,
@@ -794,7 +882,10 @@ void Foam::parcelSources::zmqParcelSource::exchangeOut
               + std::to_string(c.tag[row])
             );
         }
-        checkAnswer(ci, row, tag, Ksl, Ug, F, V);
+        if (!acceptableAnswer(Ksl, Ug, F, V))
+        {
+            checkAnswer(ci, row, tag, Ksl, Ug, F, V);
+        }
         c.ksl[row] = Ksl;
         for (direction d = 0; d < 3; ++d)
         {
@@ -803,83 +894,62 @@ void Foam::parcelSources::zmqParcelSource::exchangeOut
         }
         c.cell[row] = cell;
         c.cellVolume[row] = V;
+        ++written[ci];
     };
 
-    // Answers of imported parcels go back to their origin rank
-    List<DynamicList<label>> backRow(nProcs);
-    List<DynamicList<scalar>> backK(nProcs), backV(nProcs);
-    List<DynamicList<vector>> backU(nProcs), backF(nProcs);
-    List<DynamicList<label>> backCell(nProcs), backTag(nProcs);
-
-    forAll(parcels, i)
+    // Answers of the parcels of this rank's channels
+    const labelUList& tag = parcels.tag();
+    const labelUList& cell = parcels.cell();
+    const scalarUList& Ksl = parcels.Ksl();
+    const UList<vector>& Ugas = parcels.Ugas();
+    const UList<vector>& Fexplicit = parcels.Fexplicit();
+    const scalarUList& cellVolume = parcels.cellVolume();
+    for (label i = 0; i < parcels.size(); ++i)
     {
-        const couplingParcel& p = parcels[i];
-        const bool inside = p.cell >= 0;
-        const scalar K = inside ? p.Ksl : 0;
-        const vector U = inside ? p.Ugas : Zero;
-        const vector F = inside ? p.Fexplicit : Zero;
-        const label cell = inside ? globalCellId(p.cell) : -1;
-        const scalar V = inside ? p.cellVolume : 0;
-        const label o = originProc_[i];
-        if (o == me)
+        if (originChannel_[i] < 0)
         {
-            fill(originChannel_[i], originRow_[i], p.tag, K, U, F, cell, V);
+            continue;   // located here for another rank: answered below
         }
-        else
-        {
-            backRow[o].append(originRow_[i]);
-            backTag[o].append(p.tag);
-            backK[o].append(K);
-            backU[o].append(U);
-            backF[o].append(F);
-            backCell[o].append(cell);
-            backV[o].append(V);
-        }
+        const bool inside = cell[i] >= 0;
+        fill
+        (
+            originChannel_[i], originRow_[i], tag[i],
+            inside ? Ksl[i] : 0, inside ? Ugas[i] : Zero,
+            inside ? Fexplicit[i] : Zero,
+            inside ? globalCellId(cell[i]) : -1,
+            inside ? cellVolume[i] : 0
+        );
     }
 
+    // Answers of the parcels located on other ranks: to this rank's away
+    // list (the owners answer with their own parcels' values)
     if (Pstream::parRun())
     {
-        PstreamBuffers pb(Pstream::commsTypes::nonBlocking);
-        for (label proc = 0; proc < nProcs; ++proc)
+        labelList aTag(tag), aCell(cell.size());
+        forAll(aCell, i)
         {
-            if (proc != me && backRow[proc].size())
-            {
-                UOPstream os(proc, pb);
-                os << backRow[proc] << backTag[proc] << backK[proc]
-                   << backU[proc] << backF[proc] << backCell[proc]
-                   << backV[proc];
-            }
+            aCell[i] = globalCellId(cell[i]);
         }
-        labelList sizes;
-        pb.finishedSends(sizes);
-        for (label proc = 0; proc < nProcs; ++proc)
+        scalarList aKsl(Ksl), aVolume(cellVolume);
+        List<vector> aUgas(Ugas), aF(Fexplicit);
+        const mapDistributeBase& map = answerMap_();
+        map.distribute(aTag);
+        map.distribute(aCell);
+        map.distribute(aKsl);
+        map.distribute(aVolume);
+        map.distribute(aUgas);
+        map.distribute(aF);
+        for (const labelList& answered : map.constructMap())
         {
-            if (proc == me || !sizes[proc])
+            for (const label k : answered)
             {
-                continue;
-            }
-            UIPstream is(proc, pb);
-            labelList row(is), tag(is);
-            scalarField K(is);
-            vectorField U(is), F(is);
-            labelList cell(is);
-            scalarField V(is);
-            if (row.size() != sentRows_[proc].size())
-            {
-                fail
-                (
-                    std::to_string(row.size()) + " answers from CFD rank "
-                  + std::to_string(proc) + " for "
-                  + std::to_string(sentRows_[proc].size()) + " parcels sent"
-                );
-            }
-            forAll(row, k)
-            {
-                // row = index in the list sent to proc
+                const bool inside = aCell[k] >= 0;
                 fill
                 (
-                    sentChannels_[proc][row[k]], sentRows_[proc][row[k]],
-                    tag[k], K[k], U[k], F[k], cell[k], V[k]
+                    awayChannel_[k], awayRow_[k], aTag[k],
+                    inside ? aKsl[k] : 0, inside ? aUgas[k] : Zero,
+                    inside ? aF[k] : Zero, aCell[k],
+                    inside ? aVolume[k] : 0
                 );
             }
         }
@@ -887,6 +957,16 @@ void Foam::parcelSources::zmqParcelSource::exchangeOut
 
     for (std::size_t ci = 0; ci < channels_.size(); ++ci)
     {
+        const label nc = label(channels_[ci].request->parcel_count());
+        if (written[ci] != nc)
+        {
+            fail
+            (
+                "channel " + std::to_string(channels_[ci].channel) + ": "
+              + std::to_string(written[ci]) + " answers for "
+              + std::to_string(nc) + " parcels"
+            );
+        }
         try
         {
             channels_[ci].link->send_parcels(std::move(reply[ci]));
@@ -1065,7 +1145,7 @@ Foam::parcelSources::zmqParcelSource::~zmqParcelSource()
 
 void Foam::parcelSources::zmqParcelSource::receive
 (
-    DynamicList<couplingParcel>& parcels
+    couplingParcels& parcels
 )
 {
     // Index of the step: 0 for the call before the time loop (initial
@@ -1095,7 +1175,7 @@ void Foam::parcelSources::zmqParcelSource::receive
 
 void Foam::parcelSources::zmqParcelSource::send
 (
-    const UList<couplingParcel>& parcels
+    const couplingParcels& parcels
 )
 {
     if (finished_)

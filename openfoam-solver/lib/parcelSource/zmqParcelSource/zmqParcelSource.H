@@ -38,12 +38,14 @@ Description
     field and value.
 
     Parallel: a parcel not found in the subdomain of the rank owning its
-    channel is passed point to point (PstreamBuffers) to the rank whose
-    subdomain contains its centre.  Candidates come from the processor
-    bounding boxes, gathered once at start; the lowest rank that finds the
-    point keeps it.  Answers go back the same way.  Parcels found on no
-    rank stay on the channel's rank and are answered with cell_id -1,
-    Ksl 0, zero gas velocity and force, cell volume 0.
+    channel is sent (mapDistributeBase) to the ranks whose bounding box
+    (gathered once at start) contains its centre; the lowest rank that
+    finds it there keeps it (the found ranks are combined back on the
+    asking rank with minEqOp and sent on to the ranks asked).  Its answer
+    goes back through a second map from the owner's parcel list to the
+    asking rank's list.  Parcels found on no rank stay on the channel's
+    rank and are answered with cell_id -1, Ksl 0, zero gas velocity and
+    force, cell volume 0.
 
     cell_id is the cell index of the undecomposed mesh (cellProcAddressing
     written by decomposePar), hence independent of the decomposition.
@@ -80,6 +82,7 @@ Usage
 #include "parcelSource.H"
 #include "boundBox.H"
 #include "DynamicList.H"
+#include "mapDistributeBase.H"
 #include "cellLocator.H"
 #include "tagCellTable.H"
 
@@ -172,16 +175,21 @@ class zmqParcelSource
         //- Last local cell of each tag located on this rank
         tagCellTable tagCells_;
 
-        //- Origin of each parcel handed to the coupling:
-        //  originProc_ == myProc: channel index / row; else row on that proc
-        DynamicList<label> originProc_;
+        //- Origin of each parcel handed to the coupling: index of the
+        //  channel in channels_ and row of its request; -1 for a parcel
+        //  located here for another rank (answered through answerMap_)
         DynamicList<label> originChannel_;
         DynamicList<label> originRow_;
 
-        //- Rows per proc sent away this window (for the answers); dynamic:
-        //  appended one by one, cleared but not freed between windows
-        List<DynamicList<label>> sentRows_;
-        List<DynamicList<label>> sentChannels_;
+        //- Parallel: the parcels of this rank's channels found on no
+        //  subdomain here: channel index and row
+        DynamicList<label> awayChannel_;
+        DynamicList<label> awayRow_;
+
+        //- Parallel: the answers of the parcels located on other ranks,
+        //  from the owner's parcel list to the away list of their channel's
+        //  rank
+        autoPtr<mapDistributeBase> answerMap_;
 
         //- The DEM ended the run (BYE)
         bool finished_;
@@ -196,10 +204,19 @@ class zmqParcelSource
         void connect();
 
         //- Receive the DEM snapshots; route parcels to their owners
-        void exchangeIn(DynamicList<couplingParcel>& parcels);
+        void exchangeIn(couplingParcels& parcels);
+
+        //- Parallel: find the ranks of the away parcels; append the
+        //  unfound ones and those of other ranks found here to parcels
+        //  (n of them set so far); build answerMap_
+        void route(couplingParcels& parcels, label& n);
+
+        //- The cell of a tag located this window (the seed of the next);
+        //  warns about a tag that came twice
+        void record(const label tag, const label celli);
 
         //- Answer the pending requests (routing answers back)
-        void exchangeOut(const UList<couplingParcel>& parcels);
+        void exchangeOut(const couplingParcels& parcels);
 
         //- ABORT all channels (best effort), then FatalError with text
         [[noreturn]] void fail(const std::string& text);
@@ -237,9 +254,9 @@ public:
 
     // Member Functions
 
-        virtual void receive(DynamicList<couplingParcel>& parcels) override;
+        virtual void receive(couplingParcels& parcels) override;
 
-        virtual void send(const UList<couplingParcel>& parcels) override;
+        virtual void send(const couplingParcels& parcels) override;
 
         //- Parcels come located (the search seeded by their last cell)
         virtual bool locatesParcels() const override
