@@ -25,6 +25,12 @@ Description
 
     Re = alphac*rho*|U_gas - U_p|*d/mu in all three.
 
+    A law whose betaHat is a factor of the gas fraction alone times the
+    rest (Wen-Yu's alphac^-2.65, also inside Gidaspow) says so with
+    factorsVoidage(); the coupling then evaluates voidage(alphac) once per
+    cell for the parcels whose kernel is that one cell, and betaHat with
+    the factor given is bitwise the betaHat without.
+
 \*---------------------------------------------------------------------------*/
 
 #ifndef bgkDragModel_H
@@ -82,6 +88,34 @@ public:
         const scalar muc
     ) const = 0;
 
+    //- True if betaHat = voidage(alphac)*(the rest): see voidage()
+    virtual bool factorsVoidage() const
+    {
+        return false;
+    }
+
+    //- The factor of betaHat that depends on the gas fraction alone
+    //  (laws with factorsVoidage(); 1 for the others)
+    virtual scalar voidage(const scalar alphac) const
+    {
+        return 1;
+    }
+
+    //- betaHat with the factor voidage(alphac) given (a law without
+    //  factorsVoidage() ignores it)
+    virtual scalar betaHat
+    (
+        const scalar alphac,
+        const scalar voidage,
+        const scalar magUr,
+        const scalar d,
+        const scalar rhoc,
+        const scalar muc
+    ) const
+    {
+        return betaHat(alphac, magUr, d, rhoc, muc);
+    }
+
     //- Print the model and its coefficients
     virtual void describe(Ostream& os) const
     {
@@ -103,10 +137,15 @@ public:
     //- Schiller-Naumann Cd*Re (Re < 1000) or 0.44*Re
     static scalar CdRe(const scalar Re);
 
-    //- betaHat of Wen-Yu (shared with Gidaspow)
+    //- Wen-Yu's gas-fraction factor alphac^-2.65
+    static scalar voidageWenYu(const scalar alphac);
+
+    //- betaHat of Wen-Yu with its factor voidageWenYu(alphac) given
+    //  (shared with Gidaspow)
     static scalar betaHatWenYu
     (
-        scalar alphac, scalar magUr, scalar d, scalar rhoc, scalar muc
+        scalar alphac, scalar voidage, scalar magUr, scalar d, scalar rhoc,
+        scalar muc
     );
 
     virtual scalar betaHat
@@ -115,7 +154,29 @@ public:
         const scalar rhoc, const scalar muc
     ) const override
     {
-        return betaHatWenYu(alphac, magUr, d, rhoc, muc);
+        return betaHatWenYu
+        (
+            alphac, voidageWenYu(alphac), magUr, d, rhoc, muc
+        );
+    }
+
+    virtual bool factorsVoidage() const override
+    {
+        return true;
+    }
+
+    virtual scalar voidage(const scalar alphac) const override
+    {
+        return voidageWenYu(alphac);
+    }
+
+    virtual scalar betaHat
+    (
+        const scalar alphac, const scalar voidage, const scalar magUr,
+        const scalar d, const scalar rhoc, const scalar muc
+    ) const override
+    {
+        return betaHatWenYu(alphac, voidage, magUr, d, rhoc, muc);
     }
 };
 
@@ -137,6 +198,23 @@ public:
         const scalar rhoc, const scalar muc
     ) const override;
 
+    //- Ergun has no power of alphac; Wen-Yu's factor above switchAlpha
+    virtual bool factorsVoidage() const override
+    {
+        return true;
+    }
+
+    virtual scalar voidage(const scalar alphac) const override
+    {
+        return alphac < switchAlpha_ ? 1 : WenYu::voidageWenYu(alphac);
+    }
+
+    virtual scalar betaHat
+    (
+        const scalar alphac, const scalar voidage, const scalar magUr,
+        const scalar d, const scalar rhoc, const scalar muc
+    ) const override;
+
     virtual void describe(Ostream& os) const override
     {
         os << type() << " (switchAlpha " << switchAlpha_ << ')';
@@ -151,6 +229,9 @@ class DiFelice : public dragModel
 public:
     TypeName("DiFelice");
     DiFelice(const dictionary& dict) : dragModel(typeName, dict) {}
+
+    // Its power of alphac depends on Re: no factor of alphac alone
+    using dragModel::betaHat;
 
     virtual scalar betaHat
     (

@@ -45,14 +45,21 @@ Foam::scalar Foam::dragModels::WenYu::CdRe(const scalar Re)
 }
 
 
+Foam::scalar Foam::dragModels::WenYu::voidageWenYu(const scalar alphac)
+{
+    return ::pow(alphac, -2.65);
+}
+
+
 Foam::scalar Foam::dragModels::WenYu::betaHatWenYu
 (
-    scalar alphac, scalar magUr, scalar d, scalar rhoc, scalar muc
+    scalar alphac, scalar voidage, scalar magUr, scalar d, scalar rhoc,
+    scalar muc
 )
 {
     // beta/(1-a) = 3/4 Cd rho |Ur|/d a^-1.65 = 3/4 (Cd Re) mu/(d^2) a^-2.65
     const scalar Re = alphac*rhoc*magUr*d/muc;
-    return 0.75*CdRe(Re)*muc/(d*d)*::pow(alphac, -2.65);
+    return 0.75*CdRe(Re)*muc/(d*d)*voidage;
 }
 
 
@@ -77,12 +84,22 @@ Foam::scalar Foam::dragModels::Gidaspow::betaHat
     const scalar rhoc, const scalar muc
 ) const
 {
+    return betaHat(alphac, voidage(alphac), magUr, d, rhoc, muc);
+}
+
+
+Foam::scalar Foam::dragModels::Gidaspow::betaHat
+(
+    const scalar alphac, const scalar voidage, const scalar magUr,
+    const scalar d, const scalar rhoc, const scalar muc
+) const
+{
     if (alphac < switchAlpha_)
     {
         // Ergun: beta/(1-a) = 150 (1-a) mu/(a d^2) + 1.75 rho |Ur|/d
         return 150.0*(1.0 - alphac)*muc/(alphac*d*d) + 1.75*rhoc*magUr/d;
     }
-    return WenYu::betaHatWenYu(alphac, magUr, d, rhoc, muc);
+    return WenYu::betaHatWenYu(alphac, voidage, magUr, d, rhoc, muc);
 }
 
 

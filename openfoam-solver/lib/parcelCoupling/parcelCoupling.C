@@ -223,6 +223,9 @@ Foam::parcelCoupling::parcelCoupling
     packing_(),
     locator_(mesh),
     parcels_(),
+    cellVoidage_(),
+    voidageStamp_(),
+    stamp_(0),
     nOutside_(0),
     nLimited_(0),
     theta_
@@ -491,6 +494,19 @@ void Foam::parcelCoupling::computeKsl
     scalarUList& alphacP = parcels_.alphac();
     UList<vector>& UgasP = parcels_.Ugas();
     scalarUList& KslP = parcels_.Ksl();
+    const scalarField& alphacI = alphac.primitiveField();
+    const vectorField& UgasI = Ugas_.primitiveField();
+
+    // The drag law's factor of alphac alone, once per cell, for the
+    // parcels whose kernel is that one cell (stamped: nothing per cell is
+    // reset per step)
+    const bool perCell = drag_->factorsVoidage();
+    if (perCell && voidageStamp_.size() != mesh_.nCells())
+    {
+        voidageStamp_.setSize(mesh_.nCells(), -1);
+        cellVoidage_.setSize(mesh_.nCells());
+    }
+    ++stamp_;
 
     for (label i = 0; i < parcels_.size(); ++i)
     {
@@ -502,13 +518,35 @@ void Foam::parcelCoupling::computeKsl
         }
 
         // Kernel values are convex combinations of limited cell values
-        alphacP[i] = max(atParcel(i, alphac.primitiveField()), alphaMin_);
-        UgasP[i] = atParcel(i, Ugas_.primitiveField());
+        alphacP[i] = max(atParcel(i, alphacI), alphaMin_);
+        UgasP[i] = atParcel(i, UgasI);
+        const scalar magUr = mag(UgasP[i] - velocity[i]);
 
-        scalar betaHat = drag_->betaHat
+        // A kernel of one cell of weight 1 has that cell's gas fraction:
+        // the law's factor of it is the cell's
+        const label k0 = kernelStart_[i];
+        scalar betaHat;
+        if
         (
-            alphacP[i], mag(UgasP[i] - velocity[i]), 2*radius[i], rho, mu
-        );
+            perCell
+         && kernelStart_[i + 1] == k0 + 1 && kernelWeights_[k0] == 1
+        )
+        {
+            const label c = kernelCells_[k0];
+            if (voidageStamp_[c] != stamp_)
+            {
+                cellVoidage_[c] = drag_->voidage(alphacP[i]);
+                voidageStamp_[c] = stamp_;
+            }
+            betaHat = drag_->betaHat
+            (
+                alphacP[i], cellVoidage_[c], magUr, 2*radius[i], rho, mu
+            );
+        }
+        else
+        {
+            betaHat = drag_->betaHat(alphacP[i], magUr, 2*radius[i], rho, mu);
+        }
         const scalar solid = 1 - alphacP[i];
         if (betaHat*solid > maxKsl_)
         {

@@ -125,6 +125,12 @@ class parcelCoupling
         //- Parcels of the current time step
         couplingParcels parcels_;
 
+        //- The drag law's factor of alphac alone per cell (dragModel::
+        //  voidage), valid where voidageStamp_ is stamp_ (this step)
+        scalarField cellVoidage_;
+        labelList voidageStamp_;
+        label stamp_;
+
         //- Kernels of all parcels in one list (compressed rows): parcel i
         //  has cells kernelCells_[kernelStart_[i] .. kernelStart_[i+1]-1]
         //  with kernelWeights_; no allocation per parcel

@@ -133,13 +133,16 @@ public:
     //  find(x + R*u[k], seed) decides, but with each face plane of the
     //  cells walked through evaluated once, at x: the signed distance of
     //  x + R*u to a plane is a + R*(u & n).  The same cells as find(),
-    //  except for points within round-off of a face.  For the sub-points
-    //  of a smoothing kernel.
+    //  except for points within round-off of a face.  A plane farther
+    //  behind x than R*uMax (uMax >= every |u[k]|, with room for
+    //  round-off) has no point outside it and is not tested.  For the
+    //  sub-points of a smoothing kernel.
     void findOffsets
     (
         const point& x,
         const scalar R,
         const UList<vector>& u,
+        const scalar uMax,
         const label seed,
         List<label>& result
     ) const
@@ -165,7 +168,9 @@ public:
         planeDistance_.clear();
         planeNormal_.clear();
 
-        // planes of cell c at x (outward unit normals), once per call
+        // planes of cell c at x (outward unit normals), once per call; the
+        // distances of the points to a skipped plane are all <= 0
+        const scalar behind = -R*uMax*(1 + 1e-6);
         auto planes = [&](const label c) -> label
         {
             const label v = visited_.find(c);
@@ -179,9 +184,13 @@ public:
             {
                 const scalar sign = own[f] == c ? 1 : -1;
                 const vector n = (sign/magSf_[f])*Sf[f];
-                planeFace_.append(f);
-                planeDistance_.append((x - Cf[f]) & n);
-                planeNormal_.append(n);
+                const scalar a = (x - Cf[f]) & n;
+                if (a > behind)
+                {
+                    planeFace_.append(f);
+                    planeDistance_.append(a);
+                    planeNormal_.append(n);
+                }
             }
             planeStart_.append(planeFace_.size());  // end of this cell
             return visited_.size() - 1;

@@ -135,7 +135,10 @@ void Foam::voidFractionModels::divided::kernel
         return;
     }
 
-    locator.findOffsets(x, R, unitPoints_, centreCell, subCells_);
+    locator.findOffsets
+    (
+        x, R, unitPoints_, maxUnitRadius_, centreCell, subCells_
+    );
     label nIn = 0;
     for (const label c : subCells_)
     {

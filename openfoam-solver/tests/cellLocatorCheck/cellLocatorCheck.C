@@ -145,6 +145,11 @@ int main(int argc, char *argv[])
             }
         }
     }
+    scalar uMax = 0;
+    for (const vector& u : unit)
+    {
+        uMax = max(uMax, mag(u));
+    }
     const scalar cellSize = Foam::cbrt(bb.volume()/mesh.nCells());
     label nOffsets = 0, offMismatches = 0, offOnFace = 0, otherCell = 0;
     List<label> cells;
@@ -157,7 +162,7 @@ int main(int argc, char *argv[])
             continue;
         }
         const scalar R = 3*cellSize*rnd.sample01<scalar>();
-        locator.findOffsets(x, R, unit, c, cells);
+        locator.findOffsets(x, R, unit, uMax, c, cells);
         forAll(unit, k)
         {
             ++nOffsets;
