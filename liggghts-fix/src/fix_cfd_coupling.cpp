@@ -360,6 +360,21 @@ bool below_light(const double *v)
 // law or the gas solve would overflow
 constexpr double kMinRadius = 1e-9, kMaxRadius = 1.0, kMaxParticles = 1e20, kMaxDensity = 1e5;
 
+// what check_sent accepts, without a word of the message it would build (the common case)
+inline bool sent_ok(const double *x, const double *v, double r, double n_p, double rho)
+{
+  return finite3(x) && below_light(v) && std::isfinite(r) && r >= kMinRadius && r <= kMaxRadius &&
+         std::isfinite(n_p) && n_p > 0.0 && n_p <= kMaxParticles && std::isfinite(rho) && rho > 0.0 &&
+         rho <= kMaxDensity;
+}
+
+// what check_received accepts
+inline bool received_ok(double ksl, const double *uf, const double *fe, std::int64_t cell, double volume)
+{
+  return std::isfinite(ksl) && ksl >= 0.0 && finite3(uf) && below_light(uf) && finite3(fe) && cell >= -1 &&
+         (cell < 0 || (std::isfinite(volume) && volume > 0.0));
+}
+
 std::string text3(const double *v)
 {
   return BGK::format_real(v[0]) + " " + BGK::format_real(v[1]) + " " + BGK::format_real(v[2]);
@@ -420,13 +435,14 @@ void FixCfdCoupling::exchange()
   const double *density = atom->density_flag ? atom->density : nullptr;
   const double *count = fix_count ? fix_count->vector_atom : nullptr;
 
-  std::vector<int> local;
-  local.reserve(nlocal);
+  std::vector<int> &local = sent_local;
+  local.clear();
   for (int i = 0; i < nlocal; i++) {
     if (mask[i] & groupbit) local.push_back(i);
     else clear_row(data[i]);
   }
   const std::size_t n = local.size();
+  const bool periodic[3] = {domain->xperiodic != 0, domain->yperiodic != 0, domain->zperiodic != 0};
 
   std::string stage = "handshake";
   try {
@@ -435,7 +451,8 @@ void FixCfdCoupling::exchange()
       handshaken = true;
     }
     stage = "exchange";
-    bc::Message m = channel->make_parcels(n);
+    // every value of the request is written below: no zero-fill
+    bc::Message m = channel->make_parcels(n, bc::Fill::None);
     m.step = step;
     m.time = update->get_cur_time();
     const auto c_tag = m.i64("tag");
@@ -448,15 +465,18 @@ void FixCfdCoupling::exchange()
       const int i = local[k];
       c_tag[k] = tag[i];
       for (int d = 0; d < 3; d++) {
-        c_x[3 * k + d] = wrapped(x[i][d], d);
+        c_x[3 * k + d] = periodic[d] ? wrapped(x[i][d], d) : x[i][d];
         c_v[3 * k + d] = v[i][d];
       }
       c_r[k] = radius[i];
       c_np[k] = count ? count[i] : 1.0;
       c_rho[k] = density ? density[i] : rmass[i] / (4.0 / 3.0 * kPi * radius[i] * radius[i] * radius[i]);
-      check_sent(k, tag[i], &c_x[3 * k], &c_v[3 * k], c_r[k], c_np[k], c_rho[k]);
+      if (!sent_ok(&c_x[3 * k], &c_v[3 * k], c_r[k], c_np[k], c_rho[k]))
+        check_sent(k, tag[i], &c_x[3 * k], &c_v[3 * k], c_r[k], c_np[k], c_rho[k]);
     }
-    np_sent.emplace_back(c_np.begin(), c_np.end());
+    // lag: N_p as sent, for the answer that comes a window later; lock
+    // step: the atoms' own, unchanged until the answer
+    if (lag) np_sent.emplace_back(c_np.begin(), c_np.end());
     channel->send_parcels(std::move(m));
     // lock step: the answer to this request; lag 1: the answer to the
     // previous one (the CFD solves this window meanwhile), except at the
@@ -467,8 +487,12 @@ void FixCfdCoupling::exchange()
       if (!reply)
         fail_local("the CFD peer ended the coupling (BYE) at step " + std::to_string(step) +
                    " while the DEM run goes on");
-      store_answer(*reply, np_sent.front(), lag ? nullptr : local.data());
-      np_sent.pop_front();
+      if (lag) {
+        store_answer(*reply, np_sent.front().data(), nullptr);
+        np_sent.pop_front();
+      } else {
+        store_answer(*reply, nullptr, local.data());
+      }
       first_answer = false;
     }
     local_counts[0] = double(n);
@@ -509,8 +533,7 @@ void FixCfdCoupling::exchange()
    on the other rank's channel next time and keep their row until then).
 ------------------------------------------------------------------------- */
 
-void FixCfdCoupling::store_answer(const bgkcoupling::Message &reply, const std::vector<double> &n_p,
-                                  const int *sent_local)
+void FixCfdCoupling::store_answer(const bgkcoupling::Message &reply, const double *n_p, const int *sent_local)
 {
   const int *tag = atom->tag;
   const auto r_tag = reply.i64("tag");
@@ -530,15 +553,18 @@ void FixCfdCoupling::store_answer(const bgkcoupling::Message &reply, const std::
     for (int i = 0; i < nlocal; i++)
       if (atom->mask[i] & groupbit) local_of_tag[tag[i]] = i;
   }
+  const double *count = fix_count ? fix_count->vector_atom : nullptr;
   double outside = 0.0;
   for (std::size_t k = 0; k < n; k++) {
     const int i = sent_local ? sent_local[k] : local_of_tag[std::size_t(r_tag[k])];
-    check_received(int(r_tag[k]), reply.step, r_ksl[k], &r_uf[3 * k], &r_fe[3 * k], r_cell[k], r_vol[k]);
+    if (!received_ok(r_ksl[k], &r_uf[3 * k], &r_fe[3 * k], r_cell[k], r_vol[k]))
+      check_received(int(r_tag[k]), reply.step, r_ksl[k], &r_uf[3 * k], &r_fe[3 * k], r_cell[k], r_vol[k]);
     if (r_cell[k] < 0) outside += 1.0;
     if (i < 0) continue;  // deleted or moved to another rank since the request
     double *row = data[i];
     // the protocol carries parcel totals (PROTOCOL.md); an atom is one particle
-    const double per_particle = 1.0 / n_p[k];
+    // (N_p as sent: n_p[k], or, in lock step, the atom's, unchanged since)
+    const double per_particle = 1.0 / (n_p ? n_p[k] : count ? count[i] : 1.0);
     row[KSL] = r_ksl[k] * per_particle;
     for (int d = 0; d < 3; d++) {
       row[UF + d] = r_uf[3 * k + d];
@@ -662,5 +688,6 @@ int FixCfdCoupling::maxsize_restart()
 
 double FixCfdCoupling::memory_usage()
 {
-  return double(nmax_rows) * kStored * sizeof(double);
+  return double(nmax_rows) * kStored * sizeof(double) +
+         double(sent_local.capacity() + local_of_tag.capacity()) * sizeof(int);
 }

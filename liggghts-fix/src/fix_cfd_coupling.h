@@ -105,6 +105,7 @@ class FixCfdCoupling : public Fix {
   std::deque<std::vector<double>> np_sent;  // N_p of each parcel of the requests not answered yet
   bool first_answer = true;            // no answer received yet in this process (lag: wait for it)
   std::vector<int> local_of_tag;       // lag: local index of each tag (-1: not on this rank)
+  std::vector<int> sent_local;         // local index of each parcel of the last request (kept: no allocation)
 
   // ---- per-atom data: NCOLS columns, then the tag they belong to
   double **data;
@@ -121,7 +122,8 @@ class FixCfdCoupling : public Fix {
 
   void apply_force(double dt_kick);
   void exchange();
-  void store_answer(const bgkcoupling::Message &reply, const std::vector<double> &n_p, const int *sent_local);
+  // n_p: N_p per row as sent (lag), or nullptr: the atoms' own (lock step, with sent_local)
+  void store_answer(const bgkcoupling::Message &reply, const double *n_p, const int *sent_local);
   double wrapped(double x, int d) const;  // coordinate d wrapped into a periodic box
   // one parcel about to be sent, one answer received: finite and in range, else fail_local
   void check_sent(std::size_t k, int atom_tag, const double *x, const double *v, double r, double n_p, double rho);
