@@ -5,7 +5,6 @@
 #include "parcelCoupling.H"
 #include "checkedRead.H"
 #include "fvcGrad.H"
-#include "fvcReconstruct.H"
 #include "fvmSup.H"
 #include "fvcSnGrad.H"
 #include "fvcSurfaceIntegrate.H"
@@ -290,7 +289,9 @@ Foam::parcelCoupling::parcelCoupling
     packingWindowReported_(false),
     gradTau_(),
     gradGradTau_(),
-    nPackingLimited_(0)
+    nPackingLimited_(0),
+    SfHat_(),
+    invSfSf_()
 {
     if (!(rhoc_.value() > 0) || !(nuc_.value() > 0))
     {
@@ -371,6 +372,7 @@ void Foam::parcelCoupling::update()
     DynamicList<label> cells;
     DynamicList<scalar> weights;
     const bool located = source_->locatesParcels();
+    const bool centreOnly = voidFraction_->centreOnly();
 
     // last* are compared and updated in the same pass: index i is read
     // before it is overwritten, entries from nLast on are new
@@ -413,7 +415,12 @@ void Foam::parcelCoupling::update()
             {
                 cell[i] = locator_.find(position[i], cell[i]);
             }
-            if (cell[i] >= 0)
+            if (cell[i] >= 0 && centreOnly)
+            {
+                kernelCells_.append(cell[i]);
+                kernelWeights_.append(1.0);
+            }
+            else if (cell[i] >= 0)
             {
                 voidFraction_->kernel
                 (
@@ -464,8 +471,21 @@ void Foam::parcelCoupling::updateGasVelocity
     const volScalarField& alphac
 )
 {
+    // fvc::reconstruct(alphaPhic)/alphac, with reconstruct's factor of the
+    // mesh alone, inv(sum_f SfHat Sf), made once (again if the mesh
+    // changes)
+    if (mesh_.changing() || !invSfSf_.valid())
+    {
+        SfHat_.reset(new surfaceVectorField(mesh_.Sf()/mesh_.magSf()));
+        invSfSf_.reset
+        (
+            new volTensorField(inv(fvc::surfaceSum(SfHat_()*mesh_.Sf())))
+        );
+    }
+    const tmp<volVectorField> tsum(fvc::surfaceSum(SfHat_()*alphaPhic));
     Ugas_.primitiveFieldRef() =
-        fvc::reconstruct(alphaPhic)().primitiveField()/alphac.primitiveField();
+        (invSfSf_().primitiveField() & tsum().primitiveField())
+       /alphac.primitiveField();
     Ugas_.correctBoundaryConditions();
 }
 

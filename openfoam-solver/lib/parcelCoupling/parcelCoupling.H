@@ -188,6 +188,11 @@ class parcelCoupling
         //- Parcels whose packing acceleration was capped in this step
         label nPackingLimited_;
 
+        //- Face unit normals and inv(sum_f SfHat Sf): the factors of the
+        //  gas velocity's reconstruction that depend on the mesh alone
+        autoPtr<surfaceVectorField> SfHat_;
+        autoPtr<volTensorField> invSfSf_;
+
 
     // Private Member Functions
 

@@ -116,12 +116,14 @@ public:
         const scalar inner = -R*(1 + 1e-6) - SMALL*mag(p);
         for (const label f : mesh_.cells()[c])
         {
-            scalar d = ((p - Cf[f]) & Sf[f])/magSf_[f];
+            // the distance times |Sf| against the margin times |Sf| (no
+            // division; the margin is far above the round-off either way)
+            scalar d = (p - Cf[f]) & Sf[f];
             if (own[f] != c)
             {
                 d = -d;
             }
-            if (d > inner)
+            if (d > inner*magSf_[f])
             {
                 return false;
             }

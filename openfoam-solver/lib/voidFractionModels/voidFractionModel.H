@@ -88,6 +88,13 @@ public:
         DynamicList<scalar>& weights
     ) const = 0;
 
+    //- True if every kernel is its centre cell with weight 1 (no need to
+    //  call kernel())
+    virtual bool centreOnly() const
+    {
+        return false;
+    }
+
     virtual void describe(Ostream& os) const
     {
         os << type();
@@ -110,6 +117,11 @@ public:
         const label centreCell,
         DynamicList<label>& cells, DynamicList<scalar>& weights
     ) const override;
+
+    virtual bool centreOnly() const override
+    {
+        return true;
+    }
 };
 
 
@@ -130,8 +142,10 @@ class divided : public voidFractionModel
     //- Sub-cube centres inside the unit sphere
     List<vector> unitPoints_;
 
-    //- Cells of the sub-points of the current parcel (work space)
+    //- Cells of the sub-points of the current parcel, and the number of
+    //  sub-points in each cell of its kernel (work space)
     mutable List<label> subCells_;
+    mutable DynamicList<label> subCounts_;
 
 public:
     TypeName("divided");

@@ -139,7 +139,11 @@ void Foam::voidFractionModels::divided::kernel
     (
         x, R, unitPoints_, maxUnitRadius_, centreCell, subCells_
     );
+    // Sub-points per cell, counted in runs of the same cell (neighbouring
+    // sub-points mostly share one); cells in the order first met
+    subCounts_.clear();
     label nIn = 0;
+    label runCell = -1, runK = -1, run = 0;
     for (const label c : subCells_)
     {
         if (c < 0)
@@ -147,27 +151,39 @@ void Foam::voidFractionModels::divided::kernel
             continue;   // outside the mesh: dropped, weights renormalised
         }
         ++nIn;
-        const label k = cells.find(c);
-        if (k < 0)
+        if (c == runCell)
         {
+            ++run;
+            continue;
+        }
+        if (run)
+        {
+            subCounts_[runK] += run;
+        }
+        runK = cells.find(c);
+        if (runK < 0)
+        {
+            runK = cells.size();
             cells.append(c);
-            weights.append(1.0);
+            subCounts_.append(0);
         }
-        else
-        {
-            weights[k] += 1.0;
-        }
+        runCell = c;
+        run = 1;
+    }
+    if (run)
+    {
+        subCounts_[runK] += run;
     }
 
     if (nIn == 0)
     {
         cells.append(centreCell);
         weights.append(1.0);
-        nIn = 1;
+        return;
     }
-    for (scalar& w : weights)
+    for (const label count : subCounts_)
     {
-        w /= nIn;
+        weights.append(scalar(count)/nIn);
     }
 }
 

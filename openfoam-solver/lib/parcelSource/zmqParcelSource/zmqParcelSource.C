@@ -428,6 +428,23 @@ void Foam::parcelSources::zmqParcelSource::checkRequest
 }
 
 
+void Foam::parcelSources::zmqParcelSource::failRow
+(
+    const std::size_t ci,
+    const label row,
+    const label tag,
+    const std::int64_t requestTag
+)
+{
+    fail
+    (
+        "answer row " + std::to_string(row) + " of channel "
+      + std::to_string(channels_[ci].channel) + ": tag "
+      + std::to_string(tag) + ", request has " + std::to_string(requestTag)
+    );
+}
+
+
 void Foam::parcelSources::zmqParcelSource::checkAnswer
 (
     const std::size_t ci,
@@ -874,13 +891,7 @@ void Foam::parcelSources::zmqParcelSource::exchangeOut
         const replyColumns& c = columns[ci];
         if (c.tag[row] != tag)
         {
-            fail
-            (
-                "answer row " + std::to_string(row) + " of channel "
-              + std::to_string(channels_[ci].channel) + ": tag "
-              + std::to_string(tag) + ", request has "
-              + std::to_string(c.tag[row])
-            );
+            failRow(ci, row, tag, c.tag[row]);
         }
         if (!acceptableAnswer(Ksl, Ug, F, V))
         {

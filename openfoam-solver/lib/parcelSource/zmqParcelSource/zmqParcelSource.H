@@ -230,6 +230,12 @@ class zmqParcelSource
             double nParticle, double density
         );
 
+        //- ABORT: answer row `row` of channel index ci is for another tag
+        [[noreturn]] void failRow
+        (
+            std::size_t ci, label row, label tag, std::int64_t requestTag
+        );
+
         //- Check one answer before it is sent (finite, in range)
         void checkAnswer
         (
