@@ -46,9 +46,11 @@ from bgkcfd.cases import settling
 HERE = Path(__file__).resolve().parent
 CASE = HERE.parents[1] / "cases" / "settling"
 REPORT = HERE.parent / "speed-accuracy.md"
-# results rendered into REPORT: label, file (the before file: made by this script at an earlier commit)
-RENDERED = [("before (lock step, centre)", "coupling_cost_before.json"), ("centre", "coupling_cost.json"),
-            ("divided", "coupling_cost_divided.json")]
+# results rendered into REPORT: label, file (the before files: made by this script at earlier commits)
+RENDERED = [("before (lock step, centre)", "coupling_cost_before.json"),
+            ("before (messages copied, centre)", "coupling_cost_copied.json"),
+            ("before (messages copied, divided)", "coupling_cost_copied_divided.json"),
+            ("centre", "coupling_cost.json"), ("divided", "coupling_cost_divided.json")]
 SPACING = 2e-4  # lattice spacing of the parcels [m]
 
 
@@ -97,11 +99,17 @@ def plain_dem(coupled_dir: Path, root: Path, v: dict[str, Any], steps: int) -> t
     return cpu, float(re.findall(r"Loop time of ([0-9.eE+-]+) on", out)[-1])
 
 
+def cpu_name(r: dict[str, Any]) -> str:
+    """The processor of a results file, short: 'Intel Xeon @ 2.00GHz', 'AMD EPYC'."""
+    name = str(r.get("machine", {}).get("cpu", "?"))
+    return re.sub(r"\s+", " ", re.sub(r"\((R|TM)\)|\bProcessor\b|\b\d+-Core\b", "", name)).strip()
+
+
 def render(report: Path = REPORT) -> None:
     """The table of the committed results in the block ``coupling-cost`` of ``report``."""
     rows = ["| build, kernel | exchange, wall [ns/parcel] | DEM step, wall [ns/parcel] | ratio (wall) "
             "| exchange, CPU [ns/parcel] | DEM step, CPU [ns/parcel] | ratio (CPU) | load average before/after "
-            "| commit |", "|---|---|---|---|---|---|---|---|---|"]
+            "| processor | commit |", "|---|---|---|---|---|---|---|---|---|---|"]
     for label, name in RENDERED:
         f = COMMITTED / name
         if not f.exists():
@@ -111,7 +119,7 @@ def render(report: Path = REPORT) -> None:
         rows.append(f"| {label} | {r['exchange_ns_per_parcel']:.0f} | {r['dem_step_ns_per_parcel']:.1f} "
                     f"| {r['ratio']:.1f} | {r.get('exchange_cpu_ns_per_parcel', float('nan')):.0f} "
                     f"| {r.get('dem_step_cpu_ns_per_parcel', float('nan')):.1f} | {r.get('cpu_ratio', float('nan')):.1f} "
-                    f"| {load} | {str(r.get('commit', '?'))[:10]} |")
+                    f"| {load} | {cpu_name(r)} | {str(r.get('commit', '?'))[:10]} |")
     replace_block(report, "coupling-cost", "\n".join(rows))
 
 
