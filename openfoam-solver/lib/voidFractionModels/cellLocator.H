@@ -198,6 +198,33 @@ public:
             return visited_.size() - 1;
         };
 
+        // A ball that crosses one face of the seed only, into a neighbour
+        // whose other faces it does not reach (a kernel on a face, not at an
+        // edge or corner): the walk takes a point across that face exactly
+        // when its distance to it is > 0, and stops there (the neighbour's
+        // plane is the same with the sign flipped, exactly)
+        {
+            const label v0 = planes(seed);
+            const label j = planeStart_[2*v0];
+            if (planeStart_[2*v0 + 1] == j + 1 && mesh_.isInternalFace(planeFace_[j]))
+            {
+                const label f = planeFace_[j];
+                const label nb = own[f] == seed ? nei[f] : own[f];
+                const label v1 = planes(nb);
+                const label j1 = planeStart_[2*v1];
+                if (planeStart_[2*v1 + 1] == j1 + 1 && planeFace_[j1] == f)
+                {
+                    const scalar a = planeDistance_[j];
+                    const vector& n = planeNormal_[j];
+                    forAll(u, k)
+                    {
+                        result[k] = a + R*(u[k] & n) > 0 ? nb : seed;
+                    }
+                    return;
+                }
+            }
+        }
+
         forAll(u, k)
         {
             label c = seed;
