@@ -690,6 +690,33 @@ void Foam::parcelSources::zmqParcelSource::record
 }
 
 
+Foam::labelListList Foam::parcelSources::zmqParcelSource::askedRanks
+(
+    const UList<point>& position
+) const
+{
+    const label me = Pstream::myProcNo();
+    const label nProcs = Pstream::nProcs();
+    List<DynamicList<label>> asked(nProcs);
+    forAll(position, k)
+    {
+        for (label proc = 0; proc < nProcs; ++proc)
+        {
+            if (proc != me && procBoxes_[proc].contains(position[k]))
+            {
+                asked[proc].append(k);
+            }
+        }
+    }
+    labelListList subMap(nProcs);
+    forAll(subMap, proc)
+    {
+        subMap[proc].transfer(asked[proc]);
+    }
+    return subMap;
+}
+
+
 void Foam::parcelSources::zmqParcelSource::route
 (
     couplingParcels& parcels,
@@ -732,26 +759,7 @@ void Foam::parcelSources::zmqParcelSource::route
     }
 
     // Asked: the ranks whose bounding box holds the centre
-    mapDistributeBase askMap;
-    {
-        List<DynamicList<label>> asked(nProcs);
-        forAll(position, k)
-        {
-            for (label proc = 0; proc < nProcs; ++proc)
-            {
-                if (proc != me && procBoxes_[proc].contains(position[k]))
-                {
-                    asked[proc].append(k);
-                }
-            }
-        }
-        labelListList subMap(nProcs);
-        forAll(subMap, proc)
-        {
-            subMap[proc].transfer(asked[proc]);
-        }
-        askMap = mapDistributeBase(std::move(subMap));
-    }
+    const mapDistributeBase askMap(askedRanks(position));
 
     // The parcels asked about (all values: the rank that owns one needs
     // them), located seeded by the last cell of the tag here

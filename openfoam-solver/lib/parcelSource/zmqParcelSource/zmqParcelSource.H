@@ -206,6 +206,10 @@ class zmqParcelSource
         //- Receive the DEM snapshots; route parcels to their owners
         void exchangeIn(couplingParcels& parcels);
 
+        //- Parallel: per rank, the indices of the points its bounding box
+        //  holds (none for this rank)
+        labelListList askedRanks(const UList<point>& position) const;
+
         //- Parallel: find the ranks of the away parcels; append the
         //  unfound ones and those of other ranks found here to parcels
         //  (n of them set so far); build answerMap_
