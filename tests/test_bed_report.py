@@ -112,6 +112,57 @@ def test_results_without_a_key_the_report_needs_are_refused(copied: tuple[Path, 
     assert report.read_text() == REPORT.read_text()
 
 
+def add_farthest(data: dict[str, Any], means: dict[str, float]) -> None:
+    """The farthest-reach penetration and droplet side views, as the driver writes them, in the coarse file's
+    tests (mean of the main threshold ``means[test]``; the others and the quantile from it)."""
+    for test, mean in means.items():
+        j = data["variants"]["coarse"][test]
+        n = len(j["series"]["t"])
+
+        def stats(m: float) -> dict[str, float]:
+            return {"mean": m, "std": 0.02, "sem": 0.004, "samples": n - 10, "empty_snapshots": 0}
+
+        j["penetration_farthest"] = {
+            "main_threshold": 0.1, "film_per_droplet": 3e-8,
+            "farthest": {"0.1": stats(mean), "0.01": stats(mean + 0.03), "0.5": stats(mean - 0.02)},
+            "quantile": {k: {**stats(m), "quantile": 0.99} for k, m in
+                         (("0.1", mean - 0.01), ("0.01", mean + 0.02), ("0.5", mean - 0.03))},
+            "droplets_mean": {"0.1": 120.0, "0.01": 400.0, "0.5": 60.0},
+            "definition": "per liquid snapshot, the farthest droplet (test definition)"}
+        j["series"].update({f"farthest_{k}": [mean] * n for k in ("0.1", "0.01", "0.5")})
+        j["droplet_pictures"] = {"film_threshold": 0.1, "unit": 1e-4, "max_droplets": 2000, "pictures": [
+            {"fraction": f, "time": 0.0, "after_start": 10 * f, "droplets": 3, "stored": 3, "x": [400, 500, 600],
+             "y": [1000] * 3, "z": [600] * 3, "film_permille": [1000, 500, 200]} for f in (0.2, 0.4, 0.6, 0.8, 1.0)]}
+
+
+def test_farthest_reach_and_droplet_pictures_are_rendered(copied: tuple[Path, Path]) -> None:
+    """A results file with the farthest reach and the side views: their rows, the picture and the findings."""
+    results, report = copied
+    edit(results, "results.json", lambda d: add_farthest(d, {"L1": 0.0731, "L3": 0.0912}))
+    shutil.copy(results / "jet.png", results / "jet-droplets.png")
+    render_bed_report(results, report)
+    text = report.read_text()
+    assert "not measured in this results file" not in text
+    assert "![droplets](../cases/fluidized-bed/results/jet-droplets.png)" in text
+    assert ("| **farthest reach of the droplets still carrying liquid**, film above 0.1 × injected, mean over "
+            "1–10 s (sem) | **7.3 cm** (0.4) | **9.1 cm** (0.4) |") in text
+    assert "| the same, film threshold 0.01 / 0.5 | 10.3 / 5.3 cm | 12.1 / 7.1 cm |" in text
+    assert "film threshold 0.1 / 0.01 / 0.5 | 6.3 / 9.3 / 4.3 cm | 8.1 / 11.1 / 6.1 cm |" in text
+    assert "| droplets carrying liquid per snapshot (film above 0.1 / 0.01 / 0.5) | 120 / 400 / 60 |" in text
+    assert "they reach 7.3 cm (L1) and 9.1 cm (L3), 3.2 combined standard errors apart" in text
+    assert "changes by up to 5.0 cm across the film thresholds of one test" in text
+    assert "`penetration_farthest.definition`): per liquid snapshot, the farthest droplet (test definition)." in text
+    assert "2 / 4 / 6 / 8 / 10 s after the start of injection (the paper's Fig. 10)" in text
+
+
+def test_farthest_reach_without_its_picture_is_refused(copied: tuple[Path, Path]) -> None:
+    results, report = copied
+    edit(results, "results.json", lambda d: add_farthest(d, {"L1": 0.07, "L3": 0.09}))
+    with pytest.raises(ValueError, match=r"jet-droplets\.png: missing"):
+        render_bed_report(results, report)
+    assert report.read_text() == REPORT.read_text()
+
+
 def test_missing_results_file_is_refused(copied: tuple[Path, Path]) -> None:
     results, report = copied
     (results / "results-full.json").unlink()

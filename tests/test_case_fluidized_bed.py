@@ -19,8 +19,13 @@ Injection (L1, L3):
   window; liquid injected = liquid in the column (nothing leaves) to round-off
   at every thermo row;
 * the droplets leave the nozzle at the jet speed and slow down along the jet;
-  the penetration length is finite and inside the column; the liquid-fraction
-  slices and the pictures exist.
+  the penetration length (the liquid quantile on the moving droplets, and the
+  farthest reach of the droplets still carrying liquid at each film threshold)
+  is finite and inside the column; the liquid-fraction slices, the droplet
+  side views and the pictures exist, and the side views render again from the
+  results file alone.
+The farthest reach on synthetic liquid dumps (no run): only injected parcels
+above the film threshold count, wetted bed parcels and dried droplets do not.
 """
 
 import json
@@ -52,14 +57,74 @@ def test_reference_values() -> None:
     assert fb.bed_surface(np.array([[0.4, 0.4, 0.1, 0.0]]), z, 0.2)[0] == pytest.approx(1.5 + 2 / 3, rel=1e-12)
 
 
+def _write_liquid_dump(path: Path, step: int, rows: list[tuple[int, int, float, float, float, float, float, float]]
+                       ) -> None:
+    """A liquid dump as in.dem writes it: id type x y z vx f_pc f_mf."""
+    head = (f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{len(rows)}\nITEM: BOX BOUNDS ff ff ff\n"
+            "0 0.2\n0 0.2\n0 0.65\nITEM: ATOMS id type x y z vx f_pc f_mf\n")
+    path.write_text(head + "".join("%d %d %.8g %.8g %.8g %.6g %.10g %.10g\n" % r for r in rows))
+
+
+def test_farthest_penetration_on_synthetic_snapshots(tmp_path: Path) -> None:
+    """Known droplets in liquid dumps every 0.1 s over a 1 s injection from t = 1 s: the farthest reach per
+    film threshold, the droplets that must not count, the statistics window and the side-view picture data."""
+    start, inject = 1.0, 1.0
+    jet = fb.jet_settings("L3", 1000.0, 0.02, start)
+    film, x0, y, z = jet["mfilm"], fb.NOZZLE[0], fb.NOZZLE[1], 0.06
+    # f_mf is per droplet (in.dem: liquid = sum of f_pc x f_mf; the jet's set_property filmMass is mfilm)
+    assert jet["npj"] * film * jet["ratej"] == pytest.approx(fb.TESTS["L3"]["flow"], rel=1e-12)
+    # before the injection: a far droplet that must be ignored
+    _write_liquid_dump(tmp_path / "liquid.3600.txt", 3600, [(9, 2, 0.19, y, z, 1.0, 1.0, film)])
+    for k in range(11):
+        step = round((start + 0.1 * k) / fb.DEM_DT)
+        _write_liquid_dump(tmp_path / f"liquid.{step}.txt", step, [
+            (1, 2, x0 + 0.02, y, z, 10.0, jet["npj"], film),               # a fresh droplet, full film
+            (2, 2, x0 + 0.05 + 0.001 * k, y, z + 0.01, 2.0, jet["npj"], 0.3 * film),   # 0.3 of its film
+            (3, 2, x0 + 0.09, y, z, 0.1, jet["npj"], 0.05 * film),         # dried below 0.1, above 0.01
+            (4, 1, x0 + 0.15, y, z, 0.0, 1e4, 10.0 * film),                # a wetted bed parcel: never counts
+            (5, 2, x0 + 0.12, y, z, 0.0, jet["npj"], 1e-3 * film),         # dried below every threshold
+        ])
+    res = fb.penetration_farthest(tmp_path, jet, start, inject)
+    series = res["series"]
+    assert len(series["t"]) == 11 and series["t"][0] == pytest.approx(start)
+    assert series["farthest_0.1"] == pytest.approx([0.05 + 0.001 * k for k in range(11)], abs=1e-9)
+    assert series["farthest_0.01"] == pytest.approx([0.09] * 11, abs=1e-9)
+    assert series["farthest_0.5"] == pytest.approx([0.02] * 11, abs=1e-9)
+    assert series["droplets_0.1"] == [2] * 11 and series["droplets_0.01"] == [3] * 11
+    assert series["droplets_0.5"] == [1] * 11
+    # statistics from t >= start + inject / 10: the snapshots k = 1..10
+    main = res["farthest"]["0.1"]
+    assert res["main_threshold"] == fb.FILM_THRESHOLD == 0.1 and main["samples"] == 10
+    assert main["mean"] == pytest.approx(0.05 + 0.0055, abs=1e-9) and main["empty_snapshots"] == 0
+    assert res["farthest"]["0.01"]["mean"] == pytest.approx(0.09, abs=1e-9)
+    assert res["farthest"]["0.5"]["mean"] == pytest.approx(0.02, abs=1e-9)
+    q = res["quantile"]["0.1"]["mean"]      # the 99 % quantile of two droplets: 99 % of the way to the farther
+    assert q == pytest.approx(0.02 + 0.99 * (0.05 + 0.0055 - 0.02), abs=1e-9) and q < main["mean"]
+    assert res["droplets_mean"] == {"0.1": 2.0, "0.01": 3.0, "0.5": 1.0}
+    assert "0.1 x the injected film" in res["definition"]
+
+    pics = fb.droplet_pictures(tmp_path, jet, start, inject)
+    assert [p["fraction"] for p in pics["pictures"]] == list(fb.PICTURE_FRACTIONS)
+    assert [p["after_start"] for p in pics["pictures"]] == pytest.approx([0.2, 0.4, 0.6, 0.8, 1.0], abs=1e-9)
+    first = pics["pictures"][0]       # k = 2: droplets 1 and 2, at 0.1 mm
+    assert first["droplets"] == first["stored"] == 2
+    assert first["x"] == [round((x0 + 0.02) / 1e-4), round((x0 + 0.052) / 1e-4)] == [600, 920]
+    assert first["z"] == [600, 700] and first["y"] == [1000, 1000] and first["film_permille"] == [1000, 300]
+    few = fb.droplet_pictures(tmp_path, jet, start, inject, max_droplets=1)["pictures"][0]
+    assert few["droplets"] == 2 and few["stored"] == len(few["x"]) == 1
+
+
 def test_quick_bed_and_jets(tmp_path: Path) -> None:
     case = tmp_path / "fluidized-bed"
     shutil.copytree(CASE, case, ignore=shutil.ignore_patterns("output", "results"))
     res = fb.run(case, quick=True, quiet=True)
     saved = json.loads((case / "output" / "results" / "results-quick.json").read_text())
     assert saved["variants"].keys() == {"quick"}
-    for png in ("fluidized-bed-quick.png", "jet-quick.png"):
+    for png in ("fluidized-bed-quick.png", "jet-quick.png", "jet-droplets-quick.png"):
         assert (case / "output" / "results" / png).stat().st_size > 10_000
+    # the droplet side views from the results file alone
+    fb.plot_droplets(saved, tmp_path / "again.png")
+    assert (tmp_path / "again.png").stat().st_size > 10_000
     rv = res["variants"]["quick"]
     r = rv["startup"]
     print(f"\nquick start-up: dP_bed {r['dp_bed']['mean']:.1f} Pa (sem {r['dp_bed']['sem']:.1f}, std "
@@ -95,3 +160,27 @@ def test_quick_bed_and_jets(tmp_path: Path) -> None:
         assert vx[0] == pytest.approx(fb.TESTS[test]["speed"], rel=0.1) and np.nanmin(vx) < 0.2 * vx[0]
         field = np.array(j["slice"]["field"])
         assert field.shape == (rv["settings"]["cells"][2], rv["settings"]["cells"][0]) and field.max() > 0
+        # the farthest reach of the droplets still carrying liquid, per film threshold
+        far = j["penetration_farthest"]
+        print(f"quick {test}: farthest droplet " + ", ".join(
+            f"film > {k}: {far['farthest'][k]['mean'] * 100:.2f} cm (sem {far['farthest'][k]['sem'] * 100:.2f}, "
+            f"99 % {far['quantile'][k]['mean'] * 100:.2f} cm, {far['droplets_mean'][k]:.0f} droplets)"
+            for k in ("0.1", "0.01", "0.5")))
+        assert rv[f"{test}_penetration_farthest_mean"] == far["farthest"]["0.1"]["mean"]
+        assert far["farthest"]["0.1"]["samples"] == pen["samples"]
+        for k in ("0.1", "0.01", "0.5"):
+            for m in ("farthest", "quantile"):
+                assert math.isfinite(far[m][k]["mean"]) and 0 < far[m][k]["mean"] <= fb.WIDTH - fb.NOZZLE[0]
+            assert far["quantile"][k]["mean"] <= far["farthest"][k]["mean"]
+        # a lower threshold counts more droplets: it reaches at least as far, in every snapshot
+        s = j["series"]
+        assert np.all(np.array(s["farthest_0.01"]) >= np.array(s["farthest_0.1"]))
+        assert np.all(np.array(s["farthest_0.1"]) >= np.array(s["farthest_0.5"]))
+        pics = j["droplet_pictures"]["pictures"]
+        assert [p["after_start"] for p in pics] == pytest.approx(
+            [f * rv["settings"]["inject"] for f in fb.PICTURE_FRACTIONS],
+            abs=rv["settings"]["liquid_every"] / 2 + 1e-9)
+        for p in pics:
+            assert 0 < p["stored"] == len(p["x"]) == len(p["z"]) <= fb.PICTURE_DROPLETS
+            x = np.array(p["x"]) * fb.PICTURE_UNIT
+            assert x.min() >= 0 and x.max() <= fb.WIDTH and min(p["film_permille"]) > 1000 * fb.FILM_THRESHOLD - 1

@@ -8,11 +8,14 @@ from the results folder:
 * ``results.json`` (the ``coarse`` variant: start-up, L3 and L1), ``results-full.json`` (the paper's
   procedure; its start-up) and ``results-quick.json`` (the smoke variant), as
   `bgkcfd.cases.fluidized_bed.run` writes them;
-* the pictures next to them (``fluidized-bed[-<variant>].png``, ``jet[-<variant>].png``).
+* the pictures next to them (``fluidized-bed[-<variant>].png``, ``jet[-<variant>].png``, and
+  ``jet-droplets[-<variant>].png`` where the results hold the droplet side views).
 
 Files of an older layout are read as they are: the quick file keeps its start-up analysis at the top of
 its variant, the full file its commit under ``run``. A key, file, picture or marker the report needs and
-the results lack is an error naming it; nothing is filled in.
+the results lack is an error naming it; nothing is filled in. The farthest-reach penetration
+(``penetration_farthest``) and the droplet side views (``droplet_pictures``) came later: a file without
+them renders "not measured in this results file" in their place.
 
 Example
 -------
@@ -39,6 +42,7 @@ BLOCK_PREFIX = "bed-"
 FILES = {"coarse": "results.json", "full": "results-full.json", "quick": "results-quick.json"}
 PENETRATION_WINDOWS = 3     # equal spans of the injection after its first tenth, for the trend in time
 TESTS = ("L1", "L3")
+NOT_MEASURED = "not measured in this results file"
 
 
 class _Node(dict):  # type: ignore[type-arg]
@@ -375,13 +379,13 @@ def block_startup_findings(files: dict[str, Results]) -> str:
     return "\n".join(out)
 
 
-def _windows(r: Results, test: str) -> list[tuple[float, float, float]]:
+def _windows(r: Results, test: str, series: str = "moving") -> list[tuple[float, float, float]]:
     """Penetration means over PENETRATION_WINDOWS equal spans after the first tenth of the injection:
-    (from, to, mean) in s since the injection start and m."""
+    (from, to, mean) in s since the injection start and m; ``series`` the penetration series of the test."""
     start = r.variant_number(test, "injection_start")
     inject = r.variant_number("settings", "inject")
     t = [float(x) - start for x in r.variant_value(test, "series", "t")]
-    p = [float(x) for x in r.variant_value(test, "series", "moving")]
+    p = [float(x) for x in r.variant_value(test, "series", series)]
     edges = [0.1 * inject + k * 0.9 * inject / PENETRATION_WINDOWS for k in range(PENETRATION_WINDOWS + 1)]
     out = []
     for k, (lo, hi) in enumerate(zip(edges, edges[1:])):
@@ -413,6 +417,24 @@ def _slice_peak(r: Results, test: str) -> tuple[float, float, float]:
     return float(field[k][i]), (i + 0.5) * width / nx, (k + 0.5) * height / nz
 
 
+def _farthest(r: Results, test: str) -> Any:
+    """The farthest-reach penetration of a test (``penetration_farthest``), None in a file without it."""
+    return r.variant_value(test, "penetration_farthest") if "penetration_farthest" in r.variant_value(test) else None
+
+
+def _main_key(far: Any) -> str:
+    """The key of the main film threshold in ``penetration_farthest.farthest``."""
+    key = f"{float(far['main_threshold']):g}"
+    far["farthest"][key]        # a ValueError naming the file if the main threshold has no statistics
+    return key
+
+
+def _sensitivity_keys(far: Any) -> list[str]:
+    """The other film thresholds, in increasing order."""
+    main = _main_key(far)
+    return sorted((k for k in far["farthest"] if k != main), key=float)
+
+
 PROFILE_DISTANCES = (0.025, 0.045, 0.075)   # m from the nozzle: droplet velocities in the table
 
 
@@ -427,16 +449,38 @@ def block_jets(files: dict[str, Results], report: Path, results_dir: Path) -> st
     others = sorted(r.variant_number(test, "penetration", k, "moving_fraction_of_jet_speed")
                     for k in r.variant_value(test, "penetration") if k.startswith("moving_"))
     after = r.variant_number(test, "slice", "time") - r.variant_number(test, "injection_start")
+    far = {t: _farthest(r, t) for t in tests}
+    measured = [t for t in tests if far[t] is not None]
+    main = _main_key(far[measured[0]]) if measured else None
+    dashed = (f" Dashed: the farthest droplet still carrying liquid (film above {main} × the injected film of one "
+              "droplet)." if main is not None else "")
     lines = [f"![jets]({_link(picture(results_dir, 'jet', 'coarse'), report)})", "",
              f"*Top left: penetration per snapshot (every {r.variant_number('settings', 'liquid_every'):g} s); "
              f"solid: the liquid on the droplets still moving with the jet (vx > {fraction:g} u_jet), dotted: the "
-             "liquid on all droplets. Top right: liquid-weighted droplet velocity along the jet over the injection, "
-             "scaled by the jet speed. Bottom: liquid volume fraction in the slice y = "
-             f"{_cm(r.variant_number(test, 'slice', 'y'), 0)} ± "
+             f"liquid on all droplets.{dashed} Top right: liquid-weighted droplet velocity along the jet over the "
+             "injection, scaled by the jet speed. Bottom (the paper's Fig. 9 c, f): liquid volume fraction in the "
+             f"slice y = {_cm(r.variant_number(test, 'slice', 'y'), 0)} ± "
              f"{_cm(r.variant_number(test, 'slice', 'thickness') / 2, 0)} cm through the nozzle axis (red marker), "
-             f"{after:.0f} s after the start of injection.*", "",
-             f"Definition (the JSON's `penetration.definition`): {r.variant_value(test, 'penetration', 'definition')}. "
-             f"The speed fractions {' and '.join(f'{f:g}' for f in others)} and all droplets are in the JSON too.", ""]
+             f"{after:.0f} s after the start of injection.*", ""]
+    pictures = {t: r.variant_value(t, "droplet_pictures") for t in tests if "droplet_pictures" in r.variant_value(t)}
+    if pictures:
+        pics = next(iter(pictures.values()))
+        times = " / ".join(f"{float(p['after_start']):.2g}" for p in pics["pictures"])
+        lines += [f"![droplets]({_link(picture(results_dir, 'jet-droplets', 'coarse'), report)})", "",
+                  f"*The droplets still carrying liquid (film above {float(pics['film_threshold']):g} × the injected "
+                  f"film of one droplet; colour: film over injected film), side view x–z, {times} s after the start "
+                  "of injection (the paper's Fig. 10), " + " and ".join(pictures) + " in rows; column walls, "
+                  "distributor (dashed), nozzle (red marker). "
+                  + "; ".join(f"{t}: " + " / ".join(str(int(p["droplets"])) for p in pictures[t]["pictures"])
+                              + " droplets" for t in pictures) + ".*", ""]
+    else:
+        lines += ["*Droplet side views (the paper's Fig. 10): " + NOT_MEASURED + ".*", ""]
+    lines += ["Definition (the JSON's `penetration.definition`): "
+              f"{r.variant_value(test, 'penetration', 'definition')}. The speed fractions "
+              f"{' and '.join(f'{f:g}' for f in others)} and all droplets are in the JSON too.", ""]
+    if measured:
+        lines += ["Farthest reach, the measure of Ariyapadi et al. (2003) and of the paper (the JSON's "
+                  f"`penetration_farthest.definition`): {far[measured[0]]['definition']}.", ""]
     inject = r.variant_number("settings", "inject")
     win = {t: _windows(r, t) for t in tests}
 
@@ -458,6 +502,9 @@ def block_jets(files: dict[str, Results], report: Path, results_dir: Path) -> st
         ["the liquid on all droplets"] + [f"{cell(t, 'all_droplets')} cm" for t in tests],
         ["penetration over " + " / ".join(f"{lo:g}–{hi:g} s" for lo, hi, _ in win[tests[0]])]
         + [" / ".join(_cm(m) for _, _, m in win[t]) + " cm" for t in tests],
+    ]
+    rows += _farthest_rows(r, tests, far, inject)
+    rows += [
         ["droplet velocity at " + " / ".join(_cm(d) for d in PROFILE_DISTANCES) + " cm from the nozzle (÷ u_jet)"]
         + [" / ".join(_f(_profile_at(r, t, d)) for d in PROFILE_DISTANCES) for t in tests],
         [f"liquid still on droplets after {inject:g} s"]
@@ -469,6 +516,40 @@ def block_jets(files: dict[str, Results], report: Path, results_dir: Path) -> st
     ]
     lines += _table([""] + tests, rows)
     return "\n".join(lines)
+
+
+def _farthest_rows(r: Results, tests: list[str], far: dict[str, Any], inject: float) -> list[list[str]]:
+    """Rows of the jets' table for the farthest reach: main threshold, the sensitivities, the quantile and
+    the windows in time; one row "not measured" for a file without it."""
+    label = "**farthest reach of the droplets still carrying liquid**"
+    measured = [t for t in tests if far[t] is not None]
+    if not measured:
+        return [[label] + [NOT_MEASURED for _ in tests]]
+    main = _main_key(far[measured[0]])
+    others = _sensitivity_keys(far[measured[0]])
+    quantile = float(far[measured[0]]["quantile"][main]["quantile"])
+
+    def each(text: Any) -> list[str]:
+        return [NOT_MEASURED if far[t] is None else text(t) for t in tests]
+
+    def stats(t: str, kind: str, key: str) -> Any:
+        return far[t][kind][key]
+
+    win = {t: _windows(r, t, f"farthest_{main}") for t in measured}
+    return [
+        [f"{label}, film above {main} × injected, mean over {0.1 * inject:g}–{inject:g} s (sem)"]
+        + each(lambda t: f"**{_cm(stats(t, 'farthest', main)['mean'])} cm** "
+                         f"({_cm(stats(t, 'farthest', main)['sem'])})"),
+        ["the same, film threshold " + " / ".join(others)]
+        + each(lambda t: " / ".join(_cm(stats(t, "farthest", k)["mean"]) for k in others) + " cm"),
+        [f"the {quantile * 100:g} % quantile of those droplets' distance instead of the farthest, film threshold {main}"
+         + "".join(f" / {k}" for k in others)]
+        + each(lambda t: " / ".join(_cm(stats(t, "quantile", k)["mean"]) for k in [main, *others]) + " cm"),
+        ["farthest reach over " + " / ".join(f"{lo:g}–{hi:g} s" for lo, hi, _ in win[measured[0]])]
+        + each(lambda t: " / ".join(_cm(m) for _, _, m in win[t]) + " cm"),
+        [f"droplets carrying liquid per snapshot (film above {main}" + "".join(f" / {k}" for k in others) + ")"]
+        + each(lambda t: " / ".join(f"{float(far[t]['droplets_mean'][k]):.0f}" for k in [main, *others])),
+    ]
 
 
 def block_jet_findings(files: dict[str, Results]) -> str:
@@ -490,8 +571,9 @@ def block_jet_findings(files: dict[str, Results]) -> str:
         "Scaled by the jet speed, the droplets' velocity falls along similar curves in both tests (top right; "
         "table). This is what the model predicts for a jet that dominates the fluctuations of its cells: the "
         "collision time (Eqs. 11–13) scales as 1/u_rms, and in the jet's cells u_rms scales with the jet speed, "
-        "so the stopping distance u_jet τ is independent of it. docs/cases.md gives no measured lengths, so the "
-        "runs are not compared with the experiment here."]
+        "so the stopping distance u_jet τ is independent of it."
+        + _farthest_finding(r)
+        + " docs/cases.md gives no measured lengths, so the runs are not compared with the experiment here."]
     win = {t: _windows(r, t) for t in TESTS}
     shorter = all(w[-1][2] < w[0][2] for w in win.values())
     k_s, k_l = (float(x) for x in r.get("collision", "rate")[:2])
@@ -525,6 +607,21 @@ def block_jet_findings(files: dict[str, Results]) -> str:
     return "\n".join(out)
 
 
+def _farthest_finding(r: Results) -> str:
+    """The farthest reach of both tests, as a sentence (empty for a file without it)."""
+    far = {t: _farthest(r, t) for t in TESTS}
+    if any(f is None for f in far.values()):
+        return ""
+    main = {t: _main_key(f) for t, f in far.items()}
+    pen = {t: far[t]["farthest"][main[t]] for t in TESTS}
+    diff = pen["L3"]["mean"] - pen["L1"]["mean"]
+    combined = math.sqrt(pen["L1"]["sem"] ** 2 + pen["L3"]["sem"] ** 2)
+    apart = f"{abs(diff) / combined:.1f} combined standard errors apart" if combined > 0 else "without spread"
+    return (f" By the farthest reach of the droplets still carrying liquid (film above {main['L1']} × the injected "
+            f"film), the experiment's measure, they reach {_cm(pen['L1']['mean'])} cm (L1) and "
+            f"{_cm(pen['L3']['mean'])} cm (L3), {apart}.")
+
+
 def block_open(files: dict[str, Results]) -> str:
     """``bed-open``: what the coarse variant leaves open, with its numbers."""
     coarse, full = files["coarse"], files["full"]
@@ -539,6 +636,12 @@ def block_open(files: dict[str, Results]) -> str:
         droplets = max(droplets, max(abs(float(p["all_droplets"]["mean"]) - m) for m in moving))
         w = _windows(r, t)
         trend = max(trend, abs(w[0][2] - w[-1][2]))
+    far = [f for f in (_farthest(r, t) for t in coarse.tests) if f is not None]
+    films = max((max(float(v["mean"]) for v in f["farthest"].values())
+                 - min(float(v["mean"]) for v in f["farthest"].values()) for f in far), default=None)
+    farthest = "" if films is None else (
+        f" The farthest reach of the droplets still carrying liquid changes by up to {_cm(films)} cm across the "
+        "film thresholds of one test.")
     return "\n".join([
         f"* The start-up is {coarse.startup_end:g} s (paper: {full.startup_end:g} s); the bed surface still moved "
         f"{_cm(before)} → {_cm(end)} cm over its last second. The paper's start-up (`full`) ran and does not hold "
@@ -548,7 +651,7 @@ def block_open(files: dict[str, Results]) -> str:
         f"* The penetration depends on its definition: by up to {_cm(threshold)} cm across the speed thresholds of "
         f"one test, and by up to {_cm(droplets)} cm when the liquid on all droplets counts (table); its change "
         f"during the injection, up to {_cm(trend)} cm, is {'larger' if trend > threshold else 'not larger'} than "
-        "the first.",
+        "the first." + farthest,
     ])
 
 

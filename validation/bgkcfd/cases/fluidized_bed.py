@@ -16,9 +16,13 @@ buoyant weight per area) and height, the largest cell solid fraction; during
 injection, the jet penetration length (per liquid snapshot, the distance from
 the nozzle within which 95 % of the liquid carried by the droplets still
 moving with the jet lies (vx above 10 % of the jet speed), averaged over the
+snapshots; and, as Ariyapadi et al. (2003) and the paper measure it, the
+farthest distance from the nozzle tip that the droplets still carrying liquid
+(film above 10 % of the injected film per droplet) reach, averaged over the
 snapshots), the liquid-fraction field in a thin slice
-through the nozzle axis at the end of injection (picture), and the liquid
-bookkeeping (injected = in the column; nothing leaves).
+through the nozzle axis at the end of injection (picture), side views of the
+droplets at five times of the injection (picture, the paper's Fig. 10), and the
+liquid bookkeeping (injected = in the column; nothing leaves).
 
 Pressure: bgkParcelFoam's p is kinematic (p_static/rho_f) and contains the
 gas hydrostatics, so the bed's pressure drop between the plenum cell layer
@@ -80,6 +84,14 @@ TESTS = {"L1": dict(flow=2.9e-3, speed=6.6, u0=U_L1), "L3": dict(flow=6.0e-3, sp
 PENETRATION_QUANTILE = 0.95                 # of the liquid on the moving droplets (module docstring)
 MOVING = 0.1                                # a droplet moves with the jet while vx > MOVING x jet speed
 MOVING_SENSITIVITY = (0.05, 0.2)
+# farthest reach (the experiment's and the paper's measure): a droplet still carries liquid while its film mass
+# (f_mf, per droplet like the injected mfilm) is above FILM_THRESHOLD x the injected film of one droplet
+FILM_THRESHOLD = 0.1
+FILM_SENSITIVITY = (0.01, 0.5)
+REACH_QUANTILE = 0.99                       # the robust variant: this quantile of those droplets' x
+PICTURE_FRACTIONS = (0.2, 0.4, 0.6, 0.8, 1.0)   # droplet pictures at these fractions of the injection
+PICTURE_DROPLETS = 2000                     # at most this many droplets stored per picture
+PICTURE_UNIT = 1e-4                         # stored droplet positions: integers of 0.1 mm
 
 VARIANTS: dict[str, dict[str, Any]] = {
     # the paper's procedure on the coarse grid: 24 s start-up, L1 6 s at its gas velocity before injecting
@@ -416,9 +428,126 @@ def liquid_slice(snap: dict[str, np.ndarray], cells: tuple[int, int, int], y: fl
     return field / (dx * dy * dz)
 
 
+def _liquid_columns(path: Path) -> dict[str, np.ndarray] | None:
+    """The columns of a liquid dump (``f_pc``, ``f_mf`` as ``pc``, ``mf``); None if it holds no parcel."""
+    snaps = read_dump(path)
+    if not snaps or not len(snaps[0][1].get("id", [])):
+        return None
+    return {k.replace("f_", ""): val for k, val in snaps[0][1].items()}
+
+
+def _film_key(fraction: float) -> str:
+    return f"{fraction:g}"
+
+
+def liquid_droplets(c: dict[str, np.ndarray], film: float, fraction: float = FILM_THRESHOLD) -> np.ndarray:
+    """Which parcels of a liquid snapshot are droplets still carrying liquid: injected parcels (type 2) whose film
+    mass per droplet (``mf``) is above ``fraction`` x ``film``, the injected film of one droplet [kg]."""
+    return (c["type"] == 2) & (c["mf"] > fraction * film)
+
+
+def droplet_reach(c: dict[str, np.ndarray], film: float, x0: float = NOZZLE[0],
+                  fractions: tuple[float, ...] = (FILM_THRESHOLD, *FILM_SENSITIVITY)) -> dict[str, dict[str, float]]:
+    """One liquid snapshot: per film threshold, the farthest distance along the jet (x - x0) that the droplets
+    still carrying liquid (`liquid_droplets`) reach, the REACH_QUANTILE quantile of their x - x0, and their
+    number; reach 0 if there is none."""
+    out: dict[str, dict[str, float]] = {}
+    for fraction in fractions:
+        x = c["x"][liquid_droplets(c, film, fraction)] - x0
+        out[_film_key(fraction)] = {"farthest": float(x.max()) if len(x) else 0.0,
+                                    "quantile": float(np.quantile(x, REACH_QUANTILE)) if len(x) else 0.0,
+                                    "droplets": int(len(x))}
+    return out
+
+
+def penetration_farthest(dem_dir: Path, jet: dict[str, Any], t_inject: float, inject: float,
+                         fractions: tuple[float, ...] = (FILM_THRESHOLD, *FILM_SENSITIVITY)) -> dict[str, Any]:
+    """The penetration as Ariyapadi et al. (2003) and the paper measure it, from the liquid dumps
+    ``liquid.<step>.txt`` of ``dem_dir``: per snapshot during injection (from ``jet["jetstart"]``), the farthest
+    distance from the nozzle tip along the jet that the droplets still carrying liquid reach (`droplet_reach`);
+    statistics over the snapshots after the first tenth of the injection (``inject`` seconds from ``t_inject``).
+
+    Returns
+    -------
+    ``{"series": {"t", "farthest_<F>", "quantile_<F>", "droplets_<F>"}, "farthest": {F: stats}, "quantile":
+    {F: stats}, "droplets_mean": {F: mean number}, "main_threshold", "film_per_droplet", "definition"}``, F the
+    film thresholds (fractions of the injected film of one droplet, ``jet["mfilm"]``).
+    """
+    keys = [_film_key(f) for f in fractions]
+    series: dict[str, list[float]] = {"t": [], **{f"{m}_{k}": [] for k in keys
+                                                  for m in ("farthest", "quantile", "droplets")}}
+    for step, f in _snapshots(Path(dem_dir), "liquid"):
+        if step < jet["jetstart"]:
+            continue
+        c = _liquid_columns(f)
+        if c is None:
+            continue
+        series["t"].append(step * DEM_DT)
+        for k, reach in droplet_reach(c, jet["mfilm"], NOZZLE[0], fractions).items():
+            for m, value in reach.items():
+                series[f"{m}_{k}"].append(value)
+    if not series["t"]:
+        raise RuntimeError(f"{dem_dir}: no liquid snapshot during injection")
+    settled = np.array(series["t"]) >= t_inject + 0.1 * inject - 1e-9
+    if not settled.any():
+        raise RuntimeError(f"{dem_dir}: no liquid snapshot after the first tenth of the injection")
+
+    def stats(name: str) -> dict[str, float]:
+        values = np.array(series[name], dtype=float)[settled]
+        return {**_stats(values), "empty_snapshots": int(np.sum(np.array(series[f"droplets_{name.split('_')[1]}"])
+                                                               [settled] == 0))}
+
+    main = _film_key(fractions[0])
+    return {
+        "main_threshold": fractions[0], "film_per_droplet": jet["mfilm"],
+        "farthest": {k: stats(f"farthest_{k}") for k in keys},
+        "quantile": {k: {**stats(f"quantile_{k}"), "quantile": REACH_QUANTILE} for k in keys},
+        "droplets_mean": {k: float(np.mean(np.array(series[f"droplets_{k}"])[settled])) for k in keys},
+        "definition": f"per liquid snapshot during injection, the farthest distance from the nozzle tip along the "
+                      f"jet (x - x0) that the droplets still carrying liquid reach: injected parcels whose film mass "
+                      f"per droplet is above {main} x the injected film of one droplet; mean over the snapshots "
+                      f"after the first tenth of the injection (0 in a snapshot without such droplets). "
+                      f"farthest.F: film thresholds F; quantile.F: the {REACH_QUANTILE:.0%} quantile of those "
+                      "droplets' x - x0 instead of their largest",
+        "series": series,
+    }
+
+
+def droplet_pictures(dem_dir: Path, jet: dict[str, Any], t_inject: float, inject: float,
+                     fractions: tuple[float, ...] = PICTURE_FRACTIONS, film_threshold: float = FILM_THRESHOLD,
+                     max_droplets: int = PICTURE_DROPLETS) -> dict[str, Any]:
+    """The droplets still carrying liquid (`liquid_droplets`) in the liquid snapshots nearest ``t_inject +
+    fraction x inject``, for the side views of the paper's Fig. 10: per picture their x, y, z as integers of
+    PICTURE_UNIT (0.1 mm) and their film as per mille of the injected film of one droplet, at most
+    ``max_droplets`` of them (evenly by id when there are more; ``droplets`` is their full number)."""
+    files = [(step, f) for step, f in _snapshots(Path(dem_dir), "liquid") if step >= jet["jetstart"]]
+    if not files:
+        raise RuntimeError(f"{dem_dir}: no liquid snapshot during injection")
+    times = np.array([step * DEM_DT for step, _ in files])
+    pictures = []
+    for fraction in fractions:
+        k = int(np.argmin(np.abs(times - (t_inject + fraction * inject))))
+        c = _liquid_columns(files[k][1])
+        sel = np.zeros(0, dtype=int) if c is None else np.nonzero(liquid_droplets(c, jet["mfilm"], film_threshold))[0]
+        n = len(sel)
+        if n > max_droplets:
+            sel = sel[np.linspace(0, n - 1, max_droplets).round().astype(int)]
+        pic: dict[str, Any] = {"fraction": fraction, "time": round(float(times[k]), 9),
+                               "after_start": round(float(times[k] - t_inject), 9),
+                               "droplets": int(n), "stored": int(len(sel))}
+        for axis in ("x", "y", "z"):
+            pic[axis] = [] if c is None else np.round(c[axis][sel] / PICTURE_UNIT).astype(int).tolist()
+        pic["film_permille"] = [] if c is None else np.round(c["mf"][sel] / jet["mfilm"] * 1000).astype(int).tolist()
+        pictures.append(pic)
+    return {"film_threshold": film_threshold, "unit": PICTURE_UNIT, "max_droplets": max_droplets,
+            "pictures": pictures}
+
+
 def analyse_jet(run_dir: Path, v: dict[str, Any], jet: dict[str, Any], t_inject: float) -> dict[str, Any]:
-    """Liquid bookkeeping, penetration length per liquid snapshot and its mean, the droplets' velocity along
-    the jet, the liquid-fraction slice at the end of injection."""
+    """Liquid bookkeeping, penetration length per liquid snapshot and its mean (the liquid quantile on the moving
+    droplets, and the farthest reach of the droplets still carrying liquid, `penetration_farthest`), the droplets'
+    velocity along the jet, the liquid-fraction slice at the end of injection, the droplets of the side-view
+    pictures (`droplet_pictures`)."""
     dem = run_dir / "dem"
     th = read_thermo(dem / "log.liggghts")[-1]     # this stage's run (the earlier ones are log.liggghts.N)
     injected = th["injected"] * jet["npj"] * jet["mfilm"]
@@ -456,6 +585,11 @@ def analyse_jet(run_dir: Path, v: dict[str, Any], jet: dict[str, Any], t_inject:
     pen = {k: {**_stats(np.array(series[k])[settled]), "moving_fraction_of_jet_speed": f}
            for k, f in measures.items()}
     slice_field = liquid_slice(last[1], v["cells"], NOZZLE[1])
+    reach = penetration_farthest(dem, jet, t_inject, v["inject"])
+    reach_series = reach.pop("series")
+    if reach_series["t"] != series["t"]:
+        raise RuntimeError(f"{dem}: the liquid snapshots changed while they were read")
+    series.update({k: val for k, val in reach_series.items() if k != "t"})
     return {
         "jet": jet, "injection_start": t_inject, "injection_end": float(th["Time"][-1]),
         "liquid_injected": float(injected[-1]), "liquid_in_column": float(th["liq"][-1]),
@@ -469,6 +603,9 @@ def analyse_jet(run_dir: Path, v: dict[str, Any], jet: dict[str, Any], t_inject:
                         f"{MOVING} x jet speed) lies; mean over the snapshots after the first tenth of the "
                         "injection. moving_F: other speed fractions F; all_droplets: the liquid on every droplet"},
         "penetration_mean": pen["moving"]["mean"],
+        "penetration_farthest": reach,
+        "penetration_farthest_mean": reach["farthest"][_film_key(FILM_THRESHOLD)]["mean"],
+        "droplet_pictures": droplet_pictures(dem, jet, t_inject, v["inject"]),
         "liquid_on_droplets_end": series["on_droplets"][-1],
         "droplet_velocity_profile": {"distance": (0.5 * (edges[1:] + edges[:-1])).tolist(),
                                      "vx": np.where(profile_w > 0, profile_wv / np.maximum(profile_w, 1e-300),
@@ -651,6 +788,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
         for test in tests:
             res[test] = analyse_jet(stage_dirs[test], v, jets[test], inject_at[test])
             res[f"{test}_penetration_mean"] = res[test]["penetration_mean"]
+            res[f"{test}_penetration_farthest_mean"] = res[test]["penetration_farthest_mean"]
             res[f"{test}_liquid_balance_error"] = res[test]["liquid_balance_error"]
         results["variants"][name] = res
     (res_dir / f"results{tag}.json").write_text(json.dumps(results, indent=1))
@@ -703,7 +841,9 @@ def plot(results: dict[str, Any], path: Path) -> None:
 
 
 def plot_jet(results: dict[str, Any], path: Path) -> None:
-    """Penetration length against time (top) and the liquid-fraction slices at the end of injection (below)."""
+    """Penetration length against time (top) and the liquid-fraction slices at the end of injection (below, the
+    paper's Fig. 9 c, f); the droplet side views (`plot_droplets`) beside it as ``jet-droplets<tag>.png`` when the
+    results hold them."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -720,10 +860,16 @@ def plot_jet(results: dict[str, Any], path: Path) -> None:
         line, = ax.plot(t, np.array(s["moving"]) * 100, lw=0.8,
                         label=f"{name} {test}: mean {r['penetration_mean'] * 100:.1f} cm")
         ax.plot(t, np.array(s["all_droplets"]) * 100, lw=0.5, ls=":", color=line.get_color())
-    ax.axhline((WIDTH - NOZZLE[0]) * 100, color="k", lw=0.8, ls="--", label="opposite wall")
-    ax.set(xlabel="time since injection start [s]", ylabel="penetration [cm]",
-           title=f"penetration: {PENETRATION_QUANTILE:.0%} of the liquid on moving droplets\n"
-                 f"(vx > {MOVING} u_jet; dotted: on all droplets)")
+        far = r.get("penetration_farthest")
+        if far is not None:
+            key = _film_key(far["main_threshold"])
+            ax.plot(t, np.array(s[f"farthest_{key}"]) * 100, lw=0.8, ls="--", color=line.get_color(),
+                    label=f"{name} {test}: farthest droplet, mean {far['farthest'][key]['mean'] * 100:.1f} cm")
+    ax.axhline((WIDTH - NOZZLE[0]) * 100, color="k", lw=0.8, ls="-.", label="opposite wall")
+    ax.set(xlabel="time since injection start [s]", ylabel="penetration [cm]")
+    ax.set_title(f"penetration: {PENETRATION_QUANTILE:.0%} of the liquid on moving droplets (vx > {MOVING} u_jet)\n"
+                 f"dotted: on all droplets; dashed: farthest droplet with film > {FILM_THRESHOLD:g} x injected",
+                 fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     ax = fig.add_subplot(grid[0, max(2, len(runs)) // 2:])
@@ -750,6 +896,68 @@ def plot_jet(results: dict[str, Any], path: Path) -> None:
                     "after injection start")
         fig.colorbar(im, ax=a, shrink=0.8)
     fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    if any("droplet_pictures" in r for _, _, r in runs):
+        plot_droplets(results, path.with_name(path.name.replace("jet", "jet-droplets", 1)))
+
+
+def plot_droplets(results: dict[str, Any], path: Path) -> None:
+    """The paper's Fig. 10: side views (x-z) of the droplets still carrying liquid at the stored fractions of the
+    injection (columns), one row per variant and test (L1, L3), coloured by their film over the injected film of
+    one droplet; column walls, distributor (dashed) and nozzle (red marker). Drawn from the results alone
+    (``droplet_pictures`` of each test)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize
+
+    runs = [(name, test, rv[test]) for name, rv in results["variants"].items() for test in ("L1", "L3")
+            if test in rv and "droplet_pictures" in rv[test]]
+    if not runs:
+        raise ValueError("no droplet pictures in the results")
+    cols = max(len(r["droplet_pictures"]["pictures"]) for _, _, r in runs)
+    zdist = {name: float(results["variants"][name]["layout"]["zdist"]) for name, _, _ in runs}
+    top = max([0.0] + [max(p["z"], default=0) * r["droplet_pictures"]["unit"]
+                       for _, _, r in runs for p in r["droplet_pictures"]["pictures"]])
+    z_top = min(HEIGHT, max(max(zdist.values()) + 0.15, math.ceil((top + 0.01) / 0.05) * 0.05))
+    threshold = min(float(r["droplet_pictures"]["film_threshold"]) for _, _, r in runs)
+    norm = Normalize(vmin=threshold, vmax=1.0)
+    panel = 2.6
+    fig, axes = plt.subplots(len(runs), cols, squeeze=False, sharex=True, sharey=True,
+                             figsize=(panel * cols + 1.2, (panel * z_top / WIDTH + 0.7) * len(runs) + 0.6))
+    scatter = None
+    for row, (name, test, r) in enumerate(runs):
+        pics = r["droplet_pictures"]
+        unit = float(pics["unit"])
+        z_nozzle = (r["jet"]["jz0"] + r["jet"]["jz1"]) / 2
+        for col in range(cols):
+            a = axes[row, col]
+            a.plot([0, 0, WIDTH * 100, WIDTH * 100], [z_top * 100, 0, 0, z_top * 100], color="k", lw=1.0)
+            a.axhline(zdist[name] * 100, color="grey", lw=0.8, ls="--")
+            a.set(aspect="equal", xlim=(-0.5, WIDTH * 100 + 0.5), ylim=(-0.5, z_top * 100))
+            if col >= len(pics["pictures"]):
+                a.axis("off")
+                continue
+            p = pics["pictures"][col]
+            x, z = np.array(p["x"]) * unit * 100, np.array(p["z"]) * unit * 100
+            scatter = a.scatter(x, z, c=np.array(p["film_permille"]) / 1000, s=3, lw=0, cmap="viridis", norm=norm)
+            a.plot(NOZZLE[0] * 100, z_nozzle * 100, "r>", ms=6)
+            shown = "" if p["stored"] == p["droplets"] else f", {p['stored']} shown"
+            a.set_title(f"{name} {test}: {p['after_start']:.2f} s\n{p['droplets']} droplets{shown}", fontsize=9)
+            if not p["droplets"]:
+                a.text(WIDTH * 50, z_top * 50, "no droplet with liquid", ha="center", fontsize=8)
+            if row == len(runs) - 1:
+                a.set_xlabel("x [cm]")
+            if col == 0:
+                a.set_ylabel("z [cm]")
+    fig.suptitle(f"droplets with film > {threshold:g} x injected (side view; dashed: distributor; time after the "
+                 "start of injection)", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 0.93, 1))
+    if scatter is not None:
+        cax = fig.add_axes((0.94, 0.15, 0.012, 0.7))
+        fig.colorbar(scatter, cax=cax, label="film / injected film per droplet", extend="max")
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
