@@ -92,7 +92,7 @@ def add_run_case_options(p: argparse.ArgumentParser) -> None:
                    help="variants to run (`bgkcfd list`; channel-injection: its grid, also --grid)")
     p.add_argument("--cases", type=int, nargs="+", metavar="N", default=[],
                    help="channel-injection only: the Table 1 cases to run (default: the grid's)")
-    p.add_argument("--tests", nargs="+", metavar="TEST", help="fluidized-bed only: the injection tests (L1 L3)")
+    p.add_argument("--tests", nargs="+", metavar="TEST", help="fluidized-bed only: the injection tests (L1 L3; controls L3jet-L1gas L1jet-L3gas)")
     p.add_argument("--startup-only", action="store_true", help="fluidized-bed only: the start-up stage only")
     p.add_argument("--dem-ranks", type=_ranks("--dem-ranks", "dem.ranks"), metavar="N",
                    help="MPI ranks of LIGGGHTS in every run (default: the case's)")

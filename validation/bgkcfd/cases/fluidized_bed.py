@@ -80,7 +80,9 @@ D_DROP = 0.42e-3
 CORE_RADIUS_RATIO = 0.1                     # droplet core radius / droplet radius ("a very small solid core")
 NOZZLE = (0.04, 0.10, 0.04)                 # x, y from the walls; z above the distributor [m]
 NOZZLE_HALF_WIDTH = 1e-3                    # half side of the square insertion slab (point source) [m]
-TESTS = {"L1": dict(flow=2.9e-3, speed=6.6, u0=U_L1), "L3": dict(flow=6.0e-3, speed=13.9, u0=U_L3)}
+TESTS = {"L1": dict(flow=2.9e-3, speed=6.6, u0=U_L1), "L3": dict(flow=6.0e-3, speed=13.9, u0=U_L3),
+         # controls: each jet at the other test's gas velocity (what sets L1 against L3: the jet or the bed)
+         "L3jet-L1gas": dict(flow=6.0e-3, speed=13.9, u0=U_L1), "L1jet-L3gas": dict(flow=2.9e-3, speed=6.6, u0=U_L3)}
 PENETRATION_QUANTILE = 0.95                 # of the liquid on the moving droplets (module docstring)
 MOVING = 0.1                                # a droplet moves with the jet while vx > MOVING x jet speed
 MOVING_SENSITIVITY = (0.05, 0.2)
@@ -737,8 +739,10 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
         startup_dir = out / f"{name}-startup"
         stage_dirs = {test: out / f"{name}-{test}" for test in tests}
         t_s = v["startup"]
-        # L3 from the first exchange after the restart (an insertion fix cannot insert at a run's first step)
-        inject_at = {"L3": t_s + INTERVAL * DEM_DT, "L1": t_s + v["l1_delay"]}
+        # at the start-up's gas velocity (L3's): from the first exchange after the restart (an insertion fix
+        # cannot insert at a run's first step); at another (L1's): after l1_delay at that velocity
+        inject_at = {test: t_s + (INTERVAL * DEM_DT if TESTS[test]["u0"] == U_L3 else v["l1_delay"])
+                     for test in tests}
         jets = {test: jet_settings(test, v["jet_rate"], lay["zdist"], inject_at[test]) for test in tests}
         if analyse_only:
             # wall times of a previous analysis, else the CFD logs' clock times
@@ -765,7 +769,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                     continue
                 end = inject_at[test] + v["inject"]
                 inlet = None
-                if TESTS[test]["u0"] != U_L3:   # L1: its gas velocity from the restart on
+                if TESTS[test]["u0"] != U_L3:   # L1's gas velocity from the restart on
                     inlet = [(0.0, 0.0)] + ([(RAMP, U_L3)] if RAMP < t_s else []) + [
                         (t_s, U_L3 * min(1.0, t_s / RAMP)), (t_s + RAMP, TESTS[test]["u0"])]
                 _fork(startup_dir, stage_dirs[test], end=end, checkpoint=v["checkpoint"], jet=jets[test],
