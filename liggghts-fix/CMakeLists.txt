@@ -16,12 +16,21 @@ find_library(LIGGGHTS_LIBRARY liggghts REQUIRED)
 find_package(cppzmq REQUIRED)
 # its message checksum: Intel ISA-L (Debian: libisal-dev)
 find_library(ISAL_LIBRARY isal REQUIRED)
-set(BGK_COUPLING_INCLUDE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../coupling/cpp/include)
+get_filename_component(BGK_SOURCE_ROOT "${CMAKE_CURRENT_SOURCE_DIR}/.." ABSOLUTE)
+set(BGK_COUPLING_INCLUDE_DIR ${BGK_SOURCE_ROOT}/coupling/cpp/include)
 
 # No -ffast-math: the relaxation weights rely on IEEE infinities (Eqs. 53-54
 # at dt/tau -> inf) and on NaN checks of user input. -fno-math-errno only lets
 # sqrt be inlined; it changes no result.
 set(BGK_COMPILE_OPTIONS -Wall -Wextra -Wno-unused-parameter -O3 -g -fno-math-errno)
+# Errors and warnings end with "(file:line)" from FLERR (__FILE__): the path
+# relative to the repository (liggghts-fix/src/fix_bgk_collision.cpp:184), as
+# LIGGGHTS prints ./src/modify.cpp, not the path of the machine that built it.
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag("-fmacro-prefix-map=${BGK_SOURCE_ROOT}/=" BGK_HAVE_MACRO_PREFIX_MAP)
+if(BGK_HAVE_MACRO_PREFIX_MAP)
+  list(APPEND BGK_COMPILE_OPTIONS "-fmacro-prefix-map=${BGK_SOURCE_ROOT}/=")
+endif()
 
 # The collision cells and their exchange between ranks: no LIGGGHTS class,
 # shared by the launcher and the unit tests.

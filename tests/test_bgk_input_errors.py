@@ -1,9 +1,14 @@
 """Bad input: a clear error naming what is wrong, before any step runs."""
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from bgkcfd import LiggghtsError, ParcelScene, run_liggghts
+
+REPO = Path(__file__).resolve().parents[1]
 
 OK = "grid 2 2 2 solid_density 2500 species 1 water 1000"
 
@@ -85,6 +90,36 @@ def test_bad_keyword(tmp_path, args, words):
     assert "fix bgk/collision" in message
     for w in words:
         assert w in message, f"{w!r} not in {message!r}"
+
+
+def source_line(path: str, text: str) -> int:
+    """Line number of the one line of the repository file `path` holding `text`."""
+    lines = [k for k, ln in enumerate((REPO / path).read_text().splitlines(), 1) if text in ln]
+    assert len(lines) == 1, (path, text, lines)
+    return lines[0]
+
+
+def test_messages_name_the_raising_line_relative_to_the_repository(tmp_path):
+    """"(file:line)" after an error or a warning is the line of the fix that raised it, relative to the
+    repository: no path of the machine that built liggghts-bgk, no line of the parsing helper."""
+    here = "liggghts-fix/src/fix_bgk_collision.cpp"
+    message = run_bad(tmp_path, "grid abc 2 2 solid_density 2500")
+    grid_nx = source_line(here, 'parse.integer("grid nx"')
+    assert message == (f"ERROR: fix bgk/collision: grid nx = 'abc': expected an integer >= 1 and <= 1048576 "
+                       f"({here}:{grid_nx})")
+
+    # a warning (FLERR), in a run that goes on
+    sc = scene()
+    (tmp_path / "cells").mkdir()
+    text = sc.commands(tmp_path) + f"fix bgk all bgk/collision {OK} every 2 output cells/c 3\ntimestep 1e-5\nrun 6\n"
+    (tmp_path / "in.warn").write_text(text)
+    output = run_liggghts(tmp_path / "in.warn").output
+    warning = source_line(here, '"fix bgk/collision: output M is not a multiple of every N')
+    warnings = [ln for ln in output.splitlines() if ln.startswith("WARNING") and "output M" in ln]
+    assert warnings == [f"WARNING: fix bgk/collision: output M is not a multiple of every N; cell files then show "
+                        f"states between collision steps ({here}:{warning})"]
+    for ln in (message, *warnings):
+        assert str(REPO) not in ln and not re.search(r"\(/|\s/", ln), ln
 
 
 @pytest.mark.parametrize("prop,fix_args,nspecies,thermal", [

@@ -29,16 +29,33 @@ inline std::string format_real(double x)
   return std::string(buf, res.ptr);
 }
 
+// The file and line an error is raised from, the FLERR pair of LIGGGHTS.
+// As a defaulted last argument it is the caller's (C++20's
+// std::source_location in C++17), so that the "(file:line)" of an error names
+// the line of the fix that raised it, not a line of this header. The file is
+// relative to the repository: CMakeLists.txt maps the source root away
+// (-fmacro-prefix-map), for __FILE__ (FLERR) and for this alike.
+struct SourceLocation {
+  const char *file;
+  int line;
+  static constexpr SourceLocation here(const char *file = __builtin_FILE(), int line = __builtin_LINE())
+  {
+    return {file, line};
+  }
+};
+
 // error->all() / error->one() with a std::string message; neither returns.
-[[noreturn]] inline void fail_all(LAMMPS_NS::Error *error, const std::string &msg)
+[[noreturn]] inline void fail_all(LAMMPS_NS::Error *error, const std::string &msg,
+                                  SourceLocation at = SourceLocation::here())
 {
-  error->all(__FILE__, __LINE__, msg.c_str());
+  error->all(at.file, at.line, msg.c_str());
   std::abort();  // not reached: error->all() exits
 }
 
-[[noreturn]] inline void fail_one(LAMMPS_NS::Error *error, const std::string &msg)
+[[noreturn]] inline void fail_one(LAMMPS_NS::Error *error, const std::string &msg,
+                                  SourceLocation at = SourceLocation::here())
 {
-  error->one(__FILE__, __LINE__, msg.c_str());
+  error->one(at.file, at.line, msg.c_str());
   std::abort();  // not reached: error->one() aborts
 }
 
@@ -67,31 +84,37 @@ class ArgParser {
  public:
   ArgParser(LAMMPS_NS::Error *error, std::string command) : error_(error), command_(std::move(command)) {}
 
-  [[noreturn]] void fail(const std::string &what) const { fail_all(error_, command_ + ": " + what); }
+  [[noreturn]] void fail(const std::string &what, SourceLocation at = SourceLocation::here()) const
+  {
+    fail_all(error_, command_ + ": " + what, at);
+  }
 
   // Fails unless `count` values follow `keyword` at arg[iarg+1 ...].
-  void need(int iarg, int narg, int count, const char *keyword, const char *usage) const
+  void need(int iarg, int narg, int count, const char *keyword, const char *usage,
+            SourceLocation at = SourceLocation::here()) const
   {
     if (iarg + count >= narg) {
       std::ostringstream s;
       s << "keyword '" << keyword << "' needs " << count << " value" << (count == 1 ? "" : "s")
         << " (" << usage << "), got " << (narg - iarg - 1);
-      fail(s.str());
+      fail(s.str(), at);
     }
   }
 
-  double real(const char *what, const char *text, const RealRange &range) const
+  double real(const char *what, const char *text, const RealRange &range,
+              SourceLocation at = SourceLocation::here()) const
   {
     errno = 0;
     char *end = nullptr;
     const double v = std::strtod(text, &end);
     if (end == text || *end != '\0' || (errno == ERANGE && std::fabs(v) > 1.0) || !std::isfinite(v))
-      fail(std::string(what) + " = '" + text + "': expected " + range.describe());
-    if (!range.contains(v)) fail(std::string(what) + " = '" + text + "': expected " + range.describe());
+      fail(std::string(what) + " = '" + text + "': expected " + range.describe(), at);
+    if (!range.contains(v)) fail(std::string(what) + " = '" + text + "': expected " + range.describe(), at);
     return v;
   }
 
-  long integer(const char *what, const char *text, long min, long max = std::numeric_limits<long>::max()) const
+  long integer(const char *what, const char *text, long min, long max = std::numeric_limits<long>::max(),
+               SourceLocation at = SourceLocation::here()) const
   {
     errno = 0;
     char *end = nullptr;
@@ -100,7 +123,7 @@ class ArgParser {
       std::ostringstream s;
       s << what << " = '" << text << "': expected an integer >= " << min;
       if (max != std::numeric_limits<long>::max()) s << " and <= " << max;
-      fail(s.str());
+      fail(s.str(), at);
     }
     return v;
   }

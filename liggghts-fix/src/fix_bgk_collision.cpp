@@ -360,9 +360,9 @@ int FixBGKCollision::setmask()
 
 /* ---------------------------------------------------------------------- */
 
-void FixBGKCollision::fail(const std::string &msg)
+void FixBGKCollision::fail(const std::string &msg, BGK::SourceLocation at)
 {
-  BGK::fail_all(error, "fix bgk/collision: " + msg);
+  BGK::fail_all(error, "fix bgk/collision: " + msg, at);
 }
 
 // Per-parcel data are fix property/atom values the user defines, so that

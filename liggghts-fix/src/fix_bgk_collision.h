@@ -21,6 +21,7 @@ FixStyle(bgk/collision,FixBGKCollision)
 
 #include "cell_exchange.h"
 #include "cell_map.h"
+#include "checked_args.h"
 #include "fix.h"
 
 #include <memory>
@@ -170,7 +171,8 @@ class FixBGKCollision : public Fix {
   void measure_globals();
   void write_cells(const std::string &path);
   void reset_cells();
-  [[noreturn]] void fail(const std::string &msg);
+  // error->all with "fix bgk/collision: " before msg, at the caller's line
+  [[noreturn]] void fail(const std::string &msg, BGK::SourceLocation at = BGK::SourceLocation::here());
 };
 
 }  // namespace LAMMPS_NS
