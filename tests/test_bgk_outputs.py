@@ -95,6 +95,24 @@ def test_launcher_accepts_liggghts_options(tmp_path):
     assert "value=42" in (tmp_path / "my.log").read_text()
 
 
+@pytest.mark.parametrize("flag", ["-h", "-help"])
+def test_help_lists_the_added_styles(tmp_path, flag):
+    """-h prints LIGGGHTS' help and styles, then the styles of this project in the same layout."""
+    proc = subprocess.run([str(find_launcher()), flag], cwd=tmp_path, capture_output=True, text=True,
+                          env=mpi_environment(), timeout=60)
+    lines = proc.stdout.splitlines()
+    assert "-help                       : print this help message (-h)" in lines
+    assert "* Fix styles" in lines  # LIGGGHTS' own list, before ours
+    ours = lines.index("* Fix styles added by liggghts-bgk")
+    assert ours > lines.index("* Fix styles")
+    assert lines[ours + 1] == ""
+    assert lines[ours + 2].split() == ["bgk/collision", "cfd/coupling", "wall/reflect"]
+    assert lines[ours + 2] == "".join(f"{name:<32}" for name in ("bgk/collision", "cfd/coupling", "wall/reflect"))
+    assert lines[ours + 3:] == []
+    # LIGGGHTS' list is of the styles it was compiled with: none of ours
+    assert "bgk/collision" not in "\n".join(lines[:ours])
+
+
 @pytest.mark.mpi
 def test_launcher_under_mpirun(tmp_path):
     (tmp_path / "in.np").write_text("units si\natom_style granular\nregion b block 0 1 0 1 0 1\n"

@@ -44,13 +44,37 @@ template <typename T> Fix *create_fix(LAMMPS *lmp, int narg, char **arg)
   return new T(lmp, narg, arg);
 }
 
+struct FixStyle {
+  const char *name;
+  FixCreator create;
+};
+
+// every style of this project: registered, and listed by liggghts-bgk -h
+const FixStyle kFixStyles[] = {
+    {"bgk/collision", &create_fix<FixBGKCollision>},
+    {"cfd/coupling", &create_fix<FixCfdCoupling>},
+    // LAMMPS has it, LIGGGHTS 3.8 does not: same name and syntax
+    {"wall/reflect", &create_fix<FixWallReflect>},
+};
+
 }  // namespace
 
 void BGK::register_styles(LAMMPS *lmp)
 {
   FixMap &fix_map = *(lmp->modify->*member_pointer(ModifyFixMapTag()));
-  fix_map["bgk/collision"] = &create_fix<FixBGKCollision>;
-  fix_map["cfd/coupling"] = &create_fix<FixCfdCoupling>;
-  // LAMMPS has it, LIGGGHTS 3.8 does not: same name and syntax
-  fix_map["wall/reflect"] = &create_fix<FixWallReflect>;
+  for (const FixStyle &style : kFixStyles) fix_map[style.name] = style.create;
+}
+
+void BGK::print_styles(std::FILE *out)
+{
+  std::fprintf(out, "\n* Fix styles added by liggghts-bgk\n\n");
+  int column = 0;
+  for (const FixStyle &style : kFixStyles) {
+    std::fprintf(out, "%-32s", style.name);
+    if (++column == 5) {
+      std::fprintf(out, "\n");
+      column = 0;
+    }
+  }
+  if (column) std::fprintf(out, "\n");
 }

@@ -2,6 +2,8 @@
 #ifndef BGK_STYLE_REGISTRY_H
 #define BGK_STYLE_REGISTRY_H
 
+#include <cstdio>
+
 namespace LAMMPS_NS { class LAMMPS; }
 
 namespace BGK {
@@ -9,6 +11,10 @@ namespace BGK {
 // `lmp`, so that input scripts can use them as if LIGGGHTS had been compiled
 // with them.
 void register_styles(LAMMPS_NS::LAMMPS *lmp);
+
+// Prints the styles register_styles adds, as LIGGGHTS' -h prints its own
+// ("* Fix styles added by liggghts-bgk", names in columns of 32).
+void print_styles(std::FILE *out);
 }
 
 #endif
