@@ -28,7 +28,12 @@ import numpy as np
 from .._coupled import run_coupled
 from .._liggghts import read_dump, read_thermo
 from .._machine import provenance
+from .._report import _command, _commit, _e, _g, _load, _machine, _pct, _table, _tree, write_blocks
 from ._common import CaseInfo, RunOptions, require_run, results_dir
+
+# the built-in case: its README shows the committed results (block settling-results)
+CASE_DIR = Path(__file__).resolve().parents[3] / "cases" / "settling"
+README = CASE_DIR / "README.md"
 
 G = 9.81
 RHO_F, NU = 1.2, 1.5e-5
@@ -159,7 +164,33 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
         results["variants"][name] = analyse(run_dir, name)
     (res_dir / "results.json").write_text(json.dumps(results, indent=1))
     plot(results, res_dir / "settling.png")
+    if write_results and res_dir.resolve() == results_dir(CASE_DIR, True).resolve():
+        render_readme(results, README)
     return results
+
+
+def block_results(results: dict[str, Any]) -> str:
+    """``settling-results``: each variant's slip at the end against its drag law, then the provenance."""
+    label = {"WenYu": "Wen–Yu", "DiFelice": "Di Felice", "Gidaspow": "Gidaspow"}
+    rows = [[f"`{name}`", label.get(v["drag"], v["drag"]), f"{v['n']} × {v['np']:g}", f"{v['d'] * 1e6:g}",
+             _g(v["reynolds"], 2), _e(v["slip_reference_mean"], 4), _e(v["slip_mean"], 4),
+             _e(v["max_abs_relative_error"])]
+            for name, v in results["variants"].items()]
+    lines = _table(["variant", "drag law", "parcels × N_p", "d [µm]", "Re", "terminal slip of the law [m/s]",
+                    "mean slip at the end [m/s]", "largest relative error"], rows)
+    stokes = results["variants"].get("stokes")
+    if stokes:
+        lines += ["", f"`stokes` against Stokes' law ({_e(stokes['stokes_velocity'], 4)} m/s): "
+                  f"{_pct(stokes['stokes_relative_error'], 3)}, Wen–Yu's correction 0.15 Re^0.687 = "
+                  f"{_e(0.15 * stokes['reynolds'] ** 0.687)} at this Re."]
+    lines += ["", f"Results file `results/results.json`: commit {_commit(results)}, tree {_tree(results)}, "
+              f"command {_command(results)}, machine {_machine(results)}, load average {_load(results)}."]
+    return "\n".join(lines)
+
+
+def render_readme(results: dict[str, Any], readme: Path) -> None:
+    """Write the results block of the case README (``<!-- begin settling-results -->`` ... ``end``)."""
+    write_blocks(readme, {"settling-results": block_results(results)}, "settling-")
 
 
 def run_case(case_dir: Path, opts: RunOptions) -> dict[str, Any]:
