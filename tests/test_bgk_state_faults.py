@@ -64,8 +64,8 @@ def steps_run(output: str) -> list[int]:
 
 
 def test_non_finite_position_at_the_start_of_a_run(tmp_path):
-    """A NaN coordinate (set from an atom-style variable) used to be binned by
-    static_cast<int>(NaN), which is undefined behaviour."""
+    """A NaN coordinate (set from an atom-style variable) is an error naming the atom, before
+    any step; binning it (static_cast<int>(NaN)) would be undefined behaviour."""
     body = "variable bad atom (1e308*10)-(1e308*10)\nset atom 5 x v_bad\nrun 5\n"
     err = run_fails(tmp_path, deck(tmp_path, body))
     assert "atom 5: position (" in err.message and "nan" in err.message
@@ -74,8 +74,8 @@ def test_non_finite_position_at_the_start_of_a_run(tmp_path):
 
 
 def test_runaway_position_during_a_run(tmp_path):
-    """A parcel ten metres outside a 1 cm box (no re-neighboring in between)
-    used to be clamped or wrapped into some cell and collide there."""
+    """A parcel ten metres outside a 1 cm box (no re-neighboring in between) is an error
+    naming its position and velocity, not clamped or wrapped into some cell to collide there."""
     body = "neigh_modify every 100 check no\nset atom 5 vx 1e6\nrun 5\n"
     err = run_fails(tmp_path, deck(tmp_path, body))
     assert "atom 5 at step 1: position (10.00" in err.message
@@ -85,8 +85,8 @@ def test_runaway_position_during_a_run(tmp_path):
 
 def test_infinite_force_during_a_run(tmp_path):
     """From step 3 on, atom 5 feels an infinite force (two 1e308 halves): its
-    velocity becomes inf at step 3. The cell's tau used to become NaN, which
-    silently took the cell out of the collisions."""
+    velocity becomes inf at step 3, an error at that step (the cell's tau would be
+    NaN and silently take the cell out of the collisions)."""
     body = ("group one id 5\nvariable fx equal (step>=3)*1e308+(step>=3)*1e308\n"
             "fix push one addforce v_fx 0 0\nrun 6\n")
     err = run_fails(tmp_path, deck(tmp_path, body))
@@ -100,8 +100,8 @@ def test_infinite_force_during_a_run(tmp_path):
 
 @pytest.mark.parametrize("boundary", ["m m m", "p p s", "p fm p"])
 def test_shrink_wrapped_boundaries_refused(tmp_path, boundary):
-    """Shrink-wrapping re-fits the box to the atoms at every re-neighboring:
-    the "fixed" grid used to move and change its cell size during the run."""
+    """Shrink-wrapping re-fits the box to the atoms at every re-neighboring, which would
+    move the "fixed" grid and change its cell size during the run: refused."""
     text = deck(tmp_path, "run 5\n", edit=lambda t: t.replace("boundary p p p", f"boundary {boundary}"))
     err = run_fails(tmp_path, text)
     assert f"shrink-wrapped boundaries ('boundary {boundary}')" in err.message
@@ -132,8 +132,8 @@ def test_box_changing_fix_refused(tmp_path):
 
 def test_grid_too_large_for_memory_refused(tmp_path):
     """2e9 cells (the largest grid accepted) need hundreds of GB on one rank:
-    refused with the memory they need, before any step (it used to die with
-    std::bad_alloc at the first step)."""
+    refused with the memory they need, before any step (not std::bad_alloc at the
+    first step)."""
     fix = FIX.replace("grid 4 4 4", "grid 2000 1000 1000")
     err = run_fails(tmp_path, deck(tmp_path, "run 2\n", fix=fix))
     m = re.search(r"grid 2000 1000 1000 \(2000000000 cells\) does not fit in memory: rank 0 stores "
@@ -164,8 +164,8 @@ def test_cell_window_shrinks_after_parcels_wrap_a_periodic_seam(tmp_path):
     """Rank 0 owns the low-x half of a periodic 100 x 20 x 20 grid. Its parcels
     drift across x = 0: until LIGGGHTS wraps them to rank 1 at the next
     re-neighboring they sit in cells of the far end, so rank 0's dense window
-    grows to the whole grid. It used to stay that large for the rest of the
-    simulation; now it shrinks back within 50 passes."""
+    grows to the whole grid. It shrinks back within 50 passes, and does not stay
+    that large for the rest of the simulation."""
     rng = np.random.default_rng(5)
     n = 200
     positions = np.column_stack([rng.uniform(2e-4, 4e-4, n), rng.uniform(0, 0.01, n), rng.uniform(0, 0.01, n)])
@@ -191,8 +191,8 @@ def test_cell_window_shrinks_after_parcels_wrap_a_periodic_seam(tmp_path):
 @pytest.mark.mpi
 def test_exchange_traffic_counted_once_per_collision_step(tmp_path):
     """f_ID[NS+9] (doubles moved by the cell exchange in the last collision
-    step) used to add the exchanges of the measure passes (thermo) since the
-    collision step: with thermo 1 it read twice the value of thermo 10."""
+    step) counts that step's exchange only, not the exchanges of the measure
+    passes (thermo) since: thermo 1 and thermo 10 read the same value."""
     sc = ParcelScene.random(np.random.default_rng(21), n=2000, box=0.01, nspecies=1, max_count=10)
     values = {}
     for every in (1, 10):
@@ -281,9 +281,9 @@ run 10
 @pytest.mark.parametrize("boundary", ["next run", "restart"])
 def test_parcel_inserted_after_the_last_collision_step_gets_its_core(tmp_path, boundary):
     """With every 5, parcels inserted at step 51 of a 53-step run meet no pass
-    before the run ends. Their new-parcel mark used to be cleared by the next
-    run's setup (and was not in restart files): they kept solidMass 0 and
-    went on as coreless droplets. Now the next setup gives them their core."""
+    before the run ends. Their new-parcel mark survives the next run's setup
+    and restart files, so that setup gives them their core (else they would
+    keep solidMass 0 and go on as coreless droplets)."""
     a = tmp_path / "a"
     a.mkdir()
     if boundary == "next run":
@@ -335,8 +335,8 @@ PROPS = {
 def test_property_fix_under_another_id_after_restart_refused(tmp_path, prop, fix_id):
     """LIGGGHTS restores per-atom values only into a fix property/atom of the
     same ID: under another ID the property holds its default (the film mass
-    used to read 0 and the run went on). The totals in this fix's restart
-    record show it."""
+    would read 0 and the run go on). The totals in this fix's restart record
+    show it: refused."""
     write_restart(tmp_path / "a")
     props = "".join(line.replace(f"fix {fix_id} ", f"fix {fix_id}2 ") if name == prop else line
                     for name, line in PROPS.items())
@@ -365,8 +365,8 @@ def test_property_values_set_after_the_first_run_pass(tmp_path):
 
 def test_bgk_fix_under_another_id_keeps_its_layout_check(tmp_path):
     """The restart record of fix 'bgk' (one species) read by a fix 'other'
-    with two species: the layout check used to be skipped (records are
-    matched by ID)."""
+    with two species: the layout check runs also when the IDs differ (records
+    are matched by ID)."""
     write_restart(tmp_path / "a")
     props = (PROPS["parcelCount"] + PROPS["solidMass"] +
              "fix mf2 all property/atom filmMass vector yes no no 0 0\n")

@@ -234,7 +234,7 @@ def test_collision_magnitude_next_to_the_nozzle_as_committed(smoke, q, cell):
     the slowing is set by the collision rate: doubling K_S and K_L (1/tau_u and 1/tau_t doubled) moved
     u_rms of the second cell by -6.5 and tau_coll there by +4.6 of these errors, halving them u_rms by +3.7;
     a factor 2 on the rate of Eq. 13 itself also halves or doubles the tau_coll reported (first cell -6.9 /
-    +6.9). The present code's run and the committed one (made by an earlier version) differ by <= 0.2."""
+    +6.9). Runs of this scene at two commits of the same model differed by <= 0.2 of these errors."""
     run = smoke[1]["runs"]["smoke-case1"]["profiles"][q]
     committed = json.loads((COMMITTED / "smoke-case1.json").read_text())["profiles"][q]
     assert run["sem"][cell] > 0 and committed["sem"][cell] > 0

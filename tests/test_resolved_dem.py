@@ -29,7 +29,7 @@ def scene_result(bench: ModuleType) -> dict:
     return bench.run_scene(0.4, 0.9, TINY)
 
 
-def test_scene_is_the_requested_one(bench: ModuleType) -> None:
+def test_scene_has_the_given_size_and_solid_fraction_half_wet_at_rest(bench: ModuleType) -> None:
     scene = bench.make_scene(np.random.default_rng(1), side=6, solid_fraction=0.3)
     theta = scene.n * bench.VOLUME / scene.box_hi[0] ** 3
     assert scene.n == 216 and abs(theta - 0.3) < 1e-12
