@@ -85,6 +85,7 @@ def test_relaxation_box_copy_runs_as_a_dem_only_folder_also_renamed(tmp_path: Pa
     assert main(["run-case", str(renamed)]) == 0
     out, err = capsys.readouterr()
     assert "my-relaxation done" in out and "[my-relaxation] done in" in err
+    assert re.search(r"^\[my-relaxation\] step \d+  wall +[\d.]+ s$", err, re.M), err  # no ETA: no known end
     assert read_thermo(renamed / "log.liggghts")[-1]["Step"][-1] == 600
     assert subprocess.run([str(renamed / "Allclean")], timeout=60).returncode == 0
     assert sorted(_digests(renamed)) == sorted(inputs)

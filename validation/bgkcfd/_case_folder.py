@@ -20,19 +20,17 @@ them remakes the mesh (the old one came from other values).
 
 from __future__ import annotations
 
-import math
 import shutil
 import sys
-import time
 import tomllib
 import warnings
 from pathlib import Path
-from typing import Literal, TextIO
+from typing import Literal
 
 from ._config import ConfigError, check_config
 from ._coupled import CoupledRunError, CoupledRunWarning, run_coupled
 from ._liggghts import run_liggghts
-from ._progress import ThermoSteps
+from ._progress import ThermoProgress
 from .cases import BUILTIN
 from .cases._common import RunOptions
 
@@ -193,43 +191,6 @@ def write_cfd_variables(folder: Path) -> Path | None:
     return path
 
 
-class StepProgress:
-    """Callable for ``run_liggghts(on_line=...)``: ``<label>step N  wall W s`` at most every ``every_seconds``,
-    from the step of LIGGGHTS' thermo lines (a folder's input does not say how many steps it runs).
-
-    Parameters
-    ----------
-    label
-        Prefix of each line.
-    every_seconds
-        Minimum wall time between two lines.
-    stream
-        Where the lines go (default: ``sys.stderr`` when it is made).
-    """
-
-    def __init__(self, *, label: str = "", every_seconds: float = 5.0, stream: TextIO | None = None) -> None:
-        self.label, self.every = label, every_seconds
-        self.stream = stream if stream is not None else sys.stderr
-        self.started = time.monotonic()
-        self.last = -math.inf
-        self.thermo = ThermoSteps()
-
-    def __call__(self, line: str) -> None:
-        step = self.thermo.step(line)
-        if step is None:
-            return
-        now = time.monotonic()
-        if now - self.last >= self.every:
-            self.last = now
-            self.stream.write(f"{self.label}step {step}  wall {now - self.started:6.1f} s\n")
-            self.stream.flush()
-
-    def finish(self) -> None:
-        """The closing line: ``<label>done in W s``."""
-        self.stream.write(f"{self.label}done in {time.monotonic() - self.started:.1f} s\n")
-        self.stream.flush()
-
-
 def run_folder(folder: Path, kind: FolderKind, *, dem_ranks: int | None = None, cfd_ranks: int | None = None,
                restart: bool = False, quiet: bool = False) -> str:
     """Run a folder that is not a built-in case; returns the line saying where its logs are.
@@ -260,7 +221,7 @@ def run_folder(folder: Path, kind: FolderKind, *, dem_ranks: int | None = None, 
                 f"{case.dem_input.parent / 'log.liggghts'}")
     source = liggghts_input(folder)
     assert source is not None
-    progress = None if quiet else StepProgress(label=f"[{folder.resolve().name}] ")
+    progress = None if quiet else ThermoProgress(None, label=f"[{folder.resolve().name}] ", every_seconds=5.0)
     run_liggghts(source, workdir=folder, nprocs=dem_ranks or 1, log=DEM_LOG, on_line=progress,
                  timeout=DEM_ONLY_TIMEOUT)
     if progress is not None:

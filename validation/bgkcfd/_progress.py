@@ -1,7 +1,8 @@
 """Progress lines of a run: how far it is, wall time and ETA.
 
 One printer for every run ``bgkcfd`` watches: a LIGGGHTS run (its thermo
-lines give the step, `ThermoProgress`) and a coupled run (the CFD log gives the
+lines give the step, `ThermoProgress`; a case folder's input, whose number of
+steps is not known, without an ETA) and a coupled run (the CFD log gives the
 simulated time, ``bgkcfd._coupled``). Plain lines, not a live bar: they read
 the same in a terminal, a log file and CI output.
 """
@@ -21,7 +22,8 @@ class Progress:
     ----------
     start, end
         The run's first and last position (step, simulated time, ...); the ETA
-        assumes the rest goes at the pace so far.
+        assumes the rest goes at the pace so far. ``end`` None: a run whose end
+        is not known, lines ``<label><position>  wall W s`` without an ETA.
     label
         Prefix of each line, e.g. ``"[settling] "``.
     position
@@ -42,8 +44,9 @@ class Progress:
     '[box] step 100/100'
     """
 
-    def __init__(self, start: float, end: float, *, label: str = "", position: str = "{value:.4g} / {end:.4g}",
-                 every_seconds: float = 2.0, stream: TextIO | None = None) -> None:
+    def __init__(self, start: float, end: float | None, *, label: str = "",
+                 position: str = "{value:.4g} / {end:.4g}", every_seconds: float = 2.0,
+                 stream: TextIO | None = None) -> None:
         self.start_value, self.end = start, end
         self.label, self.position = label, position
         self.every = every_seconds
@@ -58,14 +61,16 @@ class Progress:
     def update(self, value: float) -> None:
         """Print a line for ``value`` if one is due or the run has reached its end."""
         now = time.monotonic()
-        if now - self.last < self.every and value < self.end:
+        if now - self.last < self.every and (self.end is None or value < self.end):
             return
         self.last = now
         wall = now - self.started
-        done = value - self.start_value
-        eta = wall / done * (self.end - value) if done > 0 else math.nan
-        self.stream.write(f"{self.label}{self.position.format(value=value, end=self.end)}  wall {wall:6.1f} s  "
-                          f"ETA {eta:6.1f} s\n")
+        line = f"{self.label}{self.position.format(value=value, end=self.end)}  wall {wall:6.1f} s"
+        if self.end is not None:
+            done = value - self.start_value
+            eta = wall / done * (self.end - value) if done > 0 else math.nan
+            line += f"  ETA {eta:6.1f} s"
+        self.stream.write(line + "\n")
         self.stream.flush()
 
     def finish(self) -> None:
@@ -98,19 +103,33 @@ class ThermoProgress:
     Parameters
     ----------
     total_steps
-        Steps of the run being watched (counted from its first thermo line).
+        Steps of the run being watched (counted from its first thermo line): lines ``step N/total ... ETA``.
+        None: an input whose number of steps is not known; lines ``step N  wall W s`` with LIGGGHTS' own
+        step number.
     label
         Prefix of each line.
     every_seconds
         Minimum wall time between two lines.
     stream
-        Where the lines go.
+        Where the lines go (default: ``sys.stderr`` when it is made).
+
+    Examples
+    --------
+    >>> import io
+    >>> out = io.StringIO()
+    >>> watch = ThermoProgress(None, label="[box] ", every_seconds=0, stream=out)
+    >>> for line in ["Step Atoms", "100 8000", "Loop time of 1 on 1 procs"]:
+    ...     watch(line)
+    >>> out.getvalue().split("  ")[0]
+    '[box] step 100'
     """
 
-    def __init__(self, total_steps: int, *, label: str = "", every_seconds: float = 2.0,
+    def __init__(self, total_steps: int | None, *, label: str = "", every_seconds: float = 2.0,
                  stream: TextIO | None = None) -> None:
-        self.progress = Progress(0, total_steps, label=label, position="step {value:.0f}/{end:.0f}",
-                                 every_seconds=every_seconds, stream=stream)
+        position = "step {value:.0f}" if total_steps is None else "step {value:.0f}/{end:.0f}"
+        self.progress = Progress(0, total_steps, label=label, position=position, every_seconds=every_seconds,
+                                 stream=stream)
+        self.counted = total_steps is not None
         self.step0: int | None = None
         self.thermo = ThermoSteps()
 
@@ -120,4 +139,8 @@ class ThermoProgress:
             return
         if self.step0 is None:
             self.step0 = step
-        self.progress.update(step - self.step0)
+        self.progress.update(step - self.step0 if self.counted else step)
+
+    def finish(self) -> None:
+        """The closing line: ``<label>done in W s``."""
+        self.progress.finish()
