@@ -249,15 +249,13 @@ def noise_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float,
     for k, (_, snap) in enumerate(use):
         slot = snap["f_bgk[1]"].astype(int) - int(ids[0])
         sel = (snap["f_bgk[1]"] >= 0) & (slot >= 0) & (slot < n)
-        s, w = slot[sel], (snap["f_pc"] * snap["mass"])[sel]
-        wsum = np.bincount(s, weights=w, minlength=n)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            acc["neff"][k] = wsum**2 / np.bincount(s, weights=w * w, minlength=n)
-            for d, (vel, gas) in enumerate(zip(("vx", "vy", "vz"), ("f_cfd[2]", "f_cfd[3]", "f_cfd[4]"))):
-                for key, col in ((f"p{'xyz'[d]}", vel), (f"g{'xyz'[d]}", gas)):
-                    v = snap[col][sel]
-                    mean = np.bincount(s, weights=w * v, minlength=n) / wsum
-                    acc[key][k] = np.bincount(s, weights=w * (v - mean[s]) ** 2, minlength=n) / wsum
+        v = np.column_stack([snap["vx"][sel], snap["vy"][sel], snap["vz"][sel]])
+        cm = cell_measures(slot[sel], n, parcel_count=snap["f_pc"][sel], mass=snap["mass"][sel], velocity=v,
+                           solid_mass=snap["f_ms"][sel], film_mass=snap["f_mf"][sel])
+        acc["neff"][k] = cm.n_eff()
+        for d, gas in enumerate(("f_cfd[2]", "f_cfd[3]", "f_cfd[4]")):
+            acc[f"p{'xyz'[d]}"][k] = cm.variance(v[:, d])
+            acc[f"g{'xyz'[d]}"][k] = cm.variance(snap[gas][sel])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         avg = {k: np.nanmean(a, axis=0) for k, a in acc.items()}

@@ -3,8 +3,10 @@
 One implementation for the case harnesses and the benchmarks: the parcels of a
 snapshot (a ``dump custom``), each with the cell it belongs to, give per cell
 the mass, u_eq (Eq. 4), u_rms (Eq. 14), the film and solid masses, phi
-(Eq. 8, all species together) and sigma-hat (Eq. 62). The tests' oracle
-(``tests/reference_model.py``) is a separate, literal implementation.
+(Eq. 8, all species together) and sigma-hat (Eq. 62), and the mass-weighted
+variance of any per-parcel quantity and the effective number of parcels. The
+tests' oracle (``tests/reference_model.py``) is a separate, literal
+implementation.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ class CellMeasures:
         Number of cells.
     parcels
         Parcels per cell.
+    weight
+        N_p M_p of each parcel, the weight of the mass-weighted means.
     mass
         sum N_p M_p.
     u_eq
@@ -49,6 +53,7 @@ class CellMeasures:
     cell: np.ndarray
     n_cells: int
     parcels: np.ndarray
+    weight: np.ndarray
     mass: np.ndarray
     u_eq: np.ndarray
     fluctuation: np.ndarray
@@ -62,6 +67,22 @@ class CellMeasures:
     def total(self, values: np.ndarray) -> np.ndarray:
         """Per-cell sum of a per-parcel quantity (include N_p in ``values`` where it belongs)."""
         return np.bincount(self.cell, weights=values, minlength=self.n_cells)
+
+    def variance(self, values: np.ndarray) -> np.ndarray:
+        """Per-cell variance of a per-parcel quantity about its cell mean, both weighted by N_p M_p:
+        sum w (q - q_c)^2 / sum w with q_c = sum w q / sum w. Of one velocity component: its part of
+        u_rms^2 (the three add up to it). NaN in an empty cell."""
+        q = np.asarray(values, dtype=float)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = self.total(self.weight * q) / self.mass
+            return self.total(self.weight * (q - mean[self.cell]) ** 2) / self.mass
+
+    def n_eff(self) -> np.ndarray:
+        """Effective number of parcels per cell, (sum w)^2 / sum w^2 (w = N_p M_p), which sets the
+        sampling bias of `variance` ((1 - 1/N_eff) of the variance for independent parcels); NaN in an
+        empty cell."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return self.mass**2 / self.total(self.weight**2)
 
     def k(self) -> float:
         """Fluctuation energy per mass of all cells together: (1/2) sum fluctuation / sum mass."""
@@ -138,5 +159,5 @@ def cell_measures(cell: np.ndarray, n_cells: int, *, parcel_count: np.ndarray, m
         spread = np.sqrt(total(parcel_count * (film_mass - phi[cell] * solid_mass) ** 2))
         sigma_hat = np.where(film > 0, spread / film, np.nan)
     return CellMeasures(cell=cell, n_cells=n_cells, parcels=np.bincount(cell, minlength=n_cells).astype(float),
-                        mass=m, u_eq=u_eq, fluctuation=fluctuation, u_rms=u_rms, film=film, solid=solid, phi=phi,
+                        weight=w, mass=m, u_eq=u_eq, fluctuation=fluctuation, u_rms=u_rms, film=film, solid=solid, phi=phi,
                         spread=spread, sigma_hat=sigma_hat)
