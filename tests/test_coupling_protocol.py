@@ -29,14 +29,11 @@ from typing import Iterator
 import numpy as np
 import pytest
 
-COUPLING = Path(__file__).resolve().parents[1] / "coupling"
-try:
-    import bgk_coupling as bc
-except ImportError:  # not installed: use the source tree
-    sys.path.insert(0, str(COUPLING))
-    import bgk_coupling as bc
+import bgk_coupling as bc
 from bgk_coupling._channel import parse_entries
 from bgk_coupling.testing import Stranger, cfd_reply, count_mismatches, dem_parcels, hello
+
+COUPLING = Path(__file__).resolve().parents[1] / "coupling"
 
 PROC_TIMEOUT = 20.0  # seconds; no subprocess may live longer
 
@@ -73,7 +70,7 @@ class Proc:
     """A peer subprocess that is always reaped."""
 
     def __init__(self, args: list[str], token: str | None = None) -> None:
-        env = dict(os.environ, PYTHONPATH=str(COUPLING) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        env = dict(os.environ)
         env.pop(bc.TOKEN_VARIABLE, None)
         if token is not None:
             env[bc.TOKEN_VARIABLE] = token
