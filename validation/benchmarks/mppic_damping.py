@@ -27,7 +27,8 @@ Measured from OpenFOAM's own timing, over the steps after a warm-up window:
 * damping: relaxation - none of each adjacent pair, from both; mean, smallest
   and largest over the pairs.
 
-Writes mppic_damping.json into output/ next to this script (ignored by git),
+Writes mppic_damping.json (with the command, commit, machine and load average
+before and after the runs) into output/ next to this script (ignored by git),
 the committed one next to it with --write-results, or the --out file, and
 prints the ns per parcel-step of damping and of the whole step. Exits
 non-zero with a message when a run fails or diverges, or when the parcel
@@ -51,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from bgkcfd import CoupledRunError, machine_info, run_openfoam
+from bgkcfd import CoupledRunError, provenance, run_openfoam
 from bgkcfd.benchmarks._outputs import add_output_options, given_arguments, results_of
 
 HERE = Path(__file__).resolve().parent
@@ -288,6 +289,8 @@ def main() -> int:
     if a.steps % a.window or a.steps < 2 * a.window:
         p.error("--steps must be a multiple of --window and at least two windows")
     order = ["none", "relaxation"] + (["isotropy", "packing"] if a.attribute else [])
+    command = target.command("mppic_damping", given_arguments(sys.argv[1:]))
+    info = provenance(command)  # commit, tree, machine and the load average before the runs
     tmp = Path(tempfile.mkdtemp(prefix="mppic-damping-"))
     runs: list[dict[str, Any]] = []
     try:
@@ -316,7 +319,7 @@ def main() -> int:
             key: spread([b - n for b, n in zip(of(variant, key), of("none", key))])
             for key in ("step_cpu_ns", "step_clock_ns", "cloud_ns")}
     result = {
-        "command": target.command("mppic_damping", given_arguments(sys.argv[1:])), "machine": machine_info(),
+        **info, "load_average_after": provenance(command)["load_average"],
         "openfoam": "Debian OpenFOAM v1912, /usr/bin/MPPICFoam, 1 rank",
         "case": {"box_side_m": SIDE, "cells": CELLS**3, "dt_s": DT, "parcels": a.parcels,
                  "particle_diameter_m": DIAMETER, "particle_density": RHO, "mean_solid_fraction": ALPHA_P,
