@@ -41,6 +41,14 @@ def test_version_is_the_package_metadata(capsys: pytest.CaptureFixture[str]) -> 
     assert capsys.readouterr().out.strip() == f"bgkcfd {version}"
 
 
+def test_python_m_bgkcfd_is_the_bgkcfd_command() -> None:
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    out = subprocess.run([sys.executable, "-m", "bgkcfd", "--version"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and out.stdout.strip() == f"bgkcfd {version}", out.stderr
+    listed = subprocess.run([sys.executable, "-m", "bgkcfd", "list"], capture_output=True, text=True, timeout=60)
+    assert listed.returncode == 0 and "relaxation-box" in listed.stdout, listed.stderr
+
+
 def test_list_names_every_builtin_case_folder(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["list"]) == 0
     out = capsys.readouterr().out
