@@ -101,7 +101,8 @@ def source_line(path: str, text: str) -> int:
 
 def test_messages_name_the_raising_line_relative_to_the_repository(tmp_path):
     """"(file:line)" after an error or a warning is the line of the fix that raised it, relative to the
-    repository: no path of the machine that built liggghts-bgk, no line of the parsing helper."""
+    repository: no path of the machine that built liggghts-bgk, and not a line of checked_args.h, where the
+    arguments are parsed."""
     here = "liggghts-fix/src/fix_bgk_collision.cpp"
     message = run_bad(tmp_path, "grid abc 2 2 solid_density 2500")
     grid_nx = source_line(here, 'parse.integer("grid nx"')
