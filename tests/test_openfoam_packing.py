@@ -205,6 +205,25 @@ def test_unknown_dense_branch_lists_valid_ones(tmp_path: Path) -> None:
     assert "cubic" in text and "linear" in text and "floor" in text
 
 
+def test_packing_gradient_kernel_leaves_out_the_in_cell_variation(tmp_path: Path) -> None:
+    """packingGradient kernel (the bubbling bed's choice) is echoed and changes the packing forces of the same
+    static bed; the stress field itself does not depend on it; an unknown value names keyword and choices."""
+    case = tmp_path / "packedBed"
+    forces, taus = {}, {}
+    for scheme in ("compact", "kernel"):
+        run = run_static(case, packing_entry("HarrisCrighton") + f"packingGradient {scheme};\n")
+        assert run.returncode == 0, run.stdout[-2000:]
+        assert f"packingGradient   {scheme}" in run.stdout
+        forces[scheme] = packing_rows(case)[-1, 4:7]
+        taus[scheme] = read_internal_field(case / "0.01" / "tauPacking")
+        assert np.all(np.isfinite(forces[scheme]))
+    np.testing.assert_array_equal(taus["compact"], taus["kernel"])
+    assert np.max(np.abs(forces["compact"] - forces["kernel"])) > 1e-3 * np.max(np.abs(forces["compact"]))
+    bad = run_static(case, packing_entry("HarrisCrighton") + "packingGradient cubic;\n")
+    assert bad.returncode != 0
+    assert "Invalid value for keyword 'packingGradient': cubic (expected compact or kernel)" in bad.stdout + bad.stderr
+
+
 def test_packing_without_parcels_runs(tmp_path: Path) -> None:
     """A step without parcels (a case that inserts them later) with a packing model: no stable-window bound
     to report, and no floating-point trap (the bound once divided GREAT by VSMALL)."""

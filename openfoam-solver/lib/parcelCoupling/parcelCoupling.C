@@ -78,6 +78,10 @@ void Foam::parcelCoupling::updatePackingStress
     reduce(maxStiffness, maxOp<scalar>());
 
     gradTau_.reset(new volVectorField("gradTauPacking", fvc::grad(tau)));
+    if (!packingCompact_)
+    {
+        return;
+    }
 
     // Face gradient: compact normal part snGrad(tau), tangential part
     // interpolated; its Gauss divergence (1/V) sum_f S_f g_f is the
@@ -115,9 +119,11 @@ Foam::vector Foam::parcelCoupling::packingForce(const label i)
     // Stress gradient at the parcel: kernel interpolation of the cell
     // gradient (as grad p) plus its linear variation inside the parcel's
     // cell
-    const vector g =
-        atParcel(i, gradTau_().primitiveField())
-      + ((pc.position - mesh_.C()[pc.cell]) & gradGradTau_()[pc.cell]);
+    vector g = atParcel(i, gradTau_().primitiveField());
+    if (packingCompact_)
+    {
+        g += (pc.position - mesh_.C()[pc.cell]) & gradGradTau_()[pc.cell];
+    }
 
     // theta at the parcel includes the parcel's own volume, so it is > 0;
     // the floor only guards against round-off in a dilute kernel
@@ -284,6 +290,7 @@ Foam::parcelCoupling::parcelCoupling
     balanceFile_(),
     packingFile_(),
     packingWindowReported_(false),
+    packingCompact_(true),
     gradTau_(),
     gradGradTau_(),
     nPackingLimited_(0)
@@ -305,6 +312,20 @@ Foam::parcelCoupling::parcelCoupling
     voidFraction_ = voidFractionModel::New(dict_);
     drag_ = dragModel::New(dict_);
     packing_ = packingModel::New(dict_);
+    {
+        const word scheme
+        (
+            dict_.getOrDefault<word>("packingGradient", "compact")
+        );
+        if (scheme != "compact" && scheme != "kernel")
+        {
+            FatalIOErrorInFunction(dict_)
+                << "Invalid value for keyword 'packingGradient': " << scheme
+                << " (expected compact or kernel) in dictionary "
+                << dict_.name() << exit(FatalIOError);
+        }
+        packingCompact_ = scheme == "compact";
+    }
 
     Info<< "    voidFractionModel ";
     voidFraction_->describe(Info);
@@ -312,6 +333,11 @@ Foam::parcelCoupling::parcelCoupling
     drag_->describe(Info);
     Info<< nl << "    packingModel      ";
     packing_->describe(Info);
+    if (packing_->active())
+    {
+        Info<< nl << "    packingGradient   "
+            << (packingCompact_ ? "compact" : "kernel");
+    }
     Info<< nl << endl;
 
     balanceFile_ = openDiagnosticsFile

@@ -15,6 +15,7 @@ Description
     alphaMin            0.3;                // lower limit of gas fraction
     maxKsl              1e9;                // upper limit of beta [kg/m^3/s]
     packingModel        none;               // none (default) | HarrisCrighton
+    packingGradient     compact;            // compact (default) | kernel
     \endverbatim
 
     Per CFD time step the solver calls, in this order:
@@ -36,8 +37,17 @@ Description
     tau_p(theta) from the cell solid fraction thetaParcels, each parcel's
     Fexplicit gains -N_p V_p grad(tau_p)/theta, grad(tau_p) (Gauss, the
     gradSchemes default) and theta interpolated with the parcel's kernel
-    like grad(p), plus the linear variation of grad(tau_p) inside the
-    parcel's cell (compact face gradients; against odd-even collapse);
+    like grad(p), plus (packingGradient compact, the default) the linear
+    variation of grad(tau_p) inside the parcel's cell (compact face
+    gradients; against odd-even collapse, which the cell-centred gradient
+    does not see: with the centre kernel a one-cell-wide settling column
+    needs it);  packingGradient kernel leaves that variation out.  The
+    kernel choice is for smoothed kernels in bubbling beds: there the
+    in-cell variation, held over a coupling window, feeds an oscillation
+    of the bed surface that alternates from step to step and grows until
+    the pressure drop swings by several bed weights (FCC bed, 2 cm cells,
+    1 ms window, divided kernel: from 4 s on; with kernel it stays a
+    bubbling bed, validation/benchmarks/packing_gradient.py);
     theta at the parcel is floored at 1e-6 and the packing acceleration
     capped at maxAcceleration (see packingModel.H).  This is a
     particle-particle force: it is not added to the gas equation, which
@@ -175,7 +185,12 @@ class parcelCoupling
         //- Stable-window message printed already
         bool packingWindowReported_;
 
-        //- grad(tauPacking) and its gradient, valid during evaluate()
+        //- Add grad(tau_p)'s linear variation inside the parcel's cell
+        //  (packingGradient compact) or not (kernel)
+        bool packingCompact_;
+
+        //- grad(tauPacking) and (compact) its gradient, valid during
+        //  evaluate()
         autoPtr<volVectorField> gradTau_;
         autoPtr<volTensorField> gradGradTau_;
 

@@ -184,6 +184,13 @@ def _probes(name: str, field: str, every: int, pts: np.ndarray) -> str:
             f"        probeLocations\n        (\n{locs}\n        );\n    }}\n")
 
 
+def packing_gradient(case_dir: Path) -> str:
+    """The case's ``packingGradient`` (constant/couplingProperties of its CFD template; default compact)."""
+    text = (case_dir / "cfd" / "constant" / "couplingProperties").read_text()
+    m = re.search(r"^packingGradient\s+(\w+)\s*;", text, re.M)
+    return m.group(1) if m else "compact"
+
+
 def droplet() -> dict[str, float]:
     """One jet droplet (0.42 mm): its ethanol mass, its core's mass and the template density [SI]."""
     v = math.pi / 6 * D_DROP**3
@@ -724,7 +731,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
         "tests": TESTS, "gas": {"rho": RHO_F, "nu": NU, "u0_startup": U_L3, "inlet_ramp": RAMP},
         "column": {"width": WIDTH, "height": HEIGHT}, "drag": "WenYu",
         "void_fraction_model": {"model": "divided", "nDivisions": KERNEL_DIVISIONS, "radius_over_cell": KERNEL_RADIUS},
-        "packing": {"model": "HarrisCrighton", **PACKING},
+        "packing": {"model": "HarrisCrighton", **PACKING, "gradient": packing_gradient(case_dir)},
         "collision": {"rate": list(RATE), "species": ["ethanol"]}, "dem_dt": DEM_DT, "cfd_dt": CFD_DT,
         "coupling_interval": INTERVAL, "weight_per_area": weight_per_area(), "wen_yu_umf": wen_yu_umf(),
         "homogeneous_voidage_wen_yu": homogeneous_voidage(U_L3),
