@@ -42,6 +42,7 @@ BLOCK_PREFIX = "bed-"
 FILES = {"coarse": "results.json", "full": "results-full.json", "quick": "results-quick.json"}
 PENETRATION_WINDOWS = 3     # equal spans of the injection after its first tenth, for the trend in time
 TESTS = ("L1", "L3")
+CONTROLS = ("L3jet-L1gas", "L1jet-L3gas")   # each jet at the other test's gas velocity
 NOT_MEASURED = "not measured in this results file"
 
 
@@ -139,6 +140,11 @@ class Results:
         return [t for t in TESTS if t in self.variant_value()]
 
     @property
+    def all_tests(self) -> list[str]:
+        """The paper's tests and the controlled ones this file holds, in the order of TESTS and CONTROLS."""
+        return [t for t in (*TESTS, *CONTROLS) if t in self.variant_value()]
+
+    @property
     def weight(self) -> float:
         """Buoyant weight of the bed per area [Pa]."""
         return self.number_at("weight_per_area")
@@ -197,7 +203,7 @@ def block_runs(files: dict[str, Results]) -> str:
     for variant, r in files.items():
         walls = r.variant_value("wall_time")
         stages = [f"start-up 0–{r.startup_end:g} s at {_g(r.u0_startup * 100, 2)} cm/s"]
-        for test in r.tests:
+        for test in r.all_tests:
             u0 = r.number_at("tests", test, "u0")
             stages.append(f"{test}: {_g(u0 * 100, 2)} cm/s, injecting {r.variant_number(test, 'injection_start'):g}–"
                           f"{r.variant_number(test, 'injection_end'):g} s")
@@ -439,11 +445,43 @@ PROFILE_DISTANCES = (0.025, 0.045, 0.075)   # m from the nozzle: droplet velocit
 
 
 def block_jets(files: dict[str, Results], report: Path, results_dir: Path) -> str:
-    """``bed-jets``: the jet figure, its caption, the penetration definition and the table of each test."""
-    r = files["coarse"]
-    tests = r.tests
+    """``bed-jets``: the jet figure, its caption, the penetration definition and the table of each test of the
+    coarse variant."""
+    return _jets(files["coarse"], report, results_dir)
+
+
+def block_full_jets(files: dict[str, Results], report: Path, results_dir: Path) -> str:
+    """``bed-full-jets``: the same for the full variant (the paper's procedure) with its controlled tests, and
+    L3 against L1 by each measure; a sentence when its file holds the start-up only."""
+    r = files["full"]
+    if not all(t in r.variant_value() for t in TESTS):
+        return ("The injection stages of the `full` variant are not in its results file (it holds the start-up "
+                "only).")
+    lines = [_jets(r, report, results_dir), ""]
+    far = {t: _farthest(r, t) for t in r.all_tests}
+    measures = [("the liquid on the droplets moving with the jet",
+                 {t: r.variant_value(t, "penetration", "moving") for t in r.all_tests})]
+    if all(far[t] is not None for t in r.all_tests):
+        main = _main_key(far["L1"])
+        measures.insert(0, (f"the farthest droplet still carrying liquid (film above {main})",
+                            {t: far[t]["farthest"][main] for t in r.all_tests}))
+    rows = []
+    for name, pen in measures:
+        ratio = pen["L3"]["mean"] / pen["L1"]["mean"]
+        row = [name, f"{_cm(pen['L1']['mean'])} cm", f"{_cm(pen['L3']['mean'])} cm", f"**{ratio:.2f}**"]
+        row += [f"{_cm(pen[c]['mean'])} cm" if c in pen else NOT_MEASURED for c in CONTROLS]
+        rows.append(row)
+    lines += ["Penetration by measure (mean over the injection after its first tenth); the paper and the "
+              "experiment find L1's jet much shorter than L3's, about half as long:", ""]
+    lines += _table(["measure", "L1", "L3", "L3 / L1", *[f"{c} (control)" for c in CONTROLS]], rows)
+    return "\n".join(lines)
+
+
+def _jets(r: Results, report: Path, results_dir: Path) -> str:
+    """The jet figure, its caption, the penetration definition and the table of each test of one file."""
+    tests = r.all_tests
     if not tests:
-        raise ValueError(f"{r.path}: no injection test ({' or '.join(TESTS)}) under 'variants.coarse'")
+        raise ValueError(f"{r.path}: no injection test ({' or '.join(TESTS)}) under 'variants.{r.variant}'")
     test = tests[0]
     fraction = r.variant_number(test, "penetration", "moving", "moving_fraction_of_jet_speed")
     others = sorted(r.variant_number(test, "penetration", k, "moving_fraction_of_jet_speed")
@@ -454,7 +492,7 @@ def block_jets(files: dict[str, Results], report: Path, results_dir: Path) -> st
     main = _main_key(far[measured[0]]) if measured else None
     dashed = (f" Dashed: the farthest droplet still carrying liquid (film above {main} × the injected film of one "
               "droplet)." if main is not None else "")
-    lines = [f"![jets]({_link(picture(results_dir, 'jet', 'coarse'), report)})", "",
+    lines = [f"![jets]({_link(picture(results_dir, 'jet', r.variant), report)})", "",
              f"*Top left: penetration per snapshot (every {r.variant_number('settings', 'liquid_every'):g} s); "
              f"solid: the liquid on the droplets still moving with the jet (vx > {fraction:g} u_jet), dotted: the "
              f"liquid on all droplets.{dashed} Top right: liquid-weighted droplet velocity along the jet over the "
@@ -466,7 +504,7 @@ def block_jets(files: dict[str, Results], report: Path, results_dir: Path) -> st
     if pictures:
         pics = next(iter(pictures.values()))
         times = " / ".join(f"{float(p['after_start']):.2g}" for p in pics["pictures"])
-        lines += [f"![droplets]({_link(picture(results_dir, 'jet-droplets', 'coarse'), report)})", "",
+        lines += [f"![droplets]({_link(picture(results_dir, 'jet-droplets', r.variant), report)})", "",
                   f"*The droplets still carrying liquid (film above {float(pics['film_threshold']):g} × the injected "
                   f"film of one droplet; colour: film over injected film), side view x–z, {times} s after the start "
                   "of injection (the paper's Fig. 10), " + " and ".join(pictures) + " in rows; column walls, "
@@ -667,6 +705,7 @@ def render_blocks(results_dir: Path, report: Path) -> dict[str, str]:
         "bed-startup": block_startup(files, report, results_dir),
         "bed-startup-findings": block_startup_findings(files),
         "bed-jets": block_jets(files, report, results_dir),
+        "bed-full-jets": block_full_jets(files, report, results_dir),
         "bed-jet-findings": block_jet_findings(files),
         "bed-open": block_open(files),
     }
