@@ -182,8 +182,8 @@ double GridCellMap::min_slots() const
    CFD cells
 ------------------------------------------------------------------------- */
 
-CoupledCellMap::CoupledCellMap(std::function<double **()> rows, int id_column, int volume_column, int nprocs) :
-    rows_(std::move(rows)), id_column_(id_column), volume_column_(volume_column), nprocs_(nprocs)
+CoupledCellMap::CoupledCellMap(std::function<double **()> rows, int id_column, int volume_column, int me) :
+    rows_(std::move(rows)), id_column_(id_column), volume_column_(volume_column), me_(me)
 {
 }
 
@@ -227,7 +227,7 @@ int CoupledCellMap::slot_of(CellId cell)
       volume_.resize(n, 0.0);
     }
     cell_[slot] = cell;
-    owner_[slot] = int(cell % nprocs_);
+    owner_[slot] = me_;  // until the exchange finds the lowest rank with parcels in it
     active_.push_back(slot);
   }
   return slot;

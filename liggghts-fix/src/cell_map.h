@@ -95,6 +95,12 @@ class CellMap {
   CellId cell(int slot) const { return cell_[slot]; }
   int owner(int slot) const { return owner_[slot]; }
 
+  // Whether a cell's owner is the lowest rank with parcels in it, found and
+  // set by the exchange (SharedCellExchange::plan; CFD cells), rather than
+  // fixed by the cell (grid cells: the rank of its sub-domain).
+  virtual bool owner_follows_parcels() const { return false; }
+  void set_owner(int slot, int rank) { owner_[slot] = rank; }
+
  protected:
   std::vector<int> active_;
   std::vector<CellId> cell_;   // global cell id per slot, -1 = not active
@@ -145,13 +151,14 @@ class GridCellMap : public CellMap {
 // fix cfd/coupling received them at its last exchange (columns of its
 // per-atom array). Every parcel of a cell carries the same volume, so the
 // cell volume is the sum of its parcels' volumes over their number. A cell's
-// owner is its id modulo the rank count, the same on every rank.
+// owner is the lowest rank with parcels in it in the pass: this rank until
+// SharedCellExchange::plan sets it (on one rank, this rank).
 class CoupledCellMap : public CellMap {
  public:
   // rows() returns the per-atom array at the time of a pass (it moves as
   // atoms are added); rows()[i][id_column] is atom i's cell id (< 0:
   // outside the mesh), rows()[i][volume_column] the cell's volume.
-  CoupledCellMap(std::function<double **()> rows, int id_column, int volume_column, int nprocs);
+  CoupledCellMap(std::function<double **()> rows, int id_column, int volume_column, int me);
 
   void update(const Decomposition &) override {}
   bool holds(const double *x) const override;
@@ -162,12 +169,13 @@ class CoupledCellMap : public CellMap {
   int nvalues() const override { return 1; }
   void add_values(double *sums, int stride, int offset) const override;
   double inv_volume(double parcels, const double *values) const override { return parcels / values[0]; }
+  bool owner_follows_parcels() const override { return true; }
   double slot_bytes() const override { return sizeof(CellId) + sizeof(int) + sizeof(double); }
   double memory_usage() const override;
 
  private:
   std::function<double **()> rows_;
-  int id_column_, volume_column_, nprocs_;
+  int id_column_, volume_column_, me_;
   std::unordered_map<CellId, int> slot_of_cell_;  // slot of each CFD cell this pass
   std::vector<double> volume_;   // per slot: sum of the cell volume over this rank's parcels
 

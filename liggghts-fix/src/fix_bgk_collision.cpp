@@ -192,7 +192,7 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
     coupled_fix_id = arg[iarg + 2];
     // the fix is found in init(); the map reads its per-atom array at every pass
     cells = std::make_unique<BGK::CoupledCellMap>([this] { return coupled_fix->array_atom; },
-                                                  FixCfdCoupling::CELL_ID, FixCfdCoupling::CELL_VOLUME, comm->nprocs);
+                                                  FixCfdCoupling::CELL_ID, FixCfdCoupling::CELL_VOLUME, comm->me);
     iarg += 3;
   } else {
     parse.fail("expected 'grid nx ny nz' or 'cells coupled FIX-ID' after the style name, got '" + cells_kw + "'");
@@ -313,7 +313,12 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
   nstate = Q_PHI + nspecies;
   q_phi = Q_PHI;
 
-  exchange.reset(new BGK::CellExchange(world));
+  // grid cells: owners by sub-domain; CFD cells: the lowest rank with parcels
+  // in the cell, and sums only between the ranks that share cells
+  if (cells->owner_follows_parcels())
+    exchange = std::make_unique<BGK::SharedCellExchange>(world);
+  else
+    exchange = std::make_unique<BGK::OwnerCellExchange>(world);
 
   nevery = 1;  // end_of_step decides between collision and output steps
   restart_global = 1;
@@ -1712,5 +1717,6 @@ double FixBGKCollision::memory_usage()
   bytes += atom_slot.capacity() * sizeof(int);
   bytes += (atom_mass.capacity() + sums.capacity() + fluct.capacity() + state.capacity()) * sizeof(double);
   bytes += cells->memory_usage();
+  if (exchange) bytes += exchange->memory_usage();
   return bytes;
 }

@@ -16,6 +16,7 @@
 #include <cstdio>
 #include <limits>
 #include <map>
+#include <set>
 #include <vector>
 
 using namespace BGK;
@@ -343,8 +344,9 @@ struct CfdRows {
 TEST(CoupledCells, CellsOwnersAndVolumesFromTheCfdColumns)
 {
   CfdRows cfd;
-  const int nprocs = 4;
-  CoupledCellMap cells([&cfd] { return cfd.get(); }, 1, 2, nprocs);
+  const int me = 2;  // the rank the map is on: every cell's owner until an exchange finds another
+  CoupledCellMap cells([&cfd] { return cfd.get(); }, 1, 2, me);
+  EXPECT_TRUE(cells.owner_follows_parcels());
   const CellId big = CellId(1) << 40;
   Parcels p;
   const struct {
@@ -365,7 +367,7 @@ TEST(CoupledCells, CellsOwnersAndVolumesFromTheCfdColumns)
     EXPECT_EQ(slot[i], parcels[i].cell_order) << "parcel " << i;  // slots in the order the cells came
     if (slot[i] < 0) continue;
     EXPECT_EQ(cells.cell(slot[i]), CellId(parcels[i].id));
-    EXPECT_EQ(cells.owner(slot[i]), int(CellId(parcels[i].id) % nprocs));
+    EXPECT_EQ(cells.owner(slot[i]), me);
   }
 
   // the volume sums, added to the cell sums at the map's offset
@@ -404,7 +406,9 @@ TEST(CoupledCells, CellsOwnersAndVolumesFromTheCfdColumns)
   EXPECT_EQ(slot[1], 1);
   EXPECT_EQ(cells.cell(0), 3);
   EXPECT_EQ(cells.cell(1), 5);
-  EXPECT_EQ(cells.owner(1), 1);
+  EXPECT_EQ(cells.owner(1), me);
+  cells.set_owner(1, 0);
+  EXPECT_EQ(cells.owner(1), 0);
   EXPECT_EQ(cells.layout(), layout);  // slots are only added: per-slot data stay
   EXPECT_EQ(cells.nslots(), 3u);
   std::fill(sums.begin(), sums.end(), 0.0);
@@ -517,7 +521,8 @@ TEST(CellExchange, DeliversEveryGridCellsSumsToItsOwner)
   size_sums(cells, sums);
   fill_sums(cells, sums, me);
 
-  CellExchange exchange(MPI_COMM_WORLD);
+  EXPECT_FALSE(cells.owner_follows_parcels());
+  OwnerCellExchange exchange(MPI_COMM_WORLD);
   exchange.plan(cells);
   size_sums(cells, sums);
   exchange.complete(sums.data(), kStride, kExchanged);
@@ -548,10 +553,11 @@ TEST(CellExchange, DeliversEveryCfdCellsSumsToItsOwner)
       p.add(0, 0, 0);
     }
   }
-  CoupledCellMap cells([&cfd] { return cfd.get(); }, 1, 2, nprocs);
+  CoupledCellMap cells([&cfd] { return cfd.get(); }, 1, 2, me);
   std::vector<int> slot;
   EXPECT_EQ(bin(cells, p, slot), -1);
 
+  const int slot_count = int(cells.nslots());
   // the fix's layout: its sums (parcels, rank + 1, cell id), the map's
   // volume sum, then a value that is not exchanged
   const int stride = 5, offset = 3, exchanged = 4;
@@ -565,8 +571,9 @@ TEST(CellExchange, DeliversEveryCfdCellsSumsToItsOwner)
   }
   cells.add_values(sums.data(), stride, offset);
 
-  CellExchange exchange(MPI_COMM_WORLD);
+  SharedCellExchange exchange(MPI_COMM_WORLD);
   exchange.plan(cells);
+  EXPECT_EQ(cells.nslots(), size_t(slot_count)) << "the owner of a cell has parcels in it: no slot added";
   if (sums.size() < cells.nslots() * stride) sums.resize(cells.nslots() * stride, 0.0);
   exchange.complete(sums.data(), stride, exchanged);
 
@@ -574,19 +581,20 @@ TEST(CellExchange, DeliversEveryCfdCellsSumsToItsOwner)
   for (int s : cells.active()) slot_of[cells.cell(s)] = s;
   for (CellId c = 0; c < ncells; c++) {
     const CellId id = c * spacing;
-    int ranks = 0;
+    int ranks = 0, lowest = -1;
     double rank_sum = 0.0;
     for (int r = 0; r < nprocs; r++)
       if (has_parcels(c, r)) {
         ranks++;
         rank_sum += r + 1.0;
+        if (lowest < 0) lowest = r;
       }
-    const bool expect_active = has_parcels(c, me) || (int(id % nprocs) == me && ranks > 0);
+    const bool expect_active = has_parcels(c, me);
     const auto found = slot_of.find(id);
     EXPECT_EQ(found != slot_of.end(), expect_active) << "cell " << id << " on rank " << me;
     if (found == slot_of.end()) continue;
     const double *row = &sums[size_t(found->second) * stride];
-    EXPECT_EQ(cells.owner(found->second), int(id % nprocs));
+    EXPECT_EQ(cells.owner(found->second), lowest) << "cell " << id << " on rank " << me;
     EXPECT_EQ(row[0], 2.0 * ranks) << "cell " << id << " on rank " << me;
     EXPECT_EQ(row[1], rank_sum) << "cell " << id << " on rank " << me;
     EXPECT_EQ(row[2], double(id) * ranks) << "cell " << id << " on rank " << me;
@@ -595,7 +603,101 @@ TEST(CellExchange, DeliversEveryCfdCellsSumsToItsOwner)
     EXPECT_EQ(row[4], has_parcels(c, me) ? kUntouched : 0.0) << "cell " << id << " on rank " << me;
   }
   if (nprocs > 1) {
-    EXPECT_GT(exchange.shared_cells(), 0) << "rank " << me << " shares no cells";
+    // rank 0, the lowest, owns every cell it shares and sends none
+    EXPECT_GT(exchange.peers(), 0) << "rank " << me << " shares no cells";
+  }
+}
+
+namespace {
+
+// A ring of ranks: rank r has parcels in its cells 10 r .. 10 r + 9 and in
+// some of the next rank's (which, depends on the pass); in pass 2 it leaves
+// its cell 10 r + 9, which no other rank has parcels in.
+bool ring_has(CellId c, int rank, int nprocs, int pass)
+{
+  const int home = int(c / 10), k = int(c % 10);
+  if (home == rank) return !(pass == 2 && k == 9);
+  if (nprocs > 1 && home == (rank + 1) % nprocs) return pass < 2 ? k < 3 : (k >= 1 && k < 3) || k == 5;
+  return false;
+}
+
+}  // namespace
+
+TEST(SharedCellExchange, OwnersByLocalityAndSumsOnlyBetweenSharingRanks)
+{
+  const int me = world_rank(), nprocs = world_size();
+  const CellId ncells = 10 * CellId(nprocs);
+  CfdRows cfd;
+  CoupledCellMap cells([&cfd] { return cfd.get(); }, 1, 2, me);
+  SharedCellExchange exchange(MPI_COMM_WORLD);
+  std::vector<double> sums;
+  for (int pass = 0; pass < 3; pass++) {
+    cfd = CfdRows();
+    Parcels p;
+    for (CellId c = ncells - 1; c >= 0; c--)
+      if (ring_has(c, me, nprocs, pass)) {
+        cfd.add(double(c), 1.0);
+        p.add(0, 0, 0);
+      }
+    std::vector<int> slot;
+    EXPECT_EQ(bin(cells, p, slot), -1);
+    const size_t nslots = cells.nslots();
+    sums.assign(nslots * kStride, 0.0);
+    fill_sums(cells, sums, me);
+    exchange.plan(cells);
+    EXPECT_EQ(cells.nslots(), nslots) << "pass " << pass;
+    exchange.complete(sums.data(), kStride, kExchanged);
+
+    std::set<int> expected_peers;
+    int sent = 0;
+    for (int s : cells.active()) {
+      const CellId c = cells.cell(s);
+      std::vector<int> ranks;
+      double rank_sum = 0.0;
+      for (int r = 0; r < nprocs; r++)
+        if (ring_has(c, r, nprocs, pass)) {
+          ranks.push_back(r);
+          rank_sum += r + 1.0;
+        }
+      const double *row = &sums[size_t(s) * kStride];
+      EXPECT_EQ(cells.owner(s), ranks.front()) << "cell " << c << " on rank " << me << ", pass " << pass;
+      EXPECT_EQ(row[0], double(ranks.size())) << "cell " << c << " on rank " << me << ", pass " << pass;
+      EXPECT_EQ(row[1], rank_sum) << "cell " << c << " on rank " << me << ", pass " << pass;
+      EXPECT_EQ(row[2], double(c) * double(ranks.size())) << "cell " << c << " on rank " << me;
+      EXPECT_EQ(row[3], kUntouched);
+      ASSERT_NE(exchange.sharers(c), nullptr) << "cell " << c;
+      EXPECT_EQ(*exchange.sharers(c), ranks) << "cell " << c << " on rank " << me << ", pass " << pass;
+      if (ranks.size() > 1) {
+        if (ranks.front() != me) {
+          expected_peers.insert(ranks.front());
+          sent++;
+        } else {
+          for (int r : ranks)
+            if (r != me) expected_peers.insert(r);
+        }
+      }
+    }
+    // only the ring neighbours that share cells with this rank
+    EXPECT_EQ(exchange.peer_ranks(), std::vector<int>(expected_peers.begin(), expected_peers.end()))
+        << "rank " << me << ", pass " << pass;
+    EXPECT_EQ(exchange.peers(), int(expected_peers.size()));
+    EXPECT_LE(exchange.peers(), 2);
+    EXPECT_EQ(exchange.shared_cells(), sent);
+    int messages = exchange.rendezvous_messages(), all_messages = 0;
+    MPI_Allreduce(&messages, &all_messages, 1, MPI_INT, MPI_SUM, MPI_COMM_WORLD);
+    if (pass == 1) {
+      EXPECT_EQ(messages, 0) << "no parcel changed its cell's ranks: no rendezvous message";
+    } else if (pass == 2 && nprocs > 2) {
+      EXPECT_GT(all_messages, 0);
+    }
+    if (pass == 2) {  // cells this rank left are forgotten
+      EXPECT_EQ(exchange.sharers(10 * CellId(me) + 9), nullptr);
+      if (nprocs > 1) {
+        EXPECT_EQ(exchange.sharers(10 * CellId((me + 1) % nprocs)), nullptr);
+      }
+    }
+    EXPECT_GT(exchange.memory_usage(), 0.0);
+    cells.end_pass();
   }
 }
 
