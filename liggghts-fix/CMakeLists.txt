@@ -65,4 +65,10 @@ else()
   message(STATUS "GoogleTest not found: bgk-cell-tests not built")
 endif()
 
+# Costs of the cell exchange (messages, packing, plan and complete of a
+# pass) for validation/benchmarks/cell_exchange_cost.py, next to liggghts-bgk.
+add_executable(bgk-cell-exchange-bench bench/cell_exchange_bench.cpp)
+target_link_libraries(bgk-cell-exchange-bench PRIVATE bgk-cells)
+target_compile_options(bgk-cell-exchange-bench PRIVATE ${BGK_COMPILE_OPTIONS})
+
 install(TARGETS liggghts-bgk RUNTIME DESTINATION bin)

@@ -186,22 +186,24 @@ void SharedCellExchange::plan(CellMap &cells)
   // 1. to the directories: the cells this rank starts (id) and stops
   //    (-1 - id) having parcels in
   for (auto &m : out_) m.second.clear();
-  for (int s : active) {
-    const CellId c = cells.cell(s);
-    auto found = known_.find(c);
-    if (found == known_.end()) {
-      found = known_.emplace(c, Known()).first;
-      out_[int(c % nprocs_)].push_back(c);
-    }
-    found->second.pass = pass_;
+  slot_known_.resize(active.size());
+  for (std::size_t a = 0; a < active.size(); a++) {
+    const CellId c = cells.cell(active[a]);
+    const auto found = known_.emplace(c, Known());
+    if (found.second) out_[int(c % nprocs_)].push_back(c);
+    found.first->second.pass = pass_;
+    slot_known_[a] = &found.first->second;  // stays valid: erasing other cells moves no node
   }
-  for (auto it = known_.begin(); it != known_.end();) {
-    if (it->second.pass == pass_) {
-      ++it;
-      continue;
+  // active cells are distinct: with as many known cells, none was left
+  if (known_.size() > active.size()) {
+    for (auto it = known_.begin(); it != known_.end();) {
+      if (it->second.pass == pass_) {
+        ++it;
+        continue;
+      }
+      out_[int(it->first % nprocs_)].push_back(-1 - it->first);
+      it = known_.erase(it);
     }
-    out_[int(it->first % nprocs_)].push_back(-1 - it->first);
-    it = known_.erase(it);
   }
   sparse_exchange(kTagDirectory);
 
@@ -251,9 +253,10 @@ void SharedCellExchange::plan(CellMap &cells)
   //    cells to send and to receive, in cell id order on both sides
   send_plan_.clear();
   recv_plan_.clear();
-  for (int s : active) {
+  for (std::size_t a = 0; a < active.size(); a++) {
+    const int s = active[a];
     const CellId c = cells.cell(s);
-    const std::vector<int> &ranks = known_[c].ranks;
+    const std::vector<int> &ranks = slot_known_[a]->ranks;
     const int owner = ranks.empty() ? me_ : ranks.front();
     cells.set_owner(s, owner);
     if (ranks.size() < 2) continue;
@@ -358,7 +361,8 @@ double SharedCellExchange::memory_usage() const
   for (const auto &d : directory_) bytes += double(d.second.capacity() * sizeof(int));
   for (const auto &m : out_) bytes += double(m.second.capacity() * sizeof(CellId)) + 4.0 * sizeof(void *);
   for (const auto &m : in_) bytes += double(m.second.capacity() * sizeof(CellId));
-  bytes += double(in_.capacity() * sizeof(Message) + changed_.capacity() * sizeof(CellId));
+  bytes += double(in_.capacity() * sizeof(Message) + changed_.capacity() * sizeof(CellId) +
+                  slot_known_.capacity() * sizeof(Known *));
   bytes += double((peer_rank_.capacity() + send_off_.capacity() + recv_off_.capacity() + send_slots_.capacity() +
                    recv_slots_.capacity()) * sizeof(int));
   bytes += double((send_plan_.capacity() + recv_plan_.capacity()) * sizeof(send_plan_[0]));

@@ -134,6 +134,7 @@ class SharedCellExchange : public CellExchange {
   std::map<int, std::vector<CellId>> out_;                  // rendezvous messages by destination
   std::vector<Message> in_;
   std::vector<CellId> changed_;
+  std::vector<Known *> slot_known_;  // per active slot (in active() order): its entry in known_
   int rendezvous_messages_ = 0;
 
   // per peer (ascending rank): [send_off_[p], send_off_[p + 1]) in
