@@ -125,10 +125,73 @@ SharedCellExchange::~SharedCellExchange()
   if (!finalized) MPI_Comm_free(&comm_);
 }
 
+void SharedCellExchange::KnownCells::reserve(std::size_t more)
+{
+  const std::size_t need = 2 * (size_ + more);  // at most half full
+  std::size_t cap = 16;
+  while (cap < need) cap *= 2;
+  if (cap <= entries_.size() && 8 * cap > entries_.size()) return;
+  std::vector<Known> old;
+  old.swap(entries_);
+  entries_.resize(cap);
+  size_ = 0;
+  for (Known &k : old)
+    if (k.cell >= 0) {
+      Known *e = insert(k.cell).first;
+      e->pass = k.pass;
+      e->ranks = std::move(k.ranks);
+    }
+}
+
+std::pair<SharedCellExchange::Known *, bool> SharedCellExchange::KnownCells::insert(CellId cell)
+{
+  const std::size_t mask = entries_.size() - 1;
+  for (std::size_t i = home(cell);; i = (i + 1) & mask) {
+    Known &e = entries_[i];
+    if (e.cell == cell) return {&e, false};
+    if (e.cell < 0) {
+      e.cell = cell;
+      size_++;
+      return {&e, true};
+    }
+  }
+}
+
+const SharedCellExchange::Known *SharedCellExchange::KnownCells::find(CellId cell) const
+{
+  if (entries_.empty()) return nullptr;
+  const std::size_t mask = entries_.size() - 1;
+  for (std::size_t i = home(cell);; i = (i + 1) & mask) {
+    const Known &e = entries_[i];
+    if (e.cell == cell) return &e;
+    if (e.cell < 0) return nullptr;
+  }
+}
+
+// Backward shift: the entries after the hole that may fill it move back,
+// so that every entry stays reachable from its home without tombstones.
+void SharedCellExchange::KnownCells::erase(CellId cell)
+{
+  Known *found = find(cell);
+  if (!found) return;
+  const std::size_t mask = entries_.size() - 1;
+  std::size_t hole = std::size_t(found - entries_.data());
+  for (std::size_t j = (hole + 1) & mask; entries_[j].cell >= 0; j = (j + 1) & mask) {
+    const std::size_t h = home(entries_[j].cell);
+    // entry j stays if its home lies cyclically in (hole, j]
+    const bool stays = hole <= j ? (hole < h && h <= j) : (hole < h || h <= j);
+    if (stays) continue;
+    entries_[hole] = std::move(entries_[j]);
+    hole = j;
+  }
+  entries_[hole] = Known();
+  size_--;
+}
+
 const std::vector<int> *SharedCellExchange::sharers(CellId cell) const
 {
-  const auto found = known_.find(cell);
-  return found == known_.end() ? nullptr : &found->second.ranks;
+  const Known *k = known_.find(cell);
+  return k && k->pass == pass_ ? &k->ranks : nullptr;
 }
 
 // Sends out_[dest] to every dest and receives what other ranks sent this
@@ -186,23 +249,25 @@ void SharedCellExchange::plan(CellMap &cells)
   // 1. to the directories: the cells this rank starts (id) and stops
   //    (-1 - id) having parcels in
   for (auto &m : out_) m.second.clear();
+  // the cells left at the last plan go now: from here to the end of this
+  // plan no entry moves, so that slot_known_ stays valid
+  for (const CellId c : left_) known_.erase(c);
+  left_.clear();
+  known_.reserve(active.size());
   slot_known_.resize(active.size());
   for (std::size_t a = 0; a < active.size(); a++) {
     const CellId c = cells.cell(active[a]);
-    const auto found = known_.emplace(c, Known());
+    const auto found = known_.insert(c);
     if (found.second) out_[int(c % nprocs_)].push_back(c);
-    found.first->second.pass = pass_;
-    slot_known_[a] = &found.first->second;  // stays valid: erasing other cells moves no node
+    found.first->pass = pass_;
+    slot_known_[a] = found.first;
   }
   // active cells are distinct: with as many known cells, none was left
   if (known_.size() > active.size()) {
-    for (auto it = known_.begin(); it != known_.end();) {
-      if (it->second.pass == pass_) {
-        ++it;
-        continue;
-      }
-      out_[int(it->first % nprocs_)].push_back(-1 - it->first);
-      it = known_.erase(it);
+    for (const Known &k : known_.entries()) {
+      if (k.cell < 0 || k.pass == pass_) continue;
+      out_[int(k.cell % nprocs_)].push_back(-1 - k.cell);
+      left_.push_back(k.cell);
     }
   }
   sparse_exchange(kTagDirectory);
@@ -244,8 +309,8 @@ void SharedCellExchange::plan(CellMap &cells)
     for (std::size_t k = 0; k < m.second.size();) {
       const CellId c = m.second[k];
       const std::size_t n = std::size_t(m.second[k + 1]);
-      const auto found = known_.find(c);
-      if (found != known_.end()) found->second.ranks.assign(m.second.begin() + k + 2, m.second.begin() + k + 2 + n);
+      Known *found = known_.find(c);
+      if (found) found->ranks.assign(m.second.begin() + k + 2, m.second.begin() + k + 2 + n);
       k += 2 + n;
     }
 
@@ -352,12 +417,11 @@ void SharedCellExchange::complete(double *sums, int stride, int nvalues)
 
 double SharedCellExchange::memory_usage() const
 {
-  // hash nodes: next pointer, key and value, cached hash (libstdc++'s layout, about)
-  const double known_node = sizeof(void *) + sizeof(std::pair<const CellId, Known>) + sizeof(std::size_t);
+  // the directory's hash nodes: next pointer, key and value, cached hash (libstdc++'s layout, about)
   const double dir_node = sizeof(void *) + sizeof(std::pair<const CellId, std::vector<int>>) + sizeof(std::size_t);
-  double bytes = double(known_.size()) * known_node + double(known_.bucket_count() * sizeof(void *));
+  double bytes = double(known_.capacity() * sizeof(Known) + left_.capacity() * sizeof(CellId));
   bytes += double(directory_.size()) * dir_node + double(directory_.bucket_count() * sizeof(void *));
-  for (const auto &k : known_) bytes += double(k.second.ranks.capacity() * sizeof(int));
+  for (const Known &k : known_.entries()) bytes += double(k.ranks.capacity() * sizeof(int));
   for (const auto &d : directory_) bytes += double(d.second.capacity() * sizeof(int));
   for (const auto &m : out_) bytes += double(m.second.capacity() * sizeof(CellId)) + 4.0 * sizeof(void *);
   for (const auto &m : in_) bytes += double(m.second.capacity() * sizeof(CellId));

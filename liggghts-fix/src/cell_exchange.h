@@ -35,6 +35,7 @@
 
 #include <mpi.h>
 
+#include <cstdint>
 #include <map>
 #include <unordered_map>
 #include <utility>
@@ -122,14 +123,44 @@ class SharedCellExchange : public CellExchange {
   using Message = std::pair<int, std::vector<CellId>>;  // source rank, payload
 
   struct Known {
-    std::vector<int> ranks;  // ranks with parcels in the cell, ascending
+    CellId cell = -1;        // -1: an empty entry of the table
     unsigned pass = 0;       // the last plan() in which this rank had parcels in it
+    std::vector<int> ranks;  // ranks with parcels in the cell, ascending
+  };
+
+  // The cells of this rank's last plans by id: open addressing with linear
+  // probing, so that a lookup reads one entry, not a node per cell; entries
+  // are removed by backward shift. Entries stay where they are until the
+  // next erase() or reserve().
+  class KnownCells {
+   public:
+    std::size_t size() const { return size_; }
+    std::size_t capacity() const { return entries_.size(); }
+    // room for `more` insertions without moving entries (grows, or shrinks a
+    // table far larger than needed)
+    void reserve(std::size_t more);
+    // the entry of a cell, inserted (empty ranks) if absent; true if inserted
+    std::pair<Known *, bool> insert(CellId cell);
+    const Known *find(CellId cell) const;
+    Known *find(CellId cell) { return const_cast<Known *>(static_cast<const KnownCells &>(*this).find(cell)); }
+    void erase(CellId cell);
+    std::vector<Known> &entries() { return entries_; }
+    const std::vector<Known> &entries() const { return entries_; }
+
+   private:
+    std::vector<Known> entries_;
+    std::size_t size_ = 0;
+    std::size_t home(CellId cell) const
+    {
+      return std::size_t((std::uint64_t(cell) * 0x9E3779B97F4A7C15ull) >> 17) & (entries_.size() - 1);
+    }
   };
 
   MPI_Comm comm_;  // a duplicate of the world: its tags are the exchange's own
   int nprocs_, me_;
   unsigned pass_ = 0;
-  std::unordered_map<CellId, Known> known_;                  // cells of this rank's last plan
+  KnownCells known_;                                        // cells of this rank's last plans
+  std::vector<CellId> left_;                                // cells it stopped having parcels in at the last plan
   std::unordered_map<CellId, std::vector<int>> directory_;  // cells with id % nprocs == me: their ranks
   std::map<int, std::vector<CellId>> out_;                  // rendezvous messages by destination
   std::vector<Message> in_;

@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <limits>
 #include <map>
@@ -697,6 +698,69 @@ TEST(SharedCellExchange, OwnersByLocalityAndSumsOnlyBetweenSharingRanks)
       }
     }
     EXPECT_GT(exchange.memory_usage(), 0.0);
+    cells.end_pass();
+  }
+}
+
+namespace {
+
+// Whether rank r has parcels in cell c in a pass: a hash of the three, so
+// that every rank knows every other rank's cells; about 2 in 5 cells.
+bool random_has(CellId c, int rank, int pass)
+{
+  std::uint64_t h = std::uint64_t(c) * 0x9E3779B97F4A7C15ull ^ std::uint64_t(rank + 1) * 0xC2B2AE3D27D4EB4Full ^
+      std::uint64_t(pass + 1) * 0x165667B19E3779F9ull;
+  h ^= h >> 29;
+  h *= 0xBF58476D1CE4E5B9ull;
+  h ^= h >> 32;
+  return h % 5 < 2;
+}
+
+}  // namespace
+
+// Many cells joining and leaving over passes (the table of known cells
+// grows, shrinks and removes entries), sparse ids: every pass's totals and
+// owners are those of the cells' ranks.
+TEST(SharedCellExchange, CellsJoiningAndLeavingOverManyPasses)
+{
+  const int me = world_rank(), nprocs = world_size();
+  const CellId ncells = 3000, spacing = 7919;
+  CfdRows cfd;
+  CoupledCellMap cells([&cfd] { return cfd.get(); }, 1, 2, me);
+  SharedCellExchange exchange(MPI_COMM_WORLD);
+  std::vector<double> sums;
+  for (int pass = 0; pass < 8; pass++) {
+    // pass 5: few cells (the table shrinks), then many again
+    const CellId n = pass == 5 ? 40 : ncells;
+    cfd = CfdRows();
+    Parcels p;
+    for (CellId c = 0; c < n; c++)
+      if (random_has(c, me, pass)) {
+        cfd.add(double(c * spacing), 1.0);
+        p.add(0, 0, 0);
+      }
+    std::vector<int> slot;
+    EXPECT_EQ(bin(cells, p, slot), -1);
+    sums.assign(cells.nslots() * kStride, 0.0);
+    fill_sums(cells, sums, me);
+    exchange.plan(cells);
+    exchange.complete(sums.data(), kStride, kExchanged);
+    int wrong = 0;
+    for (int s : cells.active()) {
+      const CellId c = cells.cell(s) / spacing;
+      int lowest = -1;
+      double ranks = 0.0, rank_sum = 0.0;
+      for (int r = 0; r < nprocs; r++)
+        if (random_has(c, r, pass)) {
+          if (lowest < 0) lowest = r;
+          ranks += 1.0;
+          rank_sum += r + 1.0;
+        }
+      const double *row = &sums[size_t(s) * kStride];
+      wrong += cells.owner(s) != lowest || row[0] != ranks || row[1] != rank_sum ||
+          row[2] != double(cells.cell(s)) * ranks || row[3] != kUntouched;
+    }
+    EXPECT_EQ(wrong, 0) << "cells with wrong totals or owner on rank " << me << ", pass " << pass;
     cells.end_pass();
   }
 }
