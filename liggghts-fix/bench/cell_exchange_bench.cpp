@@ -163,7 +163,7 @@ void pass_costs(const char *kind)
           }
           cells.end_pass();
         },
-        0.3, 6);
+        1.0, 12);
     double times[2] = {t_plan, t_complete};
     MPI_Allreduce(MPI_IN_PLACE, times, 2, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD);
     if (me == 0)

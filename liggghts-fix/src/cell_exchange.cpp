@@ -136,11 +136,7 @@ void SharedCellExchange::KnownCells::reserve(std::size_t more)
   entries_.resize(cap);
   size_ = 0;
   for (Known &k : old)
-    if (k.cell >= 0) {
-      Known *e = insert(k.cell).first;
-      e->pass = k.pass;
-      e->ranks = std::move(k.ranks);
-    }
+    if (k.cell >= 0) *insert(k.cell).first = std::move(k);
 }
 
 std::pair<SharedCellExchange::Known *, bool> SharedCellExchange::KnownCells::insert(CellId cell)
@@ -188,10 +184,11 @@ void SharedCellExchange::KnownCells::erase(CellId cell)
   size_--;
 }
 
-const std::vector<int> *SharedCellExchange::sharers(CellId cell) const
+std::vector<int> SharedCellExchange::sharers(CellId cell) const
 {
   const Known *k = known_.find(cell);
-  return k && k->pass == pass_ ? &k->ranks : nullptr;
+  if (!k || k->pass != pass_ || k->owner < 0) return {};
+  return k->ranks.empty() ? std::vector<int>{me_} : k->ranks;
 }
 
 // Sends out_[dest] to every dest and receives what other ranks sent this
@@ -310,7 +307,13 @@ void SharedCellExchange::plan(CellMap &cells)
       const CellId c = m.second[k];
       const std::size_t n = std::size_t(m.second[k + 1]);
       Known *found = known_.find(c);
-      if (found) found->ranks.assign(m.second.begin() + k + 2, m.second.begin() + k + 2 + n);
+      if (found) {
+        found->owner = int(m.second[k + 2]);
+        if (n > 1)
+          found->ranks.assign(m.second.begin() + k + 2, m.second.begin() + k + 2 + n);
+        else
+          std::vector<int>().swap(found->ranks);  // this rank alone: no storage
+      }
       k += 2 + n;
     }
 
@@ -321,10 +324,11 @@ void SharedCellExchange::plan(CellMap &cells)
   for (std::size_t a = 0; a < active.size(); a++) {
     const int s = active[a];
     const CellId c = cells.cell(s);
-    const std::vector<int> &ranks = slot_known_[a]->ranks;
-    const int owner = ranks.empty() ? me_ : ranks.front();
+    const Known &known = *slot_known_[a];
+    const int owner = known.owner < 0 ? me_ : known.owner;
     cells.set_owner(s, owner);
-    if (ranks.size() < 2) continue;
+    if (known.ranks.empty()) continue;  // this rank alone
+    const std::vector<int> &ranks = known.ranks;
     if (owner != me_) {
       send_plan_.push_back({owner, {c, s}});
       continue;

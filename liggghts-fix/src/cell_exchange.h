@@ -111,8 +111,8 @@ class SharedCellExchange : public CellExchange {
   double memory_usage() const override;
 
   // The ranks with parcels in a cell this rank had parcels in at the last
-  // plan(), ascending (this rank among them), or null.
-  const std::vector<int> *sharers(CellId cell) const;
+  // plan(), ascending (this rank among them); empty for other cells.
+  std::vector<int> sharers(CellId cell) const;
   // The peer ranks of the last plan, ascending.
   const std::vector<int> &peer_ranks() const { return peer_rank_; }
   // Rendezvous messages this rank sent in the last plan (to directories
@@ -125,11 +125,13 @@ class SharedCellExchange : public CellExchange {
   struct Known {
     CellId cell = -1;        // -1: an empty entry of the table
     unsigned pass = 0;       // the last plan() in which this rank had parcels in it
-    std::vector<int> ranks;  // ranks with parcels in the cell, ascending
+    int owner = -1;          // the lowest rank with parcels in the cell (-1: not yet told)
+    std::vector<int> ranks;  // ranks with parcels in the cell, ascending; empty when only this rank has
   };
 
   // The cells of this rank's last plans by id: open addressing with linear
-  // probing, so that a lookup reads one entry, not a node per cell; entries
+  // probing, so that a lookup reads one entry, not a node per cell (and
+  // cells of neighbouring ids neighbouring entries); entries
   // are removed by backward shift. Entries stay where they are until the
   // next erase() or reserve().
   class KnownCells {
@@ -150,9 +152,13 @@ class SharedCellExchange : public CellExchange {
    private:
     std::vector<Known> entries_;
     std::size_t size_ = 0;
+    // the id with its high bits folded in: the cells of a sub-domain, runs
+    // of consecutive CFD cell ids visited about in id order, stay in
+    // neighbouring entries
     std::size_t home(CellId cell) const
     {
-      return std::size_t((std::uint64_t(cell) * 0x9E3779B97F4A7C15ull) >> 17) & (entries_.size() - 1);
+      const std::uint64_t id = std::uint64_t(cell);
+      return std::size_t(id ^ (id >> 21) ^ (id >> 42)) & (entries_.size() - 1);
     }
   };
 

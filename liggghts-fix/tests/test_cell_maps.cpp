@@ -666,8 +666,7 @@ TEST(SharedCellExchange, OwnersByLocalityAndSumsOnlyBetweenSharingRanks)
       EXPECT_EQ(row[1], rank_sum) << "cell " << c << " on rank " << me << ", pass " << pass;
       EXPECT_EQ(row[2], double(c) * double(ranks.size())) << "cell " << c << " on rank " << me;
       EXPECT_EQ(row[3], kUntouched);
-      ASSERT_NE(exchange.sharers(c), nullptr) << "cell " << c;
-      EXPECT_EQ(*exchange.sharers(c), ranks) << "cell " << c << " on rank " << me << ", pass " << pass;
+      EXPECT_EQ(exchange.sharers(c), ranks) << "cell " << c << " on rank " << me << ", pass " << pass;
       if (ranks.size() > 1) {
         if (ranks.front() != me) {
           expected_peers.insert(ranks.front());
@@ -692,9 +691,9 @@ TEST(SharedCellExchange, OwnersByLocalityAndSumsOnlyBetweenSharingRanks)
       EXPECT_GT(all_messages, 0);
     }
     if (pass == 2) {  // cells this rank left are forgotten
-      EXPECT_EQ(exchange.sharers(10 * CellId(me) + 9), nullptr);
+      EXPECT_TRUE(exchange.sharers(10 * CellId(me) + 9).empty());
       if (nprocs > 1) {
-        EXPECT_EQ(exchange.sharers(10 * CellId((me + 1) % nprocs)), nullptr);
+        EXPECT_TRUE(exchange.sharers(10 * CellId((me + 1) % nprocs)).empty());
       }
     }
     EXPECT_GT(exchange.memory_usage(), 0.0);
