@@ -130,10 +130,10 @@ class SharedCellExchange : public CellExchange {
   };
 
   // The cells of this rank's last plans by id: open addressing with linear
-  // probing, so that a lookup reads one entry, not a node per cell (and
-  // cells of neighbouring ids neighbouring entries); entries
-  // are removed by backward shift. Entries stay where they are until the
-  // next erase() or reserve().
+  // probing, so that a lookup reads one entry, not a node per cell, and
+  // cells of neighbouring ids sit in neighbouring entries. Entries are
+  // removed by backward shift, and stay where they are until the next
+  // erase() or reserve().
   class KnownCells {
    public:
     std::size_t size() const { return size_; }
