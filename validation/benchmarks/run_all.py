@@ -41,6 +41,8 @@ SUITE: dict[str, tuple[list[str], list[str]]] = {
     "accuracy_knobs": ([], ["--quick"]),
     "coupling_interval": ([], ["--quick"]),
     "resolved_dem": ([], ["--quick"]),
+    "cell_exchange_cost": ([], []),
+    "packing_gradient": ([], ["--fork", "1.0", "--span", "0.5"]),
 }
 
 
