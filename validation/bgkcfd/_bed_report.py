@@ -364,7 +364,7 @@ def block_startup_findings(files: dict[str, Results]) -> str:
     held = abs(full.startup_number("dp_bed_over_weight") - 1) < 0.05
     out.append(
         f"* **`full` ({full.startup_end:g} s, the paper's start-up) "
-        f"{'does not stay a bubbling bed' if first is not None or not held else 'carries its weight'}:** the largest "
+        f"{'does not carry its weight' if not held else 'carries its weight' + ('' if first is None else ', with cells past close pack')}:** the largest "
         "cell solid fraction "
         + ("never passes alphaPacked" if first is None else
            f"passes alphaPacked ({full.number_at('packing', 'alphaPacked'):g}) at {first:.2f} s")
@@ -374,8 +374,7 @@ def block_startup_findings(files: dict[str, Results]) -> str:
         f"{_pct(full.startup_number('wall_force_z_over_weight'), 1)} of it and the packing force "
         f"{_spct(full.startup_number('packing_force_z_over_weight'))}, and on average "
         f"{_g(full.startup_number('packing_capped_parcels_mean'), 3)} parcels per exchange have their packing "
-        "acceleration capped. The injection stages need a stable start-up first; the stages in its results are "
-        + ", ".join(f"`{stage}`" for stage in full.get("run", "stages_run")) + ".")
+        "acceleration capped; its results hold " + _stages(full) + ".")
     quick = files["quick"]
     out.append(
         f"* **`quick`** (the smoke test, {_cells(quick)} cells, {quick.startup_end:g} s): ΔP "
@@ -383,6 +382,15 @@ def block_startup_findings(files: dict[str, Results]) -> str:
         f"{_cm(quick.startup_number('bed_height', 'theta_0.15', 'mean'))} cm; it checks the pipeline and the "
         "invariants, it is not a measurement.")
     return "\n".join(out)
+
+
+def _stages(r: Results) -> str:
+    """The stages a results file holds: its ``run.stages_run`` (a file that recorded a stopped run), else the
+    start-up and every injection test in it."""
+    run = r.data.get("run")
+    stages = (list(r.get("run", "stages_run")) if isinstance(run, dict) and "stages_run" in run
+              else ["startup", *r.all_tests])
+    return ", ".join(f"`{stage}`" for stage in stages)
 
 
 def _windows(r: Results, test: str, series: str = "moving") -> list[tuple[float, float, float]]:
