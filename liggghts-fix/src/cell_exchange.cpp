@@ -362,57 +362,49 @@ void SharedCellExchange::plan(CellMap &cells)
   recv_off_[npeers] = int(b);
 }
 
+void SharedCellExchange::swap_blocks(double *into, const std::vector<int> &into_off, const double *from,
+                                     const std::vector<int> &from_off, int nvalues, int tag)
+{
+  const std::size_t nv = std::size_t(nvalues);
+  requests_.clear();
+  for (std::size_t p = 0; p < peer_rank_.size(); p++) {
+    const int n = into_off[p + 1] - into_off[p];
+    if (n == 0) continue;
+    requests_.emplace_back();
+    MPI_Irecv(into + into_off[p] * nv, n * nvalues, MPI_DOUBLE, peer_rank_[p], tag, comm_, &requests_.back());
+  }
+  for (std::size_t p = 0; p < peer_rank_.size(); p++) {
+    const int n = from_off[p + 1] - from_off[p];
+    if (n == 0) continue;
+    requests_.emplace_back();
+    // MPI-2 signatures take a non-const send buffer
+    MPI_Isend(const_cast<double *>(from) + from_off[p] * nv, n * nvalues, MPI_DOUBLE, peer_rank_[p], tag, comm_,
+              &requests_.back());
+  }
+  MPI_Waitall(int(requests_.size()), requests_.data(), MPI_STATUSES_IGNORE);
+}
+
 void SharedCellExchange::complete(double *sums, int stride, int nvalues)
 {
   if (nprocs_ == 1) return;
-  const std::size_t npeers = peer_rank_.size(), nsend = send_slots_.size(), nrecv = recv_slots_.size();
+  const std::size_t nsend = send_slots_.size(), nrecv = recv_slots_.size();
   send_buf_.resize(nsend * nvalues);
   recv_buf_.resize(nrecv * nvalues);
   const std::size_t nv = std::size_t(nvalues);
 
   // partial sums to the owners
-  requests_.clear();
-  for (std::size_t p = 0; p < npeers; p++) {
-    const int n = recv_off_[p + 1] - recv_off_[p];
-    if (n == 0) continue;
-    requests_.emplace_back();
-    MPI_Irecv(&recv_buf_[recv_off_[p] * nv], n * nvalues, MPI_DOUBLE, peer_rank_[p], kTagPartial, comm_,
-              &requests_.back());
-  }
   for (std::size_t m = 0; m < nsend; m++)
     for (int v = 0; v < nvalues; v++) send_buf_[m * nv + v] = sums[std::size_t(send_slots_[m]) * stride + v];
-  for (std::size_t p = 0; p < npeers; p++) {
-    const int n = send_off_[p + 1] - send_off_[p];
-    if (n == 0) continue;
-    requests_.emplace_back();
-    MPI_Isend(&send_buf_[send_off_[p] * nv], n * nvalues, MPI_DOUBLE, peer_rank_[p], kTagPartial, comm_,
-              &requests_.back());
-  }
-  MPI_Waitall(int(requests_.size()), requests_.data(), MPI_STATUSES_IGNORE);
+  swap_blocks(recv_buf_.data(), recv_off_, send_buf_.data(), send_off_, nvalues, kTagPartial);
   // owners add them in rank order (peers ascending, all above the owner),
   // so every rank ends with the same totals
   for (std::size_t m = 0; m < nrecv; m++)
     for (int v = 0; v < nvalues; v++) sums[std::size_t(recv_slots_[m]) * stride + v] += recv_buf_[m * nv + v];
 
   // totals back to the contributors
-  requests_.clear();
-  for (std::size_t p = 0; p < npeers; p++) {
-    const int n = send_off_[p + 1] - send_off_[p];
-    if (n == 0) continue;
-    requests_.emplace_back();
-    MPI_Irecv(&send_buf_[send_off_[p] * nv], n * nvalues, MPI_DOUBLE, peer_rank_[p], kTagTotal, comm_,
-              &requests_.back());
-  }
   for (std::size_t m = 0; m < nrecv; m++)
     for (int v = 0; v < nvalues; v++) recv_buf_[m * nv + v] = sums[std::size_t(recv_slots_[m]) * stride + v];
-  for (std::size_t p = 0; p < npeers; p++) {
-    const int n = recv_off_[p + 1] - recv_off_[p];
-    if (n == 0) continue;
-    requests_.emplace_back();
-    MPI_Isend(&recv_buf_[recv_off_[p] * nv], n * nvalues, MPI_DOUBLE, peer_rank_[p], kTagTotal, comm_,
-              &requests_.back());
-  }
-  MPI_Waitall(int(requests_.size()), requests_.data(), MPI_STATUSES_IGNORE);
+  swap_blocks(send_buf_.data(), send_off_, recv_buf_.data(), recv_off_, nvalues, kTagTotal);
   for (std::size_t m = 0; m < nsend; m++)
     for (int v = 0; v < nvalues; v++) sums[std::size_t(send_slots_[m]) * stride + v] = send_buf_[m * nv + v];
 

@@ -122,6 +122,11 @@ class SharedCellExchange : public CellExchange {
  private:
   using Message = std::pair<int, std::vector<CellId>>;  // source rank, payload
 
+  // One round between the peers: from each peer p, into[into_off[p] * nvalues ...] is received, and
+  // from[from_off[p] * nvalues ...] is sent to it (the blocks given by consecutive offsets); waits for both.
+  void swap_blocks(double *into, const std::vector<int> &into_off, const double *from,
+                   const std::vector<int> &from_off, int nvalues, int tag);
+
   struct Known {
     CellId cell = -1;        // -1: an empty entry of the table
     unsigned pass = 0;       // the last plan() in which this rank had parcels in it
