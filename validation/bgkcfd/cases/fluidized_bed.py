@@ -69,6 +69,8 @@ PACKING = dict(alphaPacked=CLOSEPACK, pSolid=100.0, beta=2.0, eps=0.03, maxAccel
 THETA_FILL = 0.45                           # warm start: solid fraction of the filled layers
 FILL_MARGIN = 2e-3                          # warm start: no parcel closer to a wall [m]
 DEM_DT, CFD_DT, INTERVAL = 2.5e-4, 1e-3, 4  # window 1 ms = one CFD step (README: coupling stability)
+# the packing stress's stable window shrinks with the cell (T ~ cell size / wave speed, README): 1.9 ms on 2 cm
+# cells, so cells of 1 cm and less exchange every 2 DEM steps (window = CFD step = 0.5 ms)
 RAMP = 0.2                                  # s: inlet from 0 to U0 (linear)
 KERNEL_RADIUS, KERNEL_DIVISIONS = 0.5, 3      # divided kernel: radius / cell size, sub-cubes per axis
 SURFACE_THETA = (0.15, 0.05)                # layer solid fractions defining the bed surface
@@ -103,6 +105,14 @@ VARIANTS: dict[str, dict[str, Any]] = {
     # filled cell; shortened start-up and L1 delay
     "coarse": dict(cells=(10, 10, 32), per_cell=12, startup=4.0, average_from=2.0, l1_delay=1.0, inject=10.0,
                    jet_rate=1000.0, alpha_every=50, p_every=2, snap_every=1.0, liquid_every=0.1, checkpoint=2.0),
+    # grid study of the jet (README): the coarse procedure with 4 s of injection (the penetration of the full and
+    # coarse runs is steady from the first 2 s on), 12 parcels per filled cell and the jet's parcel rate in
+    # proportion to the cell volume, so that bed and jet parcels per cell stay those of the coarse grid
+    "medium": dict(cells=(15, 15, 48), per_cell=12, startup=4.0, average_from=2.0, l1_delay=1.0, inject=4.0,
+                   jet_rate=3375.0, alpha_every=50, p_every=2, snap_every=1.0, liquid_every=0.1, checkpoint=1.0),
+    "fine": dict(cells=(20, 20, 64), per_cell=12, startup=4.0, average_from=2.0, l1_delay=1.0, inject=4.0,
+                 jet_rate=8000.0, interval=2, alpha_every=100, p_every=4, snap_every=1.0, liquid_every=0.1,
+                 checkpoint=0.5),
     # quick (smoke test): 4 x 4 x 4.06 cm cells
     "quick": dict(cells=(5, 5, 16), per_cell=24, startup=1.5, average_from=0.75, l1_delay=0.25, inject=0.75,
                   jet_rate=1000.0, alpha_every=20, p_every=1, snap_every=0.25, liquid_every=0.05, checkpoint=0.5),
@@ -198,19 +208,25 @@ def droplet() -> dict[str, float]:
     return {"film": RHO_L * (v - v_core), "core": RHO_P * v_core, "template_density": RHO_P * v_core / v}
 
 
-def jet_settings(test: str, parcel_rate: float, zdist: float, start: float) -> dict[str, Any]:
+def jet_settings(test: str, parcel_rate: float, zdist: float, start: float,
+                 interval: int = INTERVAL) -> dict[str, Any]:
     """DEM variables of the jet of a test (in.dem's jet block): N_p from the liquid flow, the insertion slab, the
-    start step."""
+    start step; one insertion per coupling window of ``interval`` DEM steps."""
     d, t = droplet(), TESTS[test]
-    slab = t["speed"] * INTERVAL * DEM_DT        # one insertion period of travel: a uniform stream
+    slab = t["speed"] * interval * DEM_DT        # one insertion period of travel: a uniform stream
     x, y, z = NOZZLE[0], NOZZLE[1], zdist + NOZZLE[2]
     h = NOZZLE_HALF_WIDTH
     start_step = round(start / DEM_DT)
-    if start_step % INTERVAL:
-        raise ValueError(f"jet start {start} s is not at an exchange step (interval {INTERVAL} x {DEM_DT} s)")
+    if start_step % interval:
+        raise ValueError(f"jet start {start} s is not at an exchange step (interval {interval} x {DEM_DT} s)")
     return dict(jet=1, npj=t["flow"] / (parcel_rate * d["film"]), ratej=parcel_rate, uj=t["speed"],
                 rhojt=d["template_density"], rjet=D_DROP / 2, mfilm=d["film"], jx0=x, jx1=x + slab,
-                jy0=y - h, jy1=y + h, jz0=z - h, jz1=z + h, insevery=INTERVAL, jetstart=start_step)
+                jy0=y - h, jy1=y + h, jz0=z - h, jz1=z + h, insevery=interval, jetstart=start_step)
+
+
+def interval_of(v: dict[str, Any]) -> int:
+    """DEM steps per coupling window (= one CFD step) of a variant."""
+    return int(v.get("interval", INTERVAL))
 
 
 def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], u0: float, seed: int) -> dict[str, Any]:
@@ -229,12 +245,12 @@ def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], u0: float, 
         f"blocks (hex (0 1 2 3 4 5 6 7) ({nx} {ny} {nz}) simpleGrading (1 1 1));\n"
         "boundary (\n  inlet { type patch; faces ((0 3 2 1)); }\n  outlet { type patch; faces ((4 5 6 7)); }\n"
         "  walls { type wall; faces ((0 4 7 3) (1 2 6 5) (0 1 5 4) (3 7 6 2)); }\n);\n")
-    end = v["startup"]
+    end, interval = v["startup"], interval_of(v)
     # ascii at 17 digits: a restart continues from the written doubles exactly
     (cfd / "system" / "controlDict").write_text(
         "FoamFile { version 2.0; format ascii; class dictionary; object controlDict; }\n"
         "application bgkParcelFoam;\nstartFrom startTime;\nstartTime 0;\nstopAt endTime;\n"
-        f"endTime {end};\ndeltaT {CFD_DT};\nwriteControl runTime;\nwriteInterval {min(end, v['checkpoint'])};\n"
+        f"endTime {end};\ndeltaT {interval * DEM_DT!r};\nwriteControl runTime;\nwriteInterval {min(end, v['checkpoint'])};\n"
         "purgeWrite 0;\nwriteFormat ascii;\nwritePrecision 17;\nwriteCompression off;\ntimeFormat general;\n"
         "timePrecision 8;\nrunTimeModifiable false;\nadjustTimeStep no;\nfunctions\n{\n"
         + _probes("probesP", "p", v["p_every"], _centres(cells, [0, nz - 1]))
@@ -250,13 +266,13 @@ def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], u0: float, 
     props.write_text(text.replace("NDIV", str(KERNEL_DIVISIONS)))
     m = particle_mass()
     variables = dict(np=lay["np"], ms=m, rho=RHO_P, rhol=RHO_L, zdist=lay["zdist"], skin=1e-3, closepack=CLOSEPACK,
-                     ks=RATE[0], kl=RATE[1], rr=RATE[2], thermoevery=INTERVAL * 10,
+                     ks=RATE[0], kl=RATE[1], rr=RATE[2], thermoevery=interval * 10,
                      snapevery=round(v["snap_every"] / DEM_DT), liqevery=round(v["liquid_every"] / DEM_DT),
                      jet=0, npj=1.0)
     toml = (run_dir / "coupled.toml").read_text()
     toml = toml.replace("[dem]\n", "[dem]\n" + _toml_variables(variables) + "\n")
     toml = re.sub(r"timestep = .*", f"timestep = {DEM_DT!r}", toml)
-    toml = re.sub(r"interval = .*", f"interval = {INTERVAL}", toml)
+    toml = re.sub(r"interval = .*", f"interval = {interval}", toml)
     (run_dir / "coupled.toml").write_text(toml)
     _write_data(run_dir / "dem" / "parcels.data", _parcels(cells, v["per_cell"], lay["layers"], seed))
     return lay
@@ -748,9 +764,10 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
         t_s = v["startup"]
         # at the start-up's gas velocity (L3's): from the first exchange after the restart (an insertion fix
         # cannot insert at a run's first step); at another (L1's): after l1_delay at that velocity
-        inject_at = {test: t_s + (INTERVAL * DEM_DT if TESTS[test]["u0"] == U_L3 else v["l1_delay"])
+        interval = interval_of(v)
+        inject_at = {test: t_s + (interval * DEM_DT if TESTS[test]["u0"] == U_L3 else v["l1_delay"])
                      for test in tests}
-        jets = {test: jet_settings(test, v["jet_rate"], lay["zdist"], inject_at[test]) for test in tests}
+        jets = {test: jet_settings(test, v["jet_rate"], lay["zdist"], inject_at[test], interval) for test in tests}
         if analyse_only:
             # wall times of a previous analysis, else the CFD logs' clock times
             wall_times = old["variants"][name]["wall_time"] if old is not None else {
@@ -792,6 +809,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                 if continued:  # a continued stage: the clock times of all its parts
                     wall_times.update({test: _stage_clock_time(stage_dirs[test], startup_dir) for test in continued})
         res: dict[str, Any] = {"settings": dict(v), "layout": lay, "wall_time": wall_times,
+                               "coupling_interval": interval, "cfd_dt": interval * DEM_DT,
                                "startup": _startup_analysis(startup_dir, v, lay,
                                                             previous_results(case_dir, f"results{tag}.json")
                                                             or res_dir / f"results{tag}.json", name)}
