@@ -86,6 +86,7 @@ import re
 import secrets
 import shutil
 import signal
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -223,6 +224,39 @@ def read_control(case: str | os.PathLike[str], keys: tuple[str, ...] = CONTROL_K
         if key in keys:
             entries[key] = " ".join(value.split())
     return entries
+
+
+def set_control(case: str | os.PathLike[str], entries: dict[str, str]) -> None:
+    """Set top-level entries of an OpenFOAM case's ``system/controlDict`` with OpenFOAM's ``foamDictionary``.
+
+    The file stays what OpenFOAM reads (its includes, macros and other entries untouched), whatever its
+    layout; an entry the file lacks is added.
+
+    Parameters
+    ----------
+    case
+        The OpenFOAM case folder.
+    entries
+        key -> the value to write (OpenFOAM syntax: a word or a number written with ``repr``).
+
+    Raises
+    ------
+    CoupledRunError
+        foamDictionary cannot read or write the file (its FOAM FATAL ERROR block).
+    """
+    case = Path(case)
+    control = case / "system" / "controlDict"
+    script = "".join(f"foamDictionary -entry {shlex.quote(k)} -set {shlex.quote(v)} -precision 17 system/controlDict "
+                     f">/dev/null || exit 3\n" for k, v in entries.items())
+    try:
+        out = subprocess.run(["bash", "-c", f'source "{OPENFOAM_ENV}"\n{script}'], cwd=case, capture_output=True,
+                             text=True, timeout=120)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        raise CoupledRunError(f"{control}: foamDictionary did not run: {e}") from None
+    if out.returncode != 0:
+        lines = (out.stdout + out.stderr).splitlines()
+        raise CoupledRunError(f"{control}: OpenFOAM cannot set {', '.join(entries)} (foamDictionary, exit "
+                              f"{out.returncode}):\n" + _excerpt(lines, openfoam_errors(lines)))
 
 
 def _control(case: CoupledCase, key: str) -> float:
@@ -598,13 +632,7 @@ def _prepare_restart(case: CoupledCase) -> None:
     cfd = case.cfd_case
     if not (cfd / name / "U").exists():
         run_openfoam(f"reconstructPar -time {name}", cfd)
-    control = cfd / "system" / "controlDict"
-    text = control.read_text()
-    for key, value in (("startFrom", "startTime"), ("startTime", name)):
-        text, n = re.subn(rf"^(\s*{key}\s+)[^;\s]+(\s*;)", rf"\g<1>{value}\g<2>", text, flags=re.M)
-        if n != 1:
-            raise CoupledRunError(f"{control}: expected one '{key}' entry to set for the restart, found {n}")
-    control.write_text(text)
+    set_control(cfd, {"startFrom": "startTime", "startTime": name})
     case.start_time, case.start_name, case.restart_file = t, name, dem_file
     _remove_times_after(case, t, "a restart")
     for log in (cfd / "log.bgkParcelFoam", case.dem_input.parent / "log.liggghts",

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from .._bed_report import REPORT as BED_REPORT, RESULTS as BED_RESULTS, render_bed_report
-from .._coupled import latest_checkpoint, load_case, run_coupled
+from .._coupled import latest_checkpoint, load_case, run_coupled, set_control
 from .._liggghts import read_dump, read_thermo
 from .._machine import provenance
 from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached, previous_results,
@@ -294,9 +294,7 @@ def _fork(src: Path, dst: Path, *, end: float, checkpoint: float, jet: dict[str,
     if dst.exists():
         shutil.rmtree(dst)
     shutil.copytree(src, dst, ignore=shutil.ignore_patterns("processor*", "snap.*", "liquid.*"))
-    control = dst / "cfd" / "system" / "controlDict"
-    text = re.sub(r"^endTime .*;", f"endTime {end!r};", control.read_text(), flags=re.M)
-    control.write_text(re.sub(r"^writeInterval .*;", f"writeInterval {checkpoint!r};", text, flags=re.M))
+    set_control(dst / "cfd", {"endTime": repr(end), "writeInterval": repr(checkpoint)})
     toml_path = dst / "coupled.toml"
     toml = tomllib.loads(toml_path.read_text())
     variables = {**toml["dem"]["variables"], **jet}
