@@ -110,3 +110,20 @@ def test_run_all_passes_write_results_only_to_full_runs():
     helped = subprocess.run([sys.executable, "validation/benchmarks/run_all.py", "--help"], cwd=ROOT,
                             capture_output=True, text=True, timeout=120, check=True).stdout
     assert "--write-results" in helped and "ignored by git" in helped
+
+
+def test_committed_fix_cost_block_is_what_the_results_render(tmp_path):
+    """The fix-cost table of validation/speed-accuracy.md is the committed fix_cost.json rendered (no
+    drift), and a changed median changes it."""
+    from bgkcfd.benchmarks import fix_cost
+
+    copy = tmp_path / "speed-accuracy.md"
+    copy.write_text(fix_cost.REPORT.read_text())
+    fix_cost.render(copy)
+    assert copy.read_text() == fix_cost.REPORT.read_text()
+    data = json.loads((COMMITTED / "fix_cost.json").read_text())
+    data["runs"][0]["fix_ns"]["dry"]["median"] = 987.6
+    changed = tmp_path / "fix_cost.json"
+    changed.write_text(json.dumps(data))
+    fix_cost.render(copy, changed)
+    assert "| 987.6 (" in copy.read_text()

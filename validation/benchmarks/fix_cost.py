@@ -35,8 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from bgkcfd import provenance, run_liggghts
-from bgkcfd.benchmarks._outputs import add_output_options, results_of
+from bgkcfd import provenance, replace_block, run_liggghts
+from bgkcfd.benchmarks._outputs import COMMITTED, add_output_options, results_of
+
+REPORT = Path(__file__).resolve().parent.parent / "speed-accuracy.md"
 
 # set-up: (fix bgk/collision arguments after the grid, the filmMass property it needs)
 SETUPS: dict[str, tuple[str, str]] = {
@@ -204,6 +206,31 @@ def main() -> None:
     result["load_average_after"] = provenance(command)["load_average"]
     target.file(".json").write_text(json.dumps(result, indent=1) + "\n")
     plot(result, target.file(".png"))
+    if target.committed:
+        render()
+
+
+def render(report: Path = REPORT, results: Path | None = None) -> None:
+    """The committed results as the table of the block ``fix-cost`` of ``report``: per set-up and parcel
+    count the median cost per parcel-step, its ratio to the integrator's and the interquartile range."""
+    r = json.loads((results or COMMITTED / "fix_cost.json").read_text())
+    runs = r["runs"]
+    rows = ["| ns per parcel-step (ratio to the integrator: median, IQR) | "
+            + " | ".join(f"{run['parcels']:,} parcels" for run in runs) + " |",
+            "|---" * (len(runs) + 1) + "|",
+            "| whole LIGGGHTS step, `pair_style none` + `nve/sphere` | "
+            + " | ".join(f"{run['integrator_ns']['median']:.1f}" for run in runs) + " |"]
+    for name, args in r["setups"].items():
+        rows.append(f"| fix, {name} (`{args}`) | " + " | ".join(
+            f"{run['fix_ns'][name]['median']:.1f} ({run['ratio'][name]['median']:.2f}×, "
+            f"{run['ratio'][name]['q25']:.2f}–{run['ratio'][name]['q75']:.2f})" for run in runs) + " |")
+    machine = r["machine"]
+    rows += ["", f"Commit `{str(r['commit'])[:10]}`{' (tree modified)' if r.get('dirty') else ''}; "
+             f"`{r['command']}`; {machine['node']}, {machine['cpu']}, {machine.get('cores', '?')} cores; "
+             f"{r['runs'][0]['repeat']} interleaved rounds of {r['runs'][0]['steps']} steps, "
+             f"{r['runs'][0]['timing']} time; load average before "
+             f"{', '.join(map(str, r['load_average']))}, after {', '.join(map(str, r['load_average_after']))}."]
+    replace_block(report, "fix-cost", "\n".join(rows))
 
 
 def summary(run: dict) -> str:
