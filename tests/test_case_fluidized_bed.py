@@ -184,3 +184,50 @@ def test_quick_bed_and_jets(tmp_path: Path) -> None:
             assert 0 < p["stored"] == len(p["x"]) == len(p["z"]) <= fb.PICTURE_DROPLETS
             x = np.array(p["x"]) * fb.PICTURE_UNIT
             assert x.min() >= 0 and x.max() <= fb.WIDTH and min(p["film_permille"]) > 1000 * fb.FILM_THRESHOLD - 1
+
+
+def test_collision_cells_against_the_model_equations() -> None:
+    """Two parcels of the bed and one droplet in one cell, one bed parcel alone in another: u_eq (Eq. 4),
+    u_rms (Eq. 14), phi (Eq. 8), K_u + K_t (Eq. 61), r_32 (Eq. 19), theta_p (Eq. 15) and tau_coll (Eq. 13)
+    by hand; a cell without droplet is a bed cell only at theta_p >= 0.1."""
+    cells = (10, 10, 32)
+    dx, dz = fb.WIDTH / 10, fb.HEIGHT / 32
+    film = 3e-8
+    rb, rd = fb.D / 2, fb.D_DROP / 2
+    mb = fb.RHO_P * 4 / 3 * math.pi * rb**3
+    md_core, md = 1e-9, 1e-9 + 0.8 * film
+    nb = 0.05 * dx * dx * dz / (4 / 3 * math.pi * rb**3)     # each bed parcel: theta 0.05 in its cell
+    c = {"type": np.array([1, 1, 2, 1]), "x": np.array([0.5, 0.7, 0.6, 5.5]) * dx,
+         "y": np.array([0.5, 0.5, 0.5, 0.5]) * dx, "z": np.array([0.5, 0.5, 0.5, 0.5]) * dz,
+         "vx": np.array([0.1, -0.1, 5.0, 0.2]), "vy": np.zeros(4), "vz": np.array([0.0, 0.2, 0.0, 0.0]),
+         "radius": np.array([rb, rb, rd, rb]), "mass": np.array([mb, mb, md, mb]),
+         "pc": np.array([nb, nb, 100.0, nb]), "mf": np.array([0.0, 0.0, 0.8 * film, 0.0])}
+    res = fb.collision_cells(c, cells, film)
+    assert res is not None and res["jet_cells"] == 1
+    w = c["pc"][:3] * c["mass"][:3]
+    ueq = np.array([np.sum(w * c[k][:3]) / w.sum() for k in ("vx", "vy", "vz")])
+    du2 = sum((c[k][:3] - ueq[j]) ** 2 for j, k in enumerate(("vx", "vy", "vz")))
+    urms = math.sqrt(np.sum(w * du2) / w.sum())
+    phi = 100.0 * 0.8 * film / (2 * nb * mb + 100.0 * md_core)
+    r32 = (2 * nb * rb**3 + 100 * rd**3) / (2 * nb * rb**2 + 100 * rd**2)
+    volume = dx * dx * dz
+    theta_p = (2 * nb * rb**3 + 100 * rd**3) * 4 / 3 * math.pi / volume
+    theta_s = (2 * nb * mb + 100 * md_core) / fb.RHO_P / volume
+    theta_cp = min(fb.CLOSEPACK * theta_p / theta_s, 1.0)
+    tau = 1 / (urms / r32 * theta_p * theta_cp / (theta_cp - theta_p))
+    jet = res["jet"]
+    assert jet["u_eq_x"] == pytest.approx(ueq[0], rel=1e-12) and jet["u_rms"] == pytest.approx(urms, rel=1e-12)
+    assert jet["phi"] == pytest.approx(phi, rel=1e-12)
+    assert jet["efficiency"] == pytest.approx((fb.RATE[0] + phi * fb.RATE[1]) / (1 + phi), rel=1e-12)
+    assert jet["r32"] == pytest.approx(r32, rel=1e-12) and jet["theta_p"] == pytest.approx(theta_p, rel=1e-12)
+    assert jet["tau_coll_median"] == pytest.approx(tau, rel=1e-12)
+    assert jet["jet_mass_share"] == pytest.approx(100 * md / (2 * nb * mb + 100 * md), rel=1e-12)
+    # the lone bed parcel's cell: theta_p 0.05 < 0.1 is not a bed cell; at 0.1 it is, with u_rms 0
+    assert res["bed"]["cells"] == 0
+    c["pc"][3] = 2 * nb
+    bed = fb.collision_cells(c, cells, film)["bed"]
+    assert bed["cells"] == 1 and bed["u_rms"] == 0.0 and bed["theta_p"] == pytest.approx(0.1, rel=1e-9)
+    assert bed["tau_coll_median"] is None      # u_rms = 0: no collisions (tau infinite)
+    # no droplet carrying liquid: no jet cell
+    c["mf"][2] = 0.0
+    assert fb.collision_cells(c, cells, film) is None

@@ -566,6 +566,105 @@ def droplet_pictures(dem_dir: Path, jet: dict[str, Any], t_inject: float, inject
             "pictures": pictures}
 
 
+def collision_cells(c: dict[str, np.ndarray], cells: tuple[int, int, int], film: float,
+                    bed_theta: float = 0.1) -> dict[str, Any] | None:
+    """The collision model's cell quantities (docs/model.md, Eqs. 4, 8, 13-19, 61) from one snapshot of every
+    parcel (``snap.<step>.txt``: id type x y z vx vy vz radius mass f_pc f_mf, as ``pc``/``mf``), on the
+    case's regular CFD cells.
+
+    Jet cells hold at least one droplet still carrying liquid (`liquid_droplets`); bed cells away from the
+    jet hold no droplet and have theta_p >= ``bed_theta``. Per group: means weighted by the jet cells'
+    droplet liquid (jet cells) or by cell mass (bed cells). Returns None if the snapshot has no jet cell.
+
+    Returns
+    -------
+    ``{"jet_cells", "jet": {"u_eq_x", "u_rms", "jet_mass_share", "phi", "efficiency", "r32", "theta_p",
+    "tau_coll"}, "bed": {"cells", "u_rms", "u_rms_median", "theta_p", "tau_coll"}}``
+    """
+    nx, ny, nz = cells
+    dx, dy, dz = WIDTH / nx, WIDTH / ny, HEIGHT / nz
+    cell = (np.clip((c["x"] / dx).astype(int), 0, nx - 1)
+            + nx * (np.clip((c["y"] / dy).astype(int), 0, ny - 1)
+                    + ny * np.clip((c["z"] / dz).astype(int), 0, nz - 1)))
+    n_cells = nx * ny * nz
+    np_, m, mf, r = c["pc"], c["mass"], c["mf"], c["radius"]
+
+    def total(values: np.ndarray) -> np.ndarray:
+        return np.bincount(cell, weights=values, minlength=n_cells)
+
+    mass = total(np_ * m)                                           # M_tot
+    ueq = np.stack([total(np_ * m * c[k]) for k in ("vx", "vy", "vz")], axis=1) / np.maximum(mass, 1e-300)[:, None]
+    du2 = sum((c[k] - ueq[cell, j]) ** 2 for j, k in enumerate(("vx", "vy", "vz")))
+    urms = np.sqrt(total(np_ * m * du2) / np.maximum(mass, 1e-300))  # Eq. 14
+    solid = total(np_ * (m - mf))
+    phi = total(np_ * mf) / np.maximum(solid, 1e-300)                # Eqs. 8, 10
+    efficiency = (RATE[0] + phi * RATE[1]) / (1 + phi)               # Eq. 61: K_u + K_t
+    r32 = total(np_ * r**3) / np.maximum(total(np_ * r**2), 1e-300)  # Eq. 19
+    volume = dx * dy * dz
+    theta_p = total(np_ * 4 / 3 * math.pi * r**3) / volume          # Eq. 15
+    droplet = liquid_droplets(c, film)
+    theta_s = total(np_ * (m - mf) / RHO_P) / volume                # Eq. 18
+    theta_cp = np.minimum(CLOSEPACK * theta_p / np.maximum(theta_s, 1e-300), 1.0)  # Eq. 17
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rate = urms / r32 * theta_p * theta_cp / (theta_cp - theta_p)  # Eq. 13: 1/tau_coll
+        tau = np.where((theta_p < theta_cp) & (rate > 0), 1 / rate, np.where(theta_p >= theta_cp, 0.0, np.inf))
+    jet_liquid = total(np.where(droplet, np_ * mf, 0.0))
+    jet_mass = total(np.where(c["type"] == 2, np_ * m, 0.0))
+    jet_cells = jet_liquid > 0
+    if not jet_cells.any():
+        return None
+    wj = jet_liquid[jet_cells] / jet_liquid[jet_cells].sum()
+    bed = (~(total(droplet.astype(float)) > 0)) & (theta_p >= bed_theta) & (total((c["type"] == 2).astype(float)) == 0)
+    wb = mass[bed] / mass[bed].sum() if bed.any() else np.array([])
+
+    def jet_mean(values: np.ndarray) -> float:
+        return float(np.sum(wj * values[jet_cells]))
+
+    def median_tau(group: np.ndarray) -> float | None:
+        """Median tau_coll of the cells with a finite one (u_rms > 0), None if there is none."""
+        finite = tau[group][np.isfinite(tau[group])]
+        return float(np.median(finite)) if len(finite) else None
+
+    return {"jet_cells": int(jet_cells.sum()),
+            "jet": {"u_eq_x": jet_mean(ueq[:, 0]), "u_rms": jet_mean(urms),
+                    "jet_mass_share": jet_mean(jet_mass / np.maximum(mass, 1e-300)), "phi": jet_mean(phi),
+                    "efficiency": jet_mean(efficiency), "r32": jet_mean(r32), "theta_p": jet_mean(theta_p),
+                    "tau_coll_median": median_tau(jet_cells)},
+            "bed": {"cells": int(bed.sum()),
+                    "u_rms": float(np.sum(wb * urms[bed])) if bed.any() else float("nan"),
+                    "u_rms_median": float(np.median(urms[bed])) if bed.any() else float("nan"),
+                    "theta_p": float(np.sum(wb * theta_p[bed])) if bed.any() else float("nan"),
+                    "tau_coll_median": median_tau(bed)}}
+
+
+def collision_cell_series(dem_dir: Path, v: dict[str, Any], jet: dict[str, Any], t_inject: float) -> dict[str, Any]:
+    """`collision_cells` of every full snapshot during injection (after its first tenth), and their means."""
+    rows: list[tuple[float, dict[str, Any]]] = []
+    for step, f in _snapshots(dem_dir, "snap"):
+        t = step * DEM_DT
+        if t < t_inject + 0.1 * v["inject"] - 1e-9:
+            continue
+        snaps = read_dump(f)
+        if not snaps or "mass" not in snaps[0][1]:
+            continue     # a snapshot of the older layout (positions only)
+        cc = collision_cells({k.replace("f_", ""): val for k, val in snaps[0][1].items()}, v["cells"], jet["mfilm"])
+        if cc is not None:
+            rows.append((t, cc))
+    if not rows:
+        return {"snapshots": 0}
+    out: dict[str, Any] = {"snapshots": len(rows), "t": [t for t, _ in rows], "jet_cells": [r["jet_cells"] for _, r in rows],
+                           "definition": "per full snapshot during injection (after its first tenth): jet cells hold "
+                           f"a droplet with film above {FILM_THRESHOLD} x the injected film; their quantities are "
+                           "weighted by that droplet liquid; bed cells hold no droplet and theta_p >= 0.1, weighted "
+                           "by mass; the mean over the snapshots"}
+    for group in ("jet", "bed"):
+        keys = rows[0][1][group].keys()
+        out[group] = {k: float(np.nanmean([np.nan if r[group][k] is None else r[group][k] for _, r in rows]))
+                      for k in keys}
+        out[group + "_series"] = {k: [r[group][k] for _, r in rows] for k in keys}
+    return out
+
+
 def analyse_jet(run_dir: Path, v: dict[str, Any], jet: dict[str, Any], t_inject: float) -> dict[str, Any]:
     """Liquid bookkeeping, penetration length per liquid snapshot and its mean (the liquid quantile on the moving
     droplets, and the farthest reach of the droplets still carrying liquid, `penetration_farthest`), the droplets'
@@ -629,6 +728,7 @@ def analyse_jet(run_dir: Path, v: dict[str, Any], jet: dict[str, Any], t_inject:
         "penetration_farthest": reach,
         "penetration_farthest_mean": reach["farthest"][_film_key(FILM_THRESHOLD)]["mean"],
         "droplet_pictures": droplet_pictures(dem, jet, t_inject, v["inject"]),
+        "collision_cells": collision_cell_series(dem, v, jet, t_inject),
         "liquid_on_droplets_end": series["on_droplets"][-1],
         "droplet_velocity_profile": {"distance": (0.5 * (edges[1:] + edges[:-1])).tolist(),
                                      "vx": np.where(profile_w > 0, profile_wv / np.maximum(profile_w, 1e-300),
