@@ -184,3 +184,35 @@ def test_report_without_a_marker_is_refused(copied: tuple[Path, Path]) -> None:
     with pytest.raises(ValueError, match=r"marker '<!-- begin bed-jets -->' found 0 times"):
         render_bed_report(results, report)
     assert report.read_text() == before
+
+
+def test_observed_order_through_three_grids() -> None:
+    """The order of f = f0 + C h^p through grids of unequal ratios is recovered; differences of changing
+    sign (no monotone convergence) give none."""
+    from bgkcfd._bed_report import observed_order
+
+    h = (0.02, 0.02 / 1.5, 0.01)
+    for p in (0.7, 1.0, 2.0):
+        assert observed_order(h, [0.12 + 3.0 * x**p for x in h]) == pytest.approx(p, rel=1e-9)
+    assert observed_order(h, [0.12, 0.13, 0.125]) is None
+    assert observed_order(h, [0.12, 0.12, 0.13]) is None
+
+
+def test_grid_study_renders_each_grid_that_ran(copied: tuple[Path, Path]) -> None:
+    """A medium grid's file (the coarse results with another cell count and penetration) adds its row; the
+    grid missing is named; three grids give the table of observed orders."""
+    from bgkcfd._bed_report import block_grid
+
+    results, _ = copied
+    assert "Not run yet (no results file with both tests): `medium`, `fine`." in block_grid(results)
+    for name, cells, scale in (("medium", 15, 0.9), ("fine", 20, 0.85)):
+        data = json.loads((results / "results.json").read_text())
+        v = data["variants"].pop("coarse")
+        v["settings"]["cells"] = [cells, cells, 48]
+        for test in ("L1", "L3"):
+            v[test]["series"]["moving"] = [x * scale for x in v[test]["series"]["moving"]]
+        data["variants"][name] = v
+        (results / f"results-{name}.json").write_text(json.dumps(data))
+        text = block_grid(results)
+        assert f"| `{name}` | {20 / cells:.2f} cm | {cells} × {cells} × 48 |" in text
+    assert "Not run yet" not in text and "Observed order of convergence" in text

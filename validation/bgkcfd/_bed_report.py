@@ -40,6 +40,12 @@ RESULTS = Path(__file__).resolve().parents[2] / "cases" / "fluidized-bed" / "res
 
 BLOCK_PREFIX = "bed-"
 FILES = {"coarse": "results.json", "full": "results-full.json", "quick": "results-quick.json"}
+# the grid study of the jet: the coarse file and, once they ran, the two finer grids (optional files)
+GRID_FILES = {"coarse": "results.json", "medium": "results-medium.json", "fine": "results-fine.json"}
+GRID_SPAN = 4.0             # s of injection the grids are compared over (the finer grids inject this long)
+GRID_MEASURES = (("moving", "liquid on the droplets moving with the jet (95 % quantile)"),
+                 ("farthest_0.1", "farthest droplet still carrying liquid (film > 0.1)"),
+                 ("quantile_0.1", "99 % quantile of those droplets' reach"))
 PENETRATION_WINDOWS = 3     # equal spans of the injection after its first tenth, for the trend in time
 TESTS = ("L1", "L3")
 CONTROLS = ("L3jet-L1gas", "L1jet-L3gas")   # each jet at the other test's gas velocity
@@ -701,6 +707,128 @@ def block_open(files: dict[str, Results]) -> str:
     ])
 
 
+def load_grids(results_dir: Path) -> dict[str, Results]:
+    """The grid-study files that exist, by variant (the coarse one is required by `load`)."""
+    return {v: Results(results_dir / name, v) for v, name in GRID_FILES.items() if (results_dir / name).is_file()}
+
+
+def _span_mean(r: Results, test: str, key: str) -> float | None:
+    """Mean of a penetration series over GRID_SPAN from the start of injection, after its first tenth (the
+    finer grids' statistics window, applied to every grid alike); None if the file lacks the series."""
+    series = r.variant_value(test, "series")
+    if key not in series:
+        return None
+    t0 = r.variant_number(test, "injection_start")
+    t = [float(x) for x in series["t"]]
+    vals = [float(y) for x, y in zip(t, series[key]) if t0 + 0.1 * GRID_SPAN - 1e-9 <= x <= t0 + GRID_SPAN + 1e-9]
+    return sum(vals) / len(vals) if vals else None
+
+
+def cell_size(r: Results) -> float:
+    """The horizontal cell size of a variant [m]."""
+    return float(r.number_at("column", "width")) / float(r.variant_value("settings", "cells")[0])
+
+
+def observed_order(h: Sequence[float], f: Sequence[float]) -> float | None:
+    """The order p of f(h) = f0 + C h^p through three grids h[0] > h[1] > h[2] (any refinement ratios): the
+    root of (f0 - f1)/(f1 - f2) = (h0^p - h1^p)/(h1^p - h2^p) in [0.05, 10]; None if the differences change
+    sign (no monotone convergence) or no root lies there."""
+    d1, d2 = f[0] - f[1], f[1] - f[2]
+    if d1 == 0 or d2 == 0 or (d1 > 0) != (d2 > 0):
+        return None
+    target = d1 / d2
+
+    def g(p: float) -> float:
+        return (h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p) - target
+
+    lo, hi = 0.05, 10.0
+    if g(lo) * g(hi) > 0:
+        return None
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if g(lo) * g(mid) <= 0:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+def block_grid(results_dir: Path) -> str:
+    """``bed-grid``: L1, L3 and L3/L1 per grid and measure over the common span, the observed order when three
+    grids ran, and each grid's runs."""
+    grids = load_grids(results_dir)
+    ran = {v: r for v, r in grids.items() if all(t in r.variant_value() for t in TESTS)}
+    lines = [f"Penetration over the first {GRID_SPAN:g} s of injection (statistics from its first tenth on, every "
+             "grid alike; the coarse grid's 10 s run is taken over the same span):", ""]
+    rows = []
+    values: dict[tuple[str, str], list[float | None]] = {}
+    for v, r in ran.items():
+        lay, st = r.variant_value("layout"), r.variant_value("settings")
+        window = float(r.variant_value("cfd_dt")) if "cfd_dt" in r.variant_value() else float(r.number_at("cfd_dt"))
+        row = [f"`{v}`", f"{cell_size(r) * 100:.2f} cm", _cells(r), str(int(lay["parcels"])),
+               f"{float(st['jet_rate']):g} / s", f"{window * 1e3:g} ms"]
+        for key, _ in GRID_MEASURES:
+            pen = {t: _span_mean(r, t, key) for t in TESTS}
+            ratio = pen["L3"] / pen["L1"] if pen["L1"] and pen["L3"] is not None else None
+            values.setdefault((key, "L1"), []).append(pen["L1"])
+            values.setdefault((key, "L3"), []).append(pen["L3"])
+            values.setdefault((key, "L3/L1"), []).append(ratio)
+            row.append(f"{_cm(pen['L1'])} / {_cm(pen['L3'])} / **{_f(ratio)}**")
+        walls = r.variant_value("wall_time")
+        row.append("; ".join(f"{'start-up' if k == 'startup' else k} {_wall(walls[k])}" for k in walls))
+        rows.append(row)
+    lines += _table(["grid", "cell", "cells", "bed parcels", "jet parcels", "window",
+                     *[f"{name}: L1 / L3 [cm] / L3/L1" for _, name in GRID_MEASURES], "wall time"], rows)
+    missing = [v for v in GRID_FILES if v not in ran]
+    if missing:
+        lines += ["", "Not run yet (no results file with both tests): " + ", ".join(f"`{v}`" for v in missing) + "."]
+    if len(ran) == 3:
+        h = [cell_size(r) for r in ran.values()]
+        order_rows = []
+        for key, name in GRID_MEASURES:
+            cells = []
+            for q in ("L1", "L3", "L3/L1"):
+                f = values[(key, q)]
+                p = observed_order(h, f) if all(x is not None for x in f) else None  # type: ignore[arg-type]
+                cells.append(_f(p, 2) if p is not None else "not monotone")
+            order_rows.append([name, *cells])
+        lines += ["", "Observed order of convergence through the three grids (f = f0 + C h^p):", ""]
+        lines += _table(["measure", "L1", "L3", "L3/L1"], order_rows)
+    return "\n".join(lines)
+
+
+CELL_QUANTITIES = (("u_eq_x", "u_eq,x [m/s]", 1.0, 3), ("u_rms", "u_rms [m/s]", 1.0, 3),
+                   ("jet_mass_share", "jet mass share", 1.0, 3), ("phi", "φ", 1.0, 3),
+                   ("efficiency", "K_u + K_t (Eq. 61)", 1.0, 3), ("r32", "r_32 [µm]", 1e6, 3),
+                   ("theta_p", "θ_p", 1.0, 3), ("tau_coll_median", "τ_coll, median [s]", 1.0, 2))
+
+
+def block_collision_cells(results_dir: Path) -> str:
+    """``bed-collision-cells``: the collision model's quantities in the jet's cells and the bed's u_rms away
+    from the jet, per grid and test (files analysed with the full snapshots)."""
+    grids = load_grids(results_dir)
+    rows, definition = [], None
+    for v, r in grids.items():
+        for t in r.all_tests:
+            cc = r.variant_value(t).get("collision_cells")
+            if not cc or not cc.get("snapshots"):
+                continue
+            definition = cc["definition"]
+            jet, bed = cc["jet"], cc["bed"]
+            rows.append([f"`{v}`", t, str(int(cc["snapshots"])),
+                         *[_g(float(jet[k]) * scale, d) if jet.get(k) is not None else DASH
+                           for k, _, scale, d in CELL_QUANTITIES],
+                         _g(float(bed["u_rms"]), 3), _g(float(bed["tau_coll_median"]), 2)
+                         if bed.get("tau_coll_median") is not None else DASH])
+    if not rows:
+        return ("No results file here holds them yet: they need the full snapshots with the parcels' masses and "
+                "films (the `snap` dump of in.dem).")
+    lines = ["Definition (the JSON's `collision_cells.definition`): " + str(definition) + ".", ""]
+    lines += _table(["grid", "test", "snapshots", *[f"jet cells: {name}" for _, name, _, _ in CELL_QUANTITIES],
+                     "bed away from the jet: u_rms [m/s]", "bed: τ_coll, median [s]"], rows)
+    return "\n".join(lines)
+
+
 # ----------------------------------------------------------------------------------------------- render
 
 
@@ -716,6 +844,8 @@ def render_blocks(results_dir: Path, report: Path) -> dict[str, str]:
         "bed-full-jets": block_full_jets(files, report, results_dir),
         "bed-jet-findings": block_jet_findings(files),
         "bed-open": block_open(files),
+        "bed-grid": block_grid(results_dir),
+        "bed-collision-cells": block_collision_cells(results_dir),
     }
 
 
