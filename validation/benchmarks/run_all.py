@@ -1,6 +1,6 @@
 """Run the whole benchmark suite: cost of the fix, parallel cost, coupling cost,
-MPPICFoam's damping for comparison, accuracy per knob, coupling interval, and
-resolved DEM vs BGK.
+MPPICFoam's damping for comparison, accuracy per knob, coupling interval,
+resolved DEM vs BGK, and the FCC bed in MPPICFoam and in the coupled path.
 
     python validation/benchmarks/run_all.py --write-results  # the committed results (about 1 h on 2 cores)
     python validation/benchmarks/run_all.py                  # the same runs into output/ next to this script
@@ -43,6 +43,7 @@ SUITE: dict[str, tuple[list[str], list[str]]] = {
     "resolved_dem": ([], ["--quick"]),
     "cell_exchange_cost": ([], []),
     "packing_gradient": ([], ["--fork", "1.0", "--span", "0.5"]),
+    "mppic_side_by_side": (["--repeats", "2"], ["--quick"]),
 }
 
 
