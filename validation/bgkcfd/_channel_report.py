@@ -896,11 +896,11 @@ def block_noise_floor(results_dir: Path, report: Path) -> str:
     rows = []
     for name, r in series + variants:
         rows.append([f"`{name}`", f"{r['parcels_per_cell']:g}", f"{r['grid']['smoothing_length'] * 100:g} cm",
-                     "on" if r["grid"]["collision_rates"][0] > 1e-6 else "off",
+                     str(r["grid"].get("divisions", 3)), "on" if r["grid"]["collision_rates"][0] > 1e-6 else "off",
                      *(f"{_e(prof(r, 'u_rms')[i])} / {_e(prof(r, 'tau_coll')[i])}" for i in stations),
                      f"{r['wall_time']:.0f} s" if isinstance(r.get("wall_time"), (int, float)) else NOT_RECORDED,
                      f"{_commit(r)}, load {_load(r)}"])
-    out += _table(["run", "feed parcels per cell", "kernel radius", "collisions",
+    out += _table(["run", "feed parcels per cell", "kernel radius", "kernel sub-cubes per axis", "collisions",
                    *(f"u_rms [m/s] / τ_coll [s] at {_cm(x[i])} cm" for i in stations), "wall time",
                    "made by commit"], rows)
     # scaling: log-log slope of u_rms against parcels per cell, per station

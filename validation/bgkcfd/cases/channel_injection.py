@@ -139,6 +139,7 @@ class Grid:
     jet_start: float = T_JET  # [s]
     lag: int = 0             # fix cfd/coupling lag (coupled.toml coupling.lag)
     smoothing: float = 0.9   # radius of the volume-fraction kernel / the smallest cell size
+    divisions: int = 3       # sub-cubes per axis of the volume-fraction kernel (divided model's nDivisions)
     collision_rates: tuple[float, float] = (K_S, K_L)  # K_S, K_L of fix bgk/collision (Eq. 61)
 
     @property
@@ -194,6 +195,9 @@ NOISE_GRIDS: dict[str, Grid] = {
 NOISE_GRIDS["feed25-smooth"] = replace(NOISE_GRIDS["feed25"], name="feed25-smooth", smoothing=1.8)
 NOISE_GRIDS["feed25-nocollide"] = replace(NOISE_GRIDS["feed25"], name="feed25-nocollide",
                                           collision_rates=(1e-9, 1e-9))
+# and the kernel's sub-points: 5 per axis (81 inside the kernel's sphere) instead of 3 (19), so a parcel moving
+# across a face shifts its volume between cells in steps of 1/81 instead of 1/19
+NOISE_GRIDS["feed25-div5"] = replace(NOISE_GRIDS["feed25"], name="feed25-div5", divisions=5)
 
 
 def parcel_setup(case: Case, grid: Grid) -> dict[str, float]:
@@ -277,6 +281,9 @@ def write_run(case_dir: Path, run_dir: Path, case: Case, grid: Grid) -> None:
     for placeholder in ("SMOOTHING_LENGTH", "PACKING_MODEL"):
         if text.count(placeholder) != 1:
             raise ValueError(f"{props}: placeholder {placeholder} found {text.count(placeholder)} times: expected once")
+    text, n = re.subn(r"(?m)^(\s*nDivisions\s+)\d+;", rf"\g<1>{grid.divisions};", text)
+    if n != 1:
+        raise ValueError(f"{props}: {n} nDivisions entries: expected one")
     props.write_text(text.replace("SMOOTHING_LENGTH", repr(grid.smoothing_length)).replace(
         "PACKING_MODEL", PACKING if case.packing else "packingModel        none;"))
     u_file = cfd / "0" / "U"
@@ -402,7 +409,10 @@ def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_onl
     before = json.loads(path.read_text())["runs"] if path.exists() else {}
 
     def grid_record(grid: Grid) -> dict[str, Any]:
-        return json.loads(json.dumps({**asdict(grid), "cfd_dt": grid.cfd_dt, "smoothing_length": grid.smoothing_length}))
+        record = {**asdict(grid), "cfd_dt": grid.cfd_dt, "smoothing_length": grid.smoothing_length}
+        if record["divisions"] == 3:    # the records of the runs made before the field existed
+            del record["divisions"]
+        return json.loads(json.dumps(record))
 
     runs = {n: r for n, r in before.items() if n in NOISE_GRIDS and r.get("grid") == grid_record(NOISE_GRIDS[n])}
     todo = [n for n in NOISE_GRIDS if names is None or n in names]
