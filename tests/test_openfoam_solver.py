@@ -170,7 +170,7 @@ def _steady(case: Path) -> None:
     assert abs(fz[-1] - fz[-2]) < 1e-4 * abs(fz[-1]), "not steady at the end of the run"
 
 
-@pytest.mark.parametrize("vf", ["divided", "centre"])
+@pytest.mark.parametrize("vf", ["divided", "centre", "boxOverlap"])
 def test_packed_bed_ergun_and_momentum_balance(tmp_path: Path, vf: str) -> None:
     _require_solver()
     case = _prepare_case(tmp_path, voidFractionModel=vf, dragModel="Gidaspow")
@@ -188,6 +188,63 @@ def test_packed_bed_ergun_and_momentum_balance(tmp_path: Path, vf: str) -> None:
     assert abs(rel) < 0.05, f"pressure drop {dpdl:.1f} vs Ergun {ergun:.1f} ({100*rel:+.2f} %)"
     _steady(case)
     _check_balance(case)
+
+
+def _one_parcel_per_column(case: Path, z_mm: np.ndarray) -> None:
+    """constant/parcels: one static parcel at the centre of each of the 4 x 4 cell columns (2 mm cells),
+    at the heights z_mm [mm], of 300 um particles, 50 per parcel."""
+    rows = ["# box 0 0 0 0.008 0.008 0.05"]
+    for k, z in enumerate(map(float, z_mm)):
+        i, j = k % 4, k // 4
+        rows.append(f"{k + 1} {(2 * i + 1) * 1e-3!r} {(2 * j + 1) * 1e-3!r} {z * 1e-3!r} 0 0 0 1.5e-4 50 2500")
+    (case / "constant" / "parcels").write_text("\n".join(rows) + "\n")
+
+
+@pytest.mark.parametrize("vf", ["boxOverlap", "divided"])
+def test_box_overlap_moves_a_parcel_between_cells_continuously(tmp_path: Path, vf: str) -> None:
+    """A parcel crossing the face z = 20 mm (kernel half side 1 mm, the cells' half size): with boxOverlap the
+    solid volume in the cell above grows linearly with its height, exactly (to the written digits), and every kernel
+    keeps the parcel's volume; the divided kernel's sub-points move it in steps (the control)."""
+    _require_solver()
+    case = _prepare_case(tmp_path, voidFractionModel=vf)
+    props = case / "constant" / "couplingProperties"
+    props.write_text(re.sub(r"smoothingLength\s+0\.002;", "smoothingLength 0.001;", props.read_text()))
+    z = 19.2 + 0.1 * np.arange(16)          # the cube [z - 1, z + 1] mm stays within the cells 18-20, 20-22, 22-24
+    _one_parcel_per_column(case, z)
+    r = _run_in_env("bgkParcelFoam", case, "log.bgkParcelFoam")
+    assert r.returncode == 0, (case / "log.bgkParcelFoam").read_text()[-3000:]
+    theta = _read_internal_field(_latest_time(case) / "thetaParcels", 1)
+    c = _read_internal_field(_latest_time(case) / "C", 3)
+    volume = 8e-9                             # 2 mm cells
+    vp = 50 * 4 / 3 * math.pi * 1.5e-4**3
+    upper = []
+    for k in range(16):
+        x, y = (2 * (k % 4) + 1) * 1e-3, (2 * (k // 4) + 1) * 1e-3
+        col = np.isclose(c[:, 0], x) & np.isclose(c[:, 1], y)
+        assert np.sum(theta[col]) * volume == pytest.approx(vp, rel=1e-9)    # the parcel's volume, all in its column
+        upper.append(float(np.sum(theta[col & (c[:, 2] > 0.020)]) * volume / vp))
+    # boxOverlap: the share above z = 20 mm is (z + 1 - 20) / 2 for z in [19, 21] mm
+    expected = (z + 1 - 20) / 2
+    if vf == "boxOverlap":
+        np.testing.assert_allclose(upper, expected, rtol=0, atol=1e-9)    # the field is written with 10 digits
+    else:
+        assert np.max(np.abs(np.array(upper) - expected)) > 0.02      # sub-point steps
+        assert len(set(np.round(upper, 12))) < len(upper)             # several heights, one share
+
+
+def test_box_overlap_refuses_a_mesh_of_other_cells(tmp_path: Path) -> None:
+    """A mesh whose cells are not axis-aligned boxes (one vertex of the block moved) stops the solver at the
+    first kernel, naming the model, the cell and what to use instead."""
+    _require_solver()
+    case = _prepare_case(tmp_path, voidFractionModel="boxOverlap")
+    mesh = case / "system" / "blockMeshDict"
+    mesh.write_text(mesh.read_text().replace("(8 8 50)", "(9 8 50)"))
+    r = _run_in_env("blockMesh", case, "log.blockMesh")
+    assert r.returncode == 0, (case / "log.blockMesh").read_text()[-2000:]
+    r = _run_in_env("bgkParcelFoam", case, "log.bgkParcelFoam")
+    log = (case / "log.bgkParcelFoam").read_text()
+    assert r.returncode != 0
+    assert "voidFractionModel boxOverlap" in log and "axis-aligned box cells: use divided on this mesh" in log
 
 
 def _beta_hat(law: str, eps: float, ur: float, d: float) -> float:

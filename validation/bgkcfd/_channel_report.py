@@ -896,7 +896,8 @@ def block_noise_floor(results_dir: Path, report: Path) -> str:
     rows = []
     for name, r in series + variants:
         rows.append([f"`{name}`", f"{r['parcels_per_cell']:g}", f"{r['grid']['smoothing_length'] * 100:g} cm",
-                     str(r["grid"].get("divisions", 3)), "on" if r["grid"]["collision_rates"][0] > 1e-6 else "off",
+                     "exact cube overlap" if r["grid"].get("kernel") == "boxOverlap" else str(r["grid"].get("divisions", 3)),
+                     "on" if r["grid"]["collision_rates"][0] > 1e-6 else "off",
                      *(f"{_e(prof(r, 'u_rms')[i])} / {_e(prof(r, 'tau_coll')[i])}" for i in stations),
                      f"{r['wall_time']:.0f} s" if isinstance(r.get("wall_time"), (int, float)) else NOT_RECORDED,
                      f"{_commit(r)}, load {_load(r)}"])

@@ -260,6 +260,12 @@ public:
         }
     }
 
+    //- The mesh searched
+    const polyMesh& mesh() const
+    {
+        return mesh_;
+    }
+
     label find(const point& p, const label seed = -1) const
     {
         if (!bounds_.contains(p))

@@ -22,6 +22,16 @@ Description
                 (CFDEM's "divided" idea; with R of a cell size it is the
                 smoothed variant).  Sub-points outside the mesh are dropped
                 and the weights renormalised.
+      boxOverlap  the cube [x - h, x + h]^3, h = max(radiusFactor*r,
+                smoothingLength), cut exactly by the cells: w_k is the
+                volume of the cube inside cell k over that inside the mesh.
+                For meshes of axis-aligned box cells (blockMesh without
+                grading distortion, checked at the first kernel).  Unlike
+                divided's sub-points, its weights are continuous in x: a
+                parcel moving across a face moves its volume between cells
+                smoothly, not in steps of one sub-point, so the volume
+                fraction's time derivative in the gas continuity carries no
+                sampling noise of the kernel itself.
     \verbatim
     voidFractionModel   divided;
     dividedCoeffs
@@ -29,6 +39,12 @@ Description
         nDivisions      5;      // sub-cubes per kernel diameter
         radiusFactor    1;      // R/r
         smoothingLength 0;      // [m], lower bound of R
+    }
+    voidFractionModel   boxOverlap;
+    boxOverlapCoeffs
+    {
+        radiusFactor    1;      // h/r
+        smoothingLength 0.01;   // [m], lower bound of the half side h
     }
     \endverbatim
 
@@ -150,6 +166,43 @@ class divided : public voidFractionModel
 public:
     TypeName("divided");
     divided(const dictionary& dict);
+
+    virtual void kernel
+    (
+        const cellLocator&, const point& x, const scalar r,
+        const label centreCell,
+        DynamicList<label>& cells, DynamicList<scalar>& weights
+    ) const override;
+
+    virtual void describe(Ostream& os) const override;
+};
+
+class boxOverlap : public voidFractionModel
+{
+    //- Half side of the cube / particle radius
+    scalar radiusFactor_;
+
+    //- Lower bound of the half side [m]
+    scalar smoothingLength_;
+
+    //- Bounds of each cell (axis-aligned boxes), set at the first kernel
+    mutable List<boundBox> cellBox_;
+
+    //- Mark of the cells met by the current kernel (its call number), so
+    //  nothing is reset per parcel
+    mutable labelList mark_;
+    mutable label calls_;
+
+    //- Cells still to visit (work space)
+    mutable DynamicList<label> front_;
+
+    //- The cell bounds; FatalError unless every cell is an axis-aligned
+    //  box (its volume that of its bounds, its faces normal to an axis)
+    void setBoxes(const polyMesh& mesh) const;
+
+public:
+    TypeName("boxOverlap");
+    boxOverlap(const dictionary& dict);
 
     virtual void kernel
     (

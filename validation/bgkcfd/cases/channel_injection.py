@@ -140,6 +140,7 @@ class Grid:
     lag: int = 0             # fix cfd/coupling lag (coupled.toml coupling.lag)
     smoothing: float = 0.9   # radius of the volume-fraction kernel / the smallest cell size
     divisions: int = 3       # sub-cubes per axis of the volume-fraction kernel (divided model's nDivisions)
+    kernel: str = "divided"  # bgkParcelFoam's voidFractionModel: divided, or boxOverlap (exact cube overlap)
     collision_rates: tuple[float, float] = (K_S, K_L)  # K_S, K_L of fix bgk/collision (Eq. 61)
 
     @property
@@ -198,6 +199,9 @@ NOISE_GRIDS["feed25-nocollide"] = replace(NOISE_GRIDS["feed25"], name="feed25-no
 # and the kernel's sub-points: 5 per axis (81 inside the kernel's sphere) instead of 3 (19), so a parcel moving
 # across a face shifts its volume between cells in steps of 1/81 instead of 1/19
 NOISE_GRIDS["feed25-div5"] = replace(NOISE_GRIDS["feed25"], name="feed25-div5", divisions=5)
+# a kernel whose weights are continuous in the parcel's position (the exact overlap of a cube, of the sphere's
+# volume, with the box cells): no steps at all
+NOISE_GRIDS["feed25-box"] = replace(NOISE_GRIDS["feed25"], name="feed25-box", kernel="boxOverlap")
 
 
 def parcel_setup(case: Case, grid: Grid) -> dict[str, float]:
@@ -284,6 +288,15 @@ def write_run(case_dir: Path, run_dir: Path, case: Case, grid: Grid) -> None:
     text, n = re.subn(r"(?m)^(\s*nDivisions\s+)\d+;", rf"\g<1>{grid.divisions};", text)
     if n != 1:
         raise ValueError(f"{props}: {n} nDivisions entries: expected one")
+    if grid.kernel == "boxOverlap":
+        # the cube of the kernel sphere's volume: half side R (pi/6)^(1/3)
+        text, n = re.subn(r"(?m)^voidFractionModel\s+divided;", "voidFractionModel   boxOverlap;\n\nboxOverlapCoeffs\n"
+                          "{\n    radiusFactor    1;\n    smoothingLength "
+                          f"{grid.smoothing_length * (math.pi / 6) ** (1 / 3)!r};\n}}", text)
+        if n != 1:
+            raise ValueError(f"{props}: {n} 'voidFractionModel divided' entries: expected one")
+    elif grid.kernel != "divided":
+        raise ValueError(f"grid {grid.name}: kernel {grid.kernel!r}: expected divided or boxOverlap")
     props.write_text(text.replace("SMOOTHING_LENGTH", repr(grid.smoothing_length)).replace(
         "PACKING_MODEL", PACKING if case.packing else "packingModel        none;"))
     u_file = cfd / "0" / "U"
@@ -410,8 +423,9 @@ def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_onl
 
     def grid_record(grid: Grid) -> dict[str, Any]:
         record = {**asdict(grid), "cfd_dt": grid.cfd_dt, "smoothing_length": grid.smoothing_length}
-        if record["divisions"] == 3:    # the records of the runs made before the field existed
-            del record["divisions"]
+        for key, default in (("divisions", 3), ("kernel", "divided")):
+            if record[key] == default:    # the records of the runs made before the field existed
+                del record[key]
         return json.loads(json.dumps(record))
 
     runs = {n: r for n, r in before.items() if n in NOISE_GRIDS and r.get("grid") == grid_record(NOISE_GRIDS[n])}
