@@ -867,11 +867,49 @@ def _noise_runs(data: dict[str, Any]) -> tuple[list[tuple[str, dict[str, Any]]],
     if not isinstance(runs, dict) or not runs:
         raise ValueError(f"{NOISE_FILE}: no 'runs'")
     series = sorted(((n, r) for n, r in runs.items() if "-" not in n), key=lambda nr: nr[1]["parcels_per_cell"])
-    return series, [(n, r) for n, r in runs.items() if "-" in n]
+    return series, [(n, r) for n, r in runs.items() if "-" in n and not n.endswith(BOX_SUFFIX)]
+
+
+BOX_SUFFIX = "-box"     # the parcels-per-cell series with the boxOverlap kernel: feed<N>-box
+
+
+def _box_runs(data: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """The parcels-per-cell series of noise-floor.json run with the boxOverlap kernel, by N."""
+    return sorted(((n, r) for n, r in data["runs"].items() if n.endswith(BOX_SUFFIX)),
+                  key=lambda nr: nr[1]["parcels_per_cell"])
 
 
 def _nearest(x: Sequence[float], at: float) -> int:
     return min(range(len(x)), key=lambda i: abs(x[i] - at))
+
+
+def _scaling(series: list[tuple[str, dict[str, Any]]], x: Sequence[float], stations: list[int], far: list[int],
+             label: str) -> list[str]:
+    """The log-log slope of u_rms against parcels per cell per station, and the far-field change of tau_coll
+    between the two largest counts of a series."""
+    def prof(r: dict[str, Any], q: str) -> list[float | None]:
+        return r["profiles"][q]["mean"]
+
+    out: list[str] = []
+    if len(series) < 2:
+        return out
+    ppc = np.log([r["parcels_per_cell"] for _, r in series])
+    slopes = []
+    for i in stations:
+        u = [prof(r, "u_rms")[i] for _, r in series]
+        if all(v is not None and v > 0 for v in u):
+            slopes.append((x[i], float(np.polyfit(ppc, np.log(u), 1)[0])))
+    out += ["", f"u_rms against the feed's parcels per cell N{label}, fitted as u_rms ∝ N^a per station: "
+            + ", ".join(f"a = {a:.2f} at {_cm(xi)} cm" for xi, a in slopes)
+            + " (a = −0.5: a spread made by the sampling noise of N parcels)."]
+    (n1, r1), (n2, r2) = series[-2], series[-1]
+    changes = [abs(b / a - 1.0) for a, b in ((prof(r1, "tau_coll")[i], prof(r2, "tau_coll")[i]) for i in far)
+               if a and b]
+    if changes:
+        out += ["", f"Far field (x ≥ {_cm(NOISE_FAR)} cm){label}: τ_coll changes between {r1['parcels_per_cell']:g} "
+                f"and {r2['parcels_per_cell']:g} parcels per cell by {_pct(float(np.mean(changes)))} on average and "
+                f"{_pct(max(changes))} at most (cells: {len(changes)})."]
+    return out
 
 
 def block_noise_floor(results_dir: Path, report: Path) -> str:
@@ -904,24 +942,19 @@ def block_noise_floor(results_dir: Path, report: Path) -> str:
     out += _table(["run", "feed parcels per cell", "kernel radius", "kernel sub-cubes per axis", "collisions",
                    *(f"u_rms [m/s] / τ_coll [s] at {_cm(x[i])} cm" for i in stations), "wall time",
                    "made by commit"], rows)
-    # scaling: log-log slope of u_rms against parcels per cell, per station
-    if len(series) >= 2:
-        ppc = np.log([r["parcels_per_cell"] for _, r in series])
-        slopes = []
-        for i in stations:
-            u = [prof(r, "u_rms")[i] for _, r in series]
-            if all(v is not None and v > 0 for v in u):
-                slopes.append((x[i], float(np.polyfit(ppc, np.log(u), 1)[0])))
-        out += ["", "u_rms against the feed's parcels per cell N, fitted as u_rms ∝ N^a per station: "
-                + ", ".join(f"a = {a:.2f} at {_cm(xi)} cm" for xi, a in slopes)
-                + " (a = −0.5: a spread made by the sampling noise of N parcels)."]
-        (n1, r1), (n2, r2) = series[-2], series[-1]
-        changes = [abs(b / a - 1.0) for a, b in ((prof(r1, "tau_coll")[i], prof(r2, "tau_coll")[i]) for i in far)
-                   if a and b]
-        if changes:
-            out += ["", f"Far field (x ≥ {_cm(NOISE_FAR)} cm): τ_coll changes between {r1['parcels_per_cell']:g} and "
-                    f"{r2['parcels_per_cell']:g} parcels per cell by {_pct(float(np.mean(changes)))} on average and "
-                    f"{_pct(max(changes))} at most (cells: {len(changes)})."]
+    out += _scaling(series, x, stations, far, "")
+    box = _box_runs(data)
+    if box:
+        out += ["", f"The same with the `boxOverlap` kernel (the exact overlap of a cube with the cells, weights "
+                "continuous in the parcel's position; runs " + ", ".join(f"`{n}`" for n, _ in box) + "):", ""]
+        out += _table(["run", "feed parcels per cell",
+                       *(f"u_rms [m/s] / τ_coll [s] at {_cm(x[i])} cm" for i in stations), "wall time",
+                       "made by commit"],
+                      [[f"`{n}`", f"{r['parcels_per_cell']:g}",
+                        *(f"{_e(prof(r, 'u_rms')[i])} / {_e(prof(r, 'tau_coll')[i])}" for i in stations),
+                        f"{r['wall_time']:.0f} s" if isinstance(r.get("wall_time"), (int, float)) else NOT_RECORDED,
+                        f"{_commit(r)}, load {_load(r)}"] for n, r in box])
+        out += _scaling(box, x, stations, far, " (boxOverlap)")
     # what makes the spread: parcels' and gas-seen x-variance, their growth along the duct
     base = series[0][1]
     i0, i1 = stations[0], stations[-1]

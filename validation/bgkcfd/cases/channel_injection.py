@@ -201,7 +201,8 @@ NOISE_GRIDS["feed25-nocollide"] = replace(NOISE_GRIDS["feed25"], name="feed25-no
 NOISE_GRIDS["feed25-div5"] = replace(NOISE_GRIDS["feed25"], name="feed25-div5", divisions=5)
 # a kernel whose weights are continuous in the parcel's position (the exact overlap of a cube, of the sphere's
 # volume, with the box cells): no steps at all
-NOISE_GRIDS["feed25-box"] = replace(NOISE_GRIDS["feed25"], name="feed25-box", kernel="boxOverlap")
+for _n in NOISE_PARCELS_PER_CELL:
+    NOISE_GRIDS[f"feed{_n}-box"] = replace(NOISE_GRIDS[f"feed{_n}"], name=f"feed{_n}-box", kernel="boxOverlap")
 
 
 def parcel_setup(case: Case, grid: Grid) -> dict[str, float]:
