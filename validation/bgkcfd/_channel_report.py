@@ -978,7 +978,8 @@ SPEED_ACCURACY = Path(__file__).resolve().parents[1] / "speed-accuracy.md"
 
 def block_parcels_noise(results_dir: Path) -> str:
     """The parcels-per-cell knob in a coupled scene, for validation/speed-accuracy.md: wall time and
-    far-field u_rms and tau_coll of the feed alone against parcels per cell, each against the largest."""
+    far-field u_rms and tau_coll of the feed alone against parcels per cell, each against the largest count
+    of its kernel (divided, and boxOverlap where it ran)."""
     path = results_dir / NOISE_FILE
     if not path.is_file():
         return f"No committed noise-floor results (`cases/channel-injection/results/{NOISE_FILE}`)."
@@ -986,24 +987,30 @@ def block_parcels_noise(results_dir: Path) -> str:
     series, _ = _noise_runs(data)
     x = series[0][1]["x"]
     far = [i for i, xi in enumerate(x) if xi >= NOISE_FAR]
-    ref = series[-1][1]
 
     def far_mean(r: dict[str, Any], q: str) -> float:
         return float(np.mean([r["profiles"][q]["mean"][i] for i in far]))
 
-    def worst(r: dict[str, Any], q: str) -> float:
+    def worst(r: dict[str, Any], ref: dict[str, Any], q: str) -> float:
         return max(abs(r["profiles"][q]["mean"][i] / ref["profiles"][q]["mean"][i] - 1.0) for i in far)
 
-    rows = [[f"{r['parcels_per_cell']:g}", f"{r['wall_time']:.0f} s", _e(far_mean(r, "u_rms")),
-             _e(far_mean(r, "tau_coll")), DASH if r is ref else _pct(worst(r, "tau_coll")),
-             DASH if r is ref else _pct(worst(r, "u_rms"))] for _, r in series]
+    rows = []
+    for kernel, runs in (("divided, 19 sub-points", series), ("boxOverlap", _box_runs(data))):
+        if not runs:
+            continue
+        ref = runs[-1][1]
+        rows += [[kernel, f"{r['parcels_per_cell']:g}", f"{r['wall_time']:.0f} s", _e(far_mean(r, "u_rms")),
+                  _e(far_mean(r, "tau_coll")),
+                  DASH if r is ref else f"{_pct(worst(r, ref, 'tau_coll'))} (vs {ref['parcels_per_cell']:g})",
+                  DASH if r is ref else f"{_pct(worst(r, ref, 'u_rms'))} (vs {ref['parcels_per_cell']:g})"]
+                 for _, r in runs]
     return "\n".join([
         f"Channel feed alone, paper mesh, x ≥ {_cm(NOISE_FAR)} cm (`cases/channel-injection/results/{NOISE_FILE}`, "
         f"written at commit {_commit(data)}; {_command(data)}; the wall times are of runs that shared the "
         "machine with other work):", "",
-        *_table(["feed parcels per cell", "wall time (1 s simulated)", "far-field u_rms [m/s]",
-                 "far-field τ_coll [s]", f"largest τ_coll change vs {ref['parcels_per_cell']:g}",
-                 f"largest u_rms change vs {ref['parcels_per_cell']:g}"], rows)])
+        *_table(["volume-fraction kernel", "feed parcels per cell", "wall time (1 s simulated)",
+                 "far-field u_rms [m/s]", "far-field τ_coll [s]", "largest τ_coll change vs the largest count",
+                 "largest u_rms change vs the largest count"], rows)])
 
 
 def render_blocks(results_dir: Path, report: Path) -> dict[str, str]:
