@@ -245,7 +245,7 @@ def noise_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float,
     use = column_snapshots(dem_dir, dt=dt, t_from=t_from) if snapshots is None else snapshots
     ids = column.ids
     n = len(ids)
-    acc = {k: np.zeros((len(use), n)) for k in ("px", "py", "pz", "gx", "gy", "gz", "neff")}
+    acc = {k: np.zeros((len(use), n)) for k in ("px", "py", "pz", "gx", "gy", "gz", "neff", "pall", "plin")}
     for k, (_, snap) in enumerate(use):
         slot = snap["f_bgk[1]"].astype(int) - int(ids[0])
         sel = (snap["f_bgk[1]"] >= 0) & (slot >= 0) & (slot < n)
@@ -253,6 +253,9 @@ def noise_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float,
         cm = cell_measures(slot[sel], n, parcel_count=snap["f_pc"][sel], mass=snap["mass"][sel], velocity=v,
                            solid_mass=snap["f_ms"][sel], film_mass=snap["f_mf"][sel])
         acc["neff"][k] = cm.n_eff()
+        acc["pall"][k], acc["plin"][k] = _linear_fit_variance(slot[sel], n, snap["f_pc"][sel] * snap["mass"][sel],
+                                                              np.column_stack([snap["x"][sel], snap["y"][sel],
+                                                                               snap["z"][sel]]), v)
         for d, gas in enumerate(("f_cfd[2]", "f_cfd[3]", "f_cfd[4]")):
             acc[f"p{'xyz'[d]}"][k] = cm.variance(v[:, d])
             acc[f"g{'xyz'[d]}"][k] = cm.variance(snap[gas][sel])
@@ -260,9 +263,32 @@ def noise_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float,
         warnings.simplefilter("ignore", RuntimeWarning)
         avg = {k: np.nanmean(a, axis=0) for k, a in acc.items()}
     return {"x": column.x.tolist(), "snapshots": len(use),
+            "parcel_variance_total": _finite(avg["pall"]),
+            "parcel_variance_about_linear_fit": _finite(avg["plin"]),
             "parcel_variance": {c: _finite(avg[f"p{c}"]) for c in "xyz"},
             "gas_variance": {c: _finite(avg[f"g{c}"]) for c in "xyz"},
             "n_eff": _finite(avg["neff"])}
+
+
+def _linear_fit_variance(slot: np.ndarray, n: int, w: np.ndarray, x: np.ndarray,
+                         v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per cell: the mass-weighted variance of the parcel velocities (sum of the 3 components) about their
+    mean, and about their weighted least-squares fit linear in position (u = a + B (x - x_mean)); NaN for a
+    cell of fewer than 8 parcels. Of N parcels with independent velocities the fit's 4 coefficients per
+    component take about 4/N of the variance: a spread that is a velocity field resolved inside the cell
+    would lose much more."""
+    total, about = np.full(n, np.nan), np.full(n, np.nan)
+    for c in range(n):
+        m = slot == c
+        if m.sum() < 8:
+            continue
+        wc = w[m] / w[m].sum()
+        dv = v[m] - wc @ v[m]
+        total[c] = float(wc @ (dv**2).sum(axis=1))
+        a = np.column_stack([np.ones(m.sum()), x[m] - wc @ x[m]]) * np.sqrt(wc)[:, None]
+        coef, *_ = np.linalg.lstsq(a, v[m] * np.sqrt(wc)[:, None], rcond=None)
+        about[c] = float(((v[m] * np.sqrt(wc)[:, None] - a @ coef) ** 2).sum())
+    return total, about
 
 
 def _finite(a: np.ndarray) -> list[float | None]:

@@ -965,6 +965,18 @@ def block_noise_floor(results_dir: Path, report: Path) -> str:
             f"{_e(base['spread']['parcel_variance']['y'][i1])}, {_e(base['spread']['parcel_variance']['z'][i1])} "
             f"for the parcels at {_cm(x[i1])} cm); the effective number of parcels of a cell, (Σw)²/Σw², is "
             f"{_f(base['spread']['n_eff'][i1], 1)} there."]
+    spread = base["spread"]
+    if "parcel_variance_about_linear_fit" in spread:
+        far_pairs = [(t, lin, ne) for xi, t, lin, ne in zip(x, *(spread[k] for k in (
+                     "parcel_variance_total", "parcel_variance_about_linear_fit", "n_eff")))
+                     if xi >= NOISE_FAR and t and lin is not None and ne]
+        if far_pairs:
+            kept = float(np.mean([lin / t for t, lin, _ in far_pairs]))
+            dof = float(np.mean([1 - 4 / ne for _, _, ne in far_pairs]))
+            out += ["", f"Is it a velocity field resolved inside the cell? About a fit linear in position in each cell "
+                    f"(weighted least squares, 4 coefficients per component) the far-field parcel variance keeps "
+                    f"{_pct(kept)} of itself; independent velocities of N_eff parcels would keep about 1 − 4/N_eff = "
+                    f"{_pct(dof)}."]
     for name, r in variants:
         ratio = [b / a for a, b in ((prof(base, "u_rms")[i], prof(r, "u_rms")[i]) for i in far) if a and b]
         if ratio:
