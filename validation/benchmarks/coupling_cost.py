@@ -1,7 +1,7 @@
 """Cost of one coupling exchange per parcel next to a DEM step per parcel.
 
     python validation/benchmarks/coupling_cost.py [--parcels 20000] [--windows 100]
-        [--void-fraction centre|divided] [--write-results | --out PREFIX]
+        [--void-fraction centre|divided|boxOverlap] [--write-results | --out PREFIX]
 
 A coupled LIGGGHTS + bgkParcelFoam run (the settling case's templates, with
 parcels on a lattice, no contacts, exchange every DEM step) and, in the same
@@ -20,7 +20,7 @@ invocation, the same DEM run without coupling. Two measures of one exchange:
   changes it little: the measure to compare across runs on a shared machine.
 
 The ratio is what a coupled run pays per exchange, in DEM steps. Writes
-coupling_cost[_divided].json (with the command, commit, machine and load
+coupling_cost[_divided|_boxOverlap].json (with the command, commit, machine and load
 average) into output/ next to this script (ignored by git), or PREFIX.json
 with --out; with --write-results it replaces the committed one next to this
 script and renders the committed results into the block coupling-cost of
@@ -50,7 +50,8 @@ REPORT = HERE.parent / "speed-accuracy.md"
 RENDERED = [("before (lock step, centre)", "coupling_cost_before.json"),
             ("before (messages copied, centre)", "coupling_cost_copied.json"),
             ("before (messages copied, divided)", "coupling_cost_copied_divided.json"),
-            ("centre", "coupling_cost.json"), ("divided", "coupling_cost_divided.json")]
+            ("centre", "coupling_cost.json"), ("divided", "coupling_cost_divided.json"),
+            ("boxOverlap", "coupling_cost_boxOverlap.json")]
 SPACING = 2e-4  # lattice spacing of the parcels [m]
 
 
@@ -127,13 +128,13 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--parcels", type=int, default=20000)
     p.add_argument("--windows", type=int, default=100, help="exchanges of the longer coupled run (the shorter: half)")
-    p.add_argument("--void-fraction", choices=("centre", "divided"), default="centre")
-    add_output_options(p, "coupling_cost[_divided]", out="prefix of the JSON file",
+    p.add_argument("--void-fraction", choices=("centre", "divided", "boxOverlap"), default="centre")
+    add_output_options(p, "coupling_cost[_divided|_boxOverlap]", out="prefix of the JSON file",
                        renders="the block coupling-cost of validation/speed-accuracy.md")
     a = p.parse_args()
     if a.parcels < 1 or a.windows < 4:
         sys.exit("coupling_cost.py: --parcels must be >= 1 and --windows >= 4")
-    target = results_of(a, "coupling_cost" + ("" if a.void_fraction == "centre" else "_divided"))
+    target = results_of(a, "coupling_cost" + ("" if a.void_fraction == "centre" else f"_{a.void_fraction}"))
     command = target.command("coupling_cost", ["--parcels", str(a.parcels), "--windows", str(a.windows),
                                                "--void-fraction", a.void_fraction])
     info = provenance(command)
