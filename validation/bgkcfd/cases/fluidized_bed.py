@@ -113,6 +113,10 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "fine": dict(cells=(20, 20, 64), per_cell=12, startup=4.0, average_from=2.0, l1_delay=1.0, inject=4.0,
                  jet_rate=8000.0, interval=2, alpha_every=100, p_every=4, snap_every=1.0, liquid_every=0.1,
                  checkpoint=0.5),
+    # the coarse start-up with the boxOverlap kernel (weights continuous in the parcel position)
+    "coarse-box": dict(cells=(10, 10, 32), per_cell=12, startup=4.0, average_from=2.0, l1_delay=1.0, inject=10.0,
+                       jet_rate=1000.0, alpha_every=50, p_every=2, snap_every=1.0, liquid_every=0.1, checkpoint=2.0,
+                       kernel="boxOverlap"),
     # quick (smoke test): 4 x 4 x 4.06 cm cells
     "quick": dict(cells=(5, 5, 16), per_cell=24, startup=1.5, average_from=0.75, l1_delay=0.25, inject=0.75,
                   jet_rate=1000.0, alpha_every=20, p_every=1, snap_every=0.25, liquid_every=0.05, checkpoint=0.5),
@@ -262,8 +266,15 @@ def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], u0: float, 
     for key, val in PACKING.items():
         text = text.replace({"alphaPacked": "ALPHA_PACKED", "pSolid": "P_SOLID", "beta": "BETA", "eps": "EPS",
                              "maxAcceleration": "MAX_ACCELERATION"}[key], repr(val))
-    text = text.replace("SMOOTHING", repr(KERNEL_RADIUS * min(WIDTH / nx, WIDTH / ny, lay["dz"])))
-    props.write_text(text.replace("NDIV", str(KERNEL_DIVISIONS)))
+    radius = KERNEL_RADIUS * min(WIDTH / nx, WIDTH / ny, lay["dz"])
+    text = text.replace("SMOOTHING", repr(radius)).replace("NDIV", str(KERNEL_DIVISIONS))
+    if v.get("kernel", "divided") == "boxOverlap":
+        # the cube of the kernel sphere's volume (half side R (pi/6)^(1/3)), cut exactly by the cells
+        text, n = re.subn(r"(?m)^voidFractionModel\s+divided;", "voidFractionModel   boxOverlap;\nboxOverlapCoeffs "
+                          f"{{ radiusFactor 1; smoothingLength {radius * (math.pi / 6) ** (1 / 3)!r}; }}", text)
+        if n != 1:
+            raise ValueError(f"{props}: {n} 'voidFractionModel divided' entries: expected one")
+    props.write_text(text)
     m = particle_mass()
     variables = dict(np=lay["np"], ms=m, rho=RHO_P, rhol=RHO_L, zdist=lay["zdist"], skin=1e-3, closepack=CLOSEPACK,
                      ks=RATE[0], kl=RATE[1], rr=RATE[2], thermoevery=interval * 10,
@@ -908,6 +919,7 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                     wall_times.update({test: _stage_clock_time(stage_dirs[test], startup_dir) for test in continued})
         res: dict[str, Any] = {"settings": dict(v), "layout": lay, "wall_time": wall_times,
                                "coupling_interval": interval, "cfd_dt": interval * DEM_DT,
+                               "void_fraction_model": v.get("kernel", "divided"),
                                "startup": _startup_analysis(startup_dir, v, lay,
                                                             previous_results(case_dir, f"results{tag}.json")
                                                             or res_dir / f"results{tag}.json", name)}
