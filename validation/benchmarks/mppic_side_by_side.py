@@ -32,7 +32,7 @@ case driver's own analysis (its plenum-probe pressure drop, its bed height).
 Writes mppic_side_by_side.json and mppic_side_by_side.png into output/ next to this script (ignored by
 git), or PREFIX.json / PREFIX.png with --out; --write-results replaces the committed ones next to this
 script and renders them into the block mppic-side-by-side of mppic_side_by_side.md (--render-only: that
-rendering alone, from the committed JSON). A code that fails
+rendering and the picture alone, from the committed JSON). A code that fails
 (its error), a diverged run, an unsteady parcel count, or an option out of range is reported by name
 (exit 1, or 2 for an option).
 """
@@ -386,11 +386,15 @@ def plot(results: dict[str, Any], path: Path) -> None:
     axes[2].bar(x + 0.2, cpu, 0.4, color=[colours[c] for c in CODES], alpha=0.4, hatch="//",
                 label="CPU of all processes (whole run)")
     for b, w in zip(bars, wall):
-        axes[2].annotate(f"{w['mean']:.0f}", (b.get_x() + b.get_width() / 2, w["mean"]), ha="center",
+        axes[2].annotate(f"{w['mean']:.0f}", (b.get_x() + b.get_width() / 2, w["max"]), xytext=(0, 3),
+                         textcoords="offset points", ha="center", va="bottom", fontsize=8)
+    for k, c in enumerate(cpu):
+        axes[2].annotate(f"{c:.0f}", (x[k] + 0.2, c), xytext=(0, 3), textcoords="offset points", ha="center",
                          va="bottom", fontsize=8)
     axes[2].set_xticks(x, CODES)
+    axes[2].set_ylim(0, 1.3 * max(max(w["max"] for w in wall), max(cpu)))
     axes[2].set(ylabel="seconds per simulated second",
-                title=f"ours / MPPICFoam: wall {summary['wall_ratio_ours_over_mppicfoam']:.2f}, "
+                title=f"ours / MPPICFoam:\nwall {summary['wall_ratio_ours_over_mppicfoam']:.2f}, "
                       f"CPU {summary['cpu_ratio_ours_over_mppicfoam']:.2f}")
     axes[2].legend(fontsize=7)
     axes[2].grid(True, axis="y", alpha=0.3)
@@ -409,12 +413,26 @@ def render(results: dict[str, Any], report: Path = REPORT) -> None:
     s = results["summary"]
 
     def rng(d: dict[str, float], fmt: str, scale: float = 1.0) -> str:
+        """Mean over the repeats, and their range when it shows at this precision."""
         text = format(d["mean"] * scale, fmt)
-        if d["n"] > 1:
-            text += f" ({format(d['min'] * scale, fmt)} … {format(d['max'] * scale, fmt)})"
-        return text
+        lo, hi = format(d["min"] * scale, fmt), format(d["max"] * scale, fmt)
+        return text + (f" ({lo} … {hi})" if lo != hi else "")
 
-    ours_driver = [r["driver_analysis"] for r in results["runs"] if r["code"] == "ours"]
+    def unique(items: list[str]) -> list[str]:
+        return list(dict.fromkeys(items))
+
+    def growth(code: str) -> str:
+        """Slope of the bed height over the span [cm/s] per run (a least-squares line)."""
+        slopes = []
+        for r in results["runs"]:
+            if r["code"] == code:
+                ta, h = np.array(r["physics"]["series"]["t_alpha"]), np.array(r["physics"]["series"]["bed_height"])
+                sel = ta > results["span"][0] + 1e-9
+                slopes.append(f"{np.polyfit(ta[sel], h[sel], 1)[0] * 100:+.1f}")
+        return ", ".join(unique(slopes))
+
+    runs = results["runs"]
+    ours_driver = [r["driver_analysis"] for r in runs if r["code"] == "ours"]
     rows = [f"| {results['span'][0]:g}–{results['span'][1]:g} s, {s['ours']['wall_s_per_sim_s']['n']} run(s) each "
             "| MPPICFoam | ours |", "|---|---|---|"]
     def row(label: str, key: str, fmt: str, scale: float = 1.0, bold: bool = False) -> str:
@@ -425,7 +443,8 @@ def render(results: dict[str, Any], report: Path = REPORT) -> None:
         values = [r["physics"]["late_half"][key] for r in results["runs"] if r["code"] == code]
         if any(x is None for x in values):
             return DASH
-        return ", ".join(f"{format(x['mean'] * scale, fmt)} ± {format(x['std'] * scale, fmt)}" for x in values)
+        return ", ".join(unique([f"{format(x['mean'] * scale, fmt)} ± {format(x['std'] * scale, fmt)}"
+                                 for x in values]))
 
     half = results["runs"][0]["physics"]["late_half"]["from"]
     rows += [
@@ -440,15 +459,20 @@ def render(results: dict[str, Any], report: Path = REPORT) -> None:
         f"| ΔP/W from {half:g} s (mean ± std per run) | "
         + " | ".join(late(c, "dp_over_weight", ".3f") for c in CODES) + " |",
         f"| bed height from {half:g} s [cm] | " + " | ".join(late(c, "bed_height", ".1f", 100) for c in CODES) + " |",
+        "| bed height, growth over the span [cm/s] | " + " | ".join(growth(c) for c in CODES) + " |",
     ]
-    runs = results["runs"]
     lines = rows + [
         "",
         f"Ours / MPPICFoam: **{s['wall_ratio_ours_over_mppicfoam']:.2f}×** the wall time per simulated second, "
         f"{s['cpu_ratio_ours_over_mppicfoam']:.2f}× the CPU time of all processes per simulated second.",
         "The case driver's own analysis of our runs (pressure drop from the plenum-layer probes): ΔP/W "
-        + ", ".join(f"{d['dp_bed_over_weight']:.3f} (std {d['dp_bed_over_weight_std']:.3f})" for d in ours_driver)
-        + "; bed height " + ", ".join(f"{d['bed_height_mean'] * 100:.1f} cm" for d in ours_driver) + ".",
+        + ", ".join(unique([f"{d['dp_bed_over_weight']:.3f} (std {d['dp_bed_over_weight_std']:.3f})"
+                            for d in ours_driver]))
+        + "; bed height " + ", ".join(unique([f"{d['bed_height_mean'] * 100:.1f} cm" for d in ours_driver])) + ".",
+        *([f"The repeats of each code gave the same ΔP/W and bed height to the last digit (both codes are "
+           "deterministic for one input); only the timings vary between them."]
+          if all(len({json.dumps([r["physics"]["dp_over_weight"], r["physics"]["bed_height"]])
+                      for r in runs if r["code"] == c}) == 1 for c in CODES) and len(runs) > len(CODES) else []),
         "",
         "Runs in order (wall of the whole run, 1-min load average before → after): "
         + "; ".join(f"{r['code']} {r['run_wall_s']:.0f} s ({r['loadavg_1min_before']:.1f} → "
@@ -501,15 +525,18 @@ def main(argv: list[str] | None = None) -> int:
                    help="wall-time limit of one MPPICFoam run [s] (default 600 + 2000 per simulated second)")
     p.add_argument("--keep", action="store_true", help="keep the run folders (printed)")
     p.add_argument("--render-only", action="store_true",
-                   help="no run: render the committed mppic_side_by_side.json into mppic_side_by_side.md")
+                   help="no run: render the committed mppic_side_by_side.json into mppic_side_by_side.md and "
+                        "draw mppic_side_by_side.png from it")
     add_output_options(p, "mppic_side_by_side", out="prefix of the JSON and PNG files",
                        renders="the block mppic-side-by-side of validation/benchmarks/mppic_side_by_side.md")
     argv = list(sys.argv[1:] if argv is None else argv)
     a = p.parse_args(argv)
     if a.render_only:
-        committed = results_of(argparse.Namespace(write_results=True, out=None), "mppic_side_by_side").file(".json")
-        render(json.loads(committed.read_text()))
-        print(f"rendered {committed.name} into {REPORT}")
+        committed = results_of(argparse.Namespace(write_results=True, out=None), "mppic_side_by_side")
+        results = json.loads(committed.file(".json").read_text())
+        render(results)
+        plot(results, committed.file(".png"))
+        print(f"rendered {committed.file('.json').name} into {REPORT.name} and {committed.file('.png').name}")
         return 0
     variant = VARIANT[a.quick]
     v = fb.VARIANTS[variant]
