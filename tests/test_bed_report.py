@@ -205,6 +205,8 @@ def test_grid_study_renders_each_grid_that_ran(copied: tuple[Path, Path]) -> Non
     from bgkcfd._bed_report import block_grid
 
     results, _ = copied
+    for name in ("medium", "fine"):
+        (results / f"results-{name}.json").unlink(missing_ok=True)
     assert "Not run yet (no results file with both tests): `medium`, `fine`." in block_grid(results)
     for name, cells, scale in (("medium", 15, 0.9), ("fine", 20, 0.85)):
         data = json.loads((results / "results.json").read_text())

@@ -766,7 +766,9 @@ def block_grid(results_dir: Path) -> str:
         lay, st = r.variant_value("layout"), r.variant_value("settings")
         window = float(r.variant_value("cfd_dt")) if "cfd_dt" in r.variant_value() else float(r.number_at("cfd_dt"))
         row = [f"`{v}`", f"{cell_size(r) * 100:.2f} cm", _cells(r), str(int(lay["parcels"])),
-               f"{float(st['jet_rate']):g} / s", f"{window * 1e3:g} ms"]
+               f"{float(st['jet_rate']):g} / s", f"{window * 1e3:g} ms",
+               f"{_f(r.startup_number('dp_bed_over_weight'))} / {_f(r.startup_number('wall_force_z_over_weight'))} / "
+               f"{_g(r.startup_number('packing_capped_parcels_mean'), 3)}"]
         for key, _ in GRID_MEASURES:
             pen = {t: _span_mean(r, t, key) for t in TESTS}
             ratio = pen["L3"] / pen["L1"] if pen["L1"] and pen["L3"] is not None else None
@@ -778,7 +780,13 @@ def block_grid(results_dir: Path) -> str:
         row.append("; ".join(f"{'start-up' if k == 'startup' else k} {_wall(walls[k])}" for k in walls))
         rows.append(row)
     lines += _table(["grid", "cell", "cells", "bed parcels", "jet parcels", "window",
+                     "start-up: ΔP / weight, walls / weight, parcels with a capped packing acceleration per exchange",
                      *[f"{name}: L1 / L3 [cm] / L3/L1" for _, name in GRID_MEASURES], "wall time"], rows)
+    unsettled = [v for v, r in ran.items() if abs(r.startup_number("dp_bed_over_weight") - 1) > 0.1]
+    if unsettled:
+        lines += ["", "**Not a converged bed:** " + ", ".join(f"`{v}`" for v in unsettled) + ": its start-up's ΔP "
+                  "differs from the bed's weight by more than 10 % (the walls carry the rest, see the column); its "
+                  "penetration is not a grid point of the same bed."]
     missing = [v for v in GRID_FILES if v not in ran]
     if missing:
         lines += ["", "Not run yet (no results file with both tests): " + ", ".join(f"`{v}`" for v in missing) + "."]
@@ -795,6 +803,43 @@ def block_grid(results_dir: Path) -> str:
         lines += ["", "Observed order of convergence through the three grids (f = f0 + C h^p):", ""]
         lines += _table(["measure", "L1", "L3", "L3/L1"], order_rows)
     return "\n".join(lines)
+
+
+KERNEL_FILE = "results-coarse-box.json"   # the coarse start-up with the boxOverlap kernel (optional)
+
+
+def block_kernel(files: dict[str, Results], results_dir: Path) -> str:
+    """``bed-kernel``: the coarse start-up with the divided kernel against the same start-up with boxOverlap."""
+    path = results_dir / KERNEL_FILE
+    if not path.is_file():
+        return f"Not run yet (`{KERNEL_FILE}`: `bgkcfd run-case cases/fluidized-bed --variant coarse-box --startup-only`)."
+    runs = {"coarse": files["coarse"], "coarse-box": Results(path, "coarse-box")}
+
+    def row(name: str, value: Any) -> list[str]:
+        return [name, *[value(r) for r in runs.values()]]
+
+    def dp_std(r: Results) -> str:
+        _, _, std = _stats(r.startup_value("dp_bed"))
+        return f"{std:.1f} Pa ({std / r.weight:.3f} weights)"
+
+    def bed_cells(r: Results) -> str:
+        c = r.startup_value("bed_cells")
+        return f"{_f(c['theta_mean'], 3)}, {_f(c['theta_std'], 3)}, {_pct(c['fraction_below_0.2'], 2)}"
+
+    rows = [row("volume-fraction kernel", lambda r: f"`{r.variant_value().get('void_fraction_model', 'divided')}`"),
+            row("averaged over", lambda r: f"{r.variant_number('settings', 'average_from'):g}–{r.startup_end:g} s"),
+            row("bed ΔP / weight, time mean", lambda r: _f(r.startup_number("dp_bed_over_weight"), 3)),
+            row("bed ΔP, standard deviation of the samples", dp_std),
+            row("walls / weight, packing force / weight", lambda r: f"{_spct(r.startup_number('wall_force_z_over_weight'))}"
+                f" / {_spct(r.startup_number('packing_force_z_over_weight'))}"),
+            row("cell θ in the bed layers: mean, std, share below 0.2", bed_cells),
+            row("start-up wall time", lambda r: _wall(r.variant_value("wall_time")["startup"]
+                                                      if isinstance(r.variant_value("wall_time"), dict)
+                                                      else r.variant_value("wall_time")))]
+    prov = runs["coarse-box"].provenance()
+    return "\n".join([*_table(["quantity", "`coarse`", "`coarse-box`"], rows), "",
+                      f"`{KERNEL_FILE}`: commit {_commit(prov)}, tree {_tree(prov)}, {_command(prov)}, "
+                      f"{_machine(prov)}, load average {_load(prov)} (the wall times of runs sharing the machine)."])
 
 
 CELL_QUANTITIES = (("u_eq_x", "u_eq,x [m/s]", 1.0, 3), ("u_rms", "u_rms [m/s]", 1.0, 3),
@@ -846,6 +891,7 @@ def render_blocks(results_dir: Path, report: Path) -> dict[str, str]:
         "bed-open": block_open(files),
         "bed-grid": block_grid(results_dir),
         "bed-collision-cells": block_collision_cells(results_dir),
+        "bed-kernel": block_kernel(files, results_dir),
     }
 
 

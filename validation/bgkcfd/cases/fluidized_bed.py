@@ -70,7 +70,7 @@ THETA_FILL = 0.45                           # warm start: solid fraction of the 
 FILL_MARGIN = 2e-3                          # warm start: no parcel closer to a wall [m]
 DEM_DT, CFD_DT, INTERVAL = 2.5e-4, 1e-3, 4  # window 1 ms = one CFD step (README: coupling stability)
 # the packing stress's stable window shrinks with the cell (T ~ cell size / wave speed, README): 1.9 ms on 2 cm
-# cells, so cells of 1 cm and less exchange every 2 DEM steps (window = CFD step = 0.5 ms)
+# cells, so the finer grids exchange every 2 DEM steps (window = CFD step = 0.5 ms)
 RAMP = 0.2                                  # s: inlet from 0 to U0 (linear)
 KERNEL_RADIUS, KERNEL_DIVISIONS = 0.5, 3      # divided kernel: radius / cell size, sub-cubes per axis
 SURFACE_THETA = (0.15, 0.05)                # layer solid fractions defining the bed surface
@@ -108,8 +108,12 @@ VARIANTS: dict[str, dict[str, Any]] = {
     # grid study of the jet (README): the coarse procedure with 4 s of injection (the penetration of the full and
     # coarse runs is steady from the first 2 s on), 12 parcels per filled cell and the jet's parcel rate in
     # proportion to the cell volume, so that bed and jet parcels per cell stay those of the coarse grid
+    # medium: at the 1 ms window its start-up did not carry the bed (results-medium.json of commit 38361bd: ΔP 0.71
+    # of the weight, the walls 0.58, 460 parcels a step with a capped packing acceleration; the packing stress's
+    # stable window fell to 1.16 ms), so it exchanges every 0.5 ms as the fine grid does
     "medium": dict(cells=(15, 15, 48), per_cell=12, startup=4.0, average_from=2.0, l1_delay=1.0, inject=4.0,
-                   jet_rate=3375.0, alpha_every=50, p_every=2, snap_every=1.0, liquid_every=0.1, checkpoint=1.0),
+                   jet_rate=3375.0, interval=2, alpha_every=100, p_every=4, snap_every=1.0, liquid_every=0.1,
+                   checkpoint=1.0),
     "fine": dict(cells=(20, 20, 64), per_cell=12, startup=4.0, average_from=2.0, l1_delay=1.0, inject=4.0,
                  jet_rate=8000.0, interval=2, alpha_every=100, p_every=4, snap_every=1.0, liquid_every=0.1,
                  checkpoint=0.5),
@@ -584,8 +588,8 @@ def collision_cells(c: dict[str, np.ndarray], cells: tuple[int, int, int], film:
     case's regular CFD cells.
 
     Jet cells hold at least one droplet still carrying liquid (`liquid_droplets`); bed cells away from the
-    jet hold no droplet and have theta_p >= ``bed_theta``. Per group: means weighted by the jet cells'
-    droplet liquid (jet cells) or by cell mass (bed cells). Returns None if the snapshot has no jet cell.
+    jet hold no droplet and have theta_p >= ``bed_theta``. Jet cells: medians weighted by their droplet liquid;
+    bed cells: means weighted by cell mass. Returns None if the snapshot has no jet cell.
 
     Returns
     -------
@@ -629,7 +633,12 @@ def collision_cells(c: dict[str, np.ndarray], cells: tuple[int, int, int], film:
     wb = mass[bed] / mass[bed].sum() if bed.any() else np.array([])
 
     def jet_mean(values: np.ndarray) -> float:
-        return float(np.sum(wj * values[jet_cells]))
+        """The droplet-liquid-weighted median over the jet cells (a ratio such as phi is large in the few
+        cells near the nozzle that hold little bed; a mean would be theirs)."""
+        vals = values[jet_cells]
+        order = np.argsort(vals)
+        cum = np.cumsum(wj[order])
+        return float(vals[order][np.searchsorted(cum, 0.5 * cum[-1])])
 
     def median_tau(group: np.ndarray) -> float | None:
         """Median tau_coll of the cells with a finite one (u_rms > 0), None if there is none."""
@@ -665,8 +674,8 @@ def collision_cell_series(dem_dir: Path, v: dict[str, Any], jet: dict[str, Any],
         return {"snapshots": 0}
     out: dict[str, Any] = {"snapshots": len(rows), "t": [t for t, _ in rows], "jet_cells": [r["jet_cells"] for _, r in rows],
                            "definition": "per full snapshot during injection (after its first tenth): jet cells hold "
-                           f"a droplet with film above {FILM_THRESHOLD} x the injected film; their quantities are "
-                           "weighted by that droplet liquid; bed cells hold no droplet and theta_p >= 0.1, weighted "
+                           f"a droplet with film above {FILM_THRESHOLD} x the injected film; of their quantities the "
+                           "median weighted by that droplet liquid (tau_coll: the plain median); bed cells hold no droplet and theta_p >= 0.1, weighted "
                            "by mass; the mean over the snapshots"}
     for group in ("jet", "bed"):
         keys = rows[0][1][group].keys()
