@@ -115,3 +115,20 @@ def test_noise_profiles_are_the_weighted_variances_of_each_cell():
     np.testing.assert_allclose(got["n_eff"][:3], [np.mean([n_eff(s, c) for _, s in snapshots]) for c in ids[:3]],
                                rtol=1e-12)
     assert got["n_eff"][3] is None
+
+
+def test_linear_fit_variance_takes_out_a_resolved_field_only() -> None:
+    """Velocities exactly linear in position inside a cell leave nothing about the fit; independent ones
+    keep about (N - 4)/(N - 1) of their variance about the mean (N = 40 equal parcels, many cells)."""
+    from bgkcfd._channel import _linear_fit_variance
+
+    rng = np.random.default_rng(7)
+    n_cells, per = 200, 40
+    slot = np.repeat(np.arange(n_cells), per)
+    x = rng.random((n_cells * per, 3))
+    w = np.ones(n_cells * per)
+    grad = np.array([[1.0, 2.0, -1.0], [0.5, 0.0, 0.0], [0.0, 0.0, 3.0]])
+    total, about = _linear_fit_variance(slot, n_cells, w, x, 0.1 + x @ grad.T)
+    assert np.all(total > 0.1) and np.all(about < 1e-20 * total + 1e-24)
+    total, about = _linear_fit_variance(slot, n_cells, w, x, rng.normal(size=(n_cells * per, 3)))
+    assert np.mean(about / total) == pytest.approx((per - 4) / (per - 1), abs=0.01)

@@ -30,7 +30,7 @@ from pathlib import Path
 import pytest
 
 from bgkcfd import CoupledRunError, read_thermo, run_coupled
-from bgkcfd._coupled import CoupledRunWarning
+from bgkcfd._coupled import CoupledRunWarning, read_control
 from bgkcfd._procs import LOCK_NAME
 from bgkcfd._restart import restart_problem
 from bgkcfd.cases import settling
@@ -282,7 +282,7 @@ def test_truncated_restart_falls_back_to_the_previous_checkpoint(tmp_path: Path,
     thermo = read_thermo(run_dir / "dem" / "log.liggghts")[-1]
     assert thermo["Step"][0] == 200 and thermo["Step"][-1] == 600  # continued from step 200 to the end
     assert "Starting time loop" in (run_dir / "cfd" / "log.bgkParcelFoam").read_text()
-    assert re.search(r"^startTime\s+0.004;", (run_dir / "cfd" / "system" / "controlDict").read_text(), re.M)
+    assert float(read_control(run_dir / "cfd")["startTime"]) == 0.004    # as OpenFOAM reads it
     assert (run_dir / "cfd" / "0.012" / "U").exists() and (run_dir / "cfd" / "0.008" / "U").exists()
 
 

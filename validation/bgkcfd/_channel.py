@@ -253,9 +253,12 @@ def noise_profiles(dem_dir: Path, column: Column, *, dt: float, t_from: float,
         cm = cell_measures(slot[sel], n, parcel_count=snap["f_pc"][sel], mass=snap["mass"][sel], velocity=v,
                            solid_mass=snap["f_ms"][sel], film_mass=snap["f_mf"][sel])
         acc["neff"][k] = cm.n_eff()
-        acc["pall"][k], acc["plin"][k] = _linear_fit_variance(slot[sel], n, snap["f_pc"][sel] * snap["mass"][sel],
-                                                              np.column_stack([snap["x"][sel], snap["y"][sel],
-                                                                               snap["z"][sel]]), v)
+        if all(c in snap for c in ("x", "y", "z")):   # positions: the share of a fit linear in them
+            acc["pall"][k], acc["plin"][k] = _linear_fit_variance(
+                slot[sel], n, snap["f_pc"][sel] * snap["mass"][sel],
+                np.column_stack([snap["x"][sel], snap["y"][sel], snap["z"][sel]]), v)
+        else:
+            acc["pall"][k], acc["plin"][k] = np.nan, np.nan
         for d, gas in enumerate(("f_cfd[2]", "f_cfd[3]", "f_cfd[4]")):
             acc[f"p{'xyz'[d]}"][k] = cm.variance(v[:, d])
             acc[f"g{'xyz'[d]}"][k] = cm.variance(snap[gas][sel])
@@ -274,9 +277,9 @@ def _linear_fit_variance(slot: np.ndarray, n: int, w: np.ndarray, x: np.ndarray,
                          v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per cell: the mass-weighted variance of the parcel velocities (sum of the 3 components) about their
     mean, and about their weighted least-squares fit linear in position (u = a + B (x - x_mean)); NaN for a
-    cell of fewer than 8 parcels. Of N parcels with independent velocities the fit's 4 coefficients per
-    component take about 4/N of the variance: a spread that is a velocity field resolved inside the cell
-    would lose much more."""
+    cell of fewer than 8 parcels. Of N equal parcels with independent velocities the second keeps about
+    (N - 4)/(N - 1) of the first (the fit's 4 coefficients per component against the mean's one): a spread
+    that is a velocity field resolved inside the cell keeps much less."""
     total, about = np.full(n, np.nan), np.full(n, np.nan)
     for c in range(n):
         m = slot == c

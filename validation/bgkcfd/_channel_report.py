@@ -972,10 +972,10 @@ def block_noise_floor(results_dir: Path, report: Path) -> str:
                      if xi >= NOISE_FAR and t and lin is not None and ne]
         if far_pairs:
             kept = float(np.mean([lin / t for t, lin, _ in far_pairs]))
-            dof = float(np.mean([1 - 4 / ne for _, _, ne in far_pairs]))
+            dof = float(np.mean([(ne - 4) / (ne - 1) for _, _, ne in far_pairs]))
             out += ["", f"Is it a velocity field resolved inside the cell? About a fit linear in position in each cell "
                     f"(weighted least squares, 4 coefficients per component) the far-field parcel variance keeps "
-                    f"{_pct(kept)} of itself; independent velocities of N_eff parcels would keep about 1 − 4/N_eff = "
+                    f"{_pct(kept)} of itself; independent velocities of N_eff parcels would keep about (N_eff − 4)/(N_eff − 1) = "
                     f"{_pct(dof)}."]
     for name, r in variants:
         ratio = [b / a for a, b in ((prof(base, "u_rms")[i], prof(r, "u_rms")[i]) for i in far) if a and b]
