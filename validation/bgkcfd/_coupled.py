@@ -200,7 +200,6 @@ def read_control(case: str | os.PathLike[str], keys: tuple[str, ...] = CONTROL_K
         foamDictionary cannot read the file (its FOAM FATAL ERROR block), or is not there.
     """
     case = Path(case)
-    control = case / "system" / "controlDict"
     script = ('d=system/controlDict\n'
               'keys=$(foamDictionary -keywords "$d") || exit 3\n'
               f'for k in {" ".join(keys)}; do\n'
@@ -209,15 +208,7 @@ def read_control(case: str | os.PathLike[str], keys: tuple[str, ...] = CONTROL_K
               '    printf "%s\\t%s\\n" "$k" "$v"\n'
               '  fi\n'
               'done\n')
-    try:
-        out = subprocess.run(["bash", "-c", f'source "{OPENFOAM_ENV}"\n{script}'], cwd=case, capture_output=True,
-                             text=True, timeout=120)
-    except (OSError, subprocess.TimeoutExpired) as e:
-        raise CoupledRunError(f"{control}: foamDictionary did not run: {e}") from None
-    if out.returncode != 0:
-        lines = (out.stdout + out.stderr).splitlines()
-        raise CoupledRunError(f"{control}: OpenFOAM cannot read it (foamDictionary, exit {out.returncode}):\n"
-                              + _excerpt(lines, openfoam_errors(lines)))
+    out = _foam_dictionary(case, script, "read it")
     entries = {}
     for line in out.stdout.splitlines():
         key, _, value = line.partition("\t")
@@ -245,9 +236,15 @@ def set_control(case: str | os.PathLike[str], entries: dict[str, str]) -> None:
         foamDictionary cannot read or write the file (its FOAM FATAL ERROR block).
     """
     case = Path(case)
-    control = case / "system" / "controlDict"
     script = "".join(f"foamDictionary -entry {shlex.quote(k)} -set {shlex.quote(v)} -precision 17 system/controlDict "
                      f">/dev/null || exit 3\n" for k, v in entries.items())
+    _foam_dictionary(case, script, f"set {', '.join(entries)}")
+
+
+def _foam_dictionary(case: Path, script: str, what: str) -> subprocess.CompletedProcess[str]:
+    """Run a bash script of foamDictionary calls on the case's controlDict with the OpenFOAM environment;
+    CoupledRunError naming the file, ``what`` was asked and OpenFOAM's FATAL ERROR block if it fails."""
+    control = case / "system" / "controlDict"
     try:
         out = subprocess.run(["bash", "-c", f'source "{OPENFOAM_ENV}"\n{script}'], cwd=case, capture_output=True,
                              text=True, timeout=120)
@@ -255,8 +252,9 @@ def set_control(case: str | os.PathLike[str], entries: dict[str, str]) -> None:
         raise CoupledRunError(f"{control}: foamDictionary did not run: {e}") from None
     if out.returncode != 0:
         lines = (out.stdout + out.stderr).splitlines()
-        raise CoupledRunError(f"{control}: OpenFOAM cannot set {', '.join(entries)} (foamDictionary, exit "
-                              f"{out.returncode}):\n" + _excerpt(lines, openfoam_errors(lines)))
+        raise CoupledRunError(f"{control}: OpenFOAM cannot {what} (foamDictionary, exit {out.returncode}):\n"
+                              + _excerpt(lines, openfoam_errors(lines)))
+    return out
 
 
 def _control(case: CoupledCase, key: str) -> float:
