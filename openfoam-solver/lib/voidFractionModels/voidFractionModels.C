@@ -135,46 +135,13 @@ void Foam::voidFractionModels::divided::kernel
         return;
     }
 
-    locator.findOffsets
+    // Sub-points per cell, cells in the order first met (sub-points
+    // outside the mesh dropped, weights renormalised)
+    const label nIn = locator.countOffsets
     (
-        x, R, unitPoints_, maxUnitRadius_, centreCell, subCells_
+        x, R, unitPoints_, maxUnitRadius_, centreCell, subCells_, cells,
+        subCounts_
     );
-    // Sub-points per cell, counted in runs of the same cell (neighbouring
-    // sub-points mostly share one); cells in the order first met
-    subCounts_.clear();
-    label nIn = 0;
-    label runCell = -1, runK = -1, run = 0;
-    for (const label c : subCells_)
-    {
-        if (c < 0)
-        {
-            continue;   // outside the mesh: dropped, weights renormalised
-        }
-        ++nIn;
-        if (c == runCell)
-        {
-            ++run;
-            continue;
-        }
-        if (run)
-        {
-            subCounts_[runK] += run;
-        }
-        runK = cells.find(c);
-        if (runK < 0)
-        {
-            runK = cells.size();
-            cells.append(c);
-            subCounts_.append(0);
-        }
-        runCell = c;
-        run = 1;
-    }
-    if (run)
-    {
-        subCounts_[runK] += run;
-    }
-
     if (nIn == 0)
     {
         cells.append(centreCell);

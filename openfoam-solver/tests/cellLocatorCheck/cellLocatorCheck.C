@@ -15,14 +15,15 @@ Description
     the cell either search found is counted as "on a face" and not
     compared: there two cells hold it and either answer is right.  Then
     cellLocator::findOffsets (the sub-points of a smoothing kernel) against
-    find() on the same kind of points.
+    find() on the same kind of points, and cellLocator::countOffsets
+    against the cells of findOffsets counted in the order first met.
 
 Usage
     cellLocatorCheck [-points N] [-seed S] [-tolerance T]
 
-    Prints "checked N points: M mismatches, F on a face, O outside" and
-    "checked N offsets: M mismatches, F on a face, C in another cell";
-    a FatalError when M > 0.
+    Prints "checked N points: M mismatches, F on a face, O outside",
+    "checked N offsets: M mismatches, F on a face, C in another cell" and
+    "checked countOffsets: M mismatches"; a FatalError when M > 0.
 
 \*---------------------------------------------------------------------------*/
 
@@ -152,7 +153,9 @@ int main(int argc, char *argv[])
     }
     const scalar cellSize = Foam::cbrt(bb.volume()/mesh.nCells());
     label nOffsets = 0, offMismatches = 0, offOnFace = 0, otherCell = 0;
-    List<label> cells;
+    label countMismatches = 0;
+    List<label> cells, counted;
+    DynamicList<label> kernelCells, kernelCounts, expectCells, expectCounts;
     for (label i = 0; i < nPoints/10; ++i)
     {
         const point x = bb.min() + cmptMultiply(span, rnd.sample01<vector>());
@@ -163,6 +166,47 @@ int main(int argc, char *argv[])
         }
         const scalar R = 3*cellSize*rnd.sample01<scalar>();
         locator.findOffsets(x, R, unit, uMax, c, cells);
+
+        // countOffsets: the cells of findOffsets without the -1s, once each
+        // in the order first met, with the number of points in each
+        expectCells.clear();
+        expectCounts.clear();
+        label expectIn = 0;
+        for (const label ci : cells)
+        {
+            if (ci >= 0)
+            {
+                ++expectIn;
+                const label j = expectCells.find(ci);
+                if (j < 0)
+                {
+                    expectCells.append(ci);
+                    expectCounts.append(1);
+                }
+                else
+                {
+                    ++expectCounts[j];
+                }
+            }
+        }
+        const label nIn = locator.countOffsets
+        (
+            x, R, unit, uMax, c, counted, kernelCells, kernelCounts
+        );
+        if
+        (
+            nIn != expectIn || counted != cells
+         || kernelCells != expectCells || kernelCounts != expectCounts
+        )
+        {
+            if (++countMismatches <= 10)
+            {
+                Info<< "mismatch: countOffsets of " << x << " R " << R
+                    << ": " << kernelCells << ' ' << kernelCounts
+                    << ", findOffsets " << expectCells << ' ' << expectCounts
+                    << nl;
+            }
+        }
         forAll(unit, k)
         {
             ++nOffsets;
@@ -195,13 +239,21 @@ int main(int argc, char *argv[])
     }
     Info<< "checked " << nOffsets << " offsets: " << offMismatches
         << " mismatches, " << offOnFace << " on a face, " << otherCell
-        << " in another cell" << endl;
+        << " in another cell" << nl
+        << "checked countOffsets: " << countMismatches << " mismatches"
+        << endl;
     if (offMismatches)
     {
         FatalErrorInFunction
             << offMismatches << " of " << nOffsets
             << " offset points not in the cell find() gives"
             << exit(FatalError);
+    }
+    if (countMismatches)
+    {
+        FatalErrorInFunction
+            << countMismatches << " kernels counted by countOffsets other"
+            << " than their findOffsets cells" << exit(FatalError);
     }
 
     Info<< "End" << endl;
