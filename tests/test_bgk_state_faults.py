@@ -179,7 +179,7 @@ def test_cell_window_shrinks_after_parcels_wrap_a_periodic_seam(tmp_path):
     run = run_ok(tmp_path, text, nprocs=2)
     mem = memory_lines(run.output)
     owned, wrapped, after = mem[2], mem[4], mem[6]  # at the setups of the three 'run 0'
-    slot_bytes = 292  # a dry scene: 35 doubles, a cell id and an owner rank per cell
+    slot_bytes = 304  # a dry scene: 35 doubles, a cell id, an owner rank, a pass stamp, an active and a first-parcel entry per cell
     grown = (100 - 52) * 20 * 20 * slot_bytes / 2**20  # 52 = rank 0's 50 columns and the margin of 2
     assert wrapped - owned == pytest.approx(grown, rel=0.05), mem
     assert after == pytest.approx(owned, abs=0.05 * grown), mem

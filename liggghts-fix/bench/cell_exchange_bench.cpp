@@ -138,9 +138,7 @@ void pass_costs(const char *kind)
       }
     std::shuffle(ids[1].begin(), ids[1].end(), std::mt19937(me + 1));
     std::vector<int> mask(n, 1), slot(n);
-    std::vector<const double *> x(n);
-    const double origin[3] = {0, 0, 0};
-    std::fill(x.begin(), x.end(), origin);
+    std::vector<double> x(3 * size_t(n), 0.0);  // all at the origin
     std::vector<double> sums, fluct;
     int pass = 0;
     double t_plan = 1e30, t_complete = 1e30;  // least over the passes after the first

@@ -46,7 +46,9 @@ inline RelaxationWeights relaxation_weights(double x, double y)
 inline double close_pack(double closepack_solids, double theta_p, double theta_s)
 {
   if (!(theta_s > 0.0)) return 1.0;
-  return std::fmin(closepack_solids * theta_p / theta_s, 1.0);
+  // std::fmin(c, 1) without its library call: NaN gives 1, as with fmin
+  const double c = closepack_solids * theta_p / theta_s;
+  return c < 1.0 ? c : 1.0;
 }
 
 // Collision frequency 1/tau_coll of Eq. 13. No relative motion means no

@@ -9,8 +9,10 @@ RegularCellGrid::RegularCellGrid(int nx, int ny, int nz) : n_{nx, ny, nz}, n_rea
 {
 }
 
-void RegularCellGrid::update(const Decomposition &dec)
+bool RegularCellGrid::update(const Decomposition &dec)
 {
+  bool changed = !updated_;
+  updated_ = true;
   for (int d = 0; d < 3; d++) {
     lo_[d] = dec.boxlo[d];
     h_[d] = dec.prd[d] / n_[d];
@@ -27,6 +29,7 @@ void RegularCellGrid::update(const Decomposition &dec)
     for (int i = 0; i < n_[d]; i++) {
       const double centre = (i + 0.5) / n_[d];
       while (p < np - 1 && centre >= dec.split[d][p + 1]) p++;
+      changed = changed || proc_coord_[d][i] != p;
       proc_coord_[d][i] = p;
       if (p == dec.myloc[d]) {
         if (!found) owned_lo_[d] = i;
@@ -36,6 +39,19 @@ void RegularCellGrid::update(const Decomposition &dec)
     }
   }
   grid2proc_ = dec.grid2proc;
+  // the ranks at the processor-grid positions (another processor grid, or
+  // the same with other ranks, moves cells to other owners)
+  const std::size_t nranks = std::size_t(dec.procgrid[0]) * dec.procgrid[1] * dec.procgrid[2];
+  changed = changed || ranks_.size() != nranks;
+  ranks_.resize(nranks);
+  std::size_t r = 0;
+  for (int i = 0; i < dec.procgrid[0]; i++)
+    for (int j = 0; j < dec.procgrid[1]; j++)
+      for (int k = 0; k < dec.procgrid[2]; k++, r++) {
+        changed = changed || ranks_[r] != grid2proc_[i][j][k];
+        ranks_[r] = grid2proc_[i][j][k];
+      }
+  return changed;
 }
 
 int RegularCellGrid::outside(int i, int d) const
@@ -66,4 +82,11 @@ void RegularCellGrid::indices(CellId id, int ijk[3]) const
 int RegularCellGrid::owner(const int ijk[3]) const
 {
   return grid2proc_[proc_coord_[0][ijk[0]]][proc_coord_[1][ijk[1]]][proc_coord_[2][ijk[2]]];
+}
+
+int SlotLocator::exact_slot(const RegularCellGrid &grid, const CellWindow &window, const double *x)
+{
+  int ijk[3];
+  if (!grid.locate(x, ijk) || !window.contains(ijk)) return -1;
+  return window.slot(ijk);
 }

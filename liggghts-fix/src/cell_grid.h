@@ -11,6 +11,7 @@
 #ifndef BGK_CELL_GRID_H
 #define BGK_CELL_GRID_H
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -34,8 +35,10 @@ class RegularCellGrid {
  public:
   RegularCellGrid(int nx, int ny, int nz);
 
-  // Re-reads box bounds, periodicity and the processor decomposition.
-  void update(const Decomposition &d);
+  // Re-reads box bounds, periodicity and the processor decomposition; true
+  // if a cell's owner may have changed (the first call, or another
+  // decomposition).
+  bool update(const Decomposition &d);
 
   // Cell indices of position x. Periodic directions wrap (atoms may sit
   // slightly outside the box between re-neighborings), others clamp.
@@ -80,6 +83,8 @@ class RegularCellGrid {
   std::vector<int> proc_coord_[3];   // processor-grid coordinate owning each cell index
   int owned_lo_[3] = {0, 0, 0}, owned_hi_[3] = {-1, -1, -1};
   int ***grid2proc_ = nullptr;       // LIGGGHTS' processor map (not owned)
+  std::vector<int> ranks_;           // its ranks at the last update, by processor-grid position
+  bool updated_ = false;             // update() has run
 };
 
 // A box of cells [lo, hi] (inclusive) that this rank stores densely.
@@ -122,13 +127,13 @@ class CellWindow {
 // prove unrelated, such as those into the slots it binds).
 class SlotLocator {
  public:
-  SlotLocator(const RegularCellGrid &grid, const CellWindow &window) : grid_(&grid)
+  SlotLocator(const RegularCellGrid &grid, const CellWindow &window) : grid_(&grid), window_(&window)
   {
     for (int d = 0; d < 3; d++) {
       lo_[d] = grid.origin(d);
       inv_h_[d] = grid.inv_spacing(d);
-      n_real_[d] = grid.n(d);
       window_lo_[d] = window.lo[d];
+      half_size_[d] = 0.5 * window.size[d];
       window_size_[d] = window.size[d];
     }
   }
@@ -137,23 +142,36 @@ class SlotLocator {
   // or no cell holds x (RegularCellGrid::locate then says which).
   int slot(const double *x) const
   {
+    const int s = inner_slot(x);
+    return s >= 0 ? s : exact_slot(*grid_, *window_, x);
+  }
+
+  // slot() for positions inside the window, away from its lower faces; -1
+  // for all others, which exact_slot places. g = f - lo_w with f = (x - lo)
+  // / h in grid cells is exact for f >= lo_w (both are multiples of
+  // ulp(f)), so int(g) = floor(f) - lo_w. The one test |g - s/2| < s/2
+  // holds only for 0 < g < s (not for NaN), as the rounding of g - s/2
+  // cannot cross +-s/2.
+  int inner_slot(const double *x) const
+  {
     int slot = 0;
     for (int d = 2; d >= 0; d--) {
-      const double f = (x[d] - lo_[d]) * inv_h_[d];
-      // floor(f) for 0 <= f < n, the common case; tested before the
-      // conversion, which is undefined for NaN and out-of-range values
-      const int i = (f >= 0.0 && f < n_real_[d]) ? static_cast<int>(f) : grid_->outside_floor(f, d);
-      const int w = i - window_lo_[d];  // i = -1: w < 0, outside any window
-      if (unsigned(w) >= unsigned(window_size_[d])) return -1;
-      slot = slot * window_size_[d] + w;
+      const double g = (x[d] - lo_[d]) * inv_h_[d] - window_lo_[d];
+      if (!(std::fabs(g - half_size_[d]) < half_size_[d])) return -1;
+      slot = slot * window_size_[d] + static_cast<int>(g);
     }
     return slot;
   }
 
+  // slot() with the full test of every direction, out of line.
+  [[gnu::cold]] static int exact_slot(const RegularCellGrid &grid, const CellWindow &window, const double *x);
+
  private:
   const RegularCellGrid *grid_;
-  double lo_[3], inv_h_[3], n_real_[3];
-  int window_lo_[3], window_size_[3];
+  const CellWindow *window_;
+  double lo_[3], inv_h_[3];
+  double window_lo_[3], half_size_[3];  // window.lo and window.size / 2 as doubles
+  int window_size_[3];
 };
 
 }  // namespace BGK

@@ -5,9 +5,10 @@
 
 using namespace BGK;
 
-double CellMap::memory_usage() const
+double CellMap::memory_usage_base() const
 {
-  return double(cell_.capacity() * sizeof(CellId) + (owner_.capacity() + active_.capacity()) * sizeof(int));
+  return double(cell_.capacity() * sizeof(CellId) +
+                (owner_.capacity() + active_.capacity() + first_.capacity()) * sizeof(int));
 }
 
 /* ----------------------------------------------------------------------
@@ -16,8 +17,23 @@ double CellMap::memory_usage() const
 
 void GridCellMap::update(const Decomposition &dec)
 {
-  grid_.update(dec);
+  if (grid_.update(dec)) set_owners();
   inv_volume_ = 1.0 / grid_.cell_volume();
+}
+
+// The owner of every window slot (after a new window or decomposition).
+void GridCellMap::set_owners()
+{
+  const int *lo = window_.lo, *hi = window_.hi;
+  int ijk[3], slot = 0;
+  for (ijk[2] = lo[2]; ijk[2] <= hi[2]; ijk[2]++)
+    for (ijk[1] = lo[1]; ijk[1] <= hi[1]; ijk[1]++)
+      for (ijk[0] = lo[0]; ijk[0] <= hi[0]; ijk[0]++) owner_[slot++] = grid_.owner(ijk);
+}
+
+double GridCellMap::memory_usage() const
+{
+  return memory_usage_base() + double(stamp_.capacity() * sizeof(unsigned));
 }
 
 // The cells this rank owns, [lo, hi] (lo = n, hi = -1 along a direction in
@@ -47,9 +63,9 @@ int GridCellMap::bin(const LocalParcels &parcels, int *slot)
 
   // bounding box of owned cells and parcels, then a new window
   for (int i = 0; i < parcels.n; i++) {
-    if (!(parcels.mask[i] & parcels.groupbit)) continue;
+    if (!parcels.in_group(i)) continue;
     int ijk[3];
-    if (!grid_.locate(parcels.x[i], ijk)) return i;
+    if (!grid_.locate(parcels.position(i), ijk)) return i;
     for (int d = 0; d < 3; d++) {
       lo[d] = std::min(lo[d], ijk[d]);
       hi[d] = std::max(hi[d], ijk[d]);
@@ -59,34 +75,51 @@ int GridCellMap::bin(const LocalParcels &parcels, int *slot)
   return bin_window(parcels, slot);  // -1: the window holds every parcel's cell
 }
 
-// Slots in the current window; the index of the first parcel outside it, or -1.
+// Slots in the current window; the index of the first parcel outside it, or
+// -1. The active slots of this pass are appended (none are yet).
 int GridCellMap::bin_window(const LocalParcels &parcels, int *slot)
+{
+  // room for every slot and one more: each parcel writes at the end of the
+  // list, and a slot's first parcel moves the end past what it wrote
+  active_.resize(window_.nslots() + 1);
+  first_.resize(active_.size());
+  return parcels.mask ? scan_window<false>(parcels, slot) : scan_window<true>(parcels, slot);
+}
+
+// ALL: every atom is a parcel (no mask). A loop of its own rather than a
+// test of the mask pointer per atom, which costs this loop half its speed.
+template <bool ALL> int GridCellMap::scan_window(const LocalParcels &parcels, int *slot)
 {
   const int n = parcels.n, bit = parcels.groupbit;
   const int *mask = parcels.mask;
-  const double *const *x = parcels.x;
+  const double *x = parcels.x;
   const SlotLocator locator(grid_, window_);
-  for (int i = 0; i < n; i++) {
-    if (!(mask[i] & bit)) {
+  int *active = active_.data(), *first = first_.data();
+  unsigned *stamp = stamp_.data();
+  const unsigned pass = pass_;
+  int nactive = 0, outside = -1;
+  for (int i = 0; i < n; i++, x += 3) {
+    if (!ALL && !(mask[i] & bit)) {
       slot[i] = -1;
       continue;
     }
-    const int s = locator.slot(x[i]);
-    if (s < 0) return i;
-    if (cell_[s] < 0) activate(s);
+    int s = locator.inner_slot(x);
+    if (s < 0 && (s = SlotLocator::exact_slot(grid_, window_, x)) < 0) {
+      outside = i;
+      break;
+    }
     slot[i] = s;
+    // a slot's first parcel of the pass activates it, without a branch
+    // (which the first parcel of every cell would mispredict)
+    const int fresh = stamp[s] != pass;
+    stamp[s] = pass;
+    active[nactive] = s;
+    first[nactive] = i;
+    nactive += fresh;
   }
-  return -1;
-}
-
-// Marks a slot as holding parcels this pass.
-void GridCellMap::activate(int slot)
-{
-  int ijk[3];
-  window_.indices(slot, ijk);
-  cell_[slot] = grid_.id(ijk);
-  owner_[slot] = grid_.owner(ijk);
-  active_.push_back(slot);
+  active_.resize(nactive);
+  first_.resize(nactive);
+  return outside;
 }
 
 // The window always holds the owned cells.
@@ -95,7 +128,11 @@ int GridCellMap::owned_slot(CellId cell)
   int ijk[3];
   grid_.indices(cell, ijk);
   const int slot = window_.slot(ijk);
-  if (cell_[slot] < 0) activate(slot);
+  if (stamp_[slot] != pass_) {
+    stamp_[slot] = pass_;
+    active_.push_back(slot);
+    first_.push_back(-1);
+  }
   return slot;
 }
 
@@ -114,8 +151,9 @@ static void window_bounds(const RegularCellGrid &grid, const int lo[3], const in
   }
 }
 
-// A new window for [lo, hi], with no active slots. The old bookkeeping is
-// released first, so that a smaller window returns the memory.
+// A new window for [lo, hi], with no active slots, and its cells' ids and
+// owners. The old bookkeeping is released first, so that a smaller window
+// returns the memory.
 void GridCellMap::lay_window(const int lo[3], const int hi[3])
 {
   int new_lo[3], new_hi[3];
@@ -124,11 +162,20 @@ void GridCellMap::lay_window(const int lo[3], const int hi[3])
   const std::size_t n = nslots();
   std::vector<CellId>().swap(cell_);
   std::vector<int>().swap(owner_);
-  active_.clear();
+  std::vector<unsigned>().swap(stamp_);
+  std::vector<int>().swap(active_);
+  std::vector<int>().swap(first_);
   layout_++;
   passes_since_fit_ = 0;
-  cell_.assign(n, -1);
-  owner_.assign(n, -1);
+  cell_.resize(n);
+  owner_.resize(n);
+  stamp_.assign(n, 0);
+  pass_ = 1;
+  int ijk[3], slot = 0;
+  for (ijk[2] = new_lo[2]; ijk[2] <= new_hi[2]; ijk[2]++)
+    for (ijk[1] = new_lo[1]; ijk[1] <= new_hi[1]; ijk[1]++)
+      for (ijk[0] = new_lo[0]; ijk[0] <= new_hi[0]; ijk[0]++) cell_[slot++] = grid_.id(ijk);
+  set_owners();
 }
 
 // A window much larger than its cells in use (after parcels wrapped a
@@ -163,8 +210,12 @@ void GridCellMap::end_pass()
     passes_since_fit_ = 0;
     if (fit_window()) return;  // laid out anew: nothing active
   }
-  for (int slot : active_) cell_[slot] = -1;
   active_.clear();
+  first_.clear();
+  if (++pass_ == 0) {  // the stamps wrapped around (after 2^32 passes): none may look active
+    std::fill(stamp_.begin(), stamp_.end(), 0u);
+    pass_ = 1;
+  }
 }
 
 // The owned cells and the margin of a new window around them.
@@ -197,7 +248,7 @@ int CoupledCellMap::bin(const LocalParcels &parcels, int *slot)
 {
   double **cfd = rows_();
   for (int i = 0; i < parcels.n; i++) {
-    if (!(parcels.mask[i] & parcels.groupbit)) {
+    if (!parcels.in_group(i)) {
       slot[i] = -1;
       continue;
     }
@@ -206,7 +257,7 @@ int CoupledCellMap::bin(const LocalParcels &parcels, int *slot)
       slot[i] = -1;
       continue;
     }
-    const int s = slot_of(CellId(id));
+    const int s = slot_of(CellId(id), i);
     volume_[s] += cfd[i][volume_column_];
     slot[i] = s;
   }
@@ -215,7 +266,7 @@ int CoupledCellMap::bin(const LocalParcels &parcels, int *slot)
 
 // Slot of a CFD cell, activated on first use in this pass: slots are
 // numbered in that order, from 0 in every pass.
-int CoupledCellMap::slot_of(CellId cell)
+int CoupledCellMap::slot_of(CellId cell, int parcel)
 {
   const auto found = slot_of_cell_.emplace(cell, int(slot_of_cell_.size()));
   const int slot = found.first->second;
@@ -229,6 +280,7 @@ int CoupledCellMap::slot_of(CellId cell)
     cell_[slot] = cell;
     owner_[slot] = me_;  // until the exchange finds the lowest rank with parcels in it
     active_.push_back(slot);
+    first_.push_back(parcel);
   }
   return slot;
 }
@@ -245,6 +297,7 @@ void CoupledCellMap::end_pass()
     volume_[slot] = 0.0;
   }
   active_.clear();
+  first_.clear();
   slot_of_cell_.clear();
 }
 
@@ -252,6 +305,6 @@ double CoupledCellMap::memory_usage() const
 {
   // a node per cell plus the bucket array (libstdc++'s layout, about)
   const double node = sizeof(void *) + sizeof(std::pair<const CellId, int>) + sizeof(std::size_t);
-  return CellMap::memory_usage() + double(volume_.capacity() * sizeof(double)) +
+  return memory_usage_base() + double(volume_.capacity() * sizeof(double)) +
       double(slot_of_cell_.size()) * node + double(slot_of_cell_.bucket_count() * sizeof(void *));
 }

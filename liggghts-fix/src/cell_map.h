@@ -30,12 +30,16 @@
 
 namespace BGK {
 
-// The local atoms to put into cells: those with (mask & groupbit) != 0.
+// The local atoms to put into cells: those with (mask & groupbit) != 0, or
+// all of them if mask is null (group all: the mask need not be read).
 struct LocalParcels {
-  int n;                   // local atoms
-  const int *mask;
+  int n;            // local atoms
+  const int *mask;  // null: every atom is a parcel
   int groupbit;
-  const double *const *x;  // positions
+  const double *x;  // positions, 3 per atom (LIGGGHTS' atom->x[0]: the rows are contiguous)
+
+  bool in_group(int i) const { return !mask || (mask[i] & groupbit); }
+  const double *position(int i) const { return x + 3 * std::size_t(i); }
 };
 
 class CellMap {
@@ -87,11 +91,14 @@ class CellMap {
   virtual double min_slots() const { return 0.0; }
   // Bytes per slot of the map's own bookkeeping.
   virtual double slot_bytes() const { return sizeof(CellId) + sizeof(int); }
-  virtual double memory_usage() const;
+  virtual double memory_usage() const { return memory_usage_base(); }
 
   // Slots holding parcels (or, after the exchange's plan, owned cells
   // other ranks have parcels in) this pass, in the order they were activated.
   const std::vector<int> &active() const { return active_; }
+  // The parcel that activated each active slot, in active() order: the
+  // slot's first parcel (lowest index) in bin(); -1 for owned_slot().
+  const std::vector<int> &first_parcels() const { return first_; }
   CellId cell(int slot) const { return cell_[slot]; }
   int owner(int slot) const { return owner_[slot]; }
 
@@ -101,9 +108,11 @@ class CellMap {
   virtual bool owner_follows_parcels() const { return false; }
   void set_owner(int slot, int rank) { owner_[slot] = rank; }
 
+  double memory_usage_base() const;
+
  protected:
-  std::vector<int> active_;
-  std::vector<CellId> cell_;   // global cell id per slot, -1 = not active
+  std::vector<int> active_, first_;
+  std::vector<CellId> cell_;   // global cell id per slot (valid while active)
   std::vector<int> owner_;     // owner rank per slot (valid while active)
   unsigned layout_ = 0;
 };
@@ -111,7 +120,12 @@ class CellMap {
 // Cells of a regular grid (cell_grid.h). Its slots are those of a window:
 // a box of cells this rank stores densely, which holds the rank's owned
 // cells and every local parcel's cell, and is rebuilt when it does not.
-class GridCellMap : public CellMap {
+// The cell id and owner of every window slot are kept from one pass to the
+// next (laid out with the window, owners again when the decomposition
+// changes), and a slot is active in the pass its stamp holds: activating a
+// slot takes no work per cell, and the binning loop no branch that the
+// first parcel of every cell would mispredict.
+class GridCellMap final : public CellMap {
  public:
   static constexpr int kWindowMargin = 2;     // cells around the parcels' bounding box in a new window
   static constexpr int kWindowFitEvery = 50;  // passes between comparisons of the window with its use
@@ -131,19 +145,25 @@ class GridCellMap : public CellMap {
   double inv_volume(double, const double *) const override { return inv_volume_; }
   const RegularCellGrid *grid() const override { return &grid_; }
   double min_slots() const override;
+  // id, owner and stamp of every window slot; active and first parcel per active slot
+  double slot_bytes() const override { return sizeof(CellId) + 2 * sizeof(int) + 2 * sizeof(unsigned); }
+  double memory_usage() const override;
 
   const CellWindow &window() const { return window_; }
 
  private:
   RegularCellGrid grid_;
   CellWindow window_;
-  double inv_volume_ = 1.0;    // 1 / cell volume of the last update
-  int passes_since_fit_ = 0;   // passes since the window size was last compared with its use
+  std::vector<unsigned> stamp_;  // per window slot: the last pass it was active in
+  unsigned pass_ = 1;            // this pass's stamp (0: never active)
+  double inv_volume_ = 1.0;      // 1 / cell volume of the last update
+  int passes_since_fit_ = 0;     // passes since the window size was last compared with its use
 
   bool owned_cells(int lo[3], int hi[3]) const;
   int bin_window(const LocalParcels &parcels, int *slot);
-  void activate(int slot);
+  template <bool ALL> int scan_window(const LocalParcels &parcels, int *slot);
   void lay_window(const int lo[3], const int hi[3]);
+  void set_owners();
   bool fit_window();
 };
 
@@ -153,7 +173,7 @@ class GridCellMap : public CellMap {
 // cell volume is the sum of its parcels' volumes over their number. A cell's
 // owner is the lowest rank with parcels in it in the pass: this rank until
 // SharedCellExchange::plan sets it (on one rank, this rank).
-class CoupledCellMap : public CellMap {
+class CoupledCellMap final : public CellMap {
  public:
   // rows() returns the per-atom array at the time of a pass (it moves as
   // atoms are added); rows()[i][id_column] is atom i's cell id (< 0:
@@ -163,7 +183,7 @@ class CoupledCellMap : public CellMap {
   void update(const Decomposition &) override {}
   bool holds(const double *x) const override;
   int bin(const LocalParcels &parcels, int *slot) override;
-  int owned_slot(CellId cell) override { return slot_of(cell); }
+  int owned_slot(CellId cell) override { return slot_of(cell, -1); }
   void end_pass() override;
   std::size_t nslots() const override { return cell_.size(); }
   int nvalues() const override { return 1; }
@@ -179,7 +199,7 @@ class CoupledCellMap : public CellMap {
   std::unordered_map<CellId, int> slot_of_cell_;  // slot of each CFD cell this pass
   std::vector<double> volume_;   // per slot: sum of the cell volume over this rank's parcels
 
-  int slot_of(CellId cell);
+  int slot_of(CellId cell, int parcel);  // parcel: the one that activates a new slot, or -1
 };
 
 }  // namespace BGK

@@ -183,7 +183,9 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
     const int ny = parse.integer("grid ny", arg[iarg + 2], 1, 1 << 20);
     const int nz = parse.integer("grid nz", arg[iarg + 3], 1, 1 << 20);
     if (double(nx) * ny * nz > 2e9) parse.fail("grid: nx*ny*nz is larger than 2e9 cells");
-    cells = std::make_unique<BGK::GridCellMap>(nx, ny, nz);
+    auto grid = std::make_unique<BGK::GridCellMap>(nx, ny, nz);
+    grid_cells = grid.get();
+    cells = std::move(grid);
     iarg += 4;
   } else if (cells_kw == "cells") {
     parse.need(iarg, narg, 2, "cells", "coupled FIX-ID");
@@ -302,6 +304,10 @@ FixBGKCollision::FixBGKCollision(LAMMPS *lmp, int narg, char **arg) :
     thermal = true;
   }
 
+  inv_solid_density = 1.0 / solid_density;
+  // K_t and K_u (Eqs. 36, 61) of every cell of a dry scene (phi = 0)
+  dry_k_t = BGK::efficiency_sum(k_solid, k_liquid, 0.0) / k_ratio;
+  dry_k_u = BGK::efficiency_sum(k_solid, k_liquid, 0.0) - dry_k_t;
   for (double rho : film_density) inv_film_density.push_back(1.0 / rho);
 
   // layouts of the per-slot arrays: a dry scene stores and computes no film data
@@ -877,26 +883,14 @@ void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_fil
   check_box();
   cells->update(decomposition());
   bin_and_accumulate();
-  local_sums();
-  const double t_exchange = MPI_Wtime();
-  if (comm->nprocs > 1) {
-    exchange->plan(*cells);
-    size_slot_arrays();  // owned cells other ranks have parcels in may be new here
-    exchange->complete(sums.data(), nsums, nsums);
-  }
-  double exchange_wall = MPI_Wtime() - t_exchange;
-  cell_equilibria();
-  velocity_fluctuations();
-  if (pass == Pass::Measure && nspecies > 0) film_spread();
-  if (comm->nprocs > 1) {
-    const double t0 = MPI_Wtime();
-    exchange->complete(fluct.data(), F_N, F_TOTALS);
-    exchange_wall += MPI_Wtime() - t0;
-  }
-  cell_weights(dt);
+  // the per-atom array and the diagnostics read more of the cell state than
+  // the update of the parcels
+  const bool peratom = pass == Pass::Collide && peratom_wanted();
+  const bool outputs = pass == Pass::Measure || peratom;
+  const double exchange_wall = cell_states(pass, dt, outputs);  // clears the sums if one_visit(pass)
   if (pass == Pass::Collide) {
     relax_parcels();
-    if (peratom_wanted()) {
+    if (peratom) {
       write_cell_info();
       peratom_writes++;
     }
@@ -907,7 +901,57 @@ void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_fil
     measure_globals();
     if (cell_file) write_cells(*cell_file);
   }
-  reset_cells();
+  reset_cells(pass == Pass::Collide && one_visit(pass));
+}
+
+// Whether cell_states takes each cell through all its stages in one visit:
+// on one rank (no exchange between the stages), unless film_spread (a pass
+// over the atoms) comes between them.
+bool FixBGKCollision::one_visit(Pass pass) const
+{
+  return comm->nprocs == 1 && !(pass == Pass::Measure && nspecies > 0);
+}
+
+// The state of every active cell from its sums (local_sums, cell_equilibrium,
+// velocity_fluctuation, cell_weights), with the sums completed across ranks
+// between the stages; returns the wall time in the exchange. With
+// one_visit(pass) each cell goes through all stages in one visit of its slot,
+// and a collision pass clears its sums there (nothing reads them after
+// cell_weights): a slot's data are loaded once per pass, not once per stage.
+double FixBGKCollision::cell_states(Pass pass, double dt, bool outputs)
+{
+  const std::vector<int> &active = cells->active();
+  if (one_visit(pass)) {
+    const bool clear = pass == Pass::Collide;
+    for (int slot : active) {
+      local_sums(slot);
+      cell_equilibrium(slot);
+      velocity_fluctuation(slot);
+      cell_weights(slot, dt, outputs);
+      if (clear) clear_slot(slot);
+    }
+    return 0.0;
+  }
+  for (int slot : active) local_sums(slot);
+  const double t_exchange = MPI_Wtime();
+  if (comm->nprocs > 1) {
+    exchange->plan(*cells);
+    size_slot_arrays();  // owned cells other ranks have parcels in may be new here
+    exchange->complete(sums.data(), nsums, nsums);
+  }
+  double exchange_wall = MPI_Wtime() - t_exchange;
+  for (int slot : active) {  // the plan may have activated owned slots
+    cell_equilibrium(slot);
+    velocity_fluctuation(slot);
+  }
+  if (pass == Pass::Measure && nspecies > 0) film_spread();
+  if (comm->nprocs > 1) {
+    const double t0 = MPI_Wtime();
+    exchange->complete(fluct.data(), F_N, F_TOTALS);
+    exchange_wall += MPI_Wtime() - t0;
+  }
+  for (int slot : active) cell_weights(slot, dt, outputs);
+  return exchange_wall;
 }
 
 // The cell slot of every local parcel (cells->bin), then the cell totals.
@@ -915,17 +959,44 @@ void FixBGKCollision::bin_and_accumulate()
 {
   const int nlocal = atom->nlocal;
   atom_slot.resize(nlocal);
-  atom_mass.resize(nlocal);
+  if (nspecies > 0) atom_mass.resize(nlocal);  // dry: M_p = M_s, read from solidMass where needed
   int outside;
   try {
-    outside = cells->bin({nlocal, atom->mask, groupbit, atom->x}, atom_slot.data());
+    outside = cells->bin(local_parcels(), atom_slot.data());
   } catch (const std::bad_alloc &) {
     no_memory_for_cells();
   }
   if (outside >= 0) bad_position(outside);
   size_slot_arrays();
   cells->add_values(sums.data(), nsums, s_map);
+  reference_velocities();
   accumulate_totals();
+}
+
+// u_0 of each cell this rank has parcels in: the velocity of its first
+// parcel (lowest index), as the map found it, so that the loop over the
+// parcels needs no test for a cell's first parcel (a branch mispredicted
+// once per cell). Cells without parcels here keep u_0 = 0.
+void FixBGKCollision::reference_velocities()
+{
+  const std::vector<int> &active = cells->active(), &first = cells->first_parcels();
+  if (active.empty()) return;
+  const double *v = atom->v[0];  // contiguous rows
+  double *fl = fluct.data();
+  for (std::size_t k = 0; k < active.size(); k++) {
+    if (first[k] < 0) continue;
+    double *u0 = fl + size_t(active[k]) * F_N + F_U0;
+    const double *vi = v + 3 * size_t(first[k]);
+    for (int d = 0; d < 3; d++) u0[d] = vi[d];
+  }
+}
+
+// The atoms of the group for the cell map: all of them, without reading the
+// mask, for group all.
+BGK::LocalParcels FixBGKCollision::local_parcels() const
+{
+  const int nlocal = atom->nlocal;
+  return {nlocal, igroup == 0 ? nullptr : atom->mask, groupbit, nlocal > 0 ? atom->x[0] : nullptr};
 }
 
 // Per-slot arrays for the map's slots: new and zero when the map laid its
@@ -979,14 +1050,16 @@ void FixBGKCollision::accumulate_totals()
 }
 
 // NS = number of species, or -1 for "nspecies (>= 2)". The parcels' slots
-// are those of bin_and_accumulate.
+// and their cells' u_0 are those of bin_and_accumulate.
 template <int NS, bool THERMAL> void FixBGKCollision::accumulate_totals_for()
 {
   const int nlocal = atom->nlocal;
   const int ns = NS >= 0 ? NS : nspecies;
   const int *mask = atom->mask;
   const int bit = groupbit;
-  double **v = atom->v;
+  // the rows of LIGGGHTS' per-atom arrays are contiguous: indexing the first
+  // row saves loading a row pointer per atom
+  const double *v = nlocal > 0 ? atom->v[0] : nullptr;
   const double *radius = atom->radius;
   const double *rmass = atom->rmass;
   const double *count = fix_count->vector_atom;
@@ -1002,17 +1075,8 @@ template <int NS, bool THERMAL> void FixBGKCollision::accumulate_totals_for()
   double *fl = fluct.data();
   const int *slots = atom_slot.data();
   double *masses = atom_mass.data();
-  // only parcels inserted since the last pass can need adopting
-  const bool adopting = new_parcels > 0;
 
-  for (int i = 0; i < nlocal; i++) {
-    // before any skip: a parcel not yet in a cell must still get its core
-    if (adopting && cell_info[i][0] == kNewParcel) {
-      if (mask[i] & bit) adopt_new_parcel(i);
-      else cell_info[i][0] = -1.0;  // no parcel of this fix
-    }
-    const int slot = slots[i];
-    if (slot < 0) continue;
+  auto add = [&](int i, int slot) {
     double *s = sum + size_t(slot) * stride;
     const double n = count[i], ms = solid[i];
     double mass = ms, volume = ms * inv_rho_s;
@@ -1042,12 +1106,10 @@ template <int NS, bool THERMAL> void FixBGKCollision::accumulate_totals_for()
     }
     // parcels inserted or changed since the last step get consistent rmass/radius
     if (rmass[i] != mass) sync_parcel(i, mass, volume);
-    masses[i] = mass;
+    if (NS != 0) masses[i] = mass;  // for the film update (dry: M_p = M_s)
     const double r = radius[i], nm = n * mass, nr2 = n * r * r;
-    const double *vi = v[i];
+    const double *vi = v + 3 * size_t(i);
     double *f = fl + size_t(slot) * F_N;
-    if (s[S_COUNT] == 0.0)
-      for (int d = 0; d < 3; d++) f[F_U0 + d] = vi[d];
     const double dx = vi[0] - f[F_U0], dy = vi[1] - f[F_U0 + 1], dz = vi[2] - f[F_U0 + 2];
     f[F_NMD] += nm * dx;
     f[F_NMD + 1] += nm * dy;
@@ -1058,62 +1120,76 @@ template <int NS, bool THERMAL> void FixBGKCollision::accumulate_totals_for()
     if (NS != 0) s[S_NV] += n * volume;  // dry: from S_NM in local_sums
     s[S_NR2] += nr2;
     s[S_NR3] += nr2 * r;
+  };
+
+  // Only parcels inserted since the last pass can need adopting: a loop of
+  // their own rather than a test per atom, which would slow the common one.
+  if (new_parcels == 0) {
+    for (int i = 0; i < nlocal; i++)
+      if (slots[i] >= 0) add(i, slots[i]);
+    return;
+  }
+  for (int i = 0; i < nlocal; i++) {
+    // before any skip: a parcel not yet in a cell must still get its core
+    if (cell_info[i][0] == kNewParcel) {
+      if (mask[i] & bit) adopt_new_parcel(i);
+      else cell_info[i][0] = -1.0;  // no parcel of this fix
+    }
+    const int slot = slots[i];
+    if (slot >= 0) add(i, slot);
   }
   new_parcels = 0;
 }
 
-// u_eq (Eq. 4), phi_i (Eq. 8), T_f,eq (Eq. 9) of every active cell.
-void FixBGKCollision::cell_equilibria()
-{
-  for (int slot : cells->active()) {
-    const double *s = &sums[size_t(slot) * nsums];
-    double *q = &state[size_t(slot) * nstate];
-    const double inv_m = 1.0 / s[S_NM];
-    for (int d = 0; d < 3; d++) q[Q_UEQ + d] = s[S_NMU + d] * inv_m;
-    q[Q_FILM] = (nspecies > 0 && s[S_NMS] > 0.0) ? 1.0 : 0.0;
-    for (int k = 0; k < nspecies; k++) q[q_phi + k] = q[Q_FILM] > 0.0 ? s[s_film + k] / s[S_NMS] : 0.0;
-    q[Q_TEQ] = (thermal && s[s_cap] > 0.0) ? s[s_cap + 1] / s[s_cap] : 0.0;
-  }
-}
-
-// Totals of this rank's parcels that follow from others, per cell rather
-// than per parcel: momentum (Eq. 4) from the sums about u_0,
+// Totals of this rank's parcels in a cell that follow from others, per cell
+// rather than per parcel: momentum (Eq. 4) from the sums about u_0,
 // sum N M u = S_1 + M u_0; solid volume from solid mass (all solids have
 // density rho_s; S_NMS leaves out only parcels without a core); and, for dry
 // parcels (M_p = M_s), the parcel volume. The mass is kept for
-// velocity_fluctuations (the exchange replaces S_NM by the cell total).
-void FixBGKCollision::local_sums()
+// velocity_fluctuation (the exchange replaces S_NM by the cell total).
+inline void FixBGKCollision::local_sums(int slot)
 {
-  const double inv_rho_s = 1.0 / solid_density;
-  for (int slot : cells->active()) {
-    double *s = &sums[size_t(slot) * nsums];
-    double *f = &fluct[size_t(slot) * F_N];
-    // a non-finite velocity (or one whose square overflows) makes its cell's sums so
-    if (!std::isfinite(f[F_NMD2])) bad_velocity(slot);
-    for (int d = 0; d < 3; d++) s[S_NMU + d] = f[F_NMD + d] + s[S_NM] * f[F_U0 + d];
-    s[S_NVS] = (nspecies > 0 ? s[S_NMS] : s[S_NM]) * inv_rho_s;
-    if (nspecies == 0) s[S_NV] = s[S_NVS];
-    f[F_NM] = s[S_NM];
-  }
+  double *s = &sums[size_t(slot) * nsums];
+  double *f = &fluct[size_t(slot) * F_N];
+  // a non-finite velocity (or one whose square overflows) makes its cell's sums so
+  if (!std::isfinite(f[F_NMD2])) bad_velocity(slot);
+  for (int d = 0; d < 3; d++) s[S_NMU + d] = f[F_NMD + d] + s[S_NM] * f[F_U0 + d];
+  s[S_NVS] = (nspecies > 0 ? s[S_NMS] : s[S_NM]) * inv_solid_density;
+  if (nspecies == 0) s[S_NV] = s[S_NVS];
+  f[F_NM] = s[S_NM];
 }
 
-// sum N M |u - u_eq|^2 (Eq. 14) of this rank's parcels, from their sums about
-// u_0: with e = u_0 - u_eq, sum N M |(u - u_0) + e|^2 = S_2 + 2 e.S_1 + M |e|^2.
-// u_0 is the velocity of one of the cell's parcels, so the terms are of the
-// size of the spread, not of |u|^2 (no cancellation when the cell moves fast).
-void FixBGKCollision::velocity_fluctuations()
+// u_eq (Eq. 4), phi_i (Eq. 8), T_f,eq (Eq. 9) of a cell.
+inline void FixBGKCollision::cell_equilibrium(int slot)
 {
-  for (int slot : cells->active()) {
-    const double *q = &state[size_t(slot) * nstate];
-    double *f = &fluct[size_t(slot) * F_N];
-    double cross = 0.0, e2 = 0.0;
-    for (int d = 0; d < 3; d++) {
-      const double e = f[F_U0 + d] - q[Q_UEQ + d];
-      cross += e * f[F_NMD + d];
-      e2 += e * e;
-    }
-    f[F_NMDU2] = std::fmax(0.0, f[F_NMD2] + 2.0 * cross + f[F_NM] * e2);  // >= 0 also after round-off
+  const double *s = &sums[size_t(slot) * nsums];
+  double *q = &state[size_t(slot) * nstate];
+  const double inv_m = 1.0 / s[S_NM];
+  for (int d = 0; d < 3; d++) q[Q_UEQ + d] = s[S_NMU + d] * inv_m;
+  if (nspecies == 0) return;  // dry: no film, no heat (relax_parcels_for<0> reads neither)
+  q[Q_FILM] = s[S_NMS] > 0.0 ? 1.0 : 0.0;
+  for (int k = 0; k < nspecies; k++) q[q_phi + k] = q[Q_FILM] > 0.0 ? s[s_film + k] / s[S_NMS] : 0.0;
+  q[Q_TEQ] = (thermal && s[s_cap] > 0.0) ? s[s_cap + 1] / s[s_cap] : 0.0;
+}
+
+// sum N M |u - u_eq|^2 (Eq. 14) of this rank's parcels in a cell, from their
+// sums about u_0: with e = u_0 - u_eq, sum N M |(u - u_0) + e|^2 = S_2 +
+// 2 e.S_1 + M |e|^2. u_0 is the velocity of one of the cell's parcels, so the
+// terms are of the size of the spread, not of |u|^2 (no cancellation when the
+// cell moves fast).
+inline void FixBGKCollision::velocity_fluctuation(int slot)
+{
+  const double *q = &state[size_t(slot) * nstate];
+  double *f = &fluct[size_t(slot) * F_N];
+  double cross = 0.0, e2 = 0.0;
+  for (int d = 0; d < 3; d++) {
+    const double e = f[F_U0 + d] - q[Q_UEQ + d];
+    cross += e * f[F_NMD + d];
+    e2 += e * e;
   }
+  // >= 0 also after round-off: std::fmax(0, m) without its library call (NaN gives 0)
+  const double m = f[F_NMD2] + 2.0 * cross + f[F_NM] * e2;
+  f[F_NMDU2] = m >= 0.0 ? m : 0.0;
 }
 
 // Film spread of Eq. 62 for the diagnostics: a second pass, as it needs phi_i.
@@ -1139,52 +1215,63 @@ void FixBGKCollision::film_spread()
 }
 
 // u_rms (Eq. 14), volume fractions (Eqs. 15, 17, 18), r_32 (Eq. 19),
-// collision times (Eqs. 11-13, 36, 61) and the weights of Eqs. 53-54.
-void FixBGKCollision::cell_weights(double dt)
+// collision times (Eqs. 11-13, 36, 61) and the weights of Eqs. 53-54 of a
+// cell. The values only outputs read (cell id, tau, u_rms, volume fractions)
+// are stored if `outputs`.
+inline void FixBGKCollision::cell_weights(int slot, double dt, bool outputs)
 {
-  for (int slot : cells->active()) {
-    const double *s = &sums[size_t(slot) * nsums];
-    double *q = &state[size_t(slot) * nstate];
-    const double inv_volume = cells->inv_volume(s[S_COUNT], s + s_map);
-    const double u_rms = std::sqrt(fluct[size_t(slot) * F_N + F_NMDU2] / s[S_NM]);
-    const double theta_p = s[S_NV] * inv_volume, theta_s = s[S_NVS] * inv_volume;
-    const double theta_cp = BGK::close_pack(closepack_solids, theta_p, theta_s);
-    const double r32 = s[S_NR3] / s[S_NR2];
-    const double frequency = BGK::collision_frequency(u_rms, r32, theta_p, theta_cp);
+  const double *s = &sums[size_t(slot) * nsums];
+  double *q = &state[size_t(slot) * nstate];
+  // grid cells: one volume, without a virtual call per cell
+  const double inv_volume =
+      grid_cells ? grid_cells->inv_volume(0.0, nullptr) : cells->inv_volume(s[S_COUNT], s + s_map);
+  const double u_rms = std::sqrt(fluct[size_t(slot) * F_N + F_NMDU2] / s[S_NM]);
+  const double theta_p = s[S_NV] * inv_volume, theta_s = s[S_NVS] * inv_volume;
+  const double theta_cp = BGK::close_pack(closepack_solids, theta_p, theta_s);
+  const double r32 = s[S_NR3] / s[S_NR2];
+  const double frequency = BGK::collision_frequency(u_rms, r32, theta_p, theta_cp);
 
+  double k_t = dry_k_t, k_u = dry_k_u;  // dry: phi = 0 in every cell
+  if (nspecies > 0) {
     double phi = std::numeric_limits<double>::infinity();  // no solid mass: pure liquid
-    if (nspecies == 0) phi = 0.0;
-    else if (s[S_NMS] > 0.0) phi = s[S_NMF_ALL] / s[S_NMS];
+    if (s[S_NMS] > 0.0) phi = s[S_NMF_ALL] / s[S_NMS];
     const double k_sum = BGK::efficiency_sum(k_solid, k_liquid, phi);
-    const double k_t = k_sum / k_ratio, k_u = k_sum - k_t;  // Eq. 36
+    k_t = k_sum / k_ratio;  // Eq. 36
+    k_u = k_sum - k_t;
+  }
 
+  if (outputs) {
     q[Q_URMS] = u_rms;
     q[Q_THP] = theta_p;
     q[Q_THS] = theta_s;
     q[Q_THCP] = theta_cp;
     q[Q_TAU] = tau_out(1.0 / frequency);
     q[Q_CELL] = double(cells->cell(slot));
-    double x, y;  // dt / tau_u, dt / tau_t
-    if (tau_fixed) {
+  }
+  double x, y;  // dt / tau_u, dt / tau_t
+  if (tau_fixed) {
+    if (outputs) {
       q[Q_TAUU] = tau_u_fixed;
       q[Q_TAUT] = tau_t_fixed;
-      x = dt / tau_u_fixed;
-      y = dt / tau_t_fixed;
-    } else {
+    }
+    x = dt / tau_u_fixed;
+    y = dt / tau_t_fixed;
+  } else {
+    if (outputs) {
       q[Q_TAUU] = tau_out(1.0 / (frequency * k_u));
       q[Q_TAUT] = tau_out(1.0 / (frequency * k_t));
-      const double z = dt * frequency;  // may be +inf; then x = y = +inf
-      x = z * k_u;
-      y = z * k_t;
     }
-    // a lone parcel has nothing to collide with; without relative motion
-    // the model has no collisions (tau fixed: collisions regardless)
-    const bool skip = s[S_COUNT] < 2.0 || !(x > 0.0 || y > 0.0);
-    q[Q_SKIP] = skip ? 1.0 : 0.0;
-    const BGK::RelaxationWeights w = skip ? BGK::RelaxationWeights{1.0, 0.0, 0.0} : BGK::relaxation_weights(x, y);
-    q[Q_BN] = w.unchanged;
-    q[Q_BT] = w.full_eq;
+    const double z = dt * frequency;  // may be +inf; then x = y = +inf
+    x = z * k_u;
+    y = z * k_t;
   }
+  // a lone parcel has nothing to collide with; without relative motion
+  // the model has no collisions (tau fixed: collisions regardless)
+  const bool skip = s[S_COUNT] < 2.0 || !(x > 0.0 || y > 0.0);
+  q[Q_SKIP] = skip ? 1.0 : 0.0;
+  const BGK::RelaxationWeights w = skip ? BGK::RelaxationWeights{1.0, 0.0, 0.0} : BGK::relaxation_weights(x, y);
+  q[Q_BN] = w.unchanged;
+  q[Q_BT] = w.full_eq;
 }
 
 /* ----------------------------------------------------------------------
@@ -1203,7 +1290,7 @@ template <int NS, bool THERMAL> void FixBGKCollision::relax_parcels_for()
 {
   const int nlocal = atom->nlocal;
   const int ns = NS >= 0 ? NS : nspecies;
-  double **v = atom->v;
+  double *v = nlocal > 0 ? atom->v[0] : nullptr;  // contiguous rows, as in accumulate_totals_for
   const double *solid = fix_solid->vector_atom;
   double *film_scalar = NS == 1 ? fix_film->vector_atom : nullptr;
   double **film_rows = NS < 0 ? fix_film->array_atom : nullptr;
@@ -1253,7 +1340,7 @@ template <int NS, bool THERMAL> void FixBGKCollision::relax_parcels_for()
       }
     }
     const double ux = q[Q_UEQ], uy = q[Q_UEQ + 1], uz = q[Q_UEQ + 2];  // loaded before the stores to v
-    double *vi = v[i];
+    double *vi = v + 3 * size_t(i);
     vi[0] = ux + a * (vi[0] - ux);
     vi[1] = uy + a * (vi[1] - uy);
     vi[2] = uz + a * (vi[2] - uz);
@@ -1282,14 +1369,32 @@ void FixBGKCollision::write_cell_info()
 
 // The end of a pass: the active slots' sums back to zero, then the map
 // releases the slots (a grid may refit its window to the cells in use).
-void FixBGKCollision::reset_cells()
+// cleared: cell_states has cleared them already.
+void FixBGKCollision::reset_cells(bool cleared)
 {
-  for (int slot : cells->active()) {
-    std::fill_n(&sums[size_t(slot) * nsums], nsums, 0.0);
-    std::fill_n(&fluct[size_t(slot) * F_N], F_N, 0.0);
-  }
+  if (!cleared) clear_sums();
   cells->end_pass();
   size_slot_arrays();
+}
+
+// The active slots' sums back to zero.
+void FixBGKCollision::clear_sums()
+{
+  for (int slot : cells->active()) clear_slot(slot);
+}
+
+inline void FixBGKCollision::clear_slot(int slot)
+{
+  // stores in pairs: GCC makes a loop of single stores of a run-time length
+  // a call to memset, which costs a slot more than its few stores
+  double *s = &sums[size_t(slot) * nsums];
+  int k = 0;
+  for (; k + 2 <= nsums; k += 2) {
+    s[k] = 0.0;
+    s[k + 1] = 0.0;
+  }
+  if (k < nsums) s[k] = 0.0;
+  std::fill_n(&fluct[size_t(slot) * F_N], F_N, 0.0);
 }
 
 /* ----------------------------------------------------------------------
@@ -1314,13 +1419,15 @@ void FixBGKCollision::measure_globals()
   const double *count = fix_count->vector_atom;
   const BGK::FilmView film = film_view();
   const double *temp = fix_temp ? fix_temp->vector_atom : nullptr;
+  // M_p: as the pass's accumulate_totals found it (dry: M_s, synced with rmass)
+  const double *mass = nspecies > 0 ? atom_mass.data() : fix_solid->vector_atom;
 
   std::vector<double> local(size_vector, 0.0);
   double *momentum = &local[nspecies];
   for (int i = 0; i < nlocal; i++) {
     const int slot = atom_slot[i];
     if (slot < 0) continue;
-    const double n = count[i], nm = n * atom_mass[i];
+    const double n = count[i], nm = n * mass[i];
     double enthalpy = 0.0;
     for (int k = 0; k < nspecies; k++) {
       local[k] += n * film[i][k];

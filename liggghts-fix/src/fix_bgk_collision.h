@@ -78,13 +78,16 @@ class FixBGKCollision : public Fix {
 
   // ---- parameters
   std::unique_ptr<BGK::CellMap> cells;  // collision cells: a grid, or the CFD cells of coupled_fix
+  BGK::GridCellMap *grid_cells = nullptr;  // cells if a grid, else null
   std::string coupled_fix_id;         // cells coupled: ID of the cfd/coupling fix, else empty
   Fix *coupled_fix = nullptr;         // that fix (found in init)
   double closepack_solids;            // theta_cp,s of Eq. 17
   double k_solid, k_liquid, k_ratio;  // K_S, K_L (Eq. 61) and R (Eq. 36)
+  double dry_k_t, dry_k_u;            // K_t, K_u of Eq. 36 for phi = 0 (species 0)
   bool tau_fixed;                     // constant tau_u, tau_t instead of Eq. 13
   double tau_u_fixed, tau_t_fixed;    // their values
   double solid_density;               // rho_s
+  double inv_solid_density;           // 1 / rho_s
   int nspecies;                       // NS; 0 = dry parcels, velocity only
   std::vector<std::string> species_names;
   std::vector<double> film_density;   // rho_f,i
@@ -117,7 +120,7 @@ class FixBGKCollision : public Fix {
   // ---- work data of one pass, sized once and reused
   std::unique_ptr<BGK::CellExchange> exchange;
   std::vector<int> atom_slot;         // cell slot per local atom (cells->bin), -1 = in no cell
-  std::vector<double> atom_mass;      // M_p per local atom
+  std::vector<double> atom_mass;      // M_p per local atom (with films; dry parcels: M_s)
   std::vector<double> sums;           // per slot: totals of Eqs. 4-19 (layout S_*), then the map's values
   std::vector<double> fluct;          // per slot: sum N M |u-u_eq|^2, film spread (layout F_*)
   std::vector<double> state;          // per slot: equilibrium and weights (layout Q_*)
@@ -150,19 +153,23 @@ class FixBGKCollision : public Fix {
   [[noreturn]] void bad_velocity(int slot);
   BGK::Decomposition decomposition() const;
   void run_pass(Pass pass, double dt, const std::string *cell_file = nullptr);
+  double cell_states(Pass pass, double dt, bool outputs);
+  bool one_visit(Pass pass) const;
   void bin_and_accumulate();
+  BGK::LocalParcels local_parcels() const;
   void size_slot_arrays();
   [[noreturn]] void no_memory_for_cells();
   double slot_bytes() const;
   int cell_file_values() const;
   std::string position_problem(int i) const;
+  void reference_velocities();
   void accumulate_totals();
   template <int NS, bool THERMAL> void accumulate_totals_for();
-  void cell_equilibria();
-  void local_sums();
-  void velocity_fluctuations();
+  void local_sums(int slot);
+  void cell_equilibrium(int slot);
+  void velocity_fluctuation(int slot);
   void film_spread();
-  void cell_weights(double dt);
+  void cell_weights(int slot, double dt, bool outputs);
   void relax_parcels();
   template <int NS, bool THERMAL> void relax_parcels_for();
   bool input_may_read_between_outputs() const;
@@ -170,7 +177,9 @@ class FixBGKCollision : public Fix {
   void write_cell_info();
   void measure_globals();
   void write_cells(const std::string &path);
-  void reset_cells();
+  void reset_cells(bool cleared);
+  void clear_sums();
+  void clear_slot(int slot);
   // error->all with "fix bgk/collision: " before msg, at the caller's line
   [[noreturn]] void fail(const std::string &msg, BGK::SourceLocation at = BGK::SourceLocation::here());
 };

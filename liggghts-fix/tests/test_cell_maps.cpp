@@ -82,11 +82,12 @@ class Layout {
   std::vector<int **> planes_;
 };
 
-// Positions and a group mask, viewed as LocalParcels.
+// Positions and a group mask, viewed as LocalParcels (positions contiguous,
+// 3 per parcel, as LIGGGHTS stores them).
 struct Parcels {
   std::vector<std::vector<double>> x;
   std::vector<int> mask;
-  std::vector<const double *> rows;
+  std::vector<double> flat;
 
   void add(double px, double py, double pz, bool in_group = true)
   {
@@ -95,9 +96,9 @@ struct Parcels {
   }
   LocalParcels view()
   {
-    rows.clear();
-    for (const auto &p : x) rows.push_back(p.data());
-    return {int(x.size()), mask.data(), 1, rows.data()};
+    flat.clear();
+    for (const auto &p : x) flat.insert(flat.end(), p.begin(), p.end());
+    return {int(x.size()), mask.data(), 1, flat.data()};
   }
 };
 
@@ -321,6 +322,125 @@ TEST(GridCellWindow, FollowsTheParcelsAndIsRefitted)
   EXPECT_EQ(cells.active().size(), 2u);
   EXPECT_EQ(cells.owned_slot(4), s);  // once
   EXPECT_EQ(cells.active().size(), 2u);
+}
+
+// Each active slot's first parcel (lowest index), over passes and a new
+// window; owned slots activated without parcels have none.
+TEST_F(GridCells, FirstParcelOfEveryActiveSlot)
+{
+  Layout layout(lo, hi, false, one);
+  GridCellMap cells(n[0], n[1], n[2]);
+  cells.update(layout.seen_by(0));
+  Parcels p;
+  p.add(0.6, 0.5, 0.5, false);  // not in the group
+  p.add(0.1, 0.5, -0.5);        // (0, 0, 0)
+  p.add(0.9, 1.5, 0.5);         // (3, 1, 1)
+  p.add(0.2, 0.2, -0.2);        // (0, 0, 0) again
+  p.add(0.9, 1.1, 0.1);         // (3, 1, 1) again
+  p.add(0.4, 0.5, -0.5);        // (1, 0, 0)
+  std::vector<int> slot;
+  for (int pass = 0; pass < 3; pass++) {
+    EXPECT_EQ(bin(cells, p, slot), -1);
+    const std::vector<int> expected = {1, 2, 5};
+    ASSERT_EQ(cells.active().size(), expected.size()) << "pass " << pass;
+    ASSERT_EQ(cells.first_parcels().size(), expected.size());
+    for (size_t k = 0; k < expected.size(); k++) {
+      EXPECT_EQ(cells.first_parcels()[k], expected[k]) << "pass " << pass;
+      EXPECT_EQ(cells.active()[k], slot[expected[k]]);
+    }
+    if (pass == 2) {
+      const int s = cells.owned_slot(grid_id(n, 2, 1, 1));
+      EXPECT_EQ(cells.active().back(), s);
+      EXPECT_EQ(cells.first_parcels().back(), -1);
+    }
+    cells.end_pass();
+    EXPECT_TRUE(cells.active().empty() && cells.first_parcels().empty());
+  }
+}
+
+// SlotLocator::slot equals RegularCellGrid::locate, CellWindow::contains and
+// CellWindow::slot for positions on, next to and between the faces of the
+// cells, the window and the box, outside the box and not finite.
+TEST(GridSlotLocator, EqualsLocateAndWindow)
+{
+  const double lo[3] = {-0.3, 0.0, 1e-3}, hi[3] = {0.7, 3.0, 1e-3 + 7e-4};
+  const int n[3] = {10, 6, 7};
+  for (const bool periodic : {false, true}) {
+    Decomposition dec;
+    double split[2] = {0.0, 1.0};
+    int rank = 0, *row = &rank, **plane = &row;
+    for (int d = 0; d < 3; d++) {
+      dec.boxlo[d] = lo[d];
+      dec.prd[d] = hi[d] - lo[d];
+      dec.periodic[d] = periodic;
+      dec.split[d] = split;
+    }
+    dec.grid2proc = &plane;
+    RegularCellGrid grid(n[0], n[1], n[2]);
+    grid.update(dec);
+    for (const auto &w : {std::vector<int>{0, 0, 0, 9, 5, 6}, std::vector<int>{2, 1, 3, 6, 4, 3}}) {
+      CellWindow window;
+      window.set(&w[0], &w[3]);
+      const SlotLocator locator(grid, window);
+      // per direction: every cell face (and its neighbours in floating
+      // point), the middle of every cell, the box faces a box length out
+      std::vector<double> coords[3];
+      for (int d = 0; d < 3; d++) {
+        const double h = grid.spacing(d);
+        for (int i = -n[d] - 1; i <= 2 * n[d] + 1; i++) {
+          const double face = lo[d] + i * h;
+          for (const double x : {face, std::nextafter(face, -kInf), std::nextafter(face, kInf), face + 0.5 * h})
+            coords[d].push_back(x);
+        }
+        coords[d].insert(coords[d].end(), {kNaN, kInf, -kInf, lo[d] - 1e300});
+      }
+      long inside = 0, fast = 0;
+      for (const double x : coords[0])
+        for (const double y : coords[1])
+          for (const double z : coords[2]) {
+            const double pos[3] = {x, y, z};
+            int ijk[3];
+            const int expected = grid.locate(pos, ijk) && window.contains(ijk) ? window.slot(ijk) : -1;
+            ASSERT_EQ(locator.slot(pos), expected) << x << " " << y << " " << z << (periodic ? " periodic" : "");
+            const int inner = locator.inner_slot(pos);
+            ASSERT_TRUE(inner == -1 || inner == expected) << x << " " << y << " " << z;
+            inside += expected >= 0;
+            fast += inner >= 0;
+          }
+      EXPECT_GT(fast, 0);  // both paths tested: the one test and exact_slot
+      EXPECT_GT(inside, fast);
+    }
+  }
+}
+
+// Owners follow a new decomposition of the same grid (and window): the map
+// sets them again when the processor bounds or ranks change.
+TEST(GridCellOwners, FollowANewDecomposition)
+{
+  const double lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
+  const int procs[3] = {2, 1, 1}, n[3] = {4, 1, 1};
+  Layout layout(lo, hi, false, procs);
+  GridCellMap cells(n[0], n[1], n[2]);
+  Parcels p;
+  for (int i = 0; i < n[0]; i++) p.add((i + 0.5) / n[0], 0.5, 0.5);
+  std::vector<int> slot;
+  auto owners = [&] {
+    EXPECT_EQ(bin(cells, p, slot), -1);
+    std::vector<int> o;
+    for (int i = 0; i < n[0]; i++) o.push_back(cells.owner(slot[i]));
+    cells.end_pass();
+    return o;
+  };
+  cells.update(layout.seen_by(0));
+  EXPECT_EQ(owners(), (std::vector<int>{0, 0, 1, 1}));
+  const unsigned laid = cells.layout();
+  layout.set_split(0, {0.0, 0.3, 1.0});  // cell centres 0.125 below, 0.375 above the new bound
+  cells.update(layout.seen_by(0));
+  EXPECT_EQ(owners(), (std::vector<int>{0, 1, 1, 1}));
+  layout.set_split(0, {0.0, 0.8, 1.0});
+  cells.update(layout.seen_by(0));
+  EXPECT_EQ(owners(), (std::vector<int>{0, 0, 0, 1}));
+  EXPECT_EQ(cells.layout(), laid);  // the same window throughout: only the owners changed
 }
 
 /* ----------------------------------------------------------------------
