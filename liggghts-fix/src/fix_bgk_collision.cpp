@@ -76,12 +76,20 @@ enum : int {
   F_NM,         // sum N M_p (set by local_sums)
   F_N
 };
-// per-slot cell state (tau values as written to outputs: -1 = infinite);
-// it starts with the per-atom output row (cell id, tau_coll, u_eq), copied as one block
+// per-slot cell state that the update of the parcels reads (relax_parcels),
+// the values of a dry scene in its first 40 bytes
 enum : int {
-  Q_CELL, Q_TAU, Q_UEQ, Q_BN = 5, Q_BT, Q_FILM, Q_TEQ, Q_TAUU, Q_TAUT, Q_URMS, Q_THP, Q_THS, Q_THCP, Q_SKIP, Q_PHI
+  Q_UEQ,        // u_eq (3)
+  Q_BN = 3,     // beta_n (Eq. 53)
+  Q_SKIP,       // 1: no collisions in the cell
+  Q_BT,         // beta_t (Eq. 54)
+  Q_FILM,       // 1: the films relax (solid mass in the cell)
+  Q_TEQ,        // T_f,eq (Eq. 9)
+  Q_PHI         // phi_i (Eq. 8), one per species
 };
-static_assert(Q_CELL == 0 && Q_TAU == 1 && Q_UEQ == 2, "the per-atom output row leads the cell state");
+// per-slot values only outputs read, stored on the passes that write outputs
+// (tau values as written to outputs: -1 = infinite)
+enum : int { O_CELL, O_TAU, O_TAUU, O_TAUT, O_URMS, O_THP, O_THS, O_THCP, O_N };
 
 constexpr double kNewParcel = -2.0;  // cell_info[i][0] of a parcel inserted during a run
 
@@ -407,6 +415,15 @@ void FixBGKCollision::find_properties()
   if (thermal) fix_temp = find("filmTemp", "scalar", 0, "fix tf all property/atom filmTemp scalar yes no no 300");
 }
 
+// The film masses of all local atoms, nspecies per atom: the scalar
+// property, or the first row of the vector's (fix property/atom allocates
+// the rows contiguously), so that atom i's are at i * nspecies.
+double *FixBGKCollision::film_values() const
+{
+  if (nspecies == 1) return fix_film->vector_atom;
+  return atom->nlocal > 0 ? fix_film->array_atom[0] : nullptr;
+}
+
 BGK::FilmView FixBGKCollision::film_view() const
 {
   if (!fix_film) return {nullptr, nullptr};
@@ -578,10 +595,10 @@ int FixBGKCollision::cell_file_values() const
   return 10 + nspecies + (thermal ? 1 : 0) + (nspecies > 0 ? 1 : 0) + 1;
 }
 
-// Bytes of one cell slot: sums, fluct, state and the map's bookkeeping.
+// Bytes of one cell slot: sums, fluct, state, outputs and the map's bookkeeping.
 double FixBGKCollision::slot_bytes() const
 {
-  return double((nsums + F_N + nstate) * sizeof(double)) + cells->slot_bytes();
+  return double((nsums + F_N + nstate + O_N) * sizeof(double)) + cells->slot_bytes();
 }
 
 // A grid whose cells do not fit: refused before the first step, with the
@@ -1010,14 +1027,17 @@ void FixBGKCollision::size_slot_arrays()
       std::vector<double>().swap(sums);
       std::vector<double>().swap(fluct);
       std::vector<double>().swap(state);
+      std::vector<double>().swap(cell_outputs);
       sums.assign(n * nsums, 0.0);
       fluct.assign(n * F_N, 0.0);
       state.assign(n * nstate, 0.0);
+      cell_outputs.assign(n * O_N, 0.0);
       slot_layout = cells->layout();
     } else if (n * F_N > fluct.size()) {
       sums.resize(n * nsums, 0.0);
       fluct.resize(n * F_N, 0.0);
       state.resize(n * nstate, 0.0);
+      cell_outputs.resize(n * O_N, 0.0);
     }
   } catch (const std::bad_alloc &) {
     no_memory_for_cells();
@@ -1046,10 +1066,11 @@ void FixBGKCollision::accumulate_totals()
 {
   if (nspecies == 0) return accumulate_totals_for<0, false>();
   if (nspecies == 1) return thermal ? accumulate_totals_for<1, true>() : accumulate_totals_for<1, false>();
+  if (nspecies == 2) return thermal ? accumulate_totals_for<2, true>() : accumulate_totals_for<2, false>();
   return thermal ? accumulate_totals_for<-1, true>() : accumulate_totals_for<-1, false>();
 }
 
-// NS = number of species, or -1 for "nspecies (>= 2)". The parcels' slots
+// NS = number of species, or -1 for "nspecies (>= 3)". The parcels' slots
 // and their cells' u_0 are those of bin_and_accumulate.
 template <int NS, bool THERMAL> void FixBGKCollision::accumulate_totals_for()
 {
@@ -1064,8 +1085,7 @@ template <int NS, bool THERMAL> void FixBGKCollision::accumulate_totals_for()
   const double *rmass = atom->rmass;
   const double *count = fix_count->vector_atom;
   const double *solid = fix_solid->vector_atom;
-  const double *film_scalar = NS == 1 ? fix_film->vector_atom : nullptr;
-  double **film_rows = NS < 0 ? fix_film->array_atom : nullptr;
+  const double *films = NS != 0 ? film_values() : nullptr;
   const double *temp = THERMAL ? fix_temp->vector_atom : nullptr;
   const double inv_rho_s = 1.0 / solid_density;
   const double *inv_rho_f = inv_film_density.data();
@@ -1081,7 +1101,7 @@ template <int NS, bool THERMAL> void FixBGKCollision::accumulate_totals_for()
     const double n = count[i], ms = solid[i];
     double mass = ms, volume = ms * inv_rho_s;
     if (NS != 0) {
-      const double *f = NS == 1 ? film_scalar + i : film_rows[i];
+      const double *f = films + size_t(i) * ns;
       // mass summed in the order of sync_parcel's callers, so that an
       // unchanged parcel is recognised by rmass == mass below
       double film_mass = 0.0;
@@ -1222,6 +1242,7 @@ inline void FixBGKCollision::cell_weights(int slot, double dt, bool outputs)
 {
   const double *s = &sums[size_t(slot) * nsums];
   double *q = &state[size_t(slot) * nstate];
+  double *o = &cell_outputs[size_t(slot) * O_N];
   // grid cells: one volume, without a virtual call per cell
   const double inv_volume =
       grid_cells ? grid_cells->inv_volume(0.0, nullptr) : cells->inv_volume(s[S_COUNT], s + s_map);
@@ -1241,25 +1262,25 @@ inline void FixBGKCollision::cell_weights(int slot, double dt, bool outputs)
   }
 
   if (outputs) {
-    q[Q_URMS] = u_rms;
-    q[Q_THP] = theta_p;
-    q[Q_THS] = theta_s;
-    q[Q_THCP] = theta_cp;
-    q[Q_TAU] = tau_out(1.0 / frequency);
-    q[Q_CELL] = double(cells->cell(slot));
+    o[O_URMS] = u_rms;
+    o[O_THP] = theta_p;
+    o[O_THS] = theta_s;
+    o[O_THCP] = theta_cp;
+    o[O_TAU] = tau_out(1.0 / frequency);
+    o[O_CELL] = double(cells->cell(slot));
   }
   double x, y;  // dt / tau_u, dt / tau_t
   if (tau_fixed) {
     if (outputs) {
-      q[Q_TAUU] = tau_u_fixed;
-      q[Q_TAUT] = tau_t_fixed;
+      o[O_TAUU] = tau_u_fixed;
+      o[O_TAUT] = tau_t_fixed;
     }
     x = dt / tau_u_fixed;
     y = dt / tau_t_fixed;
   } else {
     if (outputs) {
-      q[Q_TAUU] = tau_out(1.0 / (frequency * k_u));
-      q[Q_TAUT] = tau_out(1.0 / (frequency * k_t));
+      o[O_TAUU] = tau_out(1.0 / (frequency * k_u));
+      o[O_TAUT] = tau_out(1.0 / (frequency * k_t));
     }
     const double z = dt * frequency;  // may be +inf; then x = y = +inf
     x = z * k_u;
@@ -1283,6 +1304,7 @@ void FixBGKCollision::relax_parcels()
 {
   if (nspecies == 0) return relax_parcels_for<0, false>();
   if (nspecies == 1) return thermal ? relax_parcels_for<1, true>() : relax_parcels_for<1, false>();
+  if (nspecies == 2) return thermal ? relax_parcels_for<2, true>() : relax_parcels_for<2, false>();
   return thermal ? relax_parcels_for<-1, true>() : relax_parcels_for<-1, false>();
 }
 
@@ -1292,8 +1314,7 @@ template <int NS, bool THERMAL> void FixBGKCollision::relax_parcels_for()
   const int ns = NS >= 0 ? NS : nspecies;
   double *v = nlocal > 0 ? atom->v[0] : nullptr;  // contiguous rows, as in accumulate_totals_for
   const double *solid = fix_solid->vector_atom;
-  double *film_scalar = NS == 1 ? fix_film->vector_atom : nullptr;
-  double **film_rows = NS < 0 ? fix_film->array_atom : nullptr;
+  double *films = NS != 0 ? film_values() : nullptr;
   double *temp = THERMAL ? fix_temp->vector_atom : nullptr;
   const double inv_rho_s = 1.0 / solid_density;
   const double *inv_rho_f = inv_film_density.data();
@@ -1312,7 +1333,7 @@ template <int NS, bool THERMAL> void FixBGKCollision::relax_parcels_for()
     double a = q[Q_BN];  // Eq. 59-60
     if (NS != 0 && q[Q_FILM] > 0.0 && solid[i] > 0.0) {
       const double beta_t = q[Q_BT], old_mass = masses[i], ms = solid[i];
-      double *f = NS == 1 ? film_scalar + i : film_rows[i];
+      double *f = films + size_t(i) * ns;
       double mass = ms, volume = ms * inv_rho_s, cap_old = 0.0, cap_new = 0.0;
       bool film_changed = false;
       for (int k = 0; k < ns; k++) {
@@ -1348,22 +1369,24 @@ template <int NS, bool THERMAL> void FixBGKCollision::relax_parcels_for()
 }
 
 // The per-atom array of this collision step: the cell's id, tau_coll and
-// u_eq (the leading block of its state); -1, -1, 0 for atoms in no cell.
+// u_eq; -1, -1, 0 for atoms in no cell.
 void FixBGKCollision::write_cell_info()
 {
   const int nlocal = atom->nlocal;
   const int *slots = atom_slot.data();
-  const double *cell_state = state.data();
+  const double *cell_state = state.data(), *outputs = cell_outputs.data();
   for (int i = 0; i < nlocal; i++) {
-    double *info = cell_info[i];
+    double *info = cell_info[0] + size_t(i) * kCellInfoCols;  // contiguous rows
     const int slot = slots[i];
     if (slot < 0) {
       info[0] = info[1] = -1.0;
       info[2] = info[3] = info[4] = 0.0;
       continue;
     }
-    const double *q = cell_state + size_t(slot) * nstate;
-    for (int c = 0; c < kCellInfoCols; c++) info[c] = q[c];  // Q_CELL, Q_TAU, Q_UEQ
+    const double *q = cell_state + size_t(slot) * nstate, *o = outputs + size_t(slot) * O_N;
+    info[0] = o[O_CELL];
+    info[1] = o[O_TAU];
+    for (int d = 0; d < 3; d++) info[2 + d] = q[Q_UEQ + d];
   }
 }
 
@@ -1486,10 +1509,10 @@ void FixBGKCollision::write_cells(const std::string &path)
   for (int slot : cells->active()) {
     if (cells->owner(slot) != comm->me) continue;
     const double *s = &sums[size_t(slot) * nsums];
-    const double *q = &state[size_t(slot) * nstate];
+    const double *q = &state[size_t(slot) * nstate], *o = &cell_outputs[size_t(slot) * O_N];
     mine.push_back(double(cells->cell(slot)));
-    const double values[] = {q[Q_THP], q[Q_THS], q[Q_THCP], q[Q_URMS], q[Q_TAU], q[Q_TAUU],
-                             q[Q_TAUT], q[Q_UEQ], q[Q_UEQ + 1], q[Q_UEQ + 2]};
+    const double values[] = {o[O_THP], o[O_THS], o[O_THCP], o[O_URMS], o[O_TAU], o[O_TAUU],
+                             o[O_TAUT], q[Q_UEQ], q[Q_UEQ + 1], q[Q_UEQ + 2]};
     mine.insert(mine.end(), std::begin(values), std::end(values));
     for (int k = 0; k < nspecies; k++) mine.push_back(q[q_phi + k]);
     if (thermal) mine.push_back(q[Q_TEQ]);
@@ -1771,9 +1794,15 @@ void FixBGKCollision::set_arrays(int i)
   cell_info[i][2] = cell_info[i][3] = cell_info[i][4] = 0.0;
 }
 
+// Called per atom when LIGGGHTS sorts or migrates atoms, in the order of the
+// sort's permutation: the rows are addressed from the first (the array is
+// contiguous), as loading two row pointers from their random places would
+// double the cache misses of a copy.
 void FixBGKCollision::copy_arrays(int i, int j, int)
 {
-  for (int c = 0; c < kCellInfoCols; c++) cell_info[j][c] = cell_info[i][c];
+  const double *from = cell_info[0] + size_t(i) * kCellInfoCols;
+  double *to = cell_info[0] + size_t(j) * kCellInfoCols;
+  for (int c = 0; c < kCellInfoCols; c++) to[c] = from[c];
 }
 
 int FixBGKCollision::pack_exchange(int i, double *buf)
@@ -1822,7 +1851,8 @@ double FixBGKCollision::memory_usage()
 {
   double bytes = double(nmax_old) * kCellInfoCols * sizeof(double);
   bytes += atom_slot.capacity() * sizeof(int);
-  bytes += (atom_mass.capacity() + sums.capacity() + fluct.capacity() + state.capacity()) * sizeof(double);
+  bytes += (atom_mass.capacity() + sums.capacity() + fluct.capacity() + state.capacity() + cell_outputs.capacity()) *
+      sizeof(double);
   bytes += cells->memory_usage();
   if (exchange) bytes += exchange->memory_usage();
   return bytes;

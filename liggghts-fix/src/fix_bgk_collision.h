@@ -124,6 +124,7 @@ class FixBGKCollision : public Fix {
   std::vector<double> sums;           // per slot: totals of Eqs. 4-19 (layout S_*), then the map's values
   std::vector<double> fluct;          // per slot: sum N M |u-u_eq|^2, film spread (layout F_*)
   std::vector<double> state;          // per slot: equilibrium and weights (layout Q_*)
+  std::vector<double> cell_outputs;   // per slot: values only outputs read (layout O_*)
   unsigned slot_layout = 0;           // cells->layout() the per-slot arrays follow
   int nsums, nstate;                  // values per slot
   int s_film, s_cap, s_map, q_phi;    // offsets of the variable-length parts
@@ -137,6 +138,7 @@ class FixBGKCollision : public Fix {
   bigint peratom_writes = 0;          // collision steps of this run that wrote the per-atom array
 
   BGK::FilmView film_view() const;
+  double *film_values() const;
   void find_properties();
   void check_fix_order();
   void check_box();
