@@ -932,18 +932,22 @@ bool FixBGKCollision::one_visit(Pass pass) const
 // The state of every active cell from its sums (local_sums, cell_equilibrium,
 // velocity_fluctuation, cell_weights), with the sums completed across ranks
 // between the stages; returns the wall time in the exchange. With
-// one_visit(pass) each cell goes through all stages in one visit of its slot,
-// and a collision pass clears its sums there (nothing reads them after
-// cell_weights): a slot's data are loaded once per pass, not once per stage.
+// one_visit(pass) the stages run in two loops over the cells rather than one
+// per stage, and a collision pass clears the sums in the second (nothing
+// reads them after cell_weights). Two, not one: the divisions of a cell's
+// weights wait for those of its equilibrium, and a loop holding both stages
+// leaves fewer cells in flight to fill that wait.
 double FixBGKCollision::cell_states(Pass pass, double dt, bool outputs)
 {
   const std::vector<int> &active = cells->active();
   if (one_visit(pass)) {
-    const bool clear = pass == Pass::Collide;
     for (int slot : active) {
       local_sums(slot);
       cell_equilibrium(slot);
       velocity_fluctuation(slot);
+    }
+    const bool clear = pass == Pass::Collide;
+    for (int slot : active) {
       cell_weights(slot, dt, outputs);
       if (clear) clear_slot(slot);
     }
