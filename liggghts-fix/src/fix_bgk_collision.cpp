@@ -904,7 +904,7 @@ void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_fil
   // the update of the parcels
   const bool peratom = pass == Pass::Collide && peratom_wanted();
   const bool outputs = pass == Pass::Measure || peratom;
-  const double exchange_wall = cell_states(pass, dt, outputs);  // clears the sums if one_visit(pass)
+  const double exchange_wall = cell_states(pass, dt, outputs);  // a collision pass with local stages clears the sums
   if (pass == Pass::Collide) {
     relax_parcels();
     if (peratom) {
@@ -918,13 +918,13 @@ void FixBGKCollision::run_pass(Pass pass, double dt, const std::string *cell_fil
     measure_globals();
     if (cell_file) write_cells(*cell_file);
   }
-  reset_cells(pass == Pass::Collide && one_visit(pass));
+  reset_cells(pass == Pass::Collide && local_stages(pass));
 }
 
-// Whether cell_states takes each cell through all its stages in one visit:
-// on one rank (no exchange between the stages), unless film_spread (a pass
-// over the atoms) comes between them.
-bool FixBGKCollision::one_visit(Pass pass) const
+// Whether the stages of cell_states follow one another with nothing between
+// them: on one rank (no exchange), unless film_spread (a pass over the atoms)
+// comes between them.
+bool FixBGKCollision::local_stages(Pass pass) const
 {
   return comm->nprocs == 1 && !(pass == Pass::Measure && nspecies > 0);
 }
@@ -932,15 +932,15 @@ bool FixBGKCollision::one_visit(Pass pass) const
 // The state of every active cell from its sums (local_sums, cell_equilibrium,
 // velocity_fluctuation, cell_weights), with the sums completed across ranks
 // between the stages; returns the wall time in the exchange. With
-// one_visit(pass) the stages run in two loops over the cells rather than one
-// per stage, and a collision pass clears the sums in the second (nothing
-// reads them after cell_weights). Two, not one: the divisions of a cell's
-// weights wait for those of its equilibrium, and a loop holding both stages
-// leaves fewer cells in flight to fill that wait.
+// local_stages(pass) the stages run in two loops over the cells rather than
+// one per stage, and a collision pass clears the sums in the second
+// (nothing reads them after cell_weights). Two, not one: the divisions of a
+// cell's weights wait for those of its equilibrium, and a loop holding both
+// stages leaves fewer cells in flight to fill that wait.
 double FixBGKCollision::cell_states(Pass pass, double dt, bool outputs)
 {
   const std::vector<int> &active = cells->active();
-  if (one_visit(pass)) {
+  if (local_stages(pass)) {
     for (int slot : active) {
       local_sums(slot);
       cell_equilibrium(slot);

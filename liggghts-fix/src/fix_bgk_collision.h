@@ -156,7 +156,7 @@ class FixBGKCollision : public Fix {
   BGK::Decomposition decomposition() const;
   void run_pass(Pass pass, double dt, const std::string *cell_file = nullptr);
   double cell_states(Pass pass, double dt, bool outputs);
-  bool one_visit(Pass pass) const;
+  bool local_stages(Pass pass) const;
   void bin_and_accumulate();
   BGK::LocalParcels local_parcels() const;
   void size_slot_arrays();
