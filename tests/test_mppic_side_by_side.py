@@ -35,8 +35,11 @@ def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path, str]:
 @pytest.mark.slow
 def test_both_codes_ran_the_same_scene(quick):
     results, _, stdout = quick
-    assert [r["code"] for r in results["runs"]] == ["MPPICFoam", "ours"]
-    assert results["order"] == ["0-MPPICFoam", "0-ours"]
+    assert [r["code"] for r in results["runs"]] == ["MPPICFoam", "ours", "ours-fast"]
+    assert results["order"] == ["0-MPPICFoam", "0-ours", "0-ours-fast"]
+    # each of our set-ups ran as it says: the case's defaults, and the boxOverlap kernel with lag 1
+    assert results["runs"][1]["as_run"] == {"voidFractionModel": "divided", "lag": 0}
+    assert results["runs"][2]["as_run"] == {"voidFractionModel": "boxOverlap", "lag": 1}
     parcels = results["scene"]["parcels"]
     assert parcels == 4800 and results["scene"]["cells"] == [5, 5, 16]
     for r in results["runs"]:
@@ -48,11 +51,11 @@ def test_both_codes_ran_the_same_scene(quick):
         assert 0.5 < ph["dp_over_weight"]["mean"] < 1.5, (r["code"], ph["dp_over_weight"])
         assert 0.2 < ph["bed_height"]["mean"] < 0.5, (r["code"], ph["bed_height"])
         assert len(ph["series"]["t"]) == len(ph["series"]["dp_over_weight"]) > 100
-    ours = results["runs"][1]
-    # the driver's own (plenum-probe) pressure drop agrees with the inlet-face one: gas only in the plenum
-    assert ours["driver_analysis"]["dp_bed_over_weight"] == pytest.approx(ours["physics"]["dp_over_weight"]["mean"],
-                                                                          abs=0.02)
-    assert "ours / MPPICFoam" in stdout
+    for ours in results["runs"][1:]:
+        # the driver's own (plenum-probe) pressure drop agrees with the inlet-face one: gas only in the plenum
+        assert ours["driver_analysis"]["dp_bed_over_weight"] == pytest.approx(
+            ours["physics"]["dp_over_weight"]["mean"], abs=0.02), ours["code"]
+    assert "(ours / MPPICFoam" in stdout and "(ours-fast / MPPICFoam" in stdout
 
 
 @pytest.mark.openfoam
@@ -71,6 +74,10 @@ def test_the_json_has_the_fields_and_the_picture_is_written(quick):
             assert s[code][key]["n"] == 1, (code, key)
     assert s["wall_ratio_ours_over_mppicfoam"] == pytest.approx(
         s["ours"]["wall_s_per_sim_s"]["mean"] / s["MPPICFoam"]["wall_s_per_sim_s"]["mean"])
+    for code in ("ours", "ours-fast"):
+        assert s["ratios"][code]["wall"] == pytest.approx(
+            s[code]["wall_s_per_sim_s"]["mean"] / s["MPPICFoam"]["wall_s_per_sim_s"]["mean"])
+        assert results["settings"][code]["void_fraction"]["model"] == sbs.OURS[code]["kernel"]
     assert results["settings"]["MPPICFoam"]["packingModel"] == "implicit"
     assert results["settings"]["MPPICFoam"]["dampingModel"] == "relaxation"
     assert prefix.with_suffix(".png").stat().st_size > 20_000
@@ -84,8 +91,11 @@ def test_the_report_block_is_rendered_from_the_results(quick, tmp_path):
     report.write_text("# r\n<!-- begin mppic-side-by-side -->\nold\n<!-- end mppic-side-by-side -->\n")
     sbs.render(results, report)
     text = report.read_text()
-    wall = results["summary"]["ours"]["wall_s_per_sim_s"]["mean"]
-    assert "old" not in text and f"**{wall:.0f}**" in text and results["command"] in text
+    assert "old" not in text and results["command"] in text
+    for code in ("ours", "ours-fast"):
+        wall = results["summary"][code]["wall_s_per_sim_s"]["mean"]
+        ratio = results["summary"]["ratios"][code]["wall"]
+        assert f"**{wall:.0f}**" in text and f"**{ratio:.2f}×**" in text, code
 
 
 @pytest.mark.openfoam

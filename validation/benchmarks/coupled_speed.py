@@ -1,12 +1,12 @@
 """Wall time per simulated second of two coupled scenes, for builds and coupling modes side by side.
 
     python validation/benchmarks/coupled_speed.py [--scenes bed channel] [--lags 0 1]
-        [--before CHECKOUT CACHE] [--write-results | --out PREFIX]
+        [--kernels divided boxOverlap] [--before CHECKOUT CACHE] [--write-results | --out PREFIX]
 
 Scenes (short spans of the real cases, run by the case drivers' own writers):
 
 * ``bed``: cases/fluidized-bed, coarse variant (10 x 10 x 32 cells, 20 400
-  parcels, divided kernel, HarrisCrighton packing, one liquid species),
+  parcels, HarrisCrighton packing, one liquid species),
   fluidized at the L3 gas velocity from the warm start; measured from 0.2 to
   0.5 s;
 * ``channel``: cases/channel-injection Case 1 on the paper grid (40 x 15 x 9),
@@ -16,7 +16,9 @@ Scenes (short spans of the real cases, run by the case drivers' own writers):
   measured from 0.2 to 0.3 s.
 
 The rate is the OpenFOAM log's ClockTime between the two times over their
-difference (start-up and mesh generation excluded). ``--before CHECKOUT
+difference (start-up and mesh generation excluded). ``--kernels`` names the
+volume-fraction kernels to run this build with (the cases' default is
+``divided``; ``boxOverlap`` is the exact cube overlap). ``--before CHECKOUT
 CACHE`` runs the same scenes with another checkout of this project and its
 build cache (``BGK_CFDEM_CACHE``), e.g. the commit before a change, lock step
 only (older builds have no lag), back to back with this one. Run it on an
@@ -55,13 +57,16 @@ import dataclasses, json, re, sys
 from pathlib import Path
 from bgkcfd import run_coupled
 scene, root, run_dir, lag, end = sys.argv[1], Path(sys.argv[2]), Path(sys.argv[3]), int(sys.argv[4]), float(sys.argv[5])
+kernel = sys.argv[6]
+# the kernel is set only when it is not the default, so that builds older than boxOverlap run too
+other_kernel = {} if kernel == "divided" else {"kernel": kernel}
 if scene == "bed":
     from bgkcfd.cases import fluidized_bed as fb
-    v = dict(fb.VARIANTS["coarse"], startup=end, checkpoint=end)
+    v = dict(fb.VARIANTS["coarse"], startup=end, checkpoint=end, **other_kernel)
     fb._write_variant(root / "cases" / "fluidized-bed", run_dir, v, fb.U_L3, seed=15485863)
 else:
     from bgkcfd.cases import channel_injection as ch
-    grid = dataclasses.replace(ch.GRIDS["paper"], end=end, average_from=0.5 * end, jet_start=0.1)
+    grid = dataclasses.replace(ch.GRIDS["paper"], end=end, average_from=0.5 * end, jet_start=0.1, **other_kernel)
     ch.write_run(root / "cases" / "channel-injection", run_dir, ch.CASES[1], grid)
 if lag:
     toml = run_dir / "coupled.toml"
@@ -90,15 +95,15 @@ def clock_rate(log: Path, t0: float, t1: float) -> float:
     return (clock_at(t1) - clock_at(t0)) / (t1 - t0)
 
 
-def run_scene(checkout: Path, cache: Path | None, scene: str, lag: int, tmp: Path) -> float:
+def run_scene(checkout: Path, cache: Path | None, scene: str, lag: int, tmp: Path, kernel: str = "divided") -> float:
     """Run one scene with one checkout's code and build; wall seconds per simulated second."""
-    run_dir = tmp / f"{scene}-{checkout.name}-lag{lag}"
+    run_dir = tmp / f"{scene}-{checkout.name}-lag{lag}-{kernel}"
     env = dict(os.environ)
     if cache is not None:
         env["BGK_CFDEM_CACHE"] = str(cache)
     t0, t1 = SPANS[scene]
     python = checkout / ".venv" / "bin" / "python"
-    subprocess.run([str(python), "-c", DRIVER, scene, str(checkout), str(run_dir), str(lag), repr(t1)],
+    subprocess.run([str(python), "-c", DRIVER, scene, str(checkout), str(run_dir), str(lag), repr(t1), kernel],
                    check=True, env=env, cwd=checkout)
     return clock_rate(run_dir / "cfd" / "log.bgkParcelFoam", t0, t1)
 
@@ -151,6 +156,9 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenes", nargs="+", choices=sorted(SPANS), default=["bed", "channel"])
     p.add_argument("--lags", nargs="+", type=int, choices=(0, 1), default=[0, 1])
+    p.add_argument("--kernels", nargs="+", choices=("divided", "boxOverlap"), default=["divided"],
+                   help="bgkParcelFoam volume-fraction kernels of this build's runs (default divided, the cases' "
+                        "default; the --before build runs divided)")
     p.add_argument("--before", nargs=2, metavar=("CHECKOUT", "CACHE"), default=None)
     p.add_argument("--before-label", default="before", help="name of the --before build in the results")
     add_output_options(p, "coupled_speed", out="prefix of the JSON and PNG files",
@@ -167,8 +175,10 @@ def main() -> None:
             if a.before:
                 runs[f"{a.before_label}, lock step"] = run_scene(Path(a.before[0]).resolve(), Path(a.before[1]),
                                                                  scene, 0, tmp)
-            for lag in a.lags:
-                runs["lock step" if lag == 0 else "lag 1"] = run_scene(ROOT, None, scene, lag, tmp)
+            for kernel in a.kernels:
+                for lag in a.lags:
+                    label = ("lock step" if lag == 0 else "lag 1") + ("" if kernel == "divided" else f", {kernel}")
+                    runs[label] = run_scene(ROOT, None, scene, lag, tmp, kernel)
             entry: dict[str, Any] = {"what": what[scene], "span": SPANS[scene], "runs": runs}
             if a.before:
                 base = runs[f"{a.before_label}, lock step"]

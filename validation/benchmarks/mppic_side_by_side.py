@@ -1,7 +1,7 @@
 """The FCC bubbling bed's start-up in OpenFOAM's MPPICFoam and in this project's coupled path, side by side.
 
     python validation/benchmarks/mppic_side_by_side.py [--sim-time 3.0] [--warm-up 0.2] [--repeats 1]
-        [--quick] [--mppic-dt 1e-3] [--packing implicit|explicit] [--timeout S] [--keep]
+        [--quick] [--ours ours ours-fast] [--mppic-dt 1e-3] [--packing implicit|explicit] [--timeout S] [--keep]
         [--write-results | --out PREFIX | --render-only]
 
 The scene is cases/fluidized-bed's start-up without the jet: the ``coarse`` variant's cells (10 x 10 x 32
@@ -12,7 +12,10 @@ sides are written from the case driver (``bgkcfd.cases.fluidized_bed``: ``_write
 ``_parcels``, its constants):
 
 * ours: the driver's start-up folder as it is (LIGGGHTS + ``fix bgk/collision`` + bgkParcelFoam over
-  ZeroMQ, one rank each, 1 ms coupling window = CFD step, DEM step 0.25 ms), run by ``bgkcfd.run_coupled``;
+  ZeroMQ, one rank each, 1 ms coupling window = CFD step, DEM step 0.25 ms), run by ``bgkcfd.run_coupled``:
+  ``ours`` with the case's defaults (the divided volume-fraction kernel, lock step), ``ours-fast`` with the
+  two options that buy speed (the boxOverlap kernel, ``lag 1``: the DEM integrates a window ahead of the
+  CFD); ``--ours`` chooses which of them run (default both);
 * MPPICFoam: Debian's OpenFOAM v1912 solver, one rank, on the column above the distributor (the case's
   cells without its plenum layer, which holds no parcel in ours), from the template
   ``mppic-side-by-side-case/`` next to this script: ``manualInjection`` of the same parcels at t = 0,
@@ -20,7 +23,7 @@ sides are written from the case driver (``bgkcfd.cases.fluidized_bed``: ``_write
   coefficients, ``dampingModel relaxation``, ``isotropyModel stochastic``, the rest as in the v1912
   tutorials (validation/benchmarks/mppic_side_by_side.md says which and why); time step ``--mppic-dt``.
 
-The runs alternate, MPPICFoam first: MPPICFoam, ours, MPPICFoam, ours, ... (``--repeats`` pairs). Per run:
+The runs alternate, MPPICFoam first: MPPICFoam, ours, ours-fast, MPPICFoam, ... (``--repeats`` rounds). Per run:
 wall seconds per simulated second from ``--warm-up`` to the end (the CFD log's ClockTime, whole seconds;
 mesh generation and start-up excluded), the solver's CPU seconds per simulated second over the same span
 (ExecutionTime) and its share of the wall time, the CPU time of all processes of the run over its wall
@@ -49,6 +52,7 @@ import shutil
 import sys
 import tempfile
 import time
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -69,9 +73,13 @@ REPORT = HERE / "mppic_side_by_side.md"
 BLOCK = "mppic-side-by-side"
 
 SEED = 15485863                       # the case driver's seed of the warm start (fluidized_bed.run)
-CODES = ("MPPICFoam", "ours")
+#: our set-ups: the case's volume-fraction kernel and fix cfd/coupling's lag
+OURS = {"ours": {"kernel": "divided", "lag": 0}, "ours-fast": {"kernel": "boxOverlap", "lag": 1}}
+CODES = ("MPPICFoam", *OURS)
 NAMES = {"MPPICFoam": "MPPICFoam (OpenFOAM v1912)",
-         "ours": "ours (LIGGGHTS + fix bgk/collision + bgkParcelFoam)"}
+         "ours": "ours (LIGGGHTS + fix bgk/collision + bgkParcelFoam)",
+         "ours-fast": "ours with the boxOverlap kernel and lag 1"}
+COLOURS = {"MPPICFoam": "tab:orange", "ours": "tab:blue", "ours-fast": "tab:green"}
 SOLVER = "MPPICFoam"                  # the command run in the MPPICFoam case (Debian's /usr/bin/MPPICFoam)
 #: the variant of cases/fluidized-bed and the default simulated time of the full and the quick benchmark
 VARIANT = {False: "coarse", True: "quick"}
@@ -159,15 +167,17 @@ def write_mppic_case(dst: Path, variant: str, *, sim_time: float, dt: float, pac
             "alpha_every": alpha_every}
 
 
-def write_ours_case(run_dir: Path, variant: str, *, sim_time: float, warm_up: float) -> tuple[dict[str, Any], dict]:
+def write_ours_case(run_dir: Path, variant: str, *, sim_time: float, warm_up: float,
+                    setup: str = "ours") -> tuple[dict[str, Any], dict]:
     """The case driver's start-up folder of a variant, to ``sim_time`` (one checkpoint, at the end), with the
-    inlet face's mean p added to its function objects. Returns the variant's settings as run and the layout."""
-    v = dict(fb.VARIANTS[variant], startup=sim_time, checkpoint=sim_time, average_from=warm_up)
+    inlet face's mean p added to its function objects, in one of our set-ups (`OURS`). Returns the variant's
+    settings as run and the layout."""
+    v = dict(fb.VARIANTS[variant], startup=sim_time, checkpoint=sim_time, average_from=warm_up, **OURS[setup])
     lay = fb._write_variant(CASE, run_dir, v, fb.U_L3, seed=SEED)
     control = run_dir / "cfd" / "system" / "controlDict"
     text = control.read_text().rstrip()
     if not text.endswith("}") or "functions\n{" not in text:
-        raise CodeFailed("ours", f"{control}: no functions block to add the inlet's mean p to")
+        raise CodeFailed(setup, f"{control}: no functions block to add the inlet's mean p to")
     control.write_text(text[:-1] + inlet_average(v["p_every"]) + "}\n")
     return v, lay
 
@@ -280,7 +290,8 @@ def run_mppic(case: Path, lay: dict[str, Any], *, t0: float, t1: float, timeout:
             "physics": physics}
 
 
-def run_ours(run_dir: Path, v: dict[str, Any], lay: dict[str, Any], *, t0: float, t1: float) -> dict[str, Any]:
+def run_ours(run_dir: Path, v: dict[str, Any], lay: dict[str, Any], *, t0: float, t1: float,
+             setup: str = "ours") -> dict[str, Any]:
     """The coupled run of a folder written by `write_ours_case`; timing, the bed, the driver's analysis."""
     load = os.getloadavg()[0]
     try:
@@ -301,9 +312,14 @@ def run_ours(run_dir: Path, v: dict[str, Any], lay: dict[str, Any], *, t0: float
     except (CoupledRunError, BenchmarkError, OSError, ValueError, RuntimeError) as e:
         if isinstance(e, CodeFailed):
             raise
-        raise CodeFailed("ours", str(e)) from e
+        raise CodeFailed(setup, str(e)) from e
     h = driver["bed_height"][f"theta_{THETA_SURFACE}"]
-    return {**rates, "run_wall_s": wall, "run_cpu_s": cpu, "run_cpu_share": cpu / wall,
+    # the set-up as the run folder states it: the kernel bgkParcelFoam read and the lag the DEM was given
+    kernels = re.findall(r"(?m)^voidFractionModel\s+(\w+);",
+                         (run_dir / "cfd" / "constant" / "couplingProperties").read_text())
+    as_run = {"voidFractionModel": kernels[0] if len(kernels) == 1 else None,
+              "lag": tomllib.loads((run_dir / "coupled.toml").read_text())["coupling"].get("lag", 0)}
+    return {**rates, "as_run": as_run, "run_wall_s": wall, "run_cpu_s": cpu, "run_cpu_share": cpu / wall,
             "run_cpu_s_per_sim_s": cpu / t1, "parcels": int(driver["parcels_end"]), "steps": int(steps["time"].size),
             "loadavg_1min_before": load, "loadavg_1min_after": os.getloadavg()[0], "physics": physics,
             "driver_analysis": {"dp_bed_over_weight": driver["dp_bed_over_weight"],
@@ -321,10 +337,17 @@ def spread(values: list[float]) -> dict[str, float]:
             "n": len(values)}
 
 
+def codes_of(results: dict[str, Any]) -> list[str]:
+    """The codes (MPPICFoam and our set-ups) of a results file, in the order they ran."""
+    return list(dict.fromkeys(r["code"] for r in results["runs"]))
+
+
 def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
-    """Per code over its repeats: wall and CPU s/s, CPU shares, the bed's ΔP/W mean and std, bed height."""
+    """Per code over its repeats: wall and CPU s/s, CPU shares, the bed's ΔP/W mean and std, bed height; each
+    of our set-ups' wall and CPU time over MPPICFoam's (``ratios``; ``ours`` also as the two keys of old)."""
     out: dict[str, Any] = {}
-    for code in CODES:
+    codes = list(dict.fromkeys(r["code"] for r in runs))
+    for code in codes:
         rs = [r for r in runs if r["code"] == code]
         out[code] = {
             "wall_s_per_sim_s": spread([r["wall_s_per_sim_s"] for r in rs]),
@@ -336,11 +359,22 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
             "dp_over_weight_std": spread([r["physics"]["dp_over_weight"]["std"] for r in rs]),
             "bed_height_mean": spread([r["physics"]["bed_height"]["mean"] for r in rs]),
         }
-    out["wall_ratio_ours_over_mppicfoam"] = (out["ours"]["wall_s_per_sim_s"]["mean"]
-                                             / out["MPPICFoam"]["wall_s_per_sim_s"]["mean"])
-    out["cpu_ratio_ours_over_mppicfoam"] = (out["ours"]["run_cpu_s_per_sim_s"]["mean"]
-                                            / out["MPPICFoam"]["run_cpu_s_per_sim_s"]["mean"])
+    out["ratios"] = {code: {"wall": out[code]["wall_s_per_sim_s"]["mean"] / out["MPPICFoam"]["wall_s_per_sim_s"]["mean"],
+                            "cpu": out[code]["run_cpu_s_per_sim_s"]["mean"]
+                            / out["MPPICFoam"]["run_cpu_s_per_sim_s"]["mean"]}
+                     for code in codes if code != "MPPICFoam"}
+    if "ours" in out["ratios"]:
+        out["wall_ratio_ours_over_mppicfoam"] = out["ratios"]["ours"]["wall"]
+        out["cpu_ratio_ours_over_mppicfoam"] = out["ratios"]["ours"]["cpu"]
     return out
+
+
+def ratios_of(results: dict[str, Any]) -> dict[str, dict[str, float]]:
+    """Each of our set-ups' wall and CPU ratio to MPPICFoam (results files with ``ours`` alone included)."""
+    s = results["summary"]
+    if "ratios" in s:
+        return s["ratios"]
+    return {"ours": {"wall": s["wall_ratio_ours_over_mppicfoam"], "cpu": s["cpu_ratio_ours_over_mppicfoam"]}}
 
 
 def plot(results: dict[str, Any], path: Path) -> None:
@@ -350,7 +384,8 @@ def plot(results: dict[str, Any], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    colours = {"MPPICFoam": "tab:orange", "ours": "tab:blue"}
+    colours = COLOURS
+    codes = codes_of(results)
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.3), gridspec_kw={"width_ratios": (2.2, 1.6, 1)})
     t0 = results["span"][0]
     for r in results["runs"]:
@@ -377,13 +412,13 @@ def plot(results: dict[str, Any], path: Path) -> None:
     axes[1].set(xlabel="t [s]", ylabel=f"bed height above the distributor [cm]",
                 title=f"bed surface (layer solid fraction {THETA_SURFACE})")
     summary = results["summary"]
-    x = np.arange(len(CODES))
-    wall = [summary[c]["wall_s_per_sim_s"] for c in CODES]
-    cpu = [summary[c]["run_cpu_s_per_sim_s"]["mean"] for c in CODES]
-    bars = axes[2].bar(x - 0.2, [w["mean"] for w in wall], 0.4, color=[colours[c] for c in CODES],
+    x = np.arange(len(codes))
+    wall = [summary[c]["wall_s_per_sim_s"] for c in codes]
+    cpu = [summary[c]["run_cpu_s_per_sim_s"]["mean"] for c in codes]
+    bars = axes[2].bar(x - 0.2, [w["mean"] for w in wall], 0.4, color=[colours[c] for c in codes],
                        yerr=[[w["mean"] - w["min"] for w in wall], [w["max"] - w["mean"] for w in wall]],
                        label="wall")
-    axes[2].bar(x + 0.2, cpu, 0.4, color=[colours[c] for c in CODES], alpha=0.4, hatch="//",
+    axes[2].bar(x + 0.2, cpu, 0.4, color=[colours[c] for c in codes], alpha=0.4, hatch="//",
                 label="CPU of all processes (whole run)")
     for b, w in zip(bars, wall):
         axes[2].annotate(f"{w['mean']:.0f}", (b.get_x() + b.get_width() / 2, w["max"]), xytext=(0, 3),
@@ -391,11 +426,11 @@ def plot(results: dict[str, Any], path: Path) -> None:
     for k, c in enumerate(cpu):
         axes[2].annotate(f"{c:.0f}", (x[k] + 0.2, c), xytext=(0, 3), textcoords="offset points", ha="center",
                          va="bottom", fontsize=8)
-    axes[2].set_xticks(x, CODES)
+    axes[2].set_xticks(x, codes)
     axes[2].set_ylim(0, 1.3 * max(max(w["max"] for w in wall), max(cpu)))
     axes[2].set(ylabel="seconds per simulated second",
-                title=f"ours / MPPICFoam:\nwall {summary['wall_ratio_ours_over_mppicfoam']:.2f}, "
-                      f"CPU {summary['cpu_ratio_ours_over_mppicfoam']:.2f}")
+                title="\n".join(f"{c} / MPPICFoam: wall {r['wall']:.2f}, CPU {r['cpu']:.2f}"
+                                 for c, r in ratios_of(results).items()))
     axes[2].legend(fontsize=7)
     axes[2].grid(True, axis="y", alpha=0.3)
     sc = results["scene"]
@@ -411,6 +446,8 @@ def plot(results: dict[str, Any], path: Path) -> None:
 def render(results: dict[str, Any], report: Path = REPORT) -> None:
     """The numbers of ``results`` into the block mppic-side-by-side of ``report``."""
     s = results["summary"]
+    codes = codes_of(results)
+    ours_codes = [c for c in codes if c != "MPPICFoam"]
 
     def rng(d: dict[str, float], fmt: str, scale: float = 1.0) -> str:
         """Mean over the repeats, and their range when it shows at this precision."""
@@ -432,11 +469,11 @@ def render(results: dict[str, Any], report: Path = REPORT) -> None:
         return ", ".join(unique(slopes))
 
     runs = results["runs"]
-    ours_driver = [r["driver_analysis"] for r in runs if r["code"] == "ours"]
-    rows = [f"| {results['span'][0]:g}–{results['span'][1]:g} s, {s['ours']['wall_s_per_sim_s']['n']} run(s) each "
-            "| MPPICFoam | ours |", "|---|---|---|"]
+    rows = [f"| {results['span'][0]:g}–{results['span'][1]:g} s, {s['MPPICFoam']['wall_s_per_sim_s']['n']} run(s) "
+            "each | " + " | ".join(codes) + " |", "|---|" + "---|" * len(codes)]
+
     def row(label: str, key: str, fmt: str, scale: float = 1.0, bold: bool = False) -> str:
-        cells = [rng(s[c][key], fmt, scale) for c in CODES]
+        cells = [rng(s[c][key], fmt, scale) for c in codes]
         return f"| {label} | " + " | ".join(f"**{x}**" if bold else x for x in cells) + " |"
 
     def late(code: str, key: str, fmt: str, scale: float = 1.0) -> str:
@@ -457,22 +494,28 @@ def render(results: dict[str, Any], report: Path = REPORT) -> None:
         row("ΔP/W, lag-1 autocorrelation of the samples", "dp_lag1_autocorrelation", "+.2f"),
         row("bed height above the distributor [cm], time mean", "bed_height_mean", ".1f", 100),
         f"| ΔP/W from {half:g} s (mean ± std per run) | "
-        + " | ".join(late(c, "dp_over_weight", ".3f") for c in CODES) + " |",
-        f"| bed height from {half:g} s [cm] | " + " | ".join(late(c, "bed_height", ".1f", 100) for c in CODES) + " |",
-        "| bed height, growth over the span [cm/s] | " + " | ".join(growth(c) for c in CODES) + " |",
+        + " | ".join(late(c, "dp_over_weight", ".3f") for c in codes) + " |",
+        f"| bed height from {half:g} s [cm] | " + " | ".join(late(c, "bed_height", ".1f", 100) for c in codes) + " |",
+        "| bed height, growth over the span [cm/s] | " + " | ".join(growth(c) for c in codes) + " |",
     ]
+
+    def driver(code: str) -> str:
+        ds = [r["driver_analysis"] for r in runs if r["code"] == code]
+        return (f"{code}: ΔP/W " + ", ".join(unique([f"{d['dp_bed_over_weight']:.3f} (std "
+                                                      f"{d['dp_bed_over_weight_std']:.3f})" for d in ds]))
+                + ", bed height " + ", ".join(unique([f"{d['bed_height_mean'] * 100:.1f} cm" for d in ds])))
+
     lines = rows + [
         "",
-        f"Ours / MPPICFoam: **{s['wall_ratio_ours_over_mppicfoam']:.2f}×** the wall time per simulated second, "
-        f"{s['cpu_ratio_ours_over_mppicfoam']:.2f}× the CPU time of all processes per simulated second.",
-        "The case driver's own analysis of our runs (pressure drop from the plenum-layer probes): ΔP/W "
-        + ", ".join(unique([f"{d['dp_bed_over_weight']:.3f} (std {d['dp_bed_over_weight_std']:.3f})"
-                            for d in ours_driver]))
-        + "; bed height " + ", ".join(unique([f"{d['bed_height_mean'] * 100:.1f} cm" for d in ours_driver])) + ".",
+        *[f"{NAMES[c][0].upper() + NAMES[c][1:]} / MPPICFoam: **{r['wall']:.2f}×** the wall time per simulated "
+          f"second, {r['cpu']:.2f}× the CPU time of all processes per simulated second."
+          for c, r in ratios_of(results).items()],
+        "The case driver's own analysis of our runs (pressure drop from the plenum-layer probes): "
+        + "; ".join(driver(c) for c in ours_codes) + ".",
         *([f"The repeats of each code gave the same ΔP/W and bed height to the last digit (both codes are "
            "deterministic for one input); only the timings vary between them."]
           if all(len({json.dumps([r["physics"]["dp_over_weight"], r["physics"]["bed_height"]])
-                      for r in runs if r["code"] == c}) == 1 for c in CODES) and len(runs) > len(CODES) else []),
+                      for r in runs if r["code"] == c}) == 1 for c in codes) and len(runs) > len(codes) else []),
         "",
         "Runs in order (wall of the whole run, 1-min load average before → after): "
         + "; ".join(f"{r['code']} {r['run_wall_s']:.0f} s ({r['loadavg_1min_before']:.1f} → "
@@ -517,6 +560,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeats", type=int, default=1, help="runs of each code, alternately (default 1)")
     p.add_argument("--quick", action="store_true", help="the quick variant's mesh (5 x 5 x 16, 4800 parcels) "
                    f"and {SIM_TIME[True]:g} s")
+    p.add_argument("--ours", nargs="+", choices=tuple(OURS), default=list(OURS),
+                   help="our set-ups to run: ours (the case's divided kernel, lock step), ours-fast (boxOverlap, "
+                        "lag 1); default both")
     p.add_argument("--mppic-dt", type=float, default=None,
                    help="MPPICFoam's time step (default: the coupled run's CFD step, 1 ms)")
     p.add_argument("--packing", choices=("implicit", "explicit"), default="implicit",
@@ -554,15 +600,16 @@ def main(argv: list[str] | None = None) -> int:
     runs: list[dict[str, Any]] = []
     start = time.perf_counter()
     try:
+        codes = ("MPPICFoam", *dict.fromkeys(a.ours))
         for r in range(a.repeats):
-            for code in CODES:
+            for code in codes:
                 folder = tmp / f"{r}-{code}"
                 if code == "MPPICFoam":
                     mlay = write_mppic_case(folder, variant, sim_time=a.sim_time, dt=a.mppic_dt, packing=a.packing)
                     m = run_mppic(folder, mlay, t0=t0, t1=t1, timeout=timeout)
                 else:
-                    ov, olay = write_ours_case(folder, variant, sim_time=a.sim_time, warm_up=a.warm_up)
-                    m = run_ours(folder, ov, olay, t0=t0, t1=t1)
+                    ov, olay = write_ours_case(folder, variant, sim_time=a.sim_time, warm_up=a.warm_up, setup=code)
+                    m = run_ours(folder, ov, olay, t0=t0, t1=t1, setup=code)
                 runs.append({"code": code, "repeat": r, **m})
                 ph = m["physics"]
                 print(f"[{r}] {code:9s}: {m['wall_s_per_sim_s']:7.1f} wall s per simulated s "
@@ -595,15 +642,17 @@ def main(argv: list[str] | None = None) -> int:
                                                                          **{k: fb.PACKING[k] for k in
                                                                             ("alphaPacked", "pSolid", "beta", "eps")}},
                           **MPPIC_MODELS, "template": "validation/benchmarks/mppic-side-by-side-case"},
-            "ours": {"solver": "liggghts-bgk + bgkParcelFoam over ZeroMQ, 1 rank each, lock step",
-                     "dem_dt": fb.DEM_DT, "cfd_dt": cfd_dt, "coupling_interval": fb.interval_of(v),
-                     "mesh": f"{v['cells'][0]} x {v['cells'][1]} x {v['cells'][2]} cells (plenum layer included)",
-                     "packing": {"model": "HarrisCrighton", **fb.PACKING,
-                                 "gradient": fb.packing_gradient(CASE)},
-                     "void_fraction": {"model": "divided", "nDivisions": fb.KERNEL_DIVISIONS,
-                                       "radius_over_cell": fb.KERNEL_RADIUS},
-                     "collision": {"closepack": fb.CLOSEPACK, "rate": list(fb.RATE)},
-                     "case_driver": "bgkcfd.cases.fluidized_bed._write_variant"},
+            **{code: {"solver": "liggghts-bgk + bgkParcelFoam over ZeroMQ, 1 rank each, "
+                            + ("lock step" if OURS[code]["lag"] == 0 else f"lag {OURS[code]['lag']}"),
+                      "dem_dt": fb.DEM_DT, "cfd_dt": cfd_dt, "coupling_interval": fb.interval_of(v),
+                      "mesh": f"{v['cells'][0]} x {v['cells'][1]} x {v['cells'][2]} cells (plenum layer included)",
+                      "packing": {"model": "HarrisCrighton", **fb.PACKING,
+                                  "gradient": fb.packing_gradient(CASE)},
+                      "void_fraction": ({"model": "divided", "nDivisions": fb.KERNEL_DIVISIONS,
+                                         "radius_over_cell": fb.KERNEL_RADIUS} if OURS[code]["kernel"] == "divided"
+                                        else {"model": OURS[code]["kernel"], "radius_over_cell": fb.KERNEL_RADIUS}),
+                      "collision": {"closepack": fb.CLOSEPACK, "rate": list(fb.RATE)},
+                      "case_driver": "bgkcfd.cases.fluidized_bed._write_variant"} for code in codes if code in OURS},
         },
         "measures": {
             "wall_s_per_sim_s": "the CFD log's ClockTime between the steps at the span's ends over the span",
@@ -625,10 +674,10 @@ def main(argv: list[str] | None = None) -> int:
     if target.committed:
         render(results)
     s = results["summary"]
-    print(f"wall s per simulated s: ours {s['ours']['wall_s_per_sim_s']['mean']:.1f}, MPPICFoam "
-          f"{s['MPPICFoam']['wall_s_per_sim_s']['mean']:.1f} (ours / MPPICFoam "
-          f"{s['wall_ratio_ours_over_mppicfoam']:.2f}); dP/W ours {s['ours']['dp_over_weight_mean']['mean']:.3f}, "
-          f"MPPICFoam {s['MPPICFoam']['dp_over_weight_mean']['mean']:.3f}")
+    for c, r in s["ratios"].items():
+        print(f"wall s per simulated s: {c} {s[c]['wall_s_per_sim_s']['mean']:.1f}, MPPICFoam "
+              f"{s['MPPICFoam']['wall_s_per_sim_s']['mean']:.1f} ({c} / MPPICFoam {r['wall']:.2f}); dP/W {c} "
+              f"{s[c]['dp_over_weight_mean']['mean']:.3f}, MPPICFoam {s['MPPICFoam']['dp_over_weight_mean']['mean']:.3f}")
     print(f"wrote {json_file} and {png_file}" + (f"; run folders in {tmp}" if a.keep else ""))
     if not a.keep:
         shutil.rmtree(tmp, ignore_errors=True)

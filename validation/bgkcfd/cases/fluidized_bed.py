@@ -287,7 +287,8 @@ def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], u0: float, 
     toml = (run_dir / "coupled.toml").read_text()
     toml = toml.replace("[dem]\n", "[dem]\n" + _toml_variables(variables) + "\n")
     toml = re.sub(r"timestep = .*", f"timestep = {DEM_DT!r}", toml)
-    toml = re.sub(r"interval = .*", f"interval = {interval}", toml)
+    # lag: fix cfd/coupling's lag (0 lock step, the default; 1 the DEM a window ahead of the CFD)
+    toml = re.sub(r"interval = .*", f"interval = {interval}\nlag = {int(v.get('lag', 0))}", toml)
     (run_dir / "coupled.toml").write_text(toml)
     _write_data(run_dir / "dem" / "parcels.data", _parcels(cells, v["per_cell"], lay["layers"], seed))
     return lay
