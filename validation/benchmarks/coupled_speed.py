@@ -72,7 +72,11 @@ if lag:
     toml = run_dir / "coupled.toml"
     text = toml.read_text()
     assert "[coupling]\n" in text, toml
-    toml.write_text(text.replace("[coupling]\n", "[coupling]\nlag = %d\n" % lag, 1))
+    # the drivers that write a lag (lag = 0) get it replaced; older ones get it added to [coupling]
+    text, n = re.subn(r"(?m)^lag = \d+$", "lag = %d" % lag, text)
+    if n == 0:
+        text = text.replace("[coupling]\n", "[coupling]\nlag = %d\n" % lag, 1)
+    toml.write_text(text)
 run_coupled(run_dir, progress=None)
 '''
 

@@ -176,7 +176,10 @@ GRIDS: dict[str, Grid] = {
     # checkpoints every 0.12 / 0.1 / 0.05 s (the fine grid's restart files hold ~110 MB each)
     "coarse": Grid("coarse", (20, 9, 5), 2e-4, 10, 30.0, 1.0e4, 1.2, 1.0, 4, 15, 5, 50),
     "paper": Grid("paper", (40, 15, 9), 1e-4, 10, 25.0, 2.0e4, 1.2, 1.0, 10, 10, 10, 100),
-    "fine": Grid("fine", (75, 25, 15), 5e-5, 10, 20.0, 4.0e4, 1.2, 1.0, 20, 5, 20, 200),
+    # the fine grid's coupling lagged by one window (lag 1: both codes busy at once): its window of 5e-4 s is
+    # 0.015 tau_p of the 50 um particles, inside the 0.05 tau_p that validation/speed-accuracy.md gives for lag 1
+    # at 1 % of the lock step's rms
+    "fine": Grid("fine", (75, 25, 15), 5e-5, 10, 20.0, 4.0e4, 1.2, 1.0, 20, 5, 20, 200, lag=1),
     # CI: the coarse grid, the jet from 0.2 s into the channel half filled, Cases 1 and 5
     "smoke": Grid("smoke", (20, 9, 5), 2e-4, 10, 30.0, 1.0e4, 0.44, 0.34, 4, 11, 5, 40, cases=(1, 5), jet_start=0.2),
 }
