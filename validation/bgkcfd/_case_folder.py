@@ -32,9 +32,9 @@ from ._coupled import CoupledRunError, CoupledRunWarning, run_coupled
 from ._liggghts import run_liggghts
 from ._progress import ThermoProgress
 from .cases import BUILTIN
-from .cases._common import RunOptions
+from .cases._common import BUILT_IN, RunOptions
 
-TEMPLATES = Path(__file__).resolve().parents[2] / "cases"  # the built-in case folders
+TEMPLATES = BUILT_IN  # the built-in case folders
 
 INPUT_GLOB = "in.*"               # a DEM-only folder's LIGGGHTS input
 DEM_LOG = "log.liggghts"          # its log, in the folder

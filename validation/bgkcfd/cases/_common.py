@@ -10,8 +10,11 @@ results in ``<case>/results/`` change only with ``write_results=True``
 from __future__ import annotations
 
 import re
+import shutil
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from .._coupled import CoupledRunError, latest_checkpoint, load_case, run_logs
 
@@ -19,6 +22,38 @@ from .._coupled import CoupledRunError, latest_checkpoint, load_case, run_logs
 class CaseOptionError(ValueError):
     """An option a case does not take, or a run folder the option needs that is missing; raised before
     anything runs."""
+
+
+BUILT_IN = Path(__file__).resolve().parents[3] / "cases"  # the built-in case folders
+# what a run folder does not take from its built-in case folder: the case's outputs, results, README and scene
+# (the driver writes the scene's values into the run folder)
+TEMPLATE_IGNORE = shutil.ignore_patterns("output", "results", "README.md", "scene.toml")
+
+
+def _frozen(value: Any) -> Any:
+    """TOML arrays as tuples (inside tables too), as a driver's constants are."""
+    if isinstance(value, list):
+        return tuple(_frozen(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _frozen(v) for k, v in value.items()}
+    return value
+
+
+def load_scene(name: str) -> dict[str, Any]:
+    """The scene and variants of a built-in case: ``cases/<name>/scene.toml``, arrays as tuples.
+
+    Raises
+    ------
+    CaseOptionError
+        The file is missing or not valid TOML (naming it).
+    """
+    path = BUILT_IN / name / "scene.toml"
+    try:
+        return _frozen(tomllib.loads(path.read_text()))
+    except OSError as e:
+        raise CaseOptionError(f"{path}: cannot read the scene of cases/{name}: {e.strerror}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise CaseOptionError(f"{path}: not valid TOML: {e}") from None
 
 
 @dataclass(frozen=True)

@@ -49,19 +49,21 @@ from .._coupled import run_coupled
 from .._machine import provenance
 from .._profile_fits import decay_length, decay_to_plateau
 from .._report import replace_block
-from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached, previous_results,
-                      require_run, results_dir)
+from ._common import (TEMPLATE_IGNORE, CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached,
+                      load_scene, previous_results, require_run, results_dir)
 
-# the scene (docs/cases.md section 1)
-LENGTH = (0.60, 0.15, 0.09)         # duct: x (flow), y (height), z (width) [m]
-RHO_S, RHO_L = 1000.0, 1000.0       # solid and water densities [kg/m^3]
-GAS_SUPERFICIAL = 1.0               # gas volume flux at the inlet [m/s]
-K_S, K_L, R_RATIO, CLOSEPACK = 0.01, 0.1, 4.0, 0.58
-T_JET = 0.5                         # s
-CORE_RADIUS_RATIO = 0.1             # droplet core radius / droplet radius ("a very small solid core")
-OUTLET_MARGIN = 0.10                # DEM box beyond the outlet: parcels there are counted and deleted [m]
-INLET_MARGIN = 0.01                 # DEM box behind the inlet [m]
-WALL_RANGE = 5e-4                   # range of the harmonic side walls [m]
+# the scene, its cases and grids: cases/channel-injection/scene.toml (docs/cases.md section 1)
+SCENE = load_scene("channel-injection")
+LENGTH = SCENE["scene"]["length"]                 # duct: x (flow), y (height), z (width) [m]
+RHO_S, RHO_L = SCENE["scene"]["solid_density"], SCENE["scene"]["liquid_density"]  # [kg/m^3]
+GAS_SUPERFICIAL = SCENE["scene"]["gas_superficial"]  # gas volume flux at the inlet [m/s]
+K_S, K_L = SCENE["model"]["k_solid"], SCENE["model"]["k_liquid"]
+R_RATIO, CLOSEPACK = SCENE["model"]["k_ratio"], SCENE["model"]["closepack"]
+T_JET = SCENE["scene"]["jet_start"]               # s
+CORE_RADIUS_RATIO = SCENE["scene"]["core_radius_ratio"]  # droplet core radius / droplet radius
+OUTLET_MARGIN = SCENE["scene"]["outlet_margin"]   # DEM box beyond the outlet: parcels there are deleted [m]
+INLET_MARGIN = SCENE["scene"]["inlet_margin"]     # DEM box behind the inlet [m]
+WALL_RANGE = SCENE["scene"]["wall_range"]         # range of the harmonic side walls [m]
 
 
 @dataclass(frozen=True)
@@ -98,25 +100,14 @@ class Case:
         return self.flux_ratio * self.bulk_mass_flux / (RHO_L * self.jet_speed)
 
 
-CASES: dict[int, Case] = {
-    1: Case(1, "liquid", 50e-6, 0.2, 5.0, 0.02, 1.0),
-    2: Case(2, "liquid", 100e-6, 0.2, 5.0, 0.02, 1.0),
-    3: Case(3, "liquid", 50e-6, 0.4, 5.0, 0.04, 1.0, packing=True),
-    4: Case(4, "liquid", 50e-6, 0.2, 10.0, 0.04, 2.0),
-    5: Case(5, "solid", 50e-6, 0.2, 5.0, 0.02, 1.0),
-}
+CASES: dict[int, Case] = {int(n): Case(int(n), **row) for n, row in SCENE["cases"].items()}
 
 
-# Particle stress for a case whose jet decelerates into a feed near close pack: without it the jet's
-# parcels pile up on the axis beyond the collision model's close pack (theta_p 0.63 on the paper grid).
-# HarrisCrighton as in cases/fluidized-bed but with eps 0.1 instead of 0.03: its stiffest point
-# dtau/dtheta ~ pSolid alphaPacked^2 / (eps (1 - alphaPacked))^2 = 1.9e4 Pa gives compression waves of
-# c = 4.4 m/s in 1000 kg/m^3 solids, so the explicit force is stable for windows below dx / c: 2.3 ms
-# on the paper grid's 1 cm (smallest side) against its 1 ms window, 1.4 ms on the fine grid's 6 mm
-# against 0.5 ms (eps 0.03 would give 0.71 and 0.43 ms: unstable on both).
-PACKING = ("packingModel        HarrisCrighton;\nHarrisCrightonCoeffs\n{\n    alphaPacked     %r;\n"
-           "    pSolid          100;\n    beta            2;\n    eps             0.1;\n"
-           "    maxAcceleration 1000;\n}\n" % CLOSEPACK)
+# Particle stress for a case whose jet decelerates into a feed near close pack (scene.toml [packing]: the
+# coefficients and why), as bgkParcelFoam's couplingProperties entries
+PACKING = ("packingModel        HarrisCrighton;\nHarrisCrightonCoeffs\n{\n"
+           + "".join(f"    {key:<15} {value!r};\n" for key, value in {"alphaPacked": CLOSEPACK, **SCENE["packing"]}.items())
+           + "}\n")
 
 
 @dataclass(frozen=True)
@@ -170,42 +161,20 @@ class Grid:
         return round(self.smoothing * min(a / n for a, n in zip(LENGTH, self.cells)), 6)
 
 
-GRIDS: dict[str, Grid] = {
-    # 3 x 1.67 x 1.8 cm cells; the jet axis is the centre of a cell column on every grid (odd ny, nz)
-    # end and averaging: the jet, slowed to ~1.3 m/s within 10 cm, reaches the outlet ~0.95 s
-    # checkpoints every 0.12 / 0.1 / 0.05 s (the fine grid's restart files hold ~110 MB each)
-    "coarse": Grid("coarse", (20, 9, 5), 2e-4, 10, 30.0, 1.0e4, 1.2, 1.0, 4, 15, 5, 50),
-    "paper": Grid("paper", (40, 15, 9), 1e-4, 10, 25.0, 2.0e4, 1.2, 1.0, 10, 10, 10, 100),
-    # the fine grid's coupling lagged by one window (lag 1: both codes busy at once): its window of 5e-4 s is
-    # 0.015 tau_p of the 50 um particles, inside the 0.05 tau_p that validation/speed-accuracy.md gives for lag 1
-    # at 1 % of the lock step's rms
-    "fine": Grid("fine", (75, 25, 15), 5e-5, 10, 20.0, 4.0e4, 1.2, 1.0, 20, 5, 20, 200, lag=1),
-    # CI: the coarse grid, the jet from 0.2 s into the channel half filled, Cases 1 and 5
-    "smoke": Grid("smoke", (20, 9, 5), 2e-4, 10, 30.0, 1.0e4, 0.44, 0.34, 4, 11, 5, 40, cases=(1, 5), jet_start=0.2),
-}
+GRIDS: dict[str, Grid] = {name: Grid(name, **fields) for name, fields in SCENE["grids"].items()}
 
-# The noise floor (``--grid noise``): the Case 1 feed alone (the jet never starts) on the paper grid, the
-# whole duct, at several parcels per cell. The feed enters at its gas's speed without any spread, so every
-# u_rms these runs show is made by the discrete parcel-gas system. The feed crosses the duct in 0.48 s;
-# averaged over 0.6-1.0 s. Lagged coupling (window 1e-3 s = 0.03 tau_p of the 50 um particles, inside
-# the 0.05 tau_p that validation/speed-accuracy.md gives for lag 1 at 1 % of the lock step's rms).
-NOISE_PARCELS_PER_CELL = (25, 50, 100, 200)
-NOISE_GRIDS: dict[str, Grid] = {
-    f"feed{n}": Grid(f"feed{n}", (40, 15, 9), 1e-4, 10, float(n), 2.0e4, 1.0, 0.6, 10, 10, 5, 100, cases=(1,),
-                     jet_start=1.0e3, lag=1)
-    for n in NOISE_PARCELS_PER_CELL}
-# where the spread comes from, at 25 parcels per cell: the gas's volume fraction smoothed over twice the
-# kernel radius (8 times the parcels in a kernel), and the collisions switched off (K_S, K_L 1e-9)
-NOISE_GRIDS["feed25-smooth"] = replace(NOISE_GRIDS["feed25"], name="feed25-smooth", smoothing=1.8)
-NOISE_GRIDS["feed25-nocollide"] = replace(NOISE_GRIDS["feed25"], name="feed25-nocollide",
-                                          collision_rates=(1e-9, 1e-9))
-# and the kernel's sub-points: 5 per axis (81 inside the kernel's sphere) instead of 3 (19), so a parcel moving
-# across a face shifts its volume between cells in steps of 1/81 instead of 1/19
-NOISE_GRIDS["feed25-div5"] = replace(NOISE_GRIDS["feed25"], name="feed25-div5", divisions=5)
-# a kernel whose weights are continuous in the parcel's position (the exact overlap of a cube, of the sphere's
-# volume, with the box cells): no steps at all
+# The noise floor (``--grid noise``, scene.toml [noise]): the Case 1 feed alone on the paper grid at several
+# parcels per cell (feed<N>), its variants at 25 per cell, and every count with the boxOverlap kernel
+# (feed<N>-box), in that order.
+NOISE_PARCELS_PER_CELL = SCENE["noise"]["parcels_per_cell"]
+NOISE_GRIDS: dict[str, Grid] = {f"feed{n}": Grid(f"feed{n}", parcels_per_cell=float(n), **SCENE["noise"]["grid"])
+                                for n in NOISE_PARCELS_PER_CELL}
+for _name, _change in SCENE["noise"]["variants"].items():
+    _change = dict(_change)
+    NOISE_GRIDS[_name] = replace(NOISE_GRIDS[_change.pop("of")], name=_name, **_change)
 for _n in NOISE_PARCELS_PER_CELL:
-    NOISE_GRIDS[f"feed{_n}-box"] = replace(NOISE_GRIDS[f"feed{_n}"], name=f"feed{_n}-box", kernel="boxOverlap")
+    NOISE_GRIDS[f"feed{_n}-box"] = replace(NOISE_GRIDS[f"feed{_n}"], name=f"feed{_n}-box",
+                                           kernel=SCENE["noise"]["box_kernel"])
 
 
 def parcel_setup(case: Case, grid: Grid) -> dict[str, float]:
@@ -269,7 +238,7 @@ def write_run(case_dir: Path, run_dir: Path, case: Case, grid: Grid) -> None:
     """One copy of the templates for a case on a grid: mesh, controlDict, inlet, coupled.toml."""
     if run_dir.exists():
         shutil.rmtree(run_dir)
-    shutil.copytree(case_dir, run_dir, ignore=shutil.ignore_patterns("output", "results", "README.md"))
+    shutil.copytree(case_dir, run_dir, ignore=TEMPLATE_IGNORE)
     cfd = run_dir / "cfd"
     (lx, ly, lz), (nx, ny, nz) = LENGTH, grid.cells
     (cfd / "system" / "blockMeshDict").write_text(

@@ -49,42 +49,40 @@ from .._bed_report import REPORT as BED_REPORT, RESULTS as BED_RESULTS, render_b
 from .._coupled import latest_checkpoint, load_case, run_coupled, set_control
 from .._liggghts import read_dump, read_thermo
 from .._machine import provenance
-from ._common import (CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached, previous_results,
-                      require_run, results_dir)
+from ._common import (TEMPLATE_IGNORE, CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached,
+                      load_scene, previous_results, require_run, results_dir)
 from .gas_fluidized_bed import _stats, read_probes
 
-G = 9.81
-RHO_F, NU = 1.2, 1.5e-5                     # air, ambient
+# the scene and its variants: cases/fluidized-bed/scene.toml (docs/cases.md section 2; README: the coefficients
+# and why)
+SCENE = load_scene("fluidized-bed")
+G = SCENE["gas"]["gravity"]
+RHO_F, NU = SCENE["gas"]["density"], SCENE["gas"]["nu"]
 MU = RHO_F * NU
-
-# bed (docs/cases.md section 2): FCC, inventory of the paper's simulation, its column
-D, RHO_P = 70e-6, 1500.0
-INVENTORY = 9.3                             # kg
-WIDTH, HEIGHT = 0.20, 0.65                  # m; 20 x 20 cm cross-section, 65 cm high
-U_L3, U_L1 = 0.042, 0.056                   # fluidizing gas of L3 and L1 [m/s]
-# collision model (docs/cases.md: K_S, K_L, R) and packing (README: coefficients and why)
-CLOSEPACK = 0.58
-RATE = (0.01, 0.1, 4.0)
-PACKING = dict(alphaPacked=CLOSEPACK, pSolid=100.0, beta=2.0, eps=0.03, maxAcceleration=1000.0)
-THETA_FILL = 0.45                           # warm start: solid fraction of the filled layers
-FILL_MARGIN = 2e-3                          # warm start: no parcel closer to a wall [m]
-DEM_DT, CFD_DT, INTERVAL = 2.5e-4, 1e-3, 4  # window 1 ms = one CFD step (README: coupling stability)
+D, RHO_P = SCENE["bed"]["particle_diameter"], SCENE["bed"]["particle_density"]
+INVENTORY = SCENE["bed"]["inventory"]                          # kg
+WIDTH, HEIGHT = SCENE["bed"]["width"], SCENE["bed"]["height"]  # m
+CLOSEPACK = SCENE["model"]["closepack"]
+RATE = SCENE["model"]["rate"]                                 # K_S, K_L, R
+PACKING = {"alphaPacked": CLOSEPACK, **SCENE["model"]["packing"]}  # HarrisCrighton in bgkParcelFoam
+THETA_FILL = SCENE["bed"]["fill_fraction"]                    # warm start: solid fraction of the filled layers
+FILL_MARGIN = SCENE["bed"]["fill_margin"]                     # warm start: no parcel closer to a wall [m]
+DEM_DT, CFD_DT, INTERVAL = SCENE["time"]["dem_dt"], SCENE["time"]["cfd_dt"], SCENE["time"]["interval"]
 # the packing stress's stable window shrinks with the cell (T ~ cell size / wave speed, README): 1.9 ms on 2 cm
 # cells, so the finer grids exchange every 2 DEM steps (window = CFD step = 0.5 ms)
-RAMP = 0.2                                  # s: inlet from 0 to U0 (linear)
-KERNEL_RADIUS, KERNEL_DIVISIONS = 0.5, 3      # divided kernel: radius / cell size, sub-cubes per axis
+RAMP = SCENE["bed"]["ramp"]                                   # s: inlet from 0 to U0 (linear)
+KERNEL_RADIUS, KERNEL_DIVISIONS = SCENE["model"]["kernel_radius"], SCENE["model"]["kernel_divisions"]
 SURFACE_THETA = (0.15, 0.05)                # layer solid fractions defining the bed surface
 
-# the jet (docs/cases.md section 2): ethanol, droplets of 0.42 mm from a point source pointing +x,
-# 4 cm above the distributor, 4 cm from the left wall, 10 cm from the front wall
-RHO_L = 800.0
-D_DROP = 0.42e-3
-CORE_RADIUS_RATIO = 0.1                     # droplet core radius / droplet radius ("a very small solid core")
-NOZZLE = (0.04, 0.10, 0.04)                 # x, y from the walls; z above the distributor [m]
-NOZZLE_HALF_WIDTH = 1e-3                    # half side of the square insertion slab (point source) [m]
-TESTS = {"L1": dict(flow=2.9e-3, speed=6.6, u0=U_L1), "L3": dict(flow=6.0e-3, speed=13.9, u0=U_L3),
-         # controls: each jet at the other test's gas velocity (what sets L1 against L3: the jet or the bed)
-         "L3jet-L1gas": dict(flow=6.0e-3, speed=13.9, u0=U_L1), "L1jet-L3gas": dict(flow=2.9e-3, speed=6.6, u0=U_L3)}
+# the jet: ethanol droplets from a point source pointing +x
+RHO_L = SCENE["jet"]["liquid_density"]
+D_DROP = SCENE["jet"]["droplet_diameter"]
+CORE_RADIUS_RATIO = SCENE["jet"]["core_radius_ratio"]         # droplet core radius / droplet radius
+NOZZLE = SCENE["jet"]["nozzle"]                               # x, y from the walls; z above the distributor [m]
+NOZZLE_HALF_WIDTH = SCENE["jet"]["nozzle_half_width"]         # half side of the square insertion slab [m]
+# the tests and the controls (each jet at the other test's gas velocity)
+TESTS: dict[str, dict[str, float]] = {name: dict(t) for name, t in SCENE["tests"].items()}
+U_L3, U_L1 = TESTS["L3"]["u0"], TESTS["L1"]["u0"]             # fluidizing gas of L3 and L1 [m/s]
 PENETRATION_QUANTILE = 0.95                 # of the liquid on the moving droplets (module docstring)
 MOVING = 0.1                                # a droplet moves with the jet while vx > MOVING x jet speed
 MOVING_SENSITIVITY = (0.05, 0.2)
@@ -97,34 +95,7 @@ PICTURE_FRACTIONS = (0.2, 0.4, 0.6, 0.8, 1.0)   # droplet pictures at these frac
 PICTURE_DROPLETS = 2000                     # at most this many droplets stored per picture
 PICTURE_UNIT = 1e-4                         # stored droplet positions: integers of 0.1 mm
 
-VARIANTS: dict[str, dict[str, Any]] = {
-    # the paper's procedure on the coarse grid: 24 s start-up, L1 6 s at its gas velocity before injecting
-    "full": dict(cells=(10, 10, 32), per_cell=12, startup=24.0, average_from=12.0, l1_delay=6.0, inject=10.0,
-                 jet_rate=1000.0, alpha_every=50, p_every=2, snap_every=1.0, liquid_every=0.1, checkpoint=2.0),
-    # coarse (under an hour on 2 cores, L1 and L3 side by side): 2 x 2 x 2.03 cm cells, 12 parcels per
-    # filled cell; shortened start-up and L1 delay
-    "coarse": dict(cells=(10, 10, 32), per_cell=12, startup=4.0, average_from=2.0, l1_delay=1.0, inject=10.0,
-                   jet_rate=1000.0, alpha_every=50, p_every=2, snap_every=1.0, liquid_every=0.1, checkpoint=2.0),
-    # grid study of the jet (README): the coarse procedure with 4 s of injection (the penetration of the full and
-    # coarse runs is steady from the first 2 s on), 12 parcels per filled cell and the jet's parcel rate in
-    # proportion to the cell volume, so that bed and jet parcels per cell stay those of the coarse grid
-    # medium: at the 1 ms window its start-up did not carry the bed (results-medium.json of commit 38361bd: ΔP 0.71
-    # of the weight, the walls 0.58, 460 parcels a step with a capped packing acceleration; the packing stress's
-    # stable window fell to 1.16 ms), so it exchanges every 0.5 ms as the fine grid does
-    "medium": dict(cells=(15, 15, 48), per_cell=12, startup=4.0, average_from=2.0, l1_delay=1.0, inject=4.0,
-                   jet_rate=3375.0, interval=2, alpha_every=100, p_every=4, snap_every=1.0, liquid_every=0.1,
-                   checkpoint=1.0),
-    "fine": dict(cells=(20, 20, 64), per_cell=12, startup=4.0, average_from=2.0, l1_delay=1.0, inject=4.0,
-                 jet_rate=8000.0, interval=2, alpha_every=100, p_every=4, snap_every=1.0, liquid_every=0.1,
-                 checkpoint=0.5),
-    # the coarse start-up with the boxOverlap kernel (weights continuous in the parcel position)
-    "coarse-box": dict(cells=(10, 10, 32), per_cell=12, startup=4.0, average_from=2.0, l1_delay=1.0, inject=10.0,
-                       jet_rate=1000.0, alpha_every=50, p_every=2, snap_every=1.0, liquid_every=0.1, checkpoint=2.0,
-                       kernel="boxOverlap"),
-    # quick (smoke test): 4 x 4 x 4.06 cm cells
-    "quick": dict(cells=(5, 5, 16), per_cell=24, startup=1.5, average_from=0.75, l1_delay=0.25, inject=0.75,
-                  jet_rate=1000.0, alpha_every=20, p_every=1, snap_every=0.25, liquid_every=0.05, checkpoint=0.5),
-}
+VARIANTS: dict[str, dict[str, Any]] = {name: dict(v) for name, v in SCENE["variants"].items()}
 
 
 def particle_mass() -> float:
@@ -242,7 +213,7 @@ def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], u0: float, 
     DEM variables (no jet)."""
     if run_dir.exists():
         shutil.rmtree(run_dir)
-    shutil.copytree(case_dir, run_dir, ignore=shutil.ignore_patterns("output", "results", "README.md"))
+    shutil.copytree(case_dir, run_dir, ignore=TEMPLATE_IGNORE)
     cells, lay = v["cells"], layout(v["cells"], v["per_cell"])
     nx, ny, nz = cells
     cfd = run_dir / "cfd"

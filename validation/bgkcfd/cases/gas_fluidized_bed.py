@@ -34,22 +34,25 @@ import numpy as np
 from .._coupled import run_coupled
 from .._liggghts import read_dump, read_thermo
 from .._machine import provenance
-from ._common import CaseInfo, CaseOptionError, RunOptions, previous_results, require_run, results_dir
+from ._common import (TEMPLATE_IGNORE, CaseInfo, CaseOptionError, RunOptions, load_scene, previous_results,
+                      require_run, results_dir)
 
-G = 9.81
-RHO_F, NU = 1.2, 1.5e-5
+# the scene and its variants: cases/gas-fluidized-bed/scene.toml
+SCENE = load_scene("gas-fluidized-bed")
+G = SCENE["gas"]["gravity"]
+RHO_F, NU = SCENE["gas"]["density"], SCENE["gas"]["nu"]
 MU = RHO_F * NU
 
 # particles and column (shared by all variants)
-D, RHO_P = 1.0e-3, 2500.0
-N_PARTICLES = 2000
-WIDTH, HEIGHT = 8e-3, 160e-3         # periodic in x and y; 2 x 2 x 40 cells of 4 mm = 4 d
-CELLS = (2, 2, 40)                   # tall enough that the bubbling bed never reaches the lid
-Z_DIST = 4e-3                        # distributor plate: one empty cell layer (plenum) below the bed
-DEM = dict(youngs=1e6, poisson=0.3, rest=0.9, fric=0.3)
-DEM_DT, CFD_DT, INTERVAL = 2e-5, 1e-3, 50
-POUR_STEPS = 7500                    # 0.15 s without gas: the bed comes to rest (KE ~ 1e-9 J)
-RAMP = 0.02                          # s between two inlet levels
+D, RHO_P = SCENE["bed"]["particle_diameter"], SCENE["bed"]["particle_density"]
+N_PARTICLES = SCENE["bed"]["particles"]
+WIDTH, HEIGHT = SCENE["bed"]["width"], SCENE["bed"]["height"]  # periodic in x and y
+CELLS = SCENE["bed"]["cells"]
+Z_DIST = SCENE["bed"]["distributor"]  # distributor plate: one empty cell layer (plenum) below the bed
+DEM = dict(SCENE["dem"])
+DEM_DT, CFD_DT, INTERVAL = SCENE["time"]["dem_dt"], SCENE["time"]["cfd_dt"], SCENE["time"]["interval"]
+POUR_STEPS = SCENE["time"]["pour_steps"]  # without gas: the bed comes to rest
+RAMP = SCENE["time"]["ramp"]          # s between two inlet levels
 
 
 def wen_yu_umf() -> float:
@@ -78,21 +81,10 @@ def weight_per_area() -> float:
 
 
 def _variants(quick: bool) -> dict[str, dict[str, Any]]:
-    """Inlet schedules: levels (U0 [m/s], hold [s], averaging window at the end of the hold [s])."""
-    if quick:
-        fluid = [(1.1, 0.6, 0.4), (1.0, 0.5, 0.4), (0.9, 0.5, 0.4), (0.8, 0.5, 0.4)]
-        return {
-            "packed-bed": dict(levels=[(0.15, 0.1, 0.05), (0.30, 0.1, 0.05), (0.40, 0.1, 0.05)], ranks=[(1, 1)]),
-            "sweep": dict(levels=fluid + [(u, 0.2, 0.1) for u in (0.6, 0.5, 0.4, 0.3)], ranks=[(1, 1)]),
-            "parallel": dict(levels=[(1.0, 1.0, 0.7)], ranks=[(1, 1), (2, 2)]),
-        }
-    fluid = [(1.1, 1.5, 1.0)] + [(u, 1.2, 1.0) for u in (1.0, 0.9, 0.8, 0.7)]
-    return {
-        "packed-bed": dict(levels=[(u, 0.2, 0.1) for u in (0.1, 0.2, 0.3, 0.4)], ranks=[(1, 1)]),
-        "sweep": dict(levels=fluid + [(u, 0.4, 0.2) for u in (0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3, 0.2)],
-                      ranks=[(1, 1)]),
-        "parallel": dict(levels=[(1.0, 3.0, 2.5)], ranks=[(1, 1), (2, 2)]),
-    }
+    """Inlet schedules (scene.toml): levels (U0 [m/s], hold [s], averaging window at the end of the hold [s])
+    and the (DEM, CFD) rank pairs to run each with."""
+    return {name: dict(levels=list(v["levels"]), ranks=list(v["ranks"]))
+            for name, v in SCENE["quick" if quick else "variants"].items()}
 
 
 def _schedule(levels: list[tuple[float, float, float]]) -> tuple[list[tuple[float, float]], list[tuple[float, ...]]]:
@@ -135,7 +127,7 @@ def _cell_centres() -> np.ndarray:
 def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], seed: int) -> list[tuple[float, ...]]:
     if run_dir.exists():
         shutil.rmtree(run_dir)
-    shutil.copytree(case_dir, run_dir, ignore=shutil.ignore_patterns("output", "results", "README.md"))
+    shutil.copytree(case_dir, run_dir, ignore=TEMPLATE_IGNORE)
     cfd = run_dir / "cfd"
     w, h, (nx, ny, nz) = WIDTH, HEIGHT, CELLS
     (cfd / "system" / "blockMeshDict").write_text(

@@ -29,26 +29,19 @@ from .._coupled import run_coupled
 from .._liggghts import read_dump, read_thermo
 from .._machine import provenance
 from .._report import _command, _commit, _e, _g, _load, _machine, _pct, _table, _tree, write_blocks
-from ._common import CaseInfo, RunOptions, require_run, results_dir
+from ._common import BUILT_IN, TEMPLATE_IGNORE, CaseInfo, RunOptions, load_scene, require_run, results_dir
 
 # the built-in case: its README shows the committed results (block settling-results)
-CASE_DIR = Path(__file__).resolve().parents[3] / "cases" / "settling"
+CASE_DIR = BUILT_IN / "settling"
 README = CASE_DIR / "README.md"
 
-G = 9.81
-RHO_F, NU = 1.2, 1.5e-5
+# the scenes of the variants: cases/settling/scene.toml
+SCENE = load_scene("settling")
+G = SCENE["gas"]["gravity"]
+RHO_F, NU = SCENE["gas"]["density"], SCENE["gas"]["nu"]
 MU = RHO_F * NU
 
-VARIANTS: dict[str, dict[str, Any]] = {
-    # Re ~ 6e-4: Wen-Yu's correction 0.15 Re^0.687 is 0.1 %, so the law is Stokes' law here
-    "stokes": dict(d=5e-6, rho=2500.0, n=1, np=1, width=0.02, height=0.04, cells=(2, 2, 4), end=0.01,
-                   cfd_dt=1e-3, dem_dt=2e-5, interval=50, drag="WenYu"),
-    # v_t ~ 1 m/s, tau ~ 0.1 s: released near the top of a 1 m column, 0.8 s (8 tau) of fall
-    "finite-re": dict(d=150e-6, rho=2500.0, n=1, np=1, width=0.04, height=1.0, cells=(2, 2, 50), end=0.8,
-                      cfd_dt=2e-3, dem_dt=1e-4, interval=20, drag="WenYu", release=0.95),
-    "cloud": dict(d=20e-6, rho=2500.0, n=100, np=100, width=0.02, height=0.04, cells=(2, 2, 4), end=0.03,
-                  cfd_dt=1e-3, dem_dt=1e-4, interval=10, drag="DiFelice"),
-}
+VARIANTS: dict[str, dict[str, Any]] = {name: dict(v) for name, v in SCENE["variants"].items()}
 
 
 def beta_hat(law: str, alpha: float, slip: float, d: float) -> float:
@@ -80,7 +73,7 @@ def terminal_slip(law: str, alpha: float, d: float, rho_p: float) -> float:
 def _write_variant(case_dir: Path, run_dir: Path, v: dict[str, Any], seed: int) -> None:
     if run_dir.exists():
         shutil.rmtree(run_dir)
-    shutil.copytree(case_dir, run_dir, ignore=shutil.ignore_patterns("output", "results", "README.md"))
+    shutil.copytree(case_dir, run_dir, ignore=TEMPLATE_IGNORE)
     cfd = run_dir / "cfd"
     w, h, (nx, ny, nz) = v["width"], v["height"], v["cells"]
     (cfd / "system" / "blockMeshDict").write_text(
