@@ -150,9 +150,13 @@ def render(results: dict[str, Any], report: Path = REPORT) -> None:
         rows.append(f"| {entry['what']} | {entry['span'][0]:g}-{entry['span'][1]:g} | " + " | ".join(cells)
                     + f" | {speed} |")
     rows.append("")
+    # ClockTime counts whole seconds: a rate's resolution is 1 s over the span's clock time
+    shares = [1.0 / (rate * (e["span"][1] - e["span"][0])) for e in results["scenes"].values() for rate in e["runs"].values()]
+    before = f" (CHECKOUT: commit {results['before_commit'][:10]}, CACHE its build)" if results.get("before_commit") else ""
     rows.append(f"Load average before {results['load_average']}, after {results['load_average_after']}; "
                 f"commit {results['commit'][:10]}{' (modified tree)' if results.get('dirty') else ''}; "
-                f"`{results['command']}`.")
+                f"`{results['command']}`{before}. ClockTime counts whole seconds: each rate is good to 1 s over the "
+                f"span ({100 * min(shares):.0f}-{100 * max(shares):.0f} % here).")
     replace_block(report, "coupled-speed", "\n".join(rows))
 
 
@@ -169,8 +173,16 @@ def main() -> None:
                        renders="the block coupled-speed of validation/speed-accuracy.md")
     a = p.parse_args()
     target = results_of(a, "coupled_speed")
-    command = target.command("coupled_speed", given_arguments(sys.argv[1:]))
-    results: dict[str, Any] = {**provenance(command), "spans": SPANS, "scenes": {}}
+    words = given_arguments(sys.argv[1:])
+    before_commit = None
+    if a.before:
+        # the --before build is recorded by its commit, not by where it sits on this machine
+        before_commit = subprocess.run(["git", "-C", a.before[0], "rev-parse", "HEAD"], check=True,
+                                       capture_output=True, text=True).stdout.strip()
+        at = words.index(next(w for w in words if "--before".startswith(w.split("=", 1)[0]) and len(w) > 2))
+        words[at:at + 3] = ["--before", "CHECKOUT", "CACHE"]
+    command = target.command("coupled_speed", words)
+    results: dict[str, Any] = {**provenance(command), "spans": SPANS, "before_commit": before_commit, "scenes": {}}
     what = {"bed": "fluidized bed, coarse, L3 gas velocity", "channel": "channel Case 1, paper grid"}
     with tempfile.TemporaryDirectory(prefix="coupled-speed-") as tmp_name:
         tmp = Path(tmp_name)
