@@ -152,3 +152,29 @@ def test_committed_speed_accuracy_noise_block_is_what_the_results_render(tmp_pat
     data["runs"][first]["wall_time"] = 123456.0
     (results / NOISE_FILE).write_text(json.dumps(data))
     assert "123456 s" in block_parcels_noise(results)
+
+
+def test_case1_with_its_jet_is_its_own_series_in_the_noise_blocks(tmp_path: Path) -> None:
+    """Runs jet<N>-box (Case 1 with its jet) get their own table and rows, and stay out of the feed's box
+    series: two synthetic jet runs (copies of the feed's box runs with their tau_coll doubled and a jet rate)."""
+    from bgkcfd._channel_report import NOISE_FILE, _box_runs, block_noise_floor, block_parcels_noise
+
+    data = json.loads((RESULTS / NOISE_FILE).read_text())
+    feed_box = [n for n, _ in _box_runs(data)]
+    for n in (25, 50):
+        run = json.loads(json.dumps(data["runs"][f"feed{n}-box"]))
+        run["profiles"]["tau_coll"]["mean"] = [None if v is None else 2 * v for v in run["profiles"]["tau_coll"]["mean"]]
+        run["grid"] = {**run["grid"], "name": f"jet{n}-box", "jet_start": 0.5, "end": 1.2, "average_from": 1.0,
+                       "jet_parcel_rate": 800.0 * n}
+        data["runs"][f"jet{n}-box"] = run
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / NOISE_FILE).write_text(json.dumps(data))
+    shutil.copy(RESULTS / "noise-floor.png", results / "noise-floor.png")
+    assert [n for n, _ in _box_runs(data)] == feed_box
+    assert [n for n, _ in _box_runs(data, "jet")] == ["jet25-box", "jet50-box"]
+    floor = block_noise_floor(results, tmp_path / "channel.md")
+    assert "Case 1 with its jet" in floor and "`jet25-box`" in floor and "| 40000 |" in floor
+    assert "(Case 1 with its jet, boxOverlap): τ_coll changes between 25 and 50 parcels per cell" in floor
+    rows = [line for line in block_parcels_noise(results).splitlines() if "Case 1 with its jet |" in line]
+    assert len(rows) == 2 and "(1.2 s)" in rows[0] and "(vs 50)" in rows[0]

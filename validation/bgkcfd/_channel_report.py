@@ -861,21 +861,25 @@ NOISE_STATIONS = (0.05, 0.15, 0.25, 0.35, 0.45, 0.55)  # distances from the inle
 NOISE_FAR = 0.25        # the far field of the noise-floor comparison starts here [m]
 
 
+FEED, JET = "feed", "jet"   # the feed-only runs (feed<N>...) and Case 1 with its jet (jet<N>-box)
+BOX_SUFFIX = "-box"         # a parcels-per-cell series with the boxOverlap kernel: feed<N>-box, jet<N>-box
+
+
 def _noise_runs(data: dict[str, Any]) -> tuple[list[tuple[str, dict[str, Any]]], list[tuple[str, dict[str, Any]]]]:
-    """The parcels-per-cell series (names feed<N>, by N) and the variants (feed<N>-<what>) of noise-floor.json."""
+    """The feed's parcels-per-cell series (names feed<N>, by N) and its variants (feed<N>-<what>, not the box
+    series) of noise-floor.json."""
     runs = data.get("runs")
     if not isinstance(runs, dict) or not runs:
         raise ValueError(f"{NOISE_FILE}: no 'runs'")
-    series = sorted(((n, r) for n, r in runs.items() if "-" not in n), key=lambda nr: nr[1]["parcels_per_cell"])
-    return series, [(n, r) for n, r in runs.items() if "-" in n and not n.endswith(BOX_SUFFIX)]
+    feed = {n: r for n, r in runs.items() if n.startswith(FEED)}
+    series = sorted(((n, r) for n, r in feed.items() if "-" not in n), key=lambda nr: nr[1]["parcels_per_cell"])
+    return series, [(n, r) for n, r in feed.items() if "-" in n and not n.endswith(BOX_SUFFIX)]
 
 
-BOX_SUFFIX = "-box"     # the parcels-per-cell series with the boxOverlap kernel: feed<N>-box
-
-
-def _box_runs(data: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
-    """The parcels-per-cell series of noise-floor.json run with the boxOverlap kernel, by N."""
-    return sorted(((n, r) for n, r in data["runs"].items() if n.endswith(BOX_SUFFIX)),
+def _box_runs(data: dict[str, Any], prefix: str = FEED) -> list[tuple[str, dict[str, Any]]]:
+    """A parcels-per-cell series of noise-floor.json run with the boxOverlap kernel, by N: the feed's
+    (``prefix`` feed) or Case 1's with its jet (jet)."""
+    return sorted(((n, r) for n, r in data["runs"].items() if n.startswith(prefix) and n.endswith(BOX_SUFFIX)),
                   key=lambda nr: nr[1]["parcels_per_cell"])
 
 
@@ -955,6 +959,19 @@ def block_noise_floor(results_dir: Path, report: Path) -> str:
                         f"{r['wall_time']:.0f} s" if isinstance(r.get("wall_time"), (int, float)) else NOT_RECORDED,
                         f"{_commit(r)}, load {_load(r)}"] for n, r in box])
         out += _scaling(box, x, stations, far, " (boxOverlap)")
+    jet = _box_runs(data, JET)
+    if jet:
+        out += ["", "Case 1 with its jet, the same kernel, the jet's parcel rate in proportion to the feed's parcels "
+                "per cell (runs " + ", ".join(f"`{n}`" for n, _ in jet) + "; time means from "
+                f"{jet[0][1]['grid']['average_from']:g} s):", ""]
+        out += _table(["run", "feed parcels per cell", "jet parcels per second",
+                       *(f"u_rms [m/s] / τ_coll [s] at {_cm(x[i])} cm" for i in stations), "wall time",
+                       "made by commit"],
+                      [[f"`{n}`", f"{r['parcels_per_cell']:g}", f"{r['grid']['jet_parcel_rate']:g}",
+                        *(f"{_e(prof(r, 'u_rms')[i])} / {_e(prof(r, 'tau_coll')[i])}" for i in stations),
+                        f"{r['wall_time']:.0f} s" if isinstance(r.get("wall_time"), (int, float)) else NOT_RECORDED,
+                        f"{_commit(r)}, load {_load(r)}"] for n, r in jet])
+        out += _scaling(jet, x, stations, far, " (Case 1 with its jet, boxOverlap)")
     # what makes the spread: parcels' and gas-seen x-variance, their growth along the duct
     base = series[0][1]
     i0, i1 = stations[0], stations[-1]
@@ -1007,20 +1024,22 @@ def block_parcels_noise(results_dir: Path) -> str:
         return max(abs(r["profiles"][q]["mean"][i] / ref["profiles"][q]["mean"][i] - 1.0) for i in far)
 
     rows = []
-    for kernel, runs in (("divided, 19 sub-points", series), ("boxOverlap", _box_runs(data))):
+    for kernel, runs in (("divided, 19 sub-points", series), ("boxOverlap", _box_runs(data)),
+                         ("boxOverlap, Case 1 with its jet", _box_runs(data, JET))):
         if not runs:
             continue
         ref = runs[-1][1]
-        rows += [[kernel, f"{r['parcels_per_cell']:g}", f"{r['wall_time']:.0f} s", _e(far_mean(r, "u_rms")),
+        rows += [[kernel, f"{r['parcels_per_cell']:g}", f"{r['wall_time']:.0f} s ({r['grid']['end']:g} s)",
+                  _e(far_mean(r, "u_rms")),
                   _e(far_mean(r, "tau_coll")),
                   DASH if r is ref else f"{_pct(worst(r, ref, 'tau_coll'))} (vs {ref['parcels_per_cell']:g})",
                   DASH if r is ref else f"{_pct(worst(r, ref, 'u_rms'))} (vs {ref['parcels_per_cell']:g})"]
                  for _, r in runs]
     return "\n".join([
-        f"Channel feed alone, paper mesh, x ≥ {_cm(NOISE_FAR)} cm (`cases/channel-injection/results/{NOISE_FILE}`, "
+        f"Channel feed alone (and Case 1 with its jet where the row says so), paper mesh, x ≥ {_cm(NOISE_FAR)} cm (`cases/channel-injection/results/{NOISE_FILE}`, "
         f"written at commit {_commit(data)}; {_command(data)}; the wall times are of runs that shared the "
         "machine with other work):", "",
-        *_table(["volume-fraction kernel", "feed parcels per cell", "wall time (1 s simulated)",
+        *_table(["volume-fraction kernel", "feed parcels per cell", "wall time (simulated)",
                  "far-field u_rms [m/s]", "far-field τ_coll [s]", "largest τ_coll change vs the largest count",
                  "largest u_rms change vs the largest count"], rows)])
 

@@ -164,8 +164,8 @@ class Grid:
 GRIDS: dict[str, Grid] = {name: Grid(name, **fields) for name, fields in SCENE["grids"].items()}
 
 # The noise floor (``--grid noise``, scene.toml [noise]): the Case 1 feed alone on the paper grid at several
-# parcels per cell (feed<N>), its variants at 25 per cell, and every count with the boxOverlap kernel
-# (feed<N>-box), in that order.
+# parcels per cell (feed<N>), its variants at 25 per cell, every count with the boxOverlap kernel
+# (feed<N>-box), and Case 1 with its jet at several counts (jet<N>-box), in that order.
 NOISE_PARCELS_PER_CELL = SCENE["noise"]["parcels_per_cell"]
 NOISE_GRIDS: dict[str, Grid] = {f"feed{n}": Grid(f"feed{n}", parcels_per_cell=float(n), **SCENE["noise"]["grid"])
                                 for n in NOISE_PARCELS_PER_CELL}
@@ -175,6 +175,12 @@ for _name, _change in SCENE["noise"]["variants"].items():
 for _n in NOISE_PARCELS_PER_CELL:
     NOISE_GRIDS[f"feed{_n}-box"] = replace(NOISE_GRIDS[f"feed{_n}"], name=f"feed{_n}-box",
                                            kernel=SCENE["noise"]["box_kernel"])
+# Case 1 with its jet (jet<N>-box), the jet's parcel rate in proportion to the feed's parcels per cell
+JET_NOISE = SCENE["noise"]["jet"]
+for _n in JET_NOISE["parcels_per_cell"]:
+    _jet = Grid(f"jet{_n}-box", parcels_per_cell=float(_n), **JET_NOISE["grid"])
+    NOISE_GRIDS[_jet.name] = replace(_jet, jet_parcel_rate=_jet.jet_parcel_rate * _n
+                                     / JET_NOISE["reference_parcels_per_cell"])
 
 
 def parcel_setup(case: Case, grid: Grid) -> dict[str, float]:
@@ -380,9 +386,9 @@ def run_one(case_dir: Path, res_dir: Path, case: Case, grid: Grid, *, quiet: boo
 def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_only: bool = False,
               restart: bool = False, dem_ranks: int | None = None, cfd_ranks: int | None = None,
               command: str, names: list[str] | None = None) -> dict[str, Any]:
-    """The feed-only runs of ``NOISE_GRIDS`` (``--grid noise``, or one of them by name): centreline u_rms,
-    tau_coll and what makes the spread, against the feed's parcels per cell; ``noise-floor.json`` and
-    ``noise-floor.png``.
+    """The runs of ``NOISE_GRIDS`` (``--grid noise``, or one of them by name: the feed alone, and Case 1 with its
+    jet): centreline u_rms, tau_coll and what makes the spread, against the feed's parcels per cell;
+    ``noise-floor.json`` and ``noise-floor.png``.
 
     ``names``: the runs to make (default: all). The results of the others already in ``noise-floor.json``
     are kept if their grid is still the one ``NOISE_GRIDS`` defines (each run records its own provenance),
@@ -484,8 +490,8 @@ def run(case_dir: Path, *, quick: bool = False, grid: str | None = None, cases: 
     """
     if (grid == "noise" or grid in NOISE_GRIDS) and not quick:
         if cases:
-            raise CaseOptionError(f"cases/channel-injection: --cases with --grid {grid}: the noise floor runs the "
-                                  "Case 1 feed alone")
+            raise CaseOptionError(f"cases/channel-injection: --cases with --grid {grid}: the noise floor runs "
+                                  "Case 1 only (its feed alone, or with its jet)")
         res_dir = results_dir(case_dir, write_results)
         res_dir.mkdir(parents=True, exist_ok=True)
         (case_dir / "output").mkdir(exist_ok=True)
@@ -589,32 +595,38 @@ def plot_all(merged: dict[str, Any], res_dir: Path) -> None:
 
 
 def plot_noise(res: dict[str, Any], path: Path) -> None:
-    """u_rms, tau_coll and the velocity variances on the centreline against parcels per cell."""
+    """u_rms, tau_coll and the velocity variances on the centreline against parcels per cell: the feed alone,
+    and (a second row, where they ran) Case 1 with its jet."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
-    for name, r in res["runs"].items():
-        x = np.array(r["x"]) * 100
-        lab = f"{r['parcels_per_cell']:g} parcels per cell" + ("" if name == f"feed{r['parcels_per_cell']:g}" else
-                                                               f" ({name.split('-', 1)[1]})")
-        for ax, q in zip(axes[:2], ("u_rms", "tau_coll")):
-            ax.errorbar(x, _arr(r["profiles"][q]["mean"]), yerr=_arr(r["profiles"][q]["sem"]), fmt="o-", ms=3,
-                        capsize=2, label=lab)
-        sp = r["spread"]
-        line, = axes[2].plot(x, _arr(sp["parcel_variance"]["x"]), "o-", ms=3, label=f"{lab}: parcels, x")
-        axes[2].plot(x, _arr(sp["gas_variance"]["x"]), "--", color=line.get_color(), label=f"{lab}: gas at parcels, x")
-    axes[0].set(ylabel="u_rms (Eq. 14) [m/s]", title="u_rms on the centreline, feed only")
-    axes[1].set(ylabel="tau_coll [s]", title="tau_coll on the centreline, feed only")
-    axes[2].set(ylabel="mass-weighted variance in the cell [m^2/s^2]",
-                title="x-velocity variance: parcels and gas seen")
-    for ax in axes:
-        ax.set_yscale("log")
-        ax.set(xlabel="distance from inlet [cm]", xlim=(0, LENGTH[0] * 100))
-        ax.grid(True, alpha=0.3, which="both")
-        ax.legend(fontsize=6)
+    groups = [("feed only", {n: r for n, r in res["runs"].items() if not n.startswith("jet")}),
+              ("Case 1 with its jet, boxOverlap", {n: r for n, r in res["runs"].items() if n.startswith("jet")})]
+    groups = [(what, runs) for what, runs in groups if runs]
+    fig, rows = plt.subplots(len(groups), 3, figsize=(15, 4.2 * len(groups)), squeeze=False)
+    for axes, (what, runs) in zip(rows, groups):
+        for name, r in runs.items():
+            x = np.array(r["x"]) * 100
+            plain = name in (f"feed{r['parcels_per_cell']:g}", f"jet{r['parcels_per_cell']:g}-box")
+            lab = f"{r['parcels_per_cell']:g} parcels per cell" + ("" if plain else f" ({name.split('-', 1)[1]})")
+            for ax, q in zip(axes[:2], ("u_rms", "tau_coll")):
+                ax.errorbar(x, _arr(r["profiles"][q]["mean"]), yerr=_arr(r["profiles"][q]["sem"]), fmt="o-", ms=3,
+                            capsize=2, label=lab)
+            sp = r["spread"]
+            line, = axes[2].plot(x, _arr(sp["parcel_variance"]["x"]), "o-", ms=3, label=f"{lab}: parcels, x")
+            axes[2].plot(x, _arr(sp["gas_variance"]["x"]), "--", color=line.get_color(),
+                         label=f"{lab}: gas at parcels, x")
+        axes[0].set(ylabel="u_rms (Eq. 14) [m/s]", title=f"u_rms on the centreline, {what}")
+        axes[1].set(ylabel="tau_coll [s]", title=f"tau_coll on the centreline, {what}")
+        axes[2].set(ylabel="mass-weighted variance in the cell [m^2/s^2]",
+                    title=f"x-velocity variance: parcels and gas seen, {what}")
+        for ax in axes:
+            ax.set_yscale("log")
+            ax.set(xlabel="distance from inlet [cm]", xlim=(0, LENGTH[0] * 100))
+            ax.grid(True, alpha=0.3, which="both")
+            ax.legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
