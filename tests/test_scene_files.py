@@ -30,10 +30,15 @@ def test_the_drivers_values_are_the_scene_files():
     assert channel_injection.GRIDS["fine"].lag == ch["grids"]["fine"]["lag"] == 1
     assert channel_injection.CASES[3].packing and channel_injection.CASES[3].feed_fraction == ch["cases"]["3"][
         "feed_fraction"]
-    # the noise family: the counts, the variants of feed25, then every count with the box kernel, in that order
-    counts = ch["noise"]["parcels_per_cell"]
+    # the noise family: the counts, the variants of feed25, every count with the box kernel, then Case 1 with its
+    # jet at its counts, in that order
+    counts, jet = ch["noise"]["parcels_per_cell"], ch["noise"]["jet"]
     assert list(channel_injection.NOISE_GRIDS) == ([f"feed{n}" for n in counts] + list(ch["noise"]["variants"])
-                                                   + [f"feed{n}-box" for n in counts])
+                                                   + [f"feed{n}-box" for n in counts]
+                                                   + [f"jet{n}-box" for n in jet["parcels_per_cell"]])
+    jet100 = channel_injection.NOISE_GRIDS["jet100-box"]
+    assert jet100.jet_start == ch["scene"]["jet_start"] and jet100.kernel == "boxOverlap" and jet100.lag == 1
+    assert jet100.jet_parcel_rate == jet["grid"]["jet_parcel_rate"] * 100 / jet["reference_parcels_per_cell"]
     assert channel_injection.NOISE_GRIDS["feed25-div5"].divisions == 5
     assert channel_injection.NOISE_GRIDS["feed100-box"].kernel == "boxOverlap"
     assert "    eps             0.1;\n" in channel_injection.PACKING
