@@ -618,10 +618,10 @@ def plot_noise(res: dict[str, Any], path: Path) -> None:
             line, = axes[2].plot(x, _arr(sp["parcel_variance"]["x"]), "o-", ms=3, label=f"{lab}: parcels, x")
             axes[2].plot(x, _arr(sp["gas_variance"]["x"]), "--", color=line.get_color(),
                          label=f"{lab}: gas at parcels, x")
-        axes[0].set(ylabel="u_rms (Eq. 14) [m/s]", title=f"u_rms on the centreline, {what}")
-        axes[1].set(ylabel="tau_coll [s]", title=f"tau_coll on the centreline, {what}")
+        axes[0].set(ylabel="u_rms (Eq. 14) [m/s]", title=f"u_rms on the centreline\n{what}")
+        axes[1].set(ylabel="tau_coll [s]", title=f"tau_coll on the centreline\n{what}")
         axes[2].set(ylabel="mass-weighted variance in the cell [m^2/s^2]",
-                    title=f"x-velocity variance: parcels and gas seen, {what}")
+                    title=f"x-velocity variance: parcels and gas seen\n{what}")
         for ax in axes:
             ax.set_yscale("log")
             ax.set(xlabel="distance from inlet [cm]", xlim=(0, LENGTH[0] * 100))
