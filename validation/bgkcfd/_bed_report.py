@@ -766,7 +766,8 @@ def block_grid(results_dir: Path) -> str:
         lay, st = r.variant_value("layout"), r.variant_value("settings")
         window = float(r.variant_value("cfd_dt")) if "cfd_dt" in r.variant_value() else float(r.number_at("cfd_dt"))
         row = [f"`{v}`", f"{cell_size(r) * 100:.2f} cm", _cells(r), str(int(lay["parcels"])),
-               f"{float(st['jet_rate']):g} / s", f"{window * 1e3:g} ms",
+               f"{float(st['jet_rate']):g} / s",
+               f"{window * 1e3:g} ms, " + (f"lag {int(st['lag'])}" if st.get("lag") else "lock step"),
                f"{_f(r.startup_number('dp_bed_over_weight'))} / {_f(r.startup_number('wall_force_z_over_weight'))} / "
                f"{_g(r.startup_number('packing_capped_parcels_mean'), 3)}"]
         for key, _ in GRID_MEASURES:
@@ -779,7 +780,7 @@ def block_grid(results_dir: Path) -> str:
         walls = r.variant_value("wall_time")
         row.append("; ".join(f"{'start-up' if k == 'startup' else k} {_wall(walls[k])}" for k in walls))
         rows.append(row)
-    lines += _table(["grid", "cell", "cells", "bed parcels", "jet parcels", "window",
+    lines += _table(["grid", "cell", "cells", "bed parcels", "jet parcels", "window, coupling",
                      "start-up: ΔP / weight, walls / weight, parcels with a capped packing acceleration per exchange",
                      *[f"{name}: L1 / L3 [cm] / L3/L1" for _, name in GRID_MEASURES], "wall time"], rows)
     unsettled = [v for v, r in ran.items() if abs(r.startup_number("dp_bed_over_weight") - 1) > 0.1]
