@@ -464,8 +464,10 @@ def block_profiles(runs: dict[str, Run], report: Path, results_dir: Path) -> str
     for grid, members in grid_runs(runs).items():
         lines += [f"### `{grid}` grid ({_cells(members[0])})", ""]
         lines.append(f"![velocities, {grid} grid]({_link(results_dir / f'velocity-{grid}.png', report)})")
-        lines += ["", "*Mean liquid velocity (jet-particle velocity in Case 5), u_eq (x) and u_rms; dotted line: "
-                  f"velocity equilibrium ({criterion}).*", ""]
+        lines += ["", "*One panel per case: the jet's droplets' mean velocity (particles' in Case 5), the "
+                  "film-weighted liquid velocity (liquid jets), u_eq (x) on the left axis; u_rms on the logarithmic "
+                  "right axis. The velocity equilibrium as a cell-centre threshold "
+                  f"({criterion}) is in the tables below, beside the fitted decay lengths.*", ""]
         pictures = [("tau", "tau_coll")]
         if any(r.liquid for r in members):
             pictures += [("sigma", "sigma_hat"), ("share", "jet_liquid")]

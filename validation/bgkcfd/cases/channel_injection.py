@@ -648,23 +648,34 @@ def _arr(values: list[float | None], run: dict[str, Any] | None = None) -> np.nd
 
 
 def _plot_velocity(plt: Any, runs: dict[str, Any], names: list[str], path: Path) -> None:
-    fig, axes = plt.subplots(1, len(names), figsize=(4.0 * len(names), 3.8), squeeze=False, sharey=True)
-    for ax, name in zip(axes[0], names):
+    """One panel per case (three to a row): the jet's droplets' (or particles') mean velocity, the film-weighted
+    liquid velocity for liquid jets and u_eq on a linear axis, u_rms on a logarithmic one beside them."""
+    ncol = min(3, len(names))
+    nrow = -(-len(names) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(5.2 * ncol, 4.2 * nrow), squeeze=False)
+    for ax in axes.flat[len(names):]:
+        ax.set_visible(False)
+    for ax, name in zip(axes.flat, names):
         r = runs[name]
         p, x = r["profiles"], np.array(r["profiles"]["x"]) * 100
-        vel = r["jet_velocity_profile"]
-        lab = "mean liquid velocity" if vel == "u_liquid" else "mean jet-particle velocity"
-        ax.errorbar(x, _arr(p[vel]["mean"], r), yerr=_arr(p[vel]["sem"]), fmt="o-", ms=3, capsize=2, label=lab)
-        ax.plot(x, _arr(p["u_eq"]["mean"], r), "s-", ms=3, label="u_eq (x)")
-        ax.plot(x, _arr(p["u_rms"]["mean"], r), "^-", ms=3, label="u_rms")
-        xe = r.get("equilibrium_distance")
-        if xe is not None:
-            ax.axvline(xe * 100, color="grey", ls=":", lw=1)
-        ax.set(xlabel="distance from inlet [cm]", title=_label(r).replace(", r", "\nr"), xlim=(0, LENGTH[0] * 100))
-        ax.title.set_fontsize(8)
+        liquid = r["case"]["injected"] == "liquid"
+        ax.errorbar(x, _arr(p["u_jet"]["mean"], r), yerr=_arr(p["u_jet"]["sem"]), fmt="o-", ms=3, capsize=2,
+                    label="jet droplets' mean velocity" if liquid else "jet particles' mean velocity")
+        if liquid:
+            ax.errorbar(x, _arr(p["u_liquid"]["mean"], r), yerr=_arr(p["u_liquid"]["sem"]), fmt="d--", ms=3,
+                        capsize=2, label="film-weighted liquid velocity")
+        ax.plot(x, _arr(p["u_eq"]["mean"], r), "s-", ms=3, color="C2", label="u_eq, x (cell equilibrium)")
+        ax.set(xlabel="distance from inlet [cm]", ylabel="x-velocity on the jet centreline [m/s]",
+               xlim=(0, LENGTH[0] * 100), ylim=(0, None))
+        ax.set_title(_label(r).replace(", r", "\nr"), fontsize=9)
         ax.grid(True, alpha=0.3)
-    axes[0][0].set_ylabel("velocity on the jet centreline [m/s]")
-    axes[0][0].legend(fontsize=7)
+        rms = ax.twinx()
+        rms.plot(x, _arr(p["u_rms"]["mean"], r), "^:", ms=3, color="C3", label="u_rms (Eq. 14), right axis")
+        rms.set_yscale("log")
+        rms.set_ylabel("u_rms [m/s]", color="C3")
+        rms.tick_params(axis="y", colors="C3")
+        lines = ax.get_legend_handles_labels(), rms.get_legend_handles_labels()
+        ax.legend(lines[0][0] + lines[1][0], lines[0][1] + lines[1][1], fontsize=7, loc="upper right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
