@@ -178,3 +178,17 @@ def test_case1_with_its_jet_is_its_own_series_in_the_noise_blocks(tmp_path: Path
     assert "(Case 1 with its jet, boxOverlap): τ_coll changes between 25 and 50 parcels per cell" in floor
     rows = [line for line in block_parcels_noise(results).splitlines() if "Case 1 with its jet |" in line]
     assert len(rows) == 2 and "(1.2 s)" in rows[0] and "(vs 50)" in rows[0]
+
+
+def test_slice_captions_follow_the_panels_each_run_records(copied: tuple[Path, Path]) -> None:
+    """A run recording the two-panel slice picture is captioned so; an unknown set of panels is refused."""
+    results, report = copied
+    edit_run(results, "paper-case1", lambda d: d.update(slice_panels=["speed", "x-velocity less the feed speed"]))
+    render_channel_report(results, report)
+    text = report.read_text()
+    assert "Case 1 on the paper grid: the parcels of a thin slice" in text
+    assert "parcels, in two panels: coloured by speed (0 to the jet speed)" in text
+    assert "parcels, coloured by speed.*" in text  # the runs that record no panels: speed alone
+    edit_run(results, "paper-case1", lambda d: d.update(slice_panels=["density"]))
+    with pytest.raises(ValueError, match=r"paper-case1.json: slice_panels \['density'\]"):
+        render_channel_report(results, report)

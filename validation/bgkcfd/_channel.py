@@ -407,37 +407,48 @@ def equilibrium_distance(x: list[float], u: list[float | None], ueq: list[float 
 
 
 def render_slice(slice_file: Path, png: Path, *, length: tuple[float, float, float], title: str,
-                 vmax: float) -> int:
-    """Picture of the parcels of a thin slice, coloured by speed (pyvista, off screen).
+                 vmax: float, feed_speed: float, far: float = 0.25) -> int:
+    """Picture of the parcels of a thin slice at its last snapshot (matplotlib), in two panels with length axes:
+    coloured by speed from 0 to ``vmax`` (the jet), and by the x-velocity less ``feed_speed`` on a symmetric
+    scale set by the feed's parcels beyond ``far`` (their 99th percentile of |u_x - feed_speed|), which resolves
+    the far field. Marker areas grow with the particles each parcel carries (as their square root); the jet's
+    parcels (type 2) are drawn over the feed's.
 
     Returns the number of parcels drawn.
     """
-    import pyvista as pv
+    import matplotlib
 
-    pv.OFF_SCREEN = True
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     _, snap = read_dump(slice_file)[-1]
     inside = snap["x"] <= length[0]
-    pts = np.column_stack([snap["x"][inside], snap["y"][inside], np.zeros(int(inside.sum()))])
+    x, y = snap["x"][inside] * 100, snap["y"][inside] * 100
+    vx = snap["vx"][inside]
     speed = np.sqrt(snap["vx"] ** 2 + snap["vy"] ** 2 + snap["vz"] ** 2)[inside]
-    cloud = pv.PolyData(pts)
-    cloud["speed [m/s]"] = speed
-    width, height = 1600, 600
-    plotter = pv.Plotter(off_screen=True, window_size=(width, height))
-    plotter.set_background("white")
-    plotter.add_mesh(cloud, scalars="speed [m/s]", clim=(0.0, vmax), cmap="turbo", point_size=3,
-                     render_points_as_spheres=False,
-                     scalar_bar_args={"color": "black", "vertical": False, "position_x": 0.3, "position_y": 0.04,
-                                      "height": 0.06, "width": 0.4, "title_font_size": 16, "label_font_size": 14})
-    outline = pv.Box(bounds=(0.0, length[0], 0.0, length[1], 0.0, 0.0))
-    plotter.add_mesh(outline, style="wireframe", color="black")
-    plotter.add_text(title, font_size=11, color="black")
-    plotter.enable_parallel_projection()
-    # the duct fills 88 % of the width, a little above the centre (the colour bar is below)
-    shown_width = length[0] / 0.88
-    plotter.camera.focal_point = (0.5 * length[0], 0.5 * length[1] - 0.06 * shown_width * height / width, 0.0)
-    plotter.camera.position = (0.5 * length[0], plotter.camera.focal_point[1], 1.0)
-    plotter.camera.up = (0.0, 1.0, 0.0)
-    plotter.camera.parallel_scale = 0.5 * shown_width * height / width
-    plotter.screenshot(str(png))
-    plotter.close()
+    count = snap["f_pc"][inside]
+    kind = snap["type"][inside]
+    order = np.argsort(kind, kind="stable")   # the jet (type 2) last, on top
+    # area in proportion to the square root of the particles carried: a jet parcel of a few particles stays
+    # visible beside the feed's heavy ones
+    area = 4.0 * np.clip(np.sqrt(count / np.median(count)), 0.2, 10.0) if count.size else count
+    feed_far = (kind == 1) & (x >= far * 100)
+    spread = float(np.percentile(np.abs(vx[feed_far] - feed_speed), 99)) if feed_far.any() else 0.0
+    spread = spread if spread > 0 else 0.01 * max(feed_speed, 1.0)
+    fig, axes = plt.subplots(2, 1, figsize=(12, 6.4), sharex=True)
+    panels = ((speed, dict(cmap="turbo", vmin=0.0, vmax=vmax), "speed [m/s]"),
+              (vx - feed_speed, dict(cmap="coolwarm", vmin=-spread, vmax=spread),
+               f"x-velocity − feed speed {feed_speed:.3g} m/s [m/s]"))
+    for ax, (value, norm, label) in zip(axes, panels):
+        points = ax.scatter(x[order], y[order], c=value[order], s=area[order], linewidths=0, **norm)
+        bar = fig.colorbar(points, ax=ax, pad=0.01, fraction=0.03)
+        bar.set_label(label)
+        ax.set(xlim=(0, length[0] * 100), ylim=(0, length[1] * 100), ylabel="height y [cm]", aspect="equal")
+    axes[0].set_title(f"{title}: {int(inside.sum())} parcels, marker area ∝ √(particles per parcel)", fontsize=10)
+    axes[1].set_title(f"the same, coloured by the x-velocity about the feed's (scale: 99 % of the feed's parcels "
+                      f"beyond {far * 100:g} cm)", fontsize=9)
+    axes[1].set_xlabel("distance from inlet x [cm]")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
     return int(inside.sum())

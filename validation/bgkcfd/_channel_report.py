@@ -563,20 +563,38 @@ def block_profile_findings(runs: dict[str, Run]) -> str:
     return "\n".join(out)
 
 
+SLICE_PANELS = {  # what a run's slice picture shows, by the panels its run records (none: speed alone)
+    (): "coloured by speed",
+    ("speed", "x-velocity less the feed speed"): "in two panels: coloured by speed (0 to the jet speed), and by the "
+    "x-velocity less the feed speed on a scale set by the feed's parcels beyond 25 cm; marker area ∝ √(particles "
+    "per parcel)",
+}
+
+
+def _slice_caption(r: Run) -> str:
+    panels = tuple(r.data.get("slice_panels", ()))
+    if panels not in SLICE_PANELS:
+        raise ValueError(f"{r.path}: slice_panels {list(panels)!r}: expected one of {list(SLICE_PANELS)}")
+    return SLICE_PANELS[panels]
+
+
 def block_slices(runs: dict[str, Run], report: Path, results_dir: Path) -> str:
-    """``channel-slices``: the slices of every run (stacked) and Case 1's on each grid."""
+    """``channel-slices``: Case 1's slice on each grid, each picture at its own size, and a table linking every
+    run's."""
     grids = grid_runs(runs)
-    times = sorted({f"{r.number_at('slice_time'):g}" for r in runs.values()})
-    listing = "; ".join(f"{grid} grid: Cases {_cases(r.number for r in members)}" if len(members) > 1
-                        else f"{grid} grid: Case {members[0].number}" for grid, members in grids.items())
-    lines = [f"![slices]({_link(results_dir / 'slices.png', report)})", "",
-             f"*Parcels in a thin slice through the jet axis at t = {' and '.join(times)} s, coloured by speed "
-             f"(pyvista, off screen), from the top: {listing}.*", ""]
     case1 = [r for members in grids.values() for r in members if r.number == 1]
-    lines += [f"![slice, {r.grid_name} grid, Case 1]({_link(results_dir / str(r.get('slice_picture')), report)})"
-              for r in case1]
-    lines += ["", "*Case 1 on " + ", ".join(f"the {r.grid_name} grid ({int(r.number_at('slice_parcels'))} parcels "
-                                            "in the slice)" for r in case1) + ": Fig. 2's comparison.*"]
+    lines: list[str] = []
+    for r in case1:
+        lines += [f"![slice, {r.grid_name} grid, Case 1]({_link(results_dir / str(r.get('slice_picture')), report)})",
+                  "", f"*Case 1 on the {r.grid_name} grid: the parcels of a thin slice through the jet axis "
+                  f"(|z − 4.5 cm| < 2 mm) at t = {r.number_at('slice_time'):g} s, {int(r.number_at('slice_parcels'))} "
+                  f"parcels, {_slice_caption(r)}.*", ""]
+    rows = [[f"`{grid}`", f"Case {r.number}", f"{r.number_at('slice_time'):g} s",
+             f"[{r.get('slice_picture')}]({_link(results_dir / str(r.get('slice_picture')), report)})",
+             _slice_caption(r).split(":")[0]]
+            for grid, members in grids.items() for r in members]
+    lines += ["Every run's slice picture:", ""]
+    lines += _table(["grid", "case", "time", "picture", "shows"], rows)
     return "\n".join(lines)
 
 

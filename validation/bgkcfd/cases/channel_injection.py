@@ -17,7 +17,7 @@ Measured, after the flow is established (snapshots from ``average_from``):
 time-averaged profiles along the jet centreline of the mean liquid velocity,
 u_eq, u_rms, tau_coll and sigma-hat (Eq. 62); the liquid bookkeeping
 (injected = in the domain + left through the outlet); a slice of the particle
-field through the jet axis coloured by speed (pyvista).
+field through the jet axis (two panels: speed, and the x-velocity about the feed's).
 
 Command line (other grids than the default; results in ``output/results``, or
 ``results/`` with ``--write-results``)::
@@ -376,8 +376,9 @@ def run_one(case_dir: Path, res_dir: Path, case: Case, grid: Grid, *, quiet: boo
     png = res_dir / f"slice-{name}.png"
     res["slice_picture"] = png.name
     res["slice_time"] = int(slices[-1].name.split(".")[1]) * grid.dem_dt
+    res["slice_panels"] = ["speed", "x-velocity less the feed speed"]  # what render_slice draws
     res["slice_parcels"] = render_slice(
-        slices[-1], png, length=LENGTH, vmax=case.jet_speed,
+        slices[-1], png, length=LENGTH, vmax=case.jet_speed, feed_speed=case.feed_speed,
         title=f"Case {case.number} ({case.injected} jet), {grid.name} grid {grid.cells}, "
               f"t = {res['slice_time']:.2f} s, slice |z - 4.5 cm| < 2 mm")
     return res
@@ -565,7 +566,7 @@ def summary(res: dict[str, Any]) -> dict[str, float]:
 
 
 def plot_all(merged: dict[str, Any], res_dir: Path) -> None:
-    """Per grid: velocity (Figs. 3, 5, 7), tau_coll (4, 6), sigma_hat (8), jet_liquid, history; grids-case<N>, slices."""
+    """Per grid: velocity (Figs. 3, 5, 7), tau_coll (4, 6), sigma_hat (8), jet_liquid, history; grids-case<N>."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -591,7 +592,6 @@ def plot_all(merged: dict[str, Any], res_dir: Path) -> None:
         names = [name for name in runs if runs[name]["case"]["number"] == n]
         if len(names) > 1:
             _plot_grids(plt, runs, names, res_dir / f"grids-case{n}.png")
-    _plot_slices(plt, runs, res_dir)
 
 
 def plot_noise(res: dict[str, Any], path: Path) -> None:
@@ -739,19 +739,6 @@ def _plot_grids(plt: Any, runs: dict[str, Any], names: list[str], path: Path) ->
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
-
-def _plot_slices(plt: Any, runs: dict[str, Any], res_dir: Path) -> None:
-    """All slice pictures of the runs, stacked (Fig. 2: the same case on several grids side by side)."""
-    pics = [(name, res_dir / r["slice_picture"]) for name, r in runs.items() if (res_dir / r["slice_picture"]).exists()]
-    if not pics:
-        return
-    fig, axes = plt.subplots(len(pics), 1, figsize=(12, 3.9 * len(pics)), squeeze=False)
-    for ax, (name, png) in zip(axes[:, 0], pics):
-        ax.imshow(plt.imread(png))
-        ax.set_axis_off()
-    fig.tight_layout()
-    fig.savefig(res_dir / "slices.png", dpi=90)
-    plt.close(fig)
 
 
 def main(argv: list[str] | None = None) -> int:
