@@ -175,7 +175,7 @@ def test_case1_with_its_jet_is_its_own_series_in_the_noise_blocks(tmp_path: Path
     assert [n for n, _ in _box_runs(data, "jet")] == ["jet25-box", "jet50-box"]
     floor = block_noise_floor(results, tmp_path / "channel.md")
     assert "Case 1 with its jet" in floor and "`jet25-box`" in floor and "| 40000 |" in floor
-    assert "(Case 1 with its jet, boxOverlap): τ_coll changes between 25 and 50 parcels per cell" in floor
+    assert "(Case 1 with its jet, boxOverlap): τ_coll at 25 parcels per cell differs from that at 50" in floor
     rows = [line for line in block_parcels_noise(results).splitlines() if "Case 1 with its jet |" in line]
     assert len(rows) == 2 and "(1.2 s)" in rows[0] and "(vs 50)" in rows[0]
 

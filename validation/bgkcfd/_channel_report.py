@@ -927,11 +927,12 @@ def _scaling(series: list[tuple[str, dict[str, Any]]], x: Sequence[float], stati
             + ", ".join(f"a = {a:.2f} at {_cm(xi)} cm" for xi, a in slopes)
             + " (a = −0.5: a spread made by the sampling noise of N parcels)."]
     (n1, r1), (n2, r2) = series[-2], series[-1]
-    changes = [abs(b / a - 1.0) for a, b in ((prof(r1, "tau_coll")[i], prof(r2, "tau_coll")[i]) for i in far)
+    # relative to the larger count, as the parcels-per-cell table of speed-accuracy.md gives it
+    changes = [abs(a / b - 1.0) for a, b in ((prof(r1, "tau_coll")[i], prof(r2, "tau_coll")[i]) for i in far)
                if a and b]
     if changes:
-        out += ["", f"Far field (x ≥ {_cm(NOISE_FAR)} cm){label}: τ_coll changes between {r1['parcels_per_cell']:g} "
-                f"and {r2['parcels_per_cell']:g} parcels per cell by {_pct(float(np.mean(changes)))} on average and "
+        out += ["", f"Far field (x ≥ {_cm(NOISE_FAR)} cm){label}: τ_coll at {r1['parcels_per_cell']:g} parcels per cell "
+                f"differs from that at {r2['parcels_per_cell']:g} by {_pct(float(np.mean(changes)))} on average and "
                 f"{_pct(max(changes))} at most (cells: {len(changes)})."]
     return out
 
