@@ -127,3 +127,20 @@ def test_committed_fix_cost_block_is_what_the_results_render(tmp_path):
     changed.write_text(json.dumps(data))
     fix_cost.render(copy, changed)
     assert "| 987.6 (" in copy.read_text()
+
+
+def test_fix_against_damping_is_rendered_from_both_results(tmp_path):
+    """The fix-vs-damping paragraph of validation/speed-accuracy.md comes from mppic_damping.json and
+    fix_cost.json: a changed damping cost changes the number and the ratio."""
+    from bgkcfd.benchmarks import fix_cost
+
+    copy = tmp_path / "speed-accuracy.md"
+    copy.write_text(fix_cost.REPORT.read_text())
+    fix = json.loads((COMMITTED / "fix_cost.json").read_text())
+    damping = json.loads((COMMITTED / "mppic_damping.json").read_text())
+    one = min(fix["runs"], key=lambda r: abs(r["parcels"] - 1e5))["fix_ns"]["one species"]["median"]
+    damping["added_ns_per_parcel_step"]["relaxation"]["step_cpu_ns"]["mean"] = 100 * one
+    changed = tmp_path / "mppic_damping.json"
+    changed.write_text(json.dumps(damping))
+    fix_cost.render_damping(copy, fix, changed)
+    assert f"**{100 * one:.0f} ns per parcel-step**" in copy.read_text() and "**100× less**" in copy.read_text()

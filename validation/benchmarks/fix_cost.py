@@ -231,6 +231,28 @@ def render(report: Path = REPORT, results: Path | None = None) -> None:
              f"{r['runs'][0]['timing']} time; load average before "
              f"{', '.join(map(str, r['load_average']))}, after {', '.join(map(str, r['load_average_after']))}."]
     replace_block(report, "fix-cost", "\n".join(rows))
+    render_damping(report, r)
+
+
+def render_damping(report: Path, fix: dict, damping_file: Path | None = None) -> None:
+    """The block ``fix-vs-damping`` of ``report``: MPPICFoam's relaxation damping per parcel-step
+    (mppic_damping.json) beside the fix's one-species cost at the parcel count nearest 1e5 (``fix``, the
+    fix_cost results), each with the machine that measured it."""
+    damping = json.loads((damping_file or COMMITTED / "mppic_damping.json").read_text())
+    added = damping["added_ns_per_parcel_step"]["relaxation"]["step_cpu_ns"]
+    whole = damping["whole_step_ns_per_parcel"]["none"]["mean"]
+    run = min(fix["runs"], key=lambda x: abs(x["parcels"] - 1e5))
+    one = run["fix_ns"]["one species"]["median"]
+    pairs = sum(1 for name in damping["order"] if name.endswith("-relaxation"))
+    same = damping["machine"]["cpu"] == fix["machine"]["cpu"]
+    text = (f"Damping adds **{added['mean']:.0f} ns per parcel-step** ({added['min']:.0f}–{added['max']:.0f} over "
+            f"{pairs} pairs of runs, CPU time; {damping['machine']['cpu']}, `{damping['command']}`). The whole "
+            f"MPPICFoam step without damping costs {whole / 1000:.2f} µs. `fix bgk/collision` with one species "
+            f"costs {one:.1f} ns per parcel-step at {run['parcels']:,} parcels (the table above; "
+            f"{fix['machine']['cpu']}): **{added['mean'] / one:.0f}× less** than the damping alone"
+            + ("" if same else " (measured on two machines of the same kind of VM)")
+            + ", and it also exchanges liquid and heat.")
+    replace_block(report, "fix-vs-damping", text)
 
 
 def summary(run: dict) -> str:
