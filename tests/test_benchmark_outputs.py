@@ -144,3 +144,10 @@ def test_fix_against_damping_is_rendered_from_both_results(tmp_path):
     changed.write_text(json.dumps(damping))
     fix_cost.render_damping(copy, fix, changed)
     assert f"**{100 * one:.0f} ns per parcel-step**" in copy.read_text() and "**100× less**" in copy.read_text()
+
+
+def test_run_all_refuses_to_rewrite_coupled_speed_without_the_older_build():
+    """coupled_speed's committed results compare an older build: a full --write-results run needs --before."""
+    run = subprocess.run([sys.executable, "validation/benchmarks/run_all.py", "--write-results"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2 and "--write-results without --before CHECKOUT CACHE" in run.stderr, run.stderr

@@ -1,19 +1,19 @@
 """Wall time per simulated second of two coupled scenes, for builds and coupling modes side by side.
 
     python validation/benchmarks/coupled_speed.py [--scenes bed channel] [--lags 0 1]
-        [--kernels divided boxOverlap] [--before CHECKOUT CACHE] [--write-results | --out PREFIX]
+        [--kernels divided boxOverlap] [--before CHECKOUT CACHE] [--quick] [--write-results | --out PREFIX]
 
 Scenes (short spans of the real cases, run by the case drivers' own writers):
 
 * ``bed``: cases/fluidized-bed, coarse variant (10 x 10 x 32 cells, 20 400
   parcels, HarrisCrighton packing, one liquid species),
   fluidized at the L3 gas velocity from the warm start; measured from 0.2 to
-  0.5 s;
+  1.0 s;
 * ``channel``: cases/channel-injection Case 1 on the paper grid (40 x 15 x 9),
   the feed and the liquid jet, the jet started at 0.1 s (the case: 0.5 s, when
   the feed has filled the duct; here it has filled a third of it, which keeps
   the runs short; the case's schedule needs whole checkpoints of 0.1 s);
-  measured from 0.2 to 0.3 s.
+  measured from 0.2 to 0.4 s.
 
 The rate is the OpenFOAM log's ClockTime between the two times over their
 difference (start-up and mesh generation excluded). ``--kernels`` names the
@@ -49,7 +49,9 @@ ROOT = HERE.parents[1]
 REPORT = HERE.parent / "speed-accuracy.md"
 
 # (from, to) simulated seconds of the measured span per scene
-SPANS = {"bed": (0.2, 0.5), "channel": (0.2, 0.3)}
+# (the clock counts whole seconds: spans of 20-100 s of wall time keep each rate within a few per cent)
+SPANS = {"bed": (0.2, 1.0), "channel": (0.2, 0.4)}
+QUICK_SPANS = {"bed": (0.1, 0.2), "channel": (0.1, 0.2)}  # --quick: the scripts' path in a minute, no usable rate
 
 # Runs inside the checkout under test (its own bgkcfd), so that an older build runs its own drivers.
 DRIVER = r'''
@@ -99,13 +101,14 @@ def clock_rate(log: Path, t0: float, t1: float) -> float:
     return (clock_at(t1) - clock_at(t0)) / (t1 - t0)
 
 
-def run_scene(checkout: Path, cache: Path | None, scene: str, lag: int, tmp: Path, kernel: str = "divided") -> float:
+def run_scene(checkout: Path, cache: Path | None, scene: str, lag: int, tmp: Path, kernel: str = "divided",
+              spans: dict[str, tuple[float, float]] = SPANS) -> float:
     """Run one scene with one checkout's code and build; wall seconds per simulated second."""
     run_dir = tmp / f"{scene}-{checkout.name}-lag{lag}-{kernel}"
     env = dict(os.environ)
     if cache is not None:
         env["BGK_CFDEM_CACHE"] = str(cache)
-    t0, t1 = SPANS[scene]
+    t0, t1 = spans[scene]
     python = checkout / ".venv" / "bin" / "python"
     subprocess.run([str(python), "-c", DRIVER, scene, str(checkout), str(run_dir), str(lag), repr(t1), kernel],
                    check=True, env=env, cwd=checkout)
@@ -162,7 +165,11 @@ def render(results: dict[str, Any], report: Path = REPORT) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--scenes", nargs="+", choices=sorted(SPANS), default=["bed", "channel"])
+    p.add_argument("--scenes", nargs="+", choices=sorted(SPANS), default=None,
+                   help="default: bed and channel (--quick: bed)")
+    p.add_argument("--quick", action="store_true",
+                   help=f"spans {QUICK_SPANS['bed'][0]:g}-{QUICK_SPANS['bed'][1]:g} s: a check that the scenes run, "
+                        "not a measurement (not with --write-results)")
     p.add_argument("--lags", nargs="+", type=int, choices=(0, 1), default=[0, 1])
     p.add_argument("--kernels", nargs="+", choices=("divided", "boxOverlap"), default=["divided"],
                    help="bgkParcelFoam volume-fraction kernels of this build's runs (default divided, the cases' "
@@ -172,6 +179,10 @@ def main() -> None:
     add_output_options(p, "coupled_speed", out="prefix of the JSON and PNG files",
                        renders="the block coupled-speed of validation/speed-accuracy.md")
     a = p.parse_args()
+    if a.quick and a.write_results:
+        p.error("--quick with --write-results: the committed results are those of the full spans")
+    spans = QUICK_SPANS if a.quick else SPANS
+    a.scenes = a.scenes or (["bed"] if a.quick else ["bed", "channel"])
     target = results_of(a, "coupled_speed")
     words = given_arguments(sys.argv[1:])
     before_commit = None
@@ -182,7 +193,7 @@ def main() -> None:
         at = words.index(next(w for w in words if "--before".startswith(w.split("=", 1)[0]) and len(w) > 2))
         words[at:at + 3] = ["--before", "CHECKOUT", "CACHE"]
     command = target.command("coupled_speed", words)
-    results: dict[str, Any] = {**provenance(command), "spans": SPANS, "before_commit": before_commit, "scenes": {}}
+    results: dict[str, Any] = {**provenance(command), "spans": spans, "before_commit": before_commit, "scenes": {}}
     what = {"bed": "fluidized bed, coarse, L3 gas velocity", "channel": "channel Case 1, paper grid"}
     with tempfile.TemporaryDirectory(prefix="coupled-speed-") as tmp_name:
         tmp = Path(tmp_name)
@@ -190,12 +201,12 @@ def main() -> None:
             runs: dict[str, float] = {}
             if a.before:
                 runs[f"{a.before_label}, lock step"] = run_scene(Path(a.before[0]).resolve(), Path(a.before[1]),
-                                                                 scene, 0, tmp)
+                                                                 scene, 0, tmp, spans=spans)
             for kernel in a.kernels:
                 for lag in a.lags:
                     label = ("lock step" if lag == 0 else "lag 1") + ("" if kernel == "divided" else f", {kernel}")
-                    runs[label] = run_scene(ROOT, None, scene, lag, tmp, kernel)
-            entry: dict[str, Any] = {"what": what[scene], "span": SPANS[scene], "runs": runs}
+                    runs[label] = run_scene(ROOT, None, scene, lag, tmp, kernel, spans)
+            entry: dict[str, Any] = {"what": what[scene], "span": spans[scene], "runs": runs}
             if a.before:
                 base = runs[f"{a.before_label}, lock step"]
                 entry["speedup"] = {k: base / v for k, v in runs.items()}

@@ -1,8 +1,9 @@
 """Run the whole benchmark suite: cost of the fix, parallel cost, coupling cost,
 MPPICFoam's damping for comparison, accuracy per knob, coupling interval,
-resolved DEM vs BGK, and the FCC bed in MPPICFoam and in the coupled path.
+resolved DEM vs BGK, the FCC bed in MPPICFoam and in the coupled path, and the coupled runs' wall time
+per simulated second (coupled_speed, against an older build given by --before).
 
-    python validation/benchmarks/run_all.py --write-results  # the committed results (about 1 h on 2 cores)
+    python validation/benchmarks/run_all.py --write-results --before CHECKOUT CACHE  # the committed results (~1.5 h)
     python validation/benchmarks/run_all.py                  # the same runs into output/ next to this script
     python validation/benchmarks/run_all.py --quick          # small versions into a temporary folder (a few minutes)
 
@@ -44,6 +45,8 @@ SUITE: dict[str, tuple[list[str], list[str]]] = {
     "cell_exchange_cost": ([], []),
     "packing_gradient": ([], ["--fork", "1.0", "--span", "0.5"]),
     "mppic_side_by_side": (["--repeats", "2"], ["--quick"]),
+    # the committed results also compare an older build (--before CHECKOUT CACHE, see speed-accuracy.md)
+    "coupled_speed": (["--kernels", "divided", "boxOverlap"], ["--quick", "--kernels", "divided", "boxOverlap"]),
 }
 
 
@@ -64,10 +67,15 @@ def main(argv: list[str] | None = None) -> int:
                    help="folder for the results (default with --quick: a new temporary folder; without: each "
                         "benchmark's default, output/ next to this script)")
     p.add_argument("--only", nargs="+", choices=sorted(SUITE), help="run only these benchmarks")
+    p.add_argument("--before", nargs=2, metavar=("CHECKOUT", "CACHE"),
+                   help="full mode: the older build coupled_speed compares (its committed results need one)")
     a = p.parse_args(argv)
     if a.write_results and (a.quick or a.out):
         p.error(f"--write-results with {'--quick' if a.quick else f'--out {a.out}'}: expected one of them "
                 "(--write-results writes the committed results of the full runs)")
+    if a.write_results and not a.before and (not a.only or "coupled_speed" in a.only):
+        p.error("--write-results without --before CHECKOUT CACHE: coupled_speed's committed results compare an "
+                "older build; give one, or leave coupled_speed out with --only")
     out_dir = a.out or (Path(tempfile.mkdtemp(prefix="bgk-benchmarks-")) if a.quick else None)
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -75,6 +83,8 @@ def main(argv: list[str] | None = None) -> int:
         if a.only and name not in a.only:
             continue
         args = quick if a.quick else full + (["--write-results"] if a.write_results else [])
+        if name == "coupled_speed" and a.before and not a.quick:
+            args = args + ["--before", *a.before]
         if out_dir is not None:
             args = args + output_option(name, out_dir)
         cmd = [sys.executable, str(HERE / f"{name}.py"), *args]
