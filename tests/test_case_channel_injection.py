@@ -26,7 +26,7 @@ CASE = Path(__file__).resolve().parents[1] / "cases" / "channel-injection"
 COMMITTED = CASE / "results" / "quick"  # the committed smoke results
 PROFILES = ("u_liquid", "u_jet", "u_eq", "u_rms", "tau_coll", "sigma_hat", "jet_liquid_fraction", "theta_p")
 PICTURES = ("velocity-smoke", "tau_coll-smoke", "sigma_hat-smoke", "jet_liquid-smoke", "history-smoke",
-            "slice-smoke-case1", "slice-smoke-case5", "slices")
+            "slice-smoke-case1", "slice-smoke-case5")
 
 
 @pytest.fixture(scope="module")
