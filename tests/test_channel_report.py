@@ -160,6 +160,8 @@ def test_case1_with_its_jet_is_its_own_series_in_the_noise_blocks(tmp_path: Path
     from bgkcfd._channel_report import NOISE_FILE, _box_runs, block_noise_floor, block_parcels_noise
 
     data = json.loads((RESULTS / NOISE_FILE).read_text())
+    # the committed jet runs left out: two synthetic ones in their place
+    data["runs"] = {n: r for n, r in data["runs"].items() if not n.startswith("jet")}
     feed_box = [n for n, _ in _box_runs(data)]
     for n in (25, 50):
         run = json.loads(json.dumps(data["runs"][f"feed{n}-box"]))
