@@ -154,8 +154,10 @@ def render(results: dict[str, Any], report: Path = REPORT) -> None:
                     + f" | {speed} |")
     rows.append("")
     # ClockTime counts whole seconds: a rate's resolution is 1 s over the span's clock time
-    shares = [1.0 / (rate * (e["span"][1] - e["span"][0])) for e in results["scenes"].values() for rate in e["runs"].values()]
-    before = f" (CHECKOUT: commit {results['before_commit'][:10]}, CACHE its build)" if results.get("before_commit") else ""
+    shares = [1.0 / (rate * (e["span"][1] - e["span"][0]))
+              for e in results["scenes"].values() for rate in e["runs"].values()]
+    commit = results.get("before_commit")
+    before = f" (CHECKOUT: commit {commit[:10]}, CACHE its build)" if commit else ""
     rows.append(f"Load average before {results['load_average']}, after {results['load_average_after']}; "
                 f"commit {results['commit'][:10]}{' (modified tree)' if results.get('dirty') else ''}; "
                 f"`{results['command']}`{before}. ClockTime counts whole seconds: each rate is good to 1 s over the "

@@ -337,16 +337,21 @@ def spread(values: list[float]) -> dict[str, float]:
             "n": len(values)}
 
 
+def _codes(runs: list[dict[str, Any]]) -> list[str]:
+    """The codes (MPPICFoam and our set-ups) of a list of runs, in the order they ran."""
+    return list(dict.fromkeys(r["code"] for r in runs))
+
+
 def codes_of(results: dict[str, Any]) -> list[str]:
-    """The codes (MPPICFoam and our set-ups) of a results file, in the order they ran."""
-    return list(dict.fromkeys(r["code"] for r in results["runs"]))
+    """The codes of a results file, in the order they ran."""
+    return _codes(results["runs"])
 
 
 def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """Per code over its repeats: wall and CPU s/s, CPU shares, the bed's ΔP/W mean and std, bed height; each
     of our set-ups' wall and CPU time over MPPICFoam's (``ratios``; ``ours`` also as the two keys of old)."""
     out: dict[str, Any] = {}
-    codes = list(dict.fromkeys(r["code"] for r in runs))
+    codes = _codes(runs)
     for code in codes:
         rs = [r for r in runs if r["code"] == code]
         out[code] = {
@@ -359,22 +364,15 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
             "dp_over_weight_std": spread([r["physics"]["dp_over_weight"]["std"] for r in rs]),
             "bed_height_mean": spread([r["physics"]["bed_height"]["mean"] for r in rs]),
         }
-    out["ratios"] = {code: {"wall": out[code]["wall_s_per_sim_s"]["mean"] / out["MPPICFoam"]["wall_s_per_sim_s"]["mean"],
-                            "cpu": out[code]["run_cpu_s_per_sim_s"]["mean"]
-                            / out["MPPICFoam"]["run_cpu_s_per_sim_s"]["mean"]}
+    base = out["MPPICFoam"]
+    out["ratios"] = {code: {"wall": out[code]["wall_s_per_sim_s"]["mean"] / base["wall_s_per_sim_s"]["mean"],
+                            "cpu": out[code]["run_cpu_s_per_sim_s"]["mean"] / base["run_cpu_s_per_sim_s"]["mean"]}
                      for code in codes if code != "MPPICFoam"}
     if "ours" in out["ratios"]:
         out["wall_ratio_ours_over_mppicfoam"] = out["ratios"]["ours"]["wall"]
         out["cpu_ratio_ours_over_mppicfoam"] = out["ratios"]["ours"]["cpu"]
     return out
 
-
-def ratios_of(results: dict[str, Any]) -> dict[str, dict[str, float]]:
-    """Each of our set-ups' wall and CPU ratio to MPPICFoam (results files with ``ours`` alone included)."""
-    s = results["summary"]
-    if "ratios" in s:
-        return s["ratios"]
-    return {"ours": {"wall": s["wall_ratio_ours_over_mppicfoam"], "cpu": s["cpu_ratio_ours_over_mppicfoam"]}}
 
 
 def plot(results: dict[str, Any], path: Path) -> None:
@@ -430,7 +428,7 @@ def plot(results: dict[str, Any], path: Path) -> None:
     axes[2].set_ylim(0, 1.3 * max(max(w["max"] for w in wall), max(cpu)))
     axes[2].set(ylabel="seconds per simulated second",
                 title="\n".join(f"{c} / MPPICFoam: wall {r['wall']:.2f}, CPU {r['cpu']:.2f}"
-                                 for c, r in ratios_of(results).items()))
+                                 for c, r in summary["ratios"].items()))
     axes[2].legend(fontsize=7)
     axes[2].grid(True, axis="y", alpha=0.3)
     sc = results["scene"]
@@ -509,7 +507,7 @@ def render(results: dict[str, Any], report: Path = REPORT) -> None:
         "",
         *[f"{NAMES[c][0].upper() + NAMES[c][1:]} / MPPICFoam: **{r['wall']:.2f}×** the wall time per simulated "
           f"second, {r['cpu']:.2f}× the CPU time of all processes per simulated second."
-          for c, r in ratios_of(results).items()],
+          for c, r in s["ratios"].items()],
         "The case driver's own analysis of our runs (pressure drop from the plenum-layer probes): "
         + "; ".join(driver(c) for c in ours_codes) + ".",
         *([f"The repeats of each code gave the same ΔP/W and bed height to the last digit (both codes are "
@@ -675,9 +673,10 @@ def main(argv: list[str] | None = None) -> int:
         render(results)
     s = results["summary"]
     for c, r in s["ratios"].items():
+        m = s["MPPICFoam"]
         print(f"wall s per simulated s: {c} {s[c]['wall_s_per_sim_s']['mean']:.1f}, MPPICFoam "
-              f"{s['MPPICFoam']['wall_s_per_sim_s']['mean']:.1f} ({c} / MPPICFoam {r['wall']:.2f}); dP/W {c} "
-              f"{s[c]['dp_over_weight_mean']['mean']:.3f}, MPPICFoam {s['MPPICFoam']['dp_over_weight_mean']['mean']:.3f}")
+              f"{m['wall_s_per_sim_s']['mean']:.1f} ({c} / MPPICFoam {r['wall']:.2f}); dP/W {c} "
+              f"{s[c]['dp_over_weight_mean']['mean']:.3f}, MPPICFoam {m['dp_over_weight_mean']['mean']:.3f}")
     print(f"wrote {json_file} and {png_file}" + (f"; run folders in {tmp}" if a.keep else ""))
     if not a.keep:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -105,9 +105,9 @@ CASES: dict[int, Case] = {int(n): Case(int(n), **row) for n, row in SCENE["cases
 
 # Particle stress for a case whose jet decelerates into a feed near close pack (scene.toml [packing]: the
 # coefficients and why), as bgkParcelFoam's couplingProperties entries
+_PACKING_COEFFS = {"alphaPacked": CLOSEPACK, **SCENE["packing"]}
 PACKING = ("packingModel        HarrisCrighton;\nHarrisCrightonCoeffs\n{\n"
-           + "".join(f"    {key:<15} {value!r};\n" for key, value in {"alphaPacked": CLOSEPACK, **SCENE["packing"]}.items())
-           + "}\n")
+           + "".join(f"    {key:<15} {value!r};\n" for key, value in _PACKING_COEFFS.items()) + "}\n")
 
 
 @dataclass(frozen=True)
@@ -178,9 +178,9 @@ for _n in NOISE_PARCELS_PER_CELL:
 # Case 1 with its jet (jet<N>-box), the jet's parcel rate in proportion to the feed's parcels per cell
 JET_NOISE = SCENE["noise"]["jet"]
 for _n in JET_NOISE["parcels_per_cell"]:
-    _jet = Grid(f"jet{_n}-box", parcels_per_cell=float(_n), **JET_NOISE["grid"])
-    NOISE_GRIDS[_jet.name] = replace(_jet, jet_parcel_rate=_jet.jet_parcel_rate * _n
-                                     / JET_NOISE["reference_parcels_per_cell"])
+    _rate = JET_NOISE["grid"]["jet_parcel_rate"] * _n / JET_NOISE["reference_parcels_per_cell"]
+    NOISE_GRIDS[f"jet{_n}-box"] = Grid(f"jet{_n}-box", parcels_per_cell=float(_n),
+                                       **{**JET_NOISE["grid"], "jet_parcel_rate": _rate})
 
 
 def parcel_setup(case: Case, grid: Grid) -> dict[str, float]:
