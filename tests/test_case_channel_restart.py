@@ -52,6 +52,15 @@ def _wait_for(path: Path, proc: subprocess.Popen[bytes], timeout: float = 300.0)
         time.sleep(0.1)
 
 
+def _log_tails(run_dir: Path, lines: int = 15) -> str:
+    """The last lines of each log of a run folder (its DEM and CFD logs, those it restarted from too)."""
+    out = []
+    for log in sorted(run_dir.glob("*/log.*")):
+        tail = log.read_text(errors="replace").splitlines()[-lines:]
+        out.append(f"\n--- {log.relative_to(run_dir)}\n" + "\n".join(tail))
+    return "".join(out)
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("channel-restart")
@@ -69,8 +78,11 @@ def runs(tmp_path_factory):
     _wait_for(run_dir / "dem" / f"column.{-(-(RESTART_STEP + CHUNK_STEPS) // dump) * dump}.txt", parts)
     os.killpg(parts.pid, signal.SIGINT)
     interrupted = parts.wait(timeout=120)
-    subprocess.run(_command(cases["parts"], "--restart"), check=True, stdout=subprocess.DEVNULL,
-                   stderr=subprocess.DEVNULL, timeout=600)
+    continued = subprocess.run(_command(cases["parts"], "--restart"), stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE, timeout=600)
+    # what the run said, when it fails, and the logs of the run folder it continued
+    assert continued.returncode == 0, (continued.stderr.decode(errors="replace")[-3000:]
+                                       + _log_tails(run_dir))
     assert whole.wait(timeout=600) == 0
     res = {name: json.loads((c / "output" / "results" / "quick" / "smoke-case1.json").read_text())
            for name, c in cases.items()}

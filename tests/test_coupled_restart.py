@@ -9,7 +9,9 @@ are inserted across the restart):
   liquid, positions and mean velocity within the perturbation a restart makes
   (not bitwise: see the test);
 * the restarted DEM clock continues (first thermo row at 0.10 s), the logs of
-  the first part are kept, liquid injected = liquid in the column;
+  the first part are kept, liquid injected = liquid in the column; the CFD's
+  probes read over the restart (``function_object_rows``) have the straight
+  run's times, each once;
 * a DEM restart file paired with a CFD time of another time is refused by the
   CFD side with both times named; no checkpoint pair, a checkpoint at the end
   time, and a fresh start over old restart files are refused before anything
@@ -28,6 +30,7 @@ import pytest
 from bgkcfd import CoupledRunError, read_dump, read_thermo, run_coupled, run_logs
 
 from bgkcfd.cases import fluidized_bed as fb
+from bgkcfd.cases._common import function_object_rows
 
 pytestmark = pytest.mark.openfoam
 CASE = Path(__file__).resolve().parents[1] / "cases" / "fluidized-bed"
@@ -104,6 +107,18 @@ def test_restart_continues_the_clock_and_keeps_the_logs(runs) -> None:
     assert (runs["B"] / "cfd" / "log.bgkParcelFoam.2").exists()
     injected = second["injected"][-1] * runs["jet"]["npj"] * runs["jet"]["mfilm"]
     assert second["liq"][-1] == pytest.approx(injected, rel=1e-12)
+
+
+def test_probes_read_over_the_restart(runs) -> None:
+    probes_a = runs["A"] / "cfd" / "postProcessing" / "probesP"
+    probes_b = runs["B"] / "cfd" / "postProcessing" / "probesP"
+    # the start-up's folder (copied with it), then one per run of the stage
+    assert sorted(d.name for d in probes_b.iterdir()) == ["0", "0.05", "0.1"]
+    rows_a, rows_b = function_object_rows(probes_a, "p"), function_object_rows(probes_b, "p")
+    assert np.all(np.diff(rows_b[:, 0]) > 0)
+    assert rows_b[0, 0] < START and rows_b[-1, 0] == pytest.approx(END, abs=1e-9)
+    np.testing.assert_allclose(rows_b[:, 0], rows_a[:, 0], rtol=0, atol=1e-9)
+    assert rows_b.shape == rows_a.shape
 
 
 def test_mismatched_pair_is_refused_by_the_cfd(runs, tmp_path) -> None:

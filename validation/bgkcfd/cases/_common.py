@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .._coupled import CoupledRunError, latest_checkpoint, load_case, run_logs
 
 
@@ -183,6 +185,53 @@ def cfd_clock_time(cfd_log: Path) -> float:
         times = re.findall(r"ClockTime = (\S+) s", log.read_text(errors="replace"))
         total += float(times[-1]) if times else 0.0
     return total
+
+
+def function_object_rows(function_dir: Path, file: str) -> np.ndarray:
+    """The rows of a function object's output file over a run and the runs it restarted from, in time order.
+
+    OpenFOAM writes a function object's output of a run started at time T into ``function_dir/T/file``;
+    a restarted run starts a new folder at its checkpoint, and the rows an earlier run wrote after that
+    time (it ran past the checkpoint before it stopped) are replaced by the restarted run's.
+
+    Parameters
+    ----------
+    function_dir
+        ``postProcessing/<name>`` of a case.
+    file
+        The file in each start-time folder, e.g. ``p`` (probes) or ``packing.dat``; whitespace-separated
+        numbers, time first, ``#`` comments.
+
+    Returns
+    -------
+    numpy.ndarray
+        [row, column], column 0 the time.
+
+    Raises
+    ------
+    FileNotFoundError
+        No start-time folder holds ``file``.
+    """
+    starts = sorted((d for d in function_dir.glob("*") if (d / file).is_file() and _is_number(d.name)),
+                    key=lambda d: float(d.name))
+    if not starts:
+        raise FileNotFoundError(f"{function_dir}: no start-time folder holds {file}")
+    parts = []
+    for d, later in zip(starts, [*starts[1:], None]):
+        rows = np.loadtxt(d / file, comments="#", ndmin=2)
+        if later is not None and len(rows):
+            rows = rows[rows[:, 0] < float(later.name) - 1e-9]
+        if len(rows):
+            parts.append(rows)
+    return np.vstack(parts)
+
+
+def _is_number(name: str) -> bool:
+    try:
+        float(name)
+    except ValueError:
+        return False
+    return True
 
 
 def checkpoint_reached(run_dir: Path, end: float) -> bool:

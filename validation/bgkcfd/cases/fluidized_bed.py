@@ -46,12 +46,13 @@ from typing import Any
 import numpy as np
 
 from .._bed_report import REPORT as BED_REPORT, RESULTS as BED_RESULTS, render_bed_report
+from .._channel import read_thermo_runs
 from .._coupled import latest_checkpoint, load_case, run_coupled, set_control
 from .._liggghts import read_dump, read_thermo
 from .._machine import provenance
 from ._common import (TEMPLATE_IGNORE, CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached,
-                      load_scene, previous_results, require_run, results_dir)
-from .gas_fluidized_bed import _stats, read_probes
+                      function_object_rows, load_scene, previous_results, require_run, results_dir)
+from .gas_fluidized_bed import _stats
 
 # the scene and its variants: cases/fluidized-bed/scene.toml (docs/cases.md section 2; README: the coefficients
 # and why)
@@ -319,8 +320,11 @@ def analyse(run_dir: Path, v: dict[str, Any], lay: dict[str, Any]) -> dict[str, 
     """Start-up: bed pressure drop and height (time means from average_from), solid-fraction profile, max theta."""
     nx, ny, nz = v["cells"]
     post = run_dir / "cfd" / "postProcessing"
-    tp, p = read_probes(post / "probesP" / "0" / "p")
-    ta, a = read_probes(post / "probesAlpha" / "0" / "alpha.air")
+    # each series over the restarts of the run
+    rows = function_object_rows(post / "probesP", "p")
+    tp, p = rows[:, 0], rows[:, 1:]
+    rows = function_object_rows(post / "probesAlpha", "alpha.air")
+    ta, a = rows[:, 0], rows[:, 1:]
     z = (np.arange(nz) + 0.5) * lay["dz"]
     p_l = p.reshape(len(tp), 2, nx * ny).mean(axis=2)
     dp_bed = RHO_F * (p_l[:, 0] - p_l[:, 1]) - RHO_F * G * (z[-1] - z[0])
@@ -328,9 +332,9 @@ def analyse(run_dir: Path, v: dict[str, Any], lay: dict[str, Any]) -> dict[str, 
     t0 = v["average_from"]
     sel_p, sel_a = tp > t0 + 1e-9, ta > t0 + 1e-9
     heights = {f"theta_{thr}": bed_surface(theta, z, thr) - lay["zdist"] for thr in SURFACE_THETA}
-    pk = np.loadtxt(post / "bgkParcelCoupling" / "0" / "packing.dat", ndmin=2)
+    pk = function_object_rows(post / "bgkParcelCoupling", "packing.dat")
     sel_k = pk[:, 0] > t0 + 1e-9
-    th = read_thermo(run_dir / "dem" / "log.liggghts")[-1]
+    th = _thermo_over_restarts(run_dir / "dem" / "log.liggghts")
     weight = weight_per_area()
     res: dict[str, Any] = {
         "dp_bed": _stats(dp_bed[sel_p]), "dp_bed_over_weight": float(dp_bed[sel_p].mean() / weight),
@@ -367,6 +371,15 @@ def analyse(run_dir: Path, v: dict[str, Any], lay: dict[str, Any]) -> dict[str, 
     res["quasi_steady"] = quasi_steady(tp[sel_p], dp_bed[sel_p] / weight, ta[sel_a],
                                        heights[f"theta_{SURFACE_THETA[0]}"][sel_a])
     return res
+
+
+def _thermo_over_restarts(log: Path) -> dict[str, np.ndarray]:
+    """The thermo columns of the last run in a DEM log, joined with those of the runs it restarted from that
+    have the same columns (a stage's log holds its start-up's runs too, whose columns differ)."""
+    blocks = read_thermo_runs(log)
+    keys = blocks[-1].keys()
+    same = [b for b in blocks if b.keys() == keys]
+    return {k: np.concatenate([b[k] for b in same]) for k in keys}
 
 
 def quasi_steady(tp: np.ndarray, dp: np.ndarray, ta: np.ndarray, height: np.ndarray,
