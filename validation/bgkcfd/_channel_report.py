@@ -282,6 +282,22 @@ def _wall(run: Run) -> str:
     return f"{seconds:.0f} s" + (f" ({'; '.join(notes)})" if notes else "")
 
 
+def _wall_rate(run: Run) -> str:
+    """Wall time over simulated time of the whole run (start-up, mesh and analysis included)."""
+    seconds = run.get("wall_time")
+    if not isinstance(seconds, (int, float)) or not math.isfinite(seconds):
+        return NOT_RECORDED
+    return f"{seconds / run.number_at('grid', 'end'):.0f}"
+
+
+def _coupling(run: Run) -> str:
+    """Lock step or lagged by one window (runs older than the lag were lock step), and the kernel."""
+    grid = run.get("grid")
+    lag = grid.get("lag", 0) if isinstance(grid, dict) else 0
+    kernel = grid.get("kernel", "divided") if isinstance(grid, dict) else "divided"
+    return ("lock step" if not lag else f"lag {lag}") + f", {kernel}"
+
+
 def _cases(numbers: Iterable[int]) -> str:
     """1, 2 and 5 / Case 1."""
     n = [str(k) for k in numbers]
@@ -317,9 +333,9 @@ def block_runs(results_dir: Path, runs: dict[str, Run], quick: dict[str, Run]) -
                                                           r.number)):
             rows.append([f"`{sub}{run.path.name}`", f"Case {run.number}", f"{run.grid_name} ({_cells(run)})",
                          _command(run.data), f"{run.number_at('grid', 'end'):g}",
-                         f"{int(run.number_at('parcels_final'))}", _wall(run)])
+                         f"{int(run.number_at('parcels_final'))}", _coupling(run), _wall(run), _wall_rate(run)])
     lines = _table(["results file", "case", "grid (cells)", "command", "simulated [s]", "parcels at the end",
-                    "wall time"], rows)
+                    "coupling", "wall time", "wall s per simulated s"], rows)
     lines += ["", "Provenance of each results file (`commit`: the checkout that ran; older files did not "
               "record it):", ""]
     prov = []
