@@ -187,18 +187,6 @@ def test_report_without_a_marker_is_refused(copied: tuple[Path, Path]) -> None:
     assert report.read_text() == before
 
 
-def test_observed_order_through_three_grids() -> None:
-    """The order of f = f0 + C h^p through grids of unequal ratios is recovered; differences of changing
-    sign (no monotone convergence) give none."""
-    from bgkcfd._bed_report import observed_order
-
-    h = (0.02, 0.02 / 1.5, 0.01)
-    for p in (0.7, 1.0, 2.0):
-        assert observed_order(h, [0.12 + 3.0 * x**p for x in h]) == pytest.approx(p, rel=1e-9)
-    assert observed_order(h, [0.12, 0.13, 0.125]) is None
-    assert observed_order(h, [0.12, 0.12, 0.13]) is None
-
-
 def test_grid_study_renders_each_grid_that_ran(copied: tuple[Path, Path]) -> None:
     """A medium grid's file (the coarse results with another cell count and penetration) adds its row; the
     grid missing is named; three grids give the table of observed orders."""

@@ -63,8 +63,10 @@ def test_committed_report_is_what_the_committed_results_render(tmp_path: Path) -
         ("fine-case1", lambda d: d["liquid_balance"].update(max_relative_error=4.4e-11),
          "4.4e-11 of the injected liquid (fine-case1), more than round-off"),
         ("coarse-case1", lambda d: d["profiles"]["u_eq"]["mean"].__setitem__(0, 1.61), "1.61, 0.64"),
+        ("fine-case1", lambda d: d["decay"]["gap_cells"].update({"lambda": 0.04321, "lambda_sem": 0.002}),
+         "| 4.32 ± 0.2 |"),
     ],
-    ids=["wall-time", "profile-mean", "round-off", "first-cell-u_eq"],
+    ids=["wall-time", "profile-mean", "round-off", "first-cell-u_eq", "decay-length"],
 )
 def test_changed_number_in_the_results_changes_the_report(copied: tuple[Path, Path], run: str,
                                                           change: Callable[[dict[str, Any]], None],

@@ -1,12 +1,13 @@
-"""Decay lengths fitted to profiles (validation/bgkcfd/_decay.py): exact on exponentials, independent of
-where the samples lie, unbiased under noise, and refusing profiles that do not decay."""
+"""Fits to profiles (validation/bgkcfd/_profile_fits.py): decay lengths exact on exponentials, independent of
+where the samples lie, unbiased under noise, and refusing profiles that do not decay; the observed order of a
+measure through three grids."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from bgkcfd._profile_fits import decay_length
+from bgkcfd._profile_fits import decay_length, observed_order
 
 LAMBDA, AMP, LENGTH = 0.035, 3.2, 0.60
 
@@ -82,3 +83,13 @@ def test_plateau_fit_refuses_a_line_without_a_length() -> None:
     x = centres(40)
     rising = decay_to_plateau(x, 0.2 + x, 1e-3 * np.ones_like(x))
     assert rising["lambda"] is None
+
+
+def test_observed_order_through_three_grids() -> None:
+    """The order of f = f0 + C h^p through grids of unequal ratios is recovered; differences of changing
+    sign (no monotone convergence) give none."""
+    h = (0.02, 0.02 / 1.5, 0.01)
+    for p in (0.7, 1.0, 2.0):
+        assert observed_order(h, [0.12 + 3.0 * x**p for x in h]) == pytest.approx(p, rel=1e-9)
+    assert observed_order(h, [0.12, 0.13, 0.125]) is None
+    assert observed_order(h, [0.12, 0.12, 0.13]) is None

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 # one formatting and one provenance rendering for the case reports
+from ._profile_fits import observed_order
 from ._report import (DASH, NOT_RECORDED, ROUND_OFF, _analysed_by, _command, _commit, _e, _f, _g, _link, _load,
                       _machine, _pct, _table, _tree, write_blocks)
 
@@ -727,30 +728,6 @@ def _span_mean(r: Results, test: str, key: str) -> float | None:
 def cell_size(r: Results) -> float:
     """The horizontal cell size of a variant [m]."""
     return float(r.number_at("column", "width")) / float(r.variant_value("settings", "cells")[0])
-
-
-def observed_order(h: Sequence[float], f: Sequence[float]) -> float | None:
-    """The order p of f(h) = f0 + C h^p through three grids h[0] > h[1] > h[2] (any refinement ratios): the
-    root of (f0 - f1)/(f1 - f2) = (h0^p - h1^p)/(h1^p - h2^p) in [0.05, 10]; None if the differences change
-    sign (no monotone convergence) or no root lies there."""
-    d1, d2 = f[0] - f[1], f[1] - f[2]
-    if d1 == 0 or d2 == 0 or (d1 > 0) != (d2 > 0):
-        return None
-    target = d1 / d2
-
-    def g(p: float) -> float:
-        return (h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p) - target
-
-    lo, hi = 0.05, 10.0
-    if g(lo) * g(hi) > 0:
-        return None
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if g(lo) * g(mid) <= 0:
-            hi = mid
-        else:
-            lo = mid
-    return 0.5 * (lo + hi)
 
 
 def block_grid(results_dir: Path) -> str:

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ._profile_fits import observed_order
 from ._report import (DASH, NOT_RECORDED, ROUND_OFF, _analysed_by, _command, _commit, _e, _f, _g, _link, _load,
                       _machine, _pct, _table, _tree, write_blocks)
 
@@ -614,6 +615,58 @@ def block_slices(runs: dict[str, Run], report: Path, results_dir: Path) -> str:
     return "\n".join(lines)
 
 
+# the fitted decay lengths of the results' "decay" (channel_injection.analyse): key, what, and whether it
+# applies to jets of droplets only
+DECAY_MEASURES = (
+    ("gap_cells", "decay length of u_jet − u_eq, fitted on the cells [cm]", False),
+    ("gap_subcell", "decay length of u_jet − u_eq, fitted on quarter-cell slabs near the inlet [cm]", False),
+    ("liquid_share_cells", "decay length of the droplets' share of the liquid to its level, on the cells [cm] "
+     "(level)", True),
+)
+
+
+def _decay(r: Run, key: str) -> tuple[float, float | None, float | None] | None:
+    """(lambda, its s.e., the plateau level or None) of a fitted decay length; None if not fitted."""
+    fit = r.data.get("decay", {}).get(key)
+    if not isinstance(fit, dict) or fit.get("lambda") is None:
+        return None
+    return float(fit["lambda"]), fit.get("lambda_sem"), fit.get("plateau")
+
+
+def _decay_text(r: Run, key: str) -> str:
+    if "decay" not in r.data:
+        return "not in these results (run before the fits)"
+    d = _decay(r, key)
+    if d is None:
+        return "not fitted (too few points above the noise)"
+    lam, sem, level = d
+    text = f"{_g(lam * 100)}" + (f" ± {_g(sem * 100, 1)}" if sem is not None else "")
+    return text + (f" ({_f(level, 2)})" if level is not None else "")
+
+
+def _order_rows(members: Sequence[Run]) -> list[list[str]]:
+    """The observed order through the first three grids of each fitted decay length (and of two profile
+    values), with the cell length along the flow as h."""
+    three = list(members[:3])
+    h = [r.cell_length for r in three]
+    liquid = three[0].liquid
+    measures: list[tuple[str, Callable[[Run], float | None]]] = [
+        (what.split(" [cm]")[0], (lambda key: lambda r: None if _decay(r, key) is None else _decay(r, key)[0])(key))
+        for key, what, only_liquid in DECAY_MEASURES if liquid or not only_liquid]
+    measures.append((f"jet velocity on the centreline at {_cm(NEAR)} cm", lambda r: r.at(r.velocity, r.near(NEAR))))
+    if liquid:
+        measures.append(("liquid still on the droplets at the outlet", lambda r: r.at("jet_liquid_fraction", -1)))
+    rows = []
+    for what, value in measures:
+        f = [value(r) for r in three]
+        if any(v is None for v in f):
+            rows.append([what, "not on every grid"])
+            continue
+        p = observed_order(h, [float(v) for v in f])  # type: ignore[arg-type]
+        rows.append([what, "no monotone convergence" if p is None else _g(p, 2)])
+    return rows
+
+
 def _grid_rows(members: Sequence[Run]) -> list[list[str]]:
     liquid = members[0].liquid
 
@@ -653,6 +706,8 @@ def _grid_rows(members: Sequence[Run]) -> list[list[str]]:
         ("u_eq, first cell / outlet [m/s]", joined(val("u_eq", first, _f), val("u_eq", last, lambda v: _f(v, 3)))),
         ("u_rms, first cell / outlet [m/s]", joined(val("u_rms", first, _f), val("u_rms", last, lambda v: _f(v, 4)))),
         ("equilibrium distance", eq),
+        *[(what, (lambda key: lambda r: _decay_text(r, key))(key))
+          for key, what, only_liquid in DECAY_MEASURES if liquid or not only_liquid],
         (f"τ_coll, first cell / {_cm(FAR)} cm / outlet [s]",
          joined(val("tau_coll", first, _e), val("tau_coll", far, _e), val("tau_coll", last, _e))),
     ]
@@ -702,6 +757,11 @@ def block_grid_study(runs: dict[str, Run], report: Path, results_dir: Path) -> s
         times = first.get("profiles", "times")
         lines += _table([f"Case {number}, time means {times[0]:g}–{times[-1]:g} s"] + [r.grid_name for r in members],
                         _grid_rows(members))
+        if len(members) >= 3:
+            lines += ["", f"Observed order p of Case {number}'s measures through the "
+                      f"{', '.join(r.grid_name for r in members[:3])} grids (f = f0 + C h^p, h the cell length "
+                      "along the flow):", ""]
+            lines += _table(["measure", "observed order p"], _order_rows(members))
     lines += ["", f"(Values at the first cell, the cell whose centre is nearest {_cm(NEAR)} or {_cm(FAR)} cm and the "
               "last cell; the pictures have the whole profiles.)"]
     return "\n".join(lines)

@@ -23,7 +23,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["decay_length", "decay_to_plateau", "fitted_trend", "weighted_line"]
+__all__ = ["decay_length", "decay_to_plateau", "fitted_trend", "observed_order", "weighted_line"]
 
 
 def weighted_line(x: np.ndarray, y: np.ndarray, w: np.ndarray) -> tuple[float, float, float, float]:
@@ -257,3 +257,27 @@ def fitted_trend(x: list[float], values: list[float | None], sems: list[float | 
     return {"slope": slope, "slope_sem": se, "z": z, "rises": bool(z > k), "falls": bool(z < -k),
             "cells": len(cells), "x_first": float(xs[0]), "x_last": float(xs[-1]), "chi2_per_dof": chi2,
             "change": float(math.exp(slope * span)) if log else slope * span}
+
+
+def observed_order(h: Sequence[float], f: Sequence[float]) -> float | None:
+    """The order p of f(h) = f0 + C h^p through three grids h[0] > h[1] > h[2] (any refinement ratios): the
+    root of (f0 - f1)/(f1 - f2) = (h0^p - h1^p)/(h1^p - h2^p) in [0.05, 10]; None if the differences change
+    sign (no monotone convergence) or no root lies there."""
+    d1, d2 = f[0] - f[1], f[1] - f[2]
+    if d1 == 0 or d2 == 0 or (d1 > 0) != (d2 > 0):
+        return None
+    target = d1 / d2
+
+    def g(p: float) -> float:
+        return (h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p) - target
+
+    lo, hi = 0.05, 10.0
+    if g(lo) * g(hi) > 0:
+        return None
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if g(lo) * g(mid) <= 0:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
