@@ -57,6 +57,19 @@ def test_reference_values() -> None:
     assert fb.bed_surface(np.array([[0.4, 0.4, 0.1, 0.0]]), z, 0.2)[0] == pytest.approx(1.5 + 2 / 3, rel=1e-12)
 
 
+def test_a_start_up_that_does_not_carry_the_bed_is_named() -> None:
+    """The stages start only from a bed whose pressure drop is its weight: 0.47 of it (a lost bed) is
+    refused with the numbers, 0.97 and 1.05 are not, and 1.15 (a bed pressed on by its stress) is refused."""
+    startup = {"dp_bed_over_weight": 0.47, "wall_force_z_over_weight": 0.96,
+               "max_cell_theta": {"averaging_window": 1.76}}
+    why = fb.bed_not_held(startup)
+    assert why is not None and "0.47" in why and "0.96" in why and "1.76" in why
+    for ratio in (0.97, 1.05):
+        assert fb.bed_not_held({**startup, "dp_bed_over_weight": ratio}) is None
+    assert fb.bed_not_held({**startup, "dp_bed_over_weight": 1.15}) is not None
+    assert issubclass(fb.BedNotHeldError, fb.CoupledRunError)  # the CLI reports it as a failed run
+
+
 def _write_liquid_dump(path: Path, step: int, rows: list[tuple[int, int, float, float, float, float, float, float]]
                        ) -> None:
     """A liquid dump as in.dem writes it: id type x y z vx f_pc f_mf."""

@@ -47,7 +47,7 @@ import numpy as np
 
 from .._bed_report import REPORT as BED_REPORT, RESULTS as BED_RESULTS, render_bed_report
 from .._channel import read_thermo_runs
-from .._coupled import latest_checkpoint, load_case, run_coupled, set_control
+from .._coupled import CoupledRunError, latest_checkpoint, load_case, run_coupled, set_control
 from .._liggghts import read_dump, read_thermo
 from .._machine import provenance
 from ._common import (TEMPLATE_IGNORE, CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached,
@@ -745,6 +745,32 @@ def analyse_jet(run_dir: Path, v: dict[str, Any], jet: dict[str, Any], t_inject:
     }
 
 
+# a start-up carries the bed when its gas pressure drop is within this share of the bed's weight (time mean
+# over the averaging window); the injection stages start only from such a bed
+WEIGHT_TOLERANCE = 0.1
+
+
+class BedNotHeldError(CoupledRunError):
+    """The start-up of a variant does not carry the bed: its injection stages were not run."""
+
+
+def bed_not_held(startup: dict[str, Any]) -> str | None:
+    """Why a start-up's bed is not one to inject into (its pressure drop is not its weight), or None.
+
+    Parameters
+    ----------
+    startup
+        The start-up's analysis (`analyse`): ``dp_bed_over_weight``, ``max_cell_theta``,
+        ``wall_force_z_over_weight``.
+    """
+    ratio = float(startup["dp_bed_over_weight"])
+    if abs(ratio - 1.0) <= WEIGHT_TOLERANCE:
+        return None
+    return (f"the gas carries {ratio:.2f} of the bed's weight over the averaging window (expected 1 ± "
+            f"{WEIGHT_TOLERANCE:g}), the walls {float(startup['wall_force_z_over_weight']):.2f}; the largest cell "
+            f"solid fraction {float(startup['max_cell_theta']['averaging_window']):.2f}")
+
+
 def _startup_analysis(startup_dir: Path, v: dict[str, Any], lay: dict[str, Any], results: Path,
                       name: str) -> dict[str, Any]:
     """analyse() of the start-up; a start-up copied without its probe files (only its checkpoint) has none, and then
@@ -888,6 +914,16 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                 _write_variant(case_dir, startup_dir, v, U_L3, seed=15485863)
                 wall_times = {"startup": _run_stage(startup_dir, restart=False, quiet=quiet, dem_ranks=dem_ranks,
                                                     cfd_ranks=cfd_ranks)}
+            if tests:
+                startup = _startup_analysis(startup_dir, v, lay, previous_results(case_dir, f"results{tag}.json")
+                                            or res_dir / f"results{tag}.json", name)
+                why = bed_not_held(startup)
+                if why is not None:
+                    raise BedNotHeldError(
+                        f"cases/fluidized-bed --variant {name}: the start-up in {startup_dir} does not carry the "
+                        f"bed: {why}. The injection stages would start from a collapsed bed and were not run; "
+                        f"the start-up's results: bgkcfd run-case cases/fluidized-bed --variant {name} "
+                        "--startup-only")
             restart_time = latest_checkpoint(load_case(startup_dir))[1]
             # with restart: a stage already forked continues from its own latest checkpoint
             continued = {test for test in tests if restart and (stage_dirs[test] / "coupled.toml").exists()}
