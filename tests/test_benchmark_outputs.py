@@ -19,7 +19,8 @@ from bgkcfd.benchmarks._outputs import COMMITTED, OUTPUT, given_arguments, resul
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCHMARKS = ["accuracy_knobs", "cell_exchange_cost", "coupled_speed", "coupling_cost", "coupling_interval", "fix_cost",
-              "mppic_damping", "mppic_side_by_side", "packing_gradient", "parallel_cost", "resolved_dem"]
+              "mppic_damping", "mppic_side_by_side", "packing_gradient", "packing_stability", "parallel_cost",
+              "resolved_dem"]
 FIX_COST_SMALL = ["--parcels", "1000", "--steps", "10", "--repeat", "1"]
 
 

@@ -1,0 +1,213 @@
+"""Whether the FCC bed keeps its weight on a finer grid: one start-up forked into coupling and packing settings.
+
+    python validation/benchmarks/packing_stability.py [--variant medium] [--fork 1.0] [--span 1.5]
+        [--forks NAME ...] [--write-results | --out PREFIX]
+
+cases/fluidized-bed's start-up of ``--variant`` (default ``medium``: 15 x 15 x 48 cells of 1.33 cm, 67 500
+parcels) runs to ``--fork`` seconds with the variant's settings, then continues from that checkpoint once
+per fork for ``--span`` seconds, two forks side by side, each changing one setting:
+
+* ``variant``: the variant as the case runs it (medium: 0.5 ms window, coupling lagged by one window);
+* ``lock-step``: lag 0;
+* ``window/2``: half the window (DEM steps per window halved), the lag as the variant's;
+* ``lock-step,window/2``: both;
+* ``eps=0.1``: the HarrisCrighton ``eps`` 0.1 instead of 0.03 (its stiffest slope, about
+  pSolid alphaPacked^beta / (eps (1 - alphaPacked))^2, 11 times smaller);
+* ``maxAcceleration=1e4``: the cap on the packing acceleration ten times higher.
+
+Per window of 0.1 s: the bed's pressure drop over its buoyant weight (mean and standard deviation of the
+probe samples), the largest cell solid fraction (packing.dat) and the number of cells above 0.6 in the
+solid-fraction probes (every cell centre; 1 - alphaMin = 0.7 is the most the gas equations see). A bed that
+keeps its weight has a pressure drop of one weight and no cell far past close pack.
+
+Writes packing_stability.json and packing_stability.png into output/ next to this script (ignored by git),
+or PREFIX.json / PREFIX.png with --out; --write-results replaces the committed ones next to this script.
+The default runs take about an hour on 2 cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bgkcfd import provenance, run_coupled
+from bgkcfd._coupled import set_control
+from bgkcfd.benchmarks._outputs import add_output_options, given_arguments, results_of
+from bgkcfd.benchmarks.packing_gradient import set_end
+from bgkcfd.cases import fluidized_bed as fb
+from bgkcfd.cases._common import function_object_rows
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+CASE = ROOT / "cases" / "fluidized-bed"
+WINDOW = 0.1  # s, analysis window
+DENSE = 0.6   # cells above this solid fraction are counted
+# fork name -> what it changes: "lag", "interval" (a factor on the variant's DEM steps per window), or a
+# HarrisCrightonCoeffs entry
+FORKS: dict[str, dict[str, float]] = {
+    "variant": {},
+    "lock-step": {"lag": 0},
+    "window/2": {"interval": 0.5},
+    "lock-step,window/2": {"lag": 0, "interval": 0.5},
+    "eps=0.1": {"eps": 0.1},
+    "maxAcceleration=1e4": {"maxAcceleration": 1e4},
+}
+
+
+def apply_fork(run_dir: Path, variant: dict[str, Any], change: dict[str, float]) -> dict[str, Any]:
+    """Change one copy of the start-up as ``change`` says; returns the fork's window, lag and packing."""
+    toml_path = run_dir / "coupled.toml"
+    toml = toml_path.read_text()
+    interval = fb.interval_of(variant)
+    lag = int(variant.get("lag", 0))
+    if "interval" in change:
+        interval = round(interval * change["interval"])
+        if interval < 1:
+            raise ValueError(f"fork interval factor {change['interval']}: the variant's {fb.interval_of(variant)} "
+                             "DEM steps per window would become none")
+        toml = re.sub(r"(?m)^interval = \d+$", f"interval = {interval}", toml)
+        set_control(run_dir / "cfd", {"deltaT": repr(interval * fb.DEM_DT)})
+    if "lag" in change:
+        lag = int(change["lag"])
+        toml = re.sub(r"(?m)^lag = \d+$", f"lag = {lag}", toml)
+    toml_path.write_text(toml)
+    packing = dict(fb.PACKING)
+    props = run_dir / "cfd" / "constant" / "couplingProperties"
+    text = props.read_text()
+    for key in ("eps", "maxAcceleration"):
+        if key in change:
+            text, n = re.subn(rf"(?m)^(\s*){key}\s+[^;]+;", rf"\g<1>{key} {change[key]!r};", text)
+            if n != 1:
+                raise ValueError(f"{props}: {n} '{key}' entries: expected one")
+            packing[key] = change[key]
+    props.write_text(text)
+    return {"window": interval * fb.DEM_DT, "lag": lag, "packing": packing}
+
+
+def windows(run_dir: Path, variant: dict[str, Any], t0: float, t1: float) -> list[dict[str, float]]:
+    """Per analysis window from t0 to t1: pressure drop over weight (mean, std), largest cell theta, cells above
+    DENSE in the solid-fraction probes (their largest count over the window's samples)."""
+    nx, ny, nz = variant["cells"]
+    lay = fb.layout(variant["cells"], variant["per_cell"])
+    post = run_dir / "cfd" / "postProcessing"
+    rows = function_object_rows(post / "probesP", "p")
+    tp, p = rows[:, 0], rows[:, 1:]
+    z = (np.arange(nz) + 0.5) * lay["dz"]
+    layers = p.reshape(len(tp), 2, nx * ny).mean(axis=2)
+    dp = (fb.RHO_F * (layers[:, 0] - layers[:, 1]) - fb.RHO_F * fb.G * (z[-1] - z[0])) / fb.weight_per_area()
+    pk = function_object_rows(post / "bgkParcelCoupling", "packing.dat")
+    alpha = function_object_rows(post / "probesAlpha", "alpha.air")
+    ta, theta = alpha[:, 0], 1.0 - alpha[:, 1:]
+    out = []
+    for a in np.arange(t0, t1 - 1e-9, WINDOW):
+        s = (tp > a + 1e-9) & (tp <= a + WINDOW + 1e-9)
+        k = (pk[:, 0] > a + 1e-9) & (pk[:, 0] <= a + WINDOW + 1e-9)
+        q = (ta > a + 1e-9) & (ta <= a + WINDOW + 1e-9)
+        if not (s.any() and k.any()):
+            break
+        out.append({"from": float(a), "to": float(a + WINDOW), "dp_over_weight_mean": float(dp[s].mean()),
+                    "dp_over_weight_std": float(dp[s].std()), "max_cell_theta": float(pk[k, 1].max()),
+                    "cells_above_dense": int((theta[q] > DENSE).sum(axis=1).max()) if q.any() else None})
+    return out
+
+
+def run(variant_name: str, fork: float, span: float, names: list[str], work: Path) -> dict[str, Any]:
+    """The start-up to ``fork``, then each fork to ``fork + span``, two at a time."""
+    variant = fb.VARIANTS[variant_name]
+    v = dict(variant, startup=fork, checkpoint=fork)
+    startup = work / "startup"
+    fb._write_variant(CASE, startup, v, fb.U_L3, seed=15485863)
+    print(f"[packing-stability] start-up of {variant_name} to {fork:g} s", file=sys.stderr)
+    run_coupled(startup, progress=None)
+    settings, dirs = {}, {}
+    for name in names:
+        dirs[name] = work / name.replace("/", "-").replace(",", "+")
+        shutil.copytree(startup, dirs[name], symlinks=True)
+        settings[name] = apply_fork(dirs[name], variant, FORKS[name])
+        set_end(dirs[name], fork + span)
+        set_control(dirs[name] / "cfd", {"writeInterval": repr(span)})
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {name: pool.submit(run_coupled, dirs[name], restart=True, progress=None) for name in names}
+        failed = {}
+        for name, f in futures.items():
+            try:
+                f.result()
+            except Exception as e:  # a fork whose codes stop (a lost bed can end a run) is a result too
+                failed[name] = f"{type(e).__name__}: {e}"
+    return {"startup": windows(startup, variant, max(0.0, fork - 0.5), fork),
+            "forks": {name: {**settings[name], "change": FORKS[name], "failed": failed.get(name),
+                             "windows": windows(dirs[name], variant, fork, fork + span)} for name in names}}
+
+
+def plot(results: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    series = [("start-up", results["runs"]["startup"], "k")] + [
+        (name, f["windows"], None) for name, f in results["runs"]["forks"].items()]
+    for label, rows, colour in series:
+        t = [0.5 * (r["from"] + r["to"]) for r in rows]
+        kw = {"color": colour} if colour else {}
+        axes[0].plot(t, [r["dp_over_weight_mean"] for r in rows], "o-", ms=3, label=label, **kw)
+        axes[1].plot(t, [r["max_cell_theta"] for r in rows], "o-", ms=3, **kw)
+        axes[2].plot(t, [r["cells_above_dense"] for r in rows], "o-", ms=3, **kw)
+    axes[0].axhline(1.0, color="grey", ls="--", lw=0.8)
+    axes[0].set(xlabel="t [s]", ylabel="pressure drop / bed weight (0.1 s means)")
+    axes[1].axhline(fb.CLOSEPACK, color="grey", ls="--", lw=0.8)
+    axes[1].set(xlabel="t [s]", ylabel="largest cell solid fraction")
+    axes[2].set(xlabel="t [s]", ylabel=f"cells above θ = {DENSE:g}", yscale="symlog")
+    axes[0].legend(fontsize=7)
+    for ax in axes:
+        ax.axvline(results["fork"], color="grey", lw=0.8)
+    fig.suptitle(f"FCC bed, variant {results['variant']} ({results['cells'][0]} x {results['cells'][1]} x "
+                 f"{results['cells'][2]} cells): one start-up forked at {results['fork']:g} s", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--variant", default="medium", choices=sorted(fb.VARIANTS),
+                    help="the cases/fluidized-bed variant whose start-up is forked")
+    ap.add_argument("--fork", type=float, default=1.0, help="start-up time at which the forks begin [s]")
+    ap.add_argument("--span", type=float, default=1.5, help="simulated time of each fork [s]")
+    ap.add_argument("--forks", nargs="+", choices=list(FORKS), default=list(FORKS), help="the forks to run")
+    add_output_options(ap, "packing_stability")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = ap.parse_args(argv)
+    if not (args.fork > 0 and args.span >= 2 * WINDOW):
+        ap.error(f"--fork {args.fork} / --span {args.span}: expected fork > 0 and span >= {2 * WINDOW:g} s")
+    target = results_of(args, "packing_stability")
+    command = target.command("packing_stability", given_arguments(argv))
+    with tempfile.TemporaryDirectory(prefix="packing-stability-") as tmp:
+        runs = run(args.variant, args.fork, args.span, args.forks, Path(tmp))
+    v = fb.VARIANTS[args.variant]
+    results = {**provenance(command), "variant": args.variant, "cells": list(v["cells"]), "fork": args.fork,
+               "span": args.span, "window": WINDOW, "dense": DENSE, "packing": dict(fb.PACKING), "runs": runs}
+    target.file(".json").write_text(json.dumps(results, indent=1))
+    plot(results, target.file(".png"))
+    for name, f in runs["forks"].items():
+        last = f["windows"][-1] if f["windows"] else None
+        print(f"{name}: " + ("no window" if last is None else
+                            f"last window dP/W {last['dp_over_weight_mean']:.2f} ± {last['dp_over_weight_std']:.2f}, "
+                            f"max theta {last['max_cell_theta']:.2f}, cells > {DENSE:g}: {last['cells_above_dense']}")
+              + (f" ({f['failed']})" if f["failed"] else ""))
+    print(f"wrote {target.file('.json')} and {target.file('.png')}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
