@@ -56,3 +56,18 @@ def test_short_run_records_each_fork(tmp_path: Path) -> None:
         assert [w["from"] for w in fork["windows"]] == pytest.approx([0.2, 0.3])
         assert all(0.5 < w["dp_over_weight_mean"] < 1.5 for w in fork["windows"])
     assert out.with_suffix(".png").stat().st_size > 10_000
+    # rendered into a report's block: one row per fork, its window and eps from the results
+    report = tmp_path / "report.md"
+    report.write_text("before\n<!-- begin packing-stability -->\n<!-- end packing-stability -->\nafter\n")
+    ps.render(results, report)
+    text = report.read_text()
+    assert "| `variant` | 1 ms, lock step | 0.03 |" in text and "| `eps=0.1` | 1 ms, lock step | 0.1 |" in text
+    assert text.startswith("before\n") and text.endswith("after\n")
+    assert "carries its weight to 0.4 s" in text
+
+
+def test_a_lost_bed_is_dated() -> None:
+    rows = [{"from": 1.0, "dp_over_weight_mean": 0.99}, {"from": 1.1, "dp_over_weight_mean": 1.08},
+            {"from": 1.2, "dp_over_weight_mean": 0.62}, {"from": 1.3, "dp_over_weight_mean": 1.0}]
+    assert ps.lost_at(rows) == 1.2
+    assert ps.lost_at(rows[:2]) is None

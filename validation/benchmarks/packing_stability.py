@@ -22,7 +22,8 @@ keeps its weight has a pressure drop of one weight and no cell far past close pa
 
 Writes packing_stability.json and packing_stability.png into output/ next to this script (ignored by git),
 or PREFIX.json / PREFIX.png with --out; --write-results replaces the committed ones next to this script.
-The default runs take about an hour on 2 cores.
+The default runs take about an hour on 2 cores. --write-results also renders the table into the block
+packing-stability of validation/fluidized-bed.md.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from bgkcfd import provenance, run_coupled
+from bgkcfd import provenance, replace_block, run_coupled
 from bgkcfd._coupled import set_control
 from bgkcfd.benchmarks._outputs import add_output_options, given_arguments, results_of
 from bgkcfd.benchmarks.packing_gradient import set_end
@@ -47,6 +48,7 @@ from bgkcfd.cases import fluidized_bed as fb
 from bgkcfd.cases._common import function_object_rows
 
 HERE = Path(__file__).resolve().parent
+REPORT = HERE.parents[0] / "fluidized-bed.md"
 ROOT = HERE.parents[1]
 CASE = ROOT / "cases" / "fluidized-bed"
 WINDOW = 0.1  # s, analysis window
@@ -148,6 +150,47 @@ def run(variant_name: str, fork: float, span: float, names: list[str], work: Pat
                              "windows": windows(dirs[name], variant, fork, fork + span)} for name in names}}
 
 
+def lost_at(rows: list[dict[str, float]]) -> float | None:
+    """Start of the first analysis window whose mean pressure drop is not the bed's weight (by more than the
+    case's start-up tolerance), or None."""
+    for r in rows:
+        if abs(r["dp_over_weight_mean"] - 1.0) > fb.WEIGHT_TOLERANCE:
+            return r["from"]
+    return None
+
+
+def render(results: dict[str, Any], report: Path = REPORT) -> None:
+    """The table of ``results`` in the block ``packing-stability`` of ``report``."""
+    runs = results["runs"]
+    rows = ["| fork | window, coupling | eps | maxAcceleration [m/s²] | ΔP / weight, 0.1 s means: lowest – highest | "
+            "largest cell θ | most cells above θ = %g | the bed |" % results["dense"],
+            "|---|---|---|---|---|---|---|---|"]
+    for name, f in runs["forks"].items():
+        w = f["windows"]
+        if not w:
+            rows.append(f"| `{name}` | | | | no window ran | | | {f['failed'] or ''} |")
+            continue
+        means = [r["dp_over_weight_mean"] for r in w]
+        lost = lost_at(w)
+        verdict = (f"loses its weight from {lost:g} s" if lost is not None
+                   else f"carries its weight to {w[-1]['to']:g} s")
+        if f["failed"]:
+            verdict += f"; the run stopped: {f['failed']}"
+        dense = [r["cells_above_dense"] for r in w if r["cells_above_dense"] is not None]
+        rows.append(f"| `{name}` | {f['window'] * 1e3:g} ms, {'lag %d' % f['lag'] if f['lag'] else 'lock step'} | "
+                    f"{f['packing']['eps']:g} | {f['packing']['maxAcceleration']:g} | {min(means):.2f} – "
+                    f"{max(means):.2f} | {max(r['max_cell_theta'] for r in w):.2f} | "
+                    f"{max(dense) if dense else '–'} | {verdict} |")
+    start = runs["startup"]
+    rows += ["", f"Variant `{results['variant']}` ({' × '.join(str(c) for c in results['cells'])} cells), forked at "
+             f"{results['fork']:g} s for {results['span']:g} s; before the fork the start-up's ΔP / weight was "
+             f"{min(r['dp_over_weight_mean'] for r in start):.2f} – {max(r['dp_over_weight_mean'] for r in start):.2f} "
+             f"and its largest cell θ {max(r['max_cell_theta'] for r in start):.2f}. Commit {results['commit'][:10]}"
+             f"{' (modified tree)' if results.get('dirty') else ''}; `{results['command']}`; load average before "
+             f"{results['load_average']}. Picture: `validation/benchmarks/packing_stability.png`."]
+    replace_block(report, "packing-stability", "\n".join(rows))
+
+
 def plot(results: dict[str, Any], path: Path) -> None:
     import matplotlib
 
@@ -199,6 +242,8 @@ def main(argv: list[str] | None = None) -> int:
                "span": args.span, "window": WINDOW, "dense": DENSE, "packing": dict(fb.PACKING), "runs": runs}
     target.file(".json").write_text(json.dumps(results, indent=1))
     plot(results, target.file(".png"))
+    if target.committed:
+        render(results)
     for name, f in runs["forks"].items():
         last = f["windows"][-1] if f["windows"] else None
         print(f"{name}: " + ("no window" if last is None else
