@@ -1079,6 +1079,15 @@ def block_noise_floor(results_dir: Path, report: Path) -> str:
             f"{_e(base['spread']['parcel_variance']['y'][i1])}, {_e(base['spread']['parcel_variance']['z'][i1])} "
             f"for the parcels at {_cm(x[i1])} cm); the effective number of parcels of a cell, (Σw)²/Σw², is "
             f"{_f(base['spread']['n_eff'][i1], 1)} there."]
+    n_eff = base["spread"]["n_eff"][i1]
+    if n_eff and n_eff > 1:
+        # E[s^2] = sigma^2 (1 - sum w^2 / (sum w)^2) for the mass-weighted variance of independent velocities
+        out += ["", f"Is it the sampling bias of a few parcels? For independent parcel velocities the mass-weighted "
+                f"variance of a cell is biased low by the factor 1 − 1/N_eff (N_eff = (Σw)²/Σw²); removing that bias "
+                f"would raise u_rms by (N_eff/(N_eff − 1))^½ = {_f(math.sqrt(n_eff / (n_eff - 1)), 3)} at "
+                f"{_cm(x[i1])} cm, and the bias falls as 1/N_eff, while the u_rms above falls as N^a: the floor is "
+                "a spread of the parcels' velocities made by the gas they see, not a bias of its estimate, and no "
+                "estimate of u_rms from the parcels of a cell can take it out: it is in their velocities."]
     spread = base["spread"]
     if "parcel_variance_about_linear_fit" in spread:
         far_pairs = [(t, lin, ne) for xi, t, lin, ne in zip(x, *(spread[k] for k in (
