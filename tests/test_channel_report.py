@@ -188,6 +188,7 @@ def test_slice_captions_follow_the_panels_each_run_records(copied: tuple[Path, P
     """A run recording the two-panel slice picture is captioned so; an unknown set of panels is refused."""
     results, report = copied
     edit_run(results, "paper-case1", lambda d: d.update(slice_panels=["speed", "x-velocity less the feed speed"]))
+    edit_run(results, "coarse-case1", lambda d: d.pop("slice_panels", None))  # as runs before the panels
     render_channel_report(results, report)
     text = report.read_text()
     assert "Case 1 on the paper grid: the parcels of a thin slice" in text
