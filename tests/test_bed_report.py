@@ -84,6 +84,8 @@ def test_provenance_of_a_newer_results_file_is_rendered(copied: tuple[Path, Path
     edit(results, "results.json", lambda d: d.update(
         commit=commit, dirty=False, load_average=[0.5, 0.25, 2.0],
         machine={"node": "bench", "platform": "Linux-x86_64", "cpu": "Some CPU", "cores": 4}))
+    # a file from before the provenance was recorded
+    edit(results, "results-quick.json", lambda d: [d.pop(k, None) for k in ("commit", "dirty")])
     render_bed_report(results, report)
     # the file's second row: the first is in the table of the runs, the second in that of the provenance
     row = [line for line in report.read_text().splitlines() if line.startswith("| `results.json` |")][1]
