@@ -69,8 +69,11 @@ def runs(tmp_path_factory):
         cases[name] = root / name / "channel-injection"
         shutil.copytree(CASE, cases[name], ignore=shutil.ignore_patterns("output", "results"))
     whole = subprocess.Popen(_command(cases["whole"]), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # SIGINT as a terminal's Ctrl-C delivers it to a foreground job: restored to its default in the child,
+    # which a suite started in the background (SIGINT ignored, inherited) would otherwise pass on
     parts = subprocess.Popen(_command(cases["parts"]), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                             start_new_session=True)
+                             start_new_session=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     run_dir = cases["parts"] / "output" / "smoke-case1"
     # past the first checkpoint after the jet's start (and a chunk more, which the continued run computes again)
     _wait_for(run_dir / "dem" / f"restart.{RESTART_STEP}", parts)
@@ -78,6 +81,7 @@ def runs(tmp_path_factory):
     _wait_for(run_dir / "dem" / f"column.{-(-(RESTART_STEP + CHUNK_STEPS) // dump) * dump}.txt", parts)
     os.killpg(parts.pid, signal.SIGINT)
     interrupted = parts.wait(timeout=120)
+    assert interrupted != 0, "the interrupted run ended by itself (status 0): the SIGINT did not stop it"
     continued = subprocess.run(_command(cases["parts"], "--restart"), stdout=subprocess.DEVNULL,
                                stderr=subprocess.PIPE, timeout=600)
     # what the run said, when it fails, and the logs of the run folder it continued

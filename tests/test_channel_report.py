@@ -86,6 +86,8 @@ def test_provenance_of_a_newer_results_file_is_rendered(copied: tuple[Path, Path
     edit_run(results, "paper-case2", lambda d: d.update(
         commit=commit, dirty=True, load_average=[1.5, 1.25, 1.0],
         machine={"node": "bench", "platform": "Linux-x86_64", "cpu": "Some CPU", "cores": 8}))
+    # a file from before the provenance was recorded
+    edit_run(results, "paper-case1", lambda d: [d.pop(k, None) for k in ("commit", "dirty")])
     render_channel_report(results, report)
     row = next(line for line in report.read_text().splitlines() if line.startswith("| `paper-case2.json` | `"))
     assert row.split(" | ")[1:3] == [f"`{commit[:10]}`", "modified"]

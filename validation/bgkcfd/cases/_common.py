@@ -191,8 +191,9 @@ def function_object_rows(function_dir: Path, file: str) -> np.ndarray:
     """The rows of a function object's output file over a run and the runs it restarted from, in time order.
 
     OpenFOAM writes a function object's output of a run started at time T into ``function_dir/T/file``;
-    a restarted run starts a new folder at its checkpoint, and the rows an earlier run wrote after that
-    time (it ran past the checkpoint before it stopped) are replaced by the restarted run's.
+    a restarted run starts a new folder at its checkpoint and writes from its first step after it; the rows
+    an earlier run wrote after that time (it ran past the checkpoint before it stopped) are replaced by the
+    restarted run's.
 
     Parameters
     ----------
@@ -220,7 +221,9 @@ def function_object_rows(function_dir: Path, file: str) -> np.ndarray:
     for d, later in zip(starts, [*starts[1:], None]):
         rows = np.loadtxt(d / file, comments="#", ndmin=2)
         if later is not None and len(rows):
-            rows = rows[rows[:, 0] < float(later.name) - 1e-9]
+            # the row at the checkpoint's time is the earlier run's (the restarted run starts after it)
+            restart = float(later.name)
+            rows = rows[rows[:, 0] <= restart + 1e-9 * max(1.0, abs(restart))]
         if len(rows):
             parts.append(rows)
     return np.vstack(parts)
