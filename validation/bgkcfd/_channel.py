@@ -35,7 +35,7 @@ from ._liggghts import read_dump, read_thermo
 from ._measures import cell_measures
 
 QUANTITIES = ("u_liquid", "u_jet", "u_eq", "u_rms", "tau_coll", "sigma_hat", "jet_liquid_fraction", "theta_p",
-              "film_mass", "parcels")
+              "film_mass", "parcels", "u_gas_jet", "jet_radius")
 
 
 @dataclass(frozen=True)
@@ -82,7 +82,10 @@ def cell_snapshot(snap: dict[str, np.ndarray], column: Column, rho_s: float, rho
         ``u_rms`` (Eq. 14), ``tau_coll`` (the fix's, -1 = no collisions),
         ``sigma_hat`` (Eq. 62), ``jet_liquid_fraction`` (share of the cell's liquid
         still on the jet's parcels), ``theta_p`` (Eq. 15), ``film_mass`` and
-        ``parcels``; plus ``u_eq_fix_error``: the largest |u_eq - u_eq of the
+        ``parcels``, ``u_gas_jet`` (the x velocity of the gas at the jet's parcels, weighted as ``u_jet``:
+        what drag pulls the jet toward) and ``jet_radius`` (the jet's parcels' radius, weighted by
+        particle count: a droplet that gave its liquid away shrinks toward its core, and its drag
+        response time with the square of its radius); plus ``u_eq_fix_error``: the largest |u_eq - u_eq of the
         fix| of the snapshot (momentum is conserved by the collision step, so
         they agree to round-off when the dump holds every parcel of the cells).
     """
@@ -101,6 +104,11 @@ def cell_snapshot(snap: dict[str, np.ndarray], column: Column, rho_s: float, rho
         jet_liquid = np.where(film > 0, cm.total(np.where(jet, n_p * mf, 0.0)) / film, np.nan)
         jet_mass = cm.total(np.where(jet, n_p * m, 0.0))
         u_jet = np.where(jet_mass > 0, cm.total(np.where(jet, n_p * m * v[:, 0], 0.0)) / jet_mass, np.nan)
+        u_gas_jet = np.where(jet_mass > 0, cm.total(np.where(jet, n_p * m * snap["f_cfd[2]"][sel], 0.0)) / jet_mass,
+                             np.nan)
+        jet_count = cm.total(np.where(jet, n_p, 0.0))
+        jet_radius = np.where(jet_count > 0, cm.total(np.where(jet, n_p * snap["radius"][sel], 0.0)) / jet_count,
+                              np.nan)
     volume = cm.total(n_p * 4.0 / 3.0 * math.pi * snap["radius"][sel] ** 3)
     tau = np.full(len(ids), np.nan)
     tau[s] = snap["f_bgk[2]"][sel]
@@ -114,7 +122,7 @@ def cell_snapshot(snap: dict[str, np.ndarray], column: Column, rho_s: float, rho
     return {"u_liquid": u_liquid, "u_jet": u_jet, "u_eq": np.where(empty, np.nan, ueq[:, 0]), "u_rms": urms,
             "tau_coll": tau, "sigma_hat": sigma, "jet_liquid_fraction": jet_liquid,
             "theta_p": volume / column.cell_volume, "film_mass": film, "parcels": cm.parcels,
-            "u_eq_fix_error": np.array(err)}
+            "u_gas_jet": u_gas_jet, "jet_radius": jet_radius, "u_eq_fix_error": np.array(err)}
 
 
 def batch_stats(series: np.ndarray, batches: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
