@@ -12,6 +12,7 @@ run's within its noise."""
 
 import json
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -223,6 +224,42 @@ def test_liquid_leaves_the_droplets_only_by_exchange(smoke, no_liquid_exchange):
         difference = ratio_trend(on, off, q, cells)
         assert difference["falls"], (q, difference, with_exchange, without)
         assert with_exchange["slope"] < without["slope"], (q, with_exchange, without)
+
+
+def _feed_start(tmp_path: Path, windows_per_insertion: int) -> dict:
+    """The first 0.176 s of the smoke Case 1 (the feed alone) with one insertion every ``windows_per_insertion``
+    windows, half way between two exchanges, in slabs as deep as the feed (and jet) move between two
+    insertions; the force of the parcels on the gas over its last 0.096 s (48 CFD steps)."""
+    from dataclasses import replace
+
+    from bgkcfd import run_coupled
+    from bgkcfd.cases import channel_injection as ch
+
+    grid, case = replace(ch.GRIDS["smoke"], end=0.176), ch.CASES[1]
+    run_dir = tmp_path / f"feed-every-{windows_per_insertion}"
+    ch.write_run(CASE, run_dir, case, grid)
+    variables = ch.dem_variables(case, grid)
+    assert variables["insevery"] == grid.interval and 0 < variables["insstart"] < grid.interval
+    toml = run_dir / "coupled.toml"
+    text = toml.read_text()
+    for name in ("insevery", "slabb", "slabj"):
+        text, n = re.subn(rf"(?<=[{{,] ){name} = [^,}}]+", f"{name} = {variables[name] * windows_per_insertion!r}",
+                          text)
+        assert n == 1, name
+    toml.write_text(text)
+    run_coupled(run_dir, progress=None)
+    return ch.gas_force_steadiness(run_dir / "cfd", t_from=0.08)
+
+
+def test_gas_force_is_steady_with_one_insertion_per_window(tmp_path):
+    """The feed inserted every window gives the gas the same inflow every CFD step: the force of the parcels
+    on the gas has parcel noise only (lag-1 autocorrelation near 0). Control: the same feed inserted every
+    second window makes the inlet cells' volume fraction jump every second step, and the force alternates
+    (autocorrelation -0.95, its spread 25 times larger)."""
+    every_window, every_second = _feed_start(tmp_path, 1), _feed_start(tmp_path, 2)
+    assert every_second["lag1_autocorrelation"] < -0.8, every_second
+    assert every_window["lag1_autocorrelation"] > -0.5, every_window
+    assert every_window["std_x"] < 0.2 * every_second["std_x"], (every_window, every_second)
 
 
 @pytest.mark.parametrize("q", ["u_rms", "tau_coll"])

@@ -180,10 +180,10 @@ _CHANNEL_GROUPS: tuple[Group, ...] = (
       ("smoothing_length", "radius of bgkParcelFoam's divided volume-fraction kernel [m]"))),
     ("walls: harmonic side walls",
      (("wallk", "stiffness per particle [N/m]"), ("wallrc", "range from the duct's faces [m]"))),
-    ("schedule (steps: DEM steps of [dem] timestep; insertions at exchange steps)",
+    ("schedule (steps: DEM steps of [dem] timestep; insertions half way between two exchanges)",
      (("insevery", "DEM steps between two insertions [steps]"), ("insstart", "first insertion [steps]"),
       ("jetstart", "first jet insertion [steps]"),
-      ("chunk", "DEM steps per LIGGGHTS run between two outlet deletions; an even number of windows [steps]"),
+      ("chunk", "DEM steps per LIGGGHTS run between two outlet deletions; a whole number of windows [steps]"),
       ("dumpevery", "DEM steps between two centreline dumps [steps]"),
       ("sliceevery", "DEM steps between two slice dumps [steps]"), *_SCHEDULE_CFD,
       ("write_interval", "time between two CFD writes, the checkpoints (a whole number of chunks; end_time a "

@@ -50,7 +50,7 @@ from .._machine import provenance
 from .._profile_fits import decay_length, decay_to_plateau
 from .._report import replace_block
 from ._common import (TEMPLATE_IGNORE, CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached,
-                      load_scene, previous_results, require_run, results_dir)
+                      function_object_rows, load_scene, previous_results, require_run, results_dir)
 
 # the scene, its cases and grids: cases/channel-injection/scene.toml (docs/cases.md section 1)
 SCENE = load_scene("channel-injection")
@@ -139,15 +139,18 @@ class Grid:
         return self.dem_dt * self.interval
 
     def check_schedule(self) -> None:
-        """Raise ValueError unless the end is a whole number of checkpoints and a chunk an even number of windows.
+        """Raise ValueError unless the end is a whole number of checkpoints and a window at least 2 DEM steps.
 
-        (Checkpoints fall on chunk ends; insertions at odd exchange steps never at a chunk end.)
+        (Checkpoints fall on chunk ends; insertions half way through a window are never at an exchange step
+        nor at a chunk end.)
         """
         n = self.end / (self.chunk_windows * self.cfd_dt)
-        if abs(n - round(n)) > 1e-9 * n or round(n) % self.checkpoint_chunks or self.chunk_windows % 2:
+        if abs(n - round(n)) > 1e-9 * n or round(n) % self.checkpoint_chunks:
             raise ValueError(f"grid {self.name}: end {self.end} s = {n:.6g} chunks of {self.chunk_windows} windows: "
-                             f"expected a whole number of checkpoints of {self.checkpoint_chunks} chunks and an "
-                             "even number of windows per chunk")
+                             f"expected a whole number of checkpoints of {self.checkpoint_chunks} chunks")
+        if self.interval < 2:
+            raise ValueError(f"grid {self.name}: interval {self.interval}: expected at least 2 DEM steps per window "
+                             "(insertions are half way between two exchanges)")
 
     @property
     def checkpoint_time(self) -> float:
@@ -225,13 +228,14 @@ def dem_variables(case: Case, grid: Grid) -> dict[str, float]:
         dx0=-INLET_MARGIN - 1.0, dx1=lx + OUTLET_MARGIN + 1.0, skin=0.005, sortbin=0.01,
         r=case.radius, rhos=RHO_S, rhol=RHO_L,
         npb=p["parcel_count_bulk"], rateb=p["parcel_rate_bulk"], us=case.feed_speed,
-        slabb=case.feed_speed * 2 * window, iy0=WALL_RANGE, iy1=ly - WALL_RANGE, iz0=WALL_RANGE, iz1=lz - WALL_RANGE,
-        npj=p["parcel_count_jet"], ratej=p["parcel_rate_jet"], uj=case.jet_speed, slabj=case.jet_speed * 2 * window,
+        slabb=case.feed_speed * window, iy0=WALL_RANGE, iy1=ly - WALL_RANGE, iz0=WALL_RANGE, iz1=lz - WALL_RANGE,
+        npj=p["parcel_count_jet"], ratej=p["parcel_rate_jet"], uj=case.jet_speed, slabj=case.jet_speed * window,
         rhojt=p["jet_template_density"], mfilm=p["jet_film_mass"],
         ny0=yc - h, ny1=yc + h, nz0=zc - h, nz1=zc + h,
         ks=grid.collision_rates[0], kl=grid.collision_rates[1], rr=R_RATIO, closepack=CLOSEPACK, wallk=wall_k, wallrc=WALL_RANGE,
-        # insertion at odd exchange steps (see dem/in.dem and README, "Insertion")
-        insevery=2 * grid.interval, insstart=grid.interval, jetstart=round(grid.jet_start / grid.dem_dt) + grid.interval,
+        # insertion every window, half way between two exchanges (see dem/in.dem and README, "Insertion")
+        insevery=grid.interval, insstart=grid.interval // 2,
+        jetstart=round(grid.jet_start / grid.dem_dt) + grid.interval // 2,
         chunk=grid.chunk_windows * grid.interval,
         dumpevery=grid.dump_every * grid.interval, sliceevery=grid.slice_every * grid.interval,
         # centreline column with a 3 mm margin (the fix's cell is that of the last exchange)
@@ -289,6 +293,23 @@ def write_run(case_dir: Path, run_dir: Path, case: Case, grid: Grid) -> None:
     (run_dir / "coupled.toml").write_text(toml)
 
 
+def gas_force_steadiness(cfd: Path, *, t_from: float) -> dict[str, float]:
+    """The streamwise force of the parcels on the gas, one value per CFD step from ``t_from`` on.
+
+    Returns its mean and standard deviation [N] and the lag-1 autocorrelation of its fluctuations: about 0
+    for parcel noise, close to -1 when the force alternates from step to step (as it does when the inflow
+    changes from one window to the next, e.g. with an insertion every second window).
+    """
+    rows = function_object_rows(cfd / "postProcessing" / "bgkParcelCoupling", "coupling.dat")
+    fx = rows[rows[:, 0] > t_from + 1e-12, 5]  # time nParcels nOutside nLimited solidVolume F_gas(3) ...
+    if fx.size < 3:
+        raise ValueError(f"{cfd}: {fx.size} CFD steps after t = {t_from} s in coupling.dat: expected at least 3")
+    d = fx - fx.mean()
+    var = float(np.dot(d, d))
+    return {"from": t_from, "steps": int(fx.size), "mean_x": float(fx.mean()), "std_x": float(fx.std()),
+            "lag1_autocorrelation": float(np.dot(d[1:], d[:-1]) / var) if var > 0 else 0.0}
+
+
 def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
     """Profiles, invariants and derived numbers of a finished run."""
     setup = parcel_setup(case, grid)
@@ -340,6 +361,7 @@ def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
     res["jet_parcels_inserted"] = int(last["insj[1]"][-1])
     res["bulk_parcels_inserted"] = int(last["insb[1]"][-1])
     res["outside_mesh_max"] = int(max(float(b["cfd[10]"].max()) for b in th if "cfd[10]" in b))
+    res["gas_force"] = gas_force_steadiness(run_dir / "cfd", t_from=grid.average_from)
     res["history"] = {"time": [float(b["Time"][-1]) for b in th], "parcels": [float(b["Atoms"][-1]) for b in th],
                       "liquid": [float(b["liq"][-1]) for b in th]}
     return res
