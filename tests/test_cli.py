@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -20,7 +21,7 @@ import pytest
 
 import bgkcfd
 from bgkcfd.cases import BUILTIN, driver
-from bgkcfd.cli import main
+from bgkcfd.cli import _resolve_case, main
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ROOT / "cases"
@@ -104,6 +105,29 @@ def test_missing_case_file_is_named(tmp_path: Path, capsys: pytest.CaptureFixtur
     (case / "dem" / "in.dem").unlink()
     assert main(["run-case", str(case)]) == 2
     assert f"{case / 'dem' / 'in.dem'} does not exist" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("case", ["channel-injection", "fluidized-bed"])
+def test_copy_with_changed_scene_is_refused_not_run_with_the_builtin_scene(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], case: str) -> None:
+    """A copy of a built-in case folder keeps its name and so runs the built-in driver, which reads the scene
+    from the built-in case: a changed value in the copy's scene.toml is refused, naming the file, before anything
+    runs (the run would otherwise ignore it without a word). A changed comment is no change."""
+    folder = tmp_path / case
+    shutil.copytree(CASES / case, folder, ignore=shutil.ignore_patterns("output", "results"))
+    scene = folder / "scene.toml"
+    scene.write_text("# a comment of the user's\n" + scene.read_text())
+    assert _resolve_case(folder, None) == case
+    text = scene.read_text()
+    changed, n = re.subn(r"(?m)^(\w+\s*=\s*)([0-9.]+(?:e-?\d+)?)\b", lambda m: f"{m[1]}{float(m[2]) * 2!r}", text,
+                         count=1)
+    assert n == 1
+    scene.write_text(changed)
+    before = _digests(folder)
+    assert main(["run-case", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert f"{scene}: values differ from {CASES / case / 'scene.toml'}" in err and "bgkcfd new-case" in err
+    assert _digests(folder) == before
 
 
 def test_folder_of_another_name_runs_as_it_is_without_the_drivers_options(

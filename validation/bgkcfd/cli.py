@@ -37,7 +37,7 @@ from ._newcase import NewCaseError, copy_variants, new_case
 from ._procs import RunnerSignal, stop_signals
 from ._version import __version__
 from .cases import BUILTIN, driver
-from .cases._common import CaseOptionError, RunOptions, check_options, results_dir
+from .cases._common import BUILT_IN, CaseOptionError, RunOptions, check_options, results_dir
 
 
 class _UsageError(Exception):
@@ -167,7 +167,26 @@ def _resolve_case(case_dir: Path, name: str | None) -> str | None:
     if missing:
         raise _UsageError(f"{case_dir / missing[0]} does not exist (cases/{name} needs "
                           f"{', '.join(driver(name).CASE.required)})")
+    _require_builtin_scene(case_dir, name)
     return name
+
+
+def _require_builtin_scene(case_dir: Path, name: str) -> None:
+    """Raise `_UsageError` if a copy of a built-in case has a scene.toml with other values than the built-in one:
+    the driver reads its scene (cases, grids, model) from the built-in case, so the copy's values would be
+    ignored without a word."""
+    own, builtin = case_dir / "scene.toml", BUILT_IN / name / "scene.toml"
+    if not own.is_file() or not builtin.is_file() or own.resolve() == builtin.resolve():
+        return
+    try:
+        changed = tomllib.loads(own.read_text()) != tomllib.loads(builtin.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise _UsageError(f"{own}: not valid TOML: {e}") from None
+    if changed:
+        raise _UsageError(f"{own}: values differ from {builtin}, the scene the built-in driver of '{name}' runs "
+                          "(a copy's scene.toml is not read): expected it unchanged; to change a scene, "
+                          f"bgkcfd new-case DIR --from {name} writes a standalone copy whose coupled.toml holds "
+                          "its values")
 
 
 def run_case(case_dir: Path, options: RunOptions | None = None, *, case: str | None = None,
