@@ -393,6 +393,15 @@ def _balance(run: Run) -> str:
     return _e(run.number_at("liquid_balance", "max_relative_error")) if run.liquid else "(no liquid)"
 
 
+def _gas_force(r: Run) -> str:
+    """The streamwise force on the gas of a run (mean ± std, lag-1 autocorrelation); runs analysed before the
+    results recorded it say so."""
+    if "gas_force" not in r.data:
+        return "not recorded"
+    return (f"{r.number_at('gas_force', 'mean_x'):.2f} ± {r.number_at('gas_force', 'std_x'):.2f} "
+            f"({r.number_at('gas_force', 'lag1_autocorrelation'):+.2f})")
+
+
 def block_invariants(runs: dict[str, Run], report: Path, results_dir: Path) -> str:
     """``channel-invariants``: per grid, the bookkeeping and monotonicity checks of every run."""
     lines: list[str] = []
@@ -421,6 +430,9 @@ def block_invariants(runs: dict[str, Run], report: Path, results_dir: Path) -> s
                for r in members],
             ["u_eq of the harness − u_eq of the fix, max [m/s]"]
             + [_e(r.number_at("profiles", "u_eq_fix_max_error")) for r in members],
+            [f"force of the parcels on the gas from {members[0].number_at('grid', 'average_from'):g} s, per CFD "
+             "step: mean ± standard deviation [N] (lag-1 autocorrelation)"]
+            + [_gas_force(r) for r in members],
         ]
         lines += [f"`{grid}` grid ({_cells(members[0])}):", ""]
         lines += _table([""] + [f"Case {r.number}" for r in members], rows)
