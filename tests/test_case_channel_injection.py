@@ -262,6 +262,52 @@ def test_gas_force_is_steady_with_one_insertion_per_window(tmp_path):
     assert every_window["std_x"] < 0.2 * every_second["std_x"], (every_window, every_second)
 
 
+def _feed_upstream(tmp_path: Path, inlet_wall: bool) -> tuple[dict, float]:
+    """0.088 s of the smoke Case 5 with its feed inserted moving upstream at the feed speed (the gas flows
+    downstream), with or without the inlet's reflecting wall: the parcel balance and the inlet's momentum."""
+    from dataclasses import replace
+
+    from bgkcfd import run_coupled
+    from bgkcfd._channel import parcel_balance, read_thermo_runs
+    from bgkcfd.cases import channel_injection as ch
+
+    grid, case = replace(ch.GRIDS["smoke"], end=0.088), ch.CASES[5]
+    run_dir = tmp_path / ("with-inlet-wall" if inlet_wall else "without")
+    ch.write_run(CASE, run_dir, case, grid)
+    toml = run_dir / "coupled.toml"
+    text, n = re.subn(r"(?<=[{,] )us = [^,}]+", f"us = {-case.feed_speed!r}", toml.read_text())
+    assert n == 1
+    toml.write_text(text)
+    if not inlet_wall:
+        dem = run_dir / "dem" / "in.dem"
+        text = dem.read_text()
+        for line, without in (("fix inlet all wall/reflect xlo 0.0 units box\n", ""),
+                              ("f_cfd[10] f_inlet[1]", "f_cfd[10]")):
+            assert text.count(line) == 1, line
+            text = text.replace(line, without)
+        dem.write_text(text)
+    run_coupled(run_dir, progress=None)
+    log = run_dir / "dem" / "log.liggghts"
+    momentum = float(read_thermo_runs(log)[-1]["inlet[1]"][-1]) if inlet_wall else 0.0
+    return parcel_balance(log), momentum
+
+
+def test_parcels_pushed_back_across_the_inlet_are_reflected_not_lost(tmp_path):
+    """A parcel that crosses the inlet upstream is outside the mesh (no drag) and would fly out of the DEM box,
+    which LIGGGHTS does without an error. The inlet's reflecting wall sends it back: every parcel inserted is
+    in the box or was deleted past the outlet, and the wall gave the particles downstream momentum. Control:
+    without the wall the parcel balance finds the parcels that left."""
+    (with_wall, momentum), (without, _) = _feed_upstream(tmp_path, True), _feed_upstream(tmp_path, False)
+    assert without["max_missing"] > 100, without["missing"]
+    assert with_wall["max_missing"] == 0 and with_wall["first_missing_time"] is None, with_wall["missing"]
+    assert momentum > 0
+
+
+def test_no_parcel_leaves_the_box_but_through_the_outlet(smoke):
+    for name, run in smoke[1]["runs"].items():
+        assert run["parcel_balance"]["max_missing"] == 0, (name, run["parcel_balance"]["missing"])
+
+
 @pytest.mark.parametrize("q", ["u_rms", "tau_coll"])
 @pytest.mark.parametrize("cell", [0, 1])
 def test_collision_magnitude_next_to_the_nozzle_as_committed(smoke, q, cell):

@@ -332,6 +332,41 @@ def read_thermo_runs(log: Path) -> list[dict[str, np.ndarray]]:
             if len(b["Step"]) and (last is None or b["Step"][-1] <= last)]
 
 
+def _outflow_lines(log: Path) -> list[tuple[int, float, float]]:
+    """The ``OUTFLOW step S parcels N liquid L`` lines of a run's DEM log and of those it restarted from."""
+    return [(int(a), float(b), float(c)) for f, last in dem_log_runs(log) for a, b, c in
+            re.findall(r"^OUTFLOW step (\d+) parcels (\S+) liquid (\S+)", f.read_text(errors="replace"), re.M)
+            if last is None or int(a) <= last]
+
+
+def parcel_balance(log: Path) -> dict[str, Any]:
+    """Parcels inserted against parcels in the DEM box + parcels deleted past the outlet, at every chunk end.
+
+    A parcel that leaves the box any other way is gone without an error: LIGGGHTS' insertion fixes recount
+    the atoms at every insertion, so ``thermo_modify lost error`` never sees it. This count does.
+
+    Returns
+    -------
+    dict
+        ``missing``: inserted - in the box - deleted per chunk end; ``max_missing`` its largest value and
+        ``first_missing_time`` the first chunk end with parcels missing (None: none missing).
+    """
+    ends = {int(b["Step"][-1]): b for b in read_thermo_runs(log)}
+    deleted, missing, times = 0.0, [], []
+    for step, n, _ in _outflow_lines(log):
+        b = ends.get(step)
+        if b is None:
+            raise RuntimeError(f"{log}: no thermo row at step {step} for its OUTFLOW line")
+        inserted = float(b["insb[1]"][-1]) + float(b["insj[1]"][-1])
+        missing.append(int(round(inserted - deleted - float(b["Atoms"][-1]))))  # the box holds those past the outlet
+        times.append(float(b["Time"][-1]))
+        deleted += n
+    if not missing:
+        raise RuntimeError(f"{log}: no OUTFLOW lines (did the run finish a chunk?)")
+    first = next((t for t, m in zip(times, missing) if m), None)
+    return {"time": times, "missing": missing, "max_missing": max(missing), "first_missing_time": first}
+
+
 def liquid_balance(log: Path, *, liquid_per_jet_parcel: float) -> dict[str, Any]:
     """Liquid injected against liquid in the DEM box + liquid that left, at every chunk end.
 
@@ -349,9 +384,7 @@ def liquid_balance(log: Path, *, liquid_per_jet_parcel: float) -> dict[str, Any]
         |injected - in domain - left| relative to the liquid injected, the
         parcels that left, and the final values.
     """
-    out = [(int(a), float(b), float(c)) for f, last in dem_log_runs(log) for a, b, c in
-           re.findall(r"^OUTFLOW step (\d+) parcels (\S+) liquid (\S+)", f.read_text(errors="replace"), re.M)
-           if last is None or int(a) <= last]
+    out = _outflow_lines(log)
     ends = {int(b["Step"][-1]): b for b in read_thermo_runs(log)}
     rows = []
     left = parcels = 0.0

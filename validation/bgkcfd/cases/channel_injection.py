@@ -41,8 +41,8 @@ from typing import Any
 import numpy as np
 
 from .._channel import (Column, centreline_profiles, column_snapshots, decreasing, equilibrium_distance,
-                        liquid_balance, monotone_toward, noise_profiles, read_thermo_runs, render_slice,
-                        subcell_profiles)
+                        liquid_balance, monotone_toward, noise_profiles, parcel_balance, read_thermo_runs,
+                        render_slice, subcell_profiles)
 from .._channel_report import REPORT as CHANNEL_REPORT, RESULTS as CHANNEL_RESULTS, SPEED_ACCURACY
 from .._channel_report import block_parcels_noise, render_channel_report
 from .._coupled import run_coupled
@@ -357,10 +357,17 @@ def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
     last = th[-1]
     res["jet_mass_flow_measured"] = (float(last["insj[1]"][-1]) * setup["parcel_count_jet"] * setup["jet_particle_mass"]
                                      / (float(last["Time"][-1]) - grid.jet_start))
+    # the inlet's reflecting wall: momentum it gave the particles [kg m/s], all of it and in the averaging window
+    time = np.concatenate([b["Time"] for b in th])
+    inlet = np.concatenate([b["inlet[1]"] for b in th])
+    res["inlet_wall"] = {"momentum_x": float(inlet[-1]),
+                         "mean_force_x_averaged": float((inlet[-1] - np.interp(grid.average_from, time, inlet))
+                                                        / (time[-1] - grid.average_from))}
     res["parcels_final"] = int(last["Atoms"][-1])
     res["jet_parcels_inserted"] = int(last["insj[1]"][-1])
     res["bulk_parcels_inserted"] = int(last["insb[1]"][-1])
     res["outside_mesh_max"] = int(max(float(b["cfd[10]"].max()) for b in th if "cfd[10]" in b))
+    res["parcel_balance"] = parcel_balance(dem / "log.liggghts")
     res["gas_force"] = gas_force_steadiness(run_dir / "cfd", t_from=grid.average_from)
     res["history"] = {"time": [float(b["Time"][-1]) for b in th], "parcels": [float(b["Atoms"][-1]) for b in th],
                       "liquid": [float(b["liq"][-1]) for b in th]}
@@ -580,7 +587,8 @@ def run_case(case_dir: Path, opts: RunOptions) -> dict[str, Any]:
 def summary(res: dict[str, Any]) -> dict[str, float]:
     """The few numbers printed by ``bgkcfd run-case`` (keys ending in _error, _rate ...)."""
     out = {"approach_violations_error": float(res["approach_to_u_eq"]["violations"]),
-           "u_eq_fix_error": res["profiles"]["u_eq_fix_max_error"]}
+           "u_eq_fix_error": res["profiles"]["u_eq_fix_max_error"],
+           "parcels_missing_error": float(res["parcel_balance"]["max_missing"])}
     if "liquid_balance" in res:
         out["liquid_balance_relative_error"] = res["liquid_balance"]["max_relative_error"]
         out["sigma_hat_violations_error"] = float(res["sigma_hat_decrease"]["violations"])
