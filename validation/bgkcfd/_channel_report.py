@@ -430,6 +430,9 @@ def block_invariants(runs: dict[str, Run], report: Path, results_dir: Path) -> s
                for r in members],
             ["u_eq of the harness − u_eq of the fix, max [m/s]"]
             + [_e(r.number_at("profiles", "u_eq_fix_max_error")) for r in members],
+            ["parcels inserted − in the box − deleted past the outlet, max over chunk ends"]
+            + [str(int(r.number_at("parcel_balance", "max_missing"))) if "parcel_balance" in r.data
+               else "not counted" for r in members],
             [f"force of the parcels on the gas from {members[0].number_at('grid', 'average_from'):g} s, per CFD "
              "step: mean ± standard deviation [N] (lag-1 autocorrelation)"]
             + [_gas_force(r) for r in members],

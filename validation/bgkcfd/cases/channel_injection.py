@@ -358,11 +358,15 @@ def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
     res["jet_mass_flow_measured"] = (float(last["insj[1]"][-1]) * setup["parcel_count_jet"] * setup["jet_particle_mass"]
                                      / (float(last["Time"][-1]) - grid.jet_start))
     # the inlet's reflecting wall: momentum it gave the particles [kg m/s], all of it and in the averaging window
-    time = np.concatenate([b["Time"] for b in th])
-    inlet = np.concatenate([b["inlet[1]"] for b in th])
-    res["inlet_wall"] = {"momentum_x": float(inlet[-1]),
-                         "mean_force_x_averaged": float((inlet[-1] - np.interp(grid.average_from, time, inlet))
-                                                        / (time[-1] - grid.average_from))}
+    # (None: a run of an input without the wall; with no parcel missing, the wall would not have acted)
+    if all("inlet[1]" in b for b in th):
+        time = np.concatenate([b["Time"] for b in th])
+        inlet = np.concatenate([b["inlet[1]"] for b in th])
+        res["inlet_wall"] = {"momentum_x": float(inlet[-1]),
+                             "mean_force_x_averaged": float((inlet[-1] - np.interp(grid.average_from, time, inlet))
+                                                            / (time[-1] - grid.average_from))}
+    else:
+        res["inlet_wall"] = None
     res["parcels_final"] = int(last["Atoms"][-1])
     res["jet_parcels_inserted"] = int(last["insj[1]"][-1])
     res["bulk_parcels_inserted"] = int(last["insb[1]"][-1])
@@ -587,8 +591,9 @@ def run_case(case_dir: Path, opts: RunOptions) -> dict[str, Any]:
 def summary(res: dict[str, Any]) -> dict[str, float]:
     """The few numbers printed by ``bgkcfd run-case`` (keys ending in _error, _rate ...)."""
     out = {"approach_violations_error": float(res["approach_to_u_eq"]["violations"]),
-           "u_eq_fix_error": res["profiles"]["u_eq_fix_max_error"],
-           "parcels_missing_error": float(res["parcel_balance"]["max_missing"])}
+           "u_eq_fix_error": res["profiles"]["u_eq_fix_max_error"]}
+    if "parcel_balance" in res:  # runs analysed before the parcels were counted lack it
+        out["parcels_missing_error"] = float(res["parcel_balance"]["max_missing"])
     if "liquid_balance" in res:
         out["liquid_balance_relative_error"] = res["liquid_balance"]["max_relative_error"]
         out["sigma_hat_violations_error"] = float(res["sigma_hat_decrease"]["violations"])
