@@ -22,9 +22,17 @@ def machine_info() -> dict[str, str | int]:
     return {"node": platform.node(), "platform": platform.platform(), "cpu": cpu, "cores": os.cpu_count() or 0}
 
 
+# tracked files that runs write (committed results, pictures, rendered reports): not a change of the code
+RESULT_PATHS = (":(exclude,glob)cases/*/results/**", ":(exclude,glob)validation/*.md",
+                ":(exclude,glob)validation/benchmarks/*.json", ":(exclude,glob)validation/benchmarks/*.png",
+                ":(exclude,glob)validation/benchmarks/*.md")
+
+
 def provenance(command: str) -> dict[str, object]:
     """What made a results file: the command, the git commit of the checkout (and
-    whether its tracked files differed from it), the machine and its load average.
+    whether its tracked files differed from it, other than the results and the
+    reports rendered from them, which a chain of runs writes as it goes), the
+    machine and its load average.
 
     Parameters
     ----------
@@ -41,7 +49,7 @@ def provenance(command: str) -> dict[str, object]:
         return out.stdout.strip() if out.returncode == 0 else ""
 
     commit = git("rev-parse", "HEAD")
-    dirty = bool(git("status", "--porcelain", "--untracked-files=no")) if commit else None
+    dirty = bool(git("status", "--porcelain", "--untracked-files=no", "--", ".", *RESULT_PATHS)) if commit else None
     try:
         load = [float(x) for x in Path("/proc/loadavg").read_text().split()[:3]]
     except OSError:
