@@ -44,6 +44,7 @@ SUITE: dict[str, tuple[list[str], list[str]]] = {
     "resolved_dem": ([], ["--quick"]),
     "cell_exchange_cost": ([], []),
     "packing_gradient": ([], ["--fork", "1.0", "--span", "0.5"]),
+    "dense_feed": ([], ["--end", "0.096"]),
     "mppic_side_by_side": (["--repeats", "2"], ["--quick"]),
     # the committed results also compare an older build (--before CHECKOUT CACHE, see speed-accuracy.md)
     "coupled_speed": (["--kernels", "divided", "boxOverlap"], ["--quick", "--kernels", "divided", "boxOverlap"]),
