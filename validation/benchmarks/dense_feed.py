@@ -31,7 +31,6 @@ import numpy as np
 from bgkcfd import provenance, run_coupled
 from bgkcfd.benchmarks._outputs import add_output_options, given_arguments, results_of
 from bgkcfd.cases import channel_injection as ch
-from bgkcfd.cases._common import function_object_rows
 
 ROOT = Path(__file__).resolve().parents[2]
 CASE = ROOT / "cases" / "channel-injection"
@@ -61,15 +60,8 @@ def grid_of(changes: dict[str, Any], end: float) -> ch.Grid:
 
 def windows(cfd: Path, end: float) -> list[dict[str, float]]:
     """Per analysis window: mean, standard deviation and lag-1 autocorrelation of the force on the gas."""
-    rows = function_object_rows(cfd / "postProcessing" / "bgkParcelCoupling", "coupling.dat")
-    t, fx = rows[:, 0], rows[:, 5]
-    out = []
-    for a in np.arange(0.0, end - 1e-9, WINDOW):
-        f = fx[(t > a + 1e-9) & (t <= a + WINDOW + 1e-9)]
-        d = f - f.mean()
-        out.append({"from": float(a), "to": float(a + WINDOW), "mean_x": float(f.mean()), "std_x": float(f.std()),
-                    "lag1_autocorrelation": float(np.dot(d[1:], d[:-1]) / np.dot(d, d))})
-    return out
+    return [{**ch.gas_force_steadiness(cfd, t_from=float(a), t_to=float(a + WINDOW)), "to": float(a + WINDOW)}
+            for a in np.arange(0.0, end - 1e-9, WINDOW)]
 
 
 def run_variant(name: str, work: Path, end: float) -> dict[str, Any]:

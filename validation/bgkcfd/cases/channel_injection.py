@@ -293,17 +293,18 @@ def write_run(case_dir: Path, run_dir: Path, case: Case, grid: Grid) -> None:
     (run_dir / "coupled.toml").write_text(toml)
 
 
-def gas_force_steadiness(cfd: Path, *, t_from: float) -> dict[str, float]:
-    """The streamwise force of the parcels on the gas, one value per CFD step from ``t_from`` on.
+def gas_force_steadiness(cfd: Path, *, t_from: float, t_to: float = math.inf) -> dict[str, float]:
+    """The streamwise force of the parcels on the gas, one value per CFD step in (``t_from``, ``t_to``].
 
     Returns its mean and standard deviation [N] and the lag-1 autocorrelation of its fluctuations: about 0
     for parcel noise, close to -1 when the force alternates from step to step (as it does when the inflow
     changes from one window to the next, e.g. with an insertion every second window).
     """
     rows = function_object_rows(cfd / "postProcessing" / "bgkParcelCoupling", "coupling.dat")
-    fx = rows[rows[:, 0] > t_from + 1e-12, 5]  # time nParcels nOutside nLimited solidVolume F_gas(3) ...
+    t = rows[:, 0]  # time nParcels nOutside nLimited solidVolume F_gas(3) ...
+    fx = rows[(t > t_from + 1e-12) & (t <= t_to + 1e-12), 5]
     if fx.size < 3:
-        raise ValueError(f"{cfd}: {fx.size} CFD steps after t = {t_from} s in coupling.dat: expected at least 3")
+        raise ValueError(f"{cfd}: {fx.size} CFD steps in ({t_from}, {t_to}] s in coupling.dat: expected at least 3")
     d = fx - fx.mean()
     var = float(np.dot(d, d))
     return {"from": t_from, "steps": int(fx.size), "mean_x": float(fx.mean()), "std_x": float(fx.std()),
