@@ -9,6 +9,7 @@ step kept, so 5 and 20 steps per window), lagged coupling, twice the kernel radi
 Case 1 as control. Per window of 0.04 s: the mean and standard deviation of the streamwise force of the
 parcels on the gas (one value per CFD step, ``coupling.dat``) and its lag-1 autocorrelation (close to -1
 when it alternates from step to step). The dilute feed keeps a spread below 1 N; the dense feed's grows.
+A variant that stops (e.g. a parcel thrown through a side wall) is recorded with what stopped it and when.
 
 Writes dense_feed.json and dense_feed.png into output/ next to this script (ignored by git), or
 PREFIX.json / PREFIX.png with --out; --write-results replaces the committed ones next to this script.
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
@@ -28,9 +30,10 @@ from typing import Any
 
 import numpy as np
 
-from bgkcfd import provenance, run_coupled
+from bgkcfd import CoupledRunError, provenance, run_coupled
 from bgkcfd.benchmarks._outputs import add_output_options, given_arguments, results_of
 from bgkcfd.cases import channel_injection as ch
+from bgkcfd.cases._common import function_object_rows
 
 ROOT = Path(__file__).resolve().parents[2]
 CASE = ROOT / "cases" / "channel-injection"
@@ -69,9 +72,16 @@ def run_variant(name: str, work: Path, end: float) -> dict[str, Any]:
     grid, case = grid_of(changes, end), replace(ch.CASES[number], packing=packing)
     run_dir = work / f"v{list(VARIANTS).index(name)}"
     ch.write_run(CASE, run_dir, case, grid)
-    run_coupled(run_dir, progress=None)
+    try:
+        run_coupled(run_dir, progress=None)
+        failed, reached = None, end
+    except CoupledRunError as e:  # a run that blows up is a result: what stopped it, and when
+        failed = " ".join(line.strip() for line in str(e).splitlines()[:3])
+        rows = function_object_rows(run_dir / "cfd" / "postProcessing" / "bgkParcelCoupling", "coupling.dat")
+        reached = float(rows[-1, 0])
     return {"case": number, "changes": changes, "particle_stress": packing, "window": grid.cfd_dt,
-            "windows": windows(run_dir / "cfd", end)}
+            "failed": failed, "reached": reached,
+            "windows": windows(run_dir / "cfd", WINDOW * math.floor(reached / WINDOW + 1e-9))}
 
 
 def plot(results: dict[str, Any], path: Path) -> None:
@@ -84,7 +94,8 @@ def plot(results: dict[str, Any], path: Path) -> None:
     for name, run in results["runs"].items():
         t = [0.5 * (w["from"] + w["to"]) for w in run["windows"]]
         style = "k--" if run["case"] == 1 else "o-"
-        axes[0].plot(t, [w["std_x"] for w in run["windows"]], style, label=name, ms=3)
+        label = name if run["failed"] is None else f"{name} (stopped at {run['reached']:.3f} s)"
+        axes[0].plot(t, [w["std_x"] for w in run["windows"]], style, label=label, ms=3)
         axes[1].plot(t, [w["lag1_autocorrelation"] for w in run["windows"]], style, ms=3)
     axes[0].set(yscale="log", xlabel="t [s]", ylabel="std of the force on the gas per CFD step [N]",
                 title="spread over 0.04 s windows")
@@ -118,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     for name, run in runs.items():
         last = run["windows"][-1]
         print(f"{name}: last window mean {last['mean_x']:+.2f} N, std {last['std_x']:.2f} N, lag-1 "
-              f"{last['lag1_autocorrelation']:+.2f}")
+              f"{last['lag1_autocorrelation']:+.2f}" + ("" if run["failed"] is None else
+                                                        f"; stopped at {run['reached']:.3f} s: {run['failed']}"))
     print(f"wrote {target.file('.json')} and {target.file('.png')}")
     return 0
 
