@@ -18,9 +18,9 @@ import pytest
 from bgkcfd.benchmarks._outputs import COMMITTED, OUTPUT, given_arguments, results_target
 
 ROOT = Path(__file__).resolve().parents[1]
-BENCHMARKS = ["accuracy_knobs", "cell_exchange_cost", "coupled_speed", "coupling_cost", "coupling_interval", "dense_feed",
-              "fix_cost", "mppic_damping", "mppic_side_by_side", "packing_gradient", "packing_stability", "parallel_cost",
-              "resolved_dem"]
+BENCHMARKS = ["accuracy_knobs", "cell_exchange_cost", "coupled_speed", "coupling_cost", "coupling_interval",
+              "dense_feed", "fix_cost", "mppic_damping", "mppic_side_by_side", "packing_gradient", "packing_stability",
+              "parallel_cost", "resolved_dem"]
 FIX_COST_SMALL = ["--parcels", "1000", "--steps", "10", "--repeat", "1"]
 
 
