@@ -226,6 +226,16 @@ def test_liquid_leaves_the_droplets_only_by_exchange(smoke, no_liquid_exchange):
         assert with_exchange["slope"] < without["slope"], (q, with_exchange, without)
 
 
+def _set_dem_variables(run_dir: Path, **values: float) -> None:
+    """Change DEM variables in a written run folder's coupled.toml (its inline ``[dem] variables`` table)."""
+    toml = run_dir / "coupled.toml"
+    text = toml.read_text()
+    for name, value in values.items():
+        text, n = re.subn(rf"(?<=[{{,] ){name} = [^,}}]+", f"{name} = {value!r}", text)
+        assert n == 1, name
+    toml.write_text(text)
+
+
 def _feed_start(tmp_path: Path, windows_per_insertion: int) -> dict:
     """The first 0.176 s of the smoke Case 1 (the feed alone) with one insertion every ``windows_per_insertion``
     windows, half way between two exchanges, in slabs as deep as the feed (and jet) move between two
@@ -240,13 +250,8 @@ def _feed_start(tmp_path: Path, windows_per_insertion: int) -> dict:
     ch.write_run(CASE, run_dir, case, grid)
     variables = ch.dem_variables(case, grid)
     assert variables["insevery"] == grid.interval and 0 < variables["insstart"] < grid.interval
-    toml = run_dir / "coupled.toml"
-    text = toml.read_text()
-    for name in ("insevery", "slabb", "slabj"):
-        text, n = re.subn(rf"(?<=[{{,] ){name} = [^,}}]+", f"{name} = {variables[name] * windows_per_insertion!r}",
-                          text)
-        assert n == 1, name
-    toml.write_text(text)
+    _set_dem_variables(run_dir, **{name: variables[name] * windows_per_insertion
+                                   for name in ("insevery", "slabb", "slabj")})
     run_coupled(run_dir, progress=None)
     return ch.gas_force_steadiness(run_dir / "cfd", t_from=0.08)
 
@@ -274,10 +279,7 @@ def _feed_upstream(tmp_path: Path, inlet_wall: bool) -> tuple[dict, float]:
     grid, case = replace(ch.GRIDS["smoke"], end=0.088), ch.CASES[5]
     run_dir = tmp_path / ("with-inlet-wall" if inlet_wall else "without")
     ch.write_run(CASE, run_dir, case, grid)
-    toml = run_dir / "coupled.toml"
-    text, n = re.subn(r"(?<=[{,] )us = [^,}]+", f"us = {-case.feed_speed!r}", toml.read_text())
-    assert n == 1
-    toml.write_text(text)
+    _set_dem_variables(run_dir, us=-case.feed_speed)
     if not inlet_wall:
         dem = run_dir / "dem" / "in.dem"
         text = dem.read_text()

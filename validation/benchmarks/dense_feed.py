@@ -33,7 +33,6 @@ import numpy as np
 from bgkcfd import CoupledRunError, provenance, run_coupled
 from bgkcfd.benchmarks._outputs import add_output_options, given_arguments, results_of
 from bgkcfd.cases import channel_injection as ch
-from bgkcfd.cases._common import function_object_rows
 
 ROOT = Path(__file__).resolve().parents[2]
 CASE = ROOT / "cases" / "channel-injection"
@@ -61,9 +60,10 @@ def grid_of(changes: dict[str, Any], end: float) -> ch.Grid:
     return replace(g, checkpoint_chunks=round(chunks))
 
 
-def windows(cfd: Path, end: float) -> list[dict[str, float]]:
-    """Per analysis window: mean, standard deviation and lag-1 autocorrelation of the force on the gas."""
-    return [{**ch.gas_force_steadiness(cfd, t_from=float(a), t_to=float(a + WINDOW)), "to": float(a + WINDOW)}
+def windows(t: np.ndarray, fx: np.ndarray, end: float) -> list[dict[str, float]]:
+    """Per analysis window up to ``end``: mean, standard deviation and lag-1 autocorrelation of the force on
+    the gas."""
+    return [{**ch.force_steadiness(t, fx, t_from=float(a), t_to=float(a + WINDOW)), "to": float(a + WINDOW)}
             for a in np.arange(0.0, end - 1e-9, WINDOW)]
 
 
@@ -74,14 +74,14 @@ def run_variant(name: str, work: Path, end: float) -> dict[str, Any]:
     ch.write_run(CASE, run_dir, case, grid)
     try:
         run_coupled(run_dir, progress=None)
-        failed, reached = None, end
+        failed = None
     except CoupledRunError as e:  # a run that blows up is a result: what stopped it, and when
         failed = " ".join(line.strip() for line in str(e).splitlines()[:3])
-        rows = function_object_rows(run_dir / "cfd" / "postProcessing" / "bgkParcelCoupling", "coupling.dat")
-        reached = float(rows[-1, 0])
+    t, fx = ch.gas_force_series(run_dir / "cfd")
+    reached = end if failed is None else float(t[-1])
     return {"case": number, "changes": changes, "particle_stress": packing, "window": grid.cfd_dt,
             "failed": failed, "reached": reached,
-            "windows": windows(run_dir / "cfd", WINDOW * math.floor(reached / WINDOW + 1e-9))}
+            "windows": windows(t, fx, WINDOW * math.floor(reached / WINDOW + 1e-9))}
 
 
 def plot(results: dict[str, Any], path: Path) -> None:

@@ -332,11 +332,25 @@ def read_thermo_runs(log: Path) -> list[dict[str, np.ndarray]]:
             if len(b["Step"]) and (last is None or b["Step"][-1] <= last)]
 
 
-def _outflow_lines(log: Path) -> list[tuple[int, float, float]]:
-    """The ``OUTFLOW step S parcels N liquid L`` lines of a run's DEM log and of those it restarted from."""
-    return [(int(a), float(b), float(c)) for f, last in dem_log_runs(log) for a, b, c in
-            re.findall(r"^OUTFLOW step (\d+) parcels (\S+) liquid (\S+)", f.read_text(errors="replace"), re.M)
-            if last is None or int(a) <= last]
+def _chunk_ends(log: Path) -> list[tuple[dict[str, np.ndarray], float, float]]:
+    """Per ``OUTFLOW step S parcels N liquid L`` line of a run's DEM log (and of those it restarted from): the
+    thermo block that ends at step S (before that chunk's deletion), N and L.
+
+    Raises
+    ------
+    RuntimeError
+        An OUTFLOW line without its thermo row, or no OUTFLOW line at all.
+    """
+    out = [(int(a), float(b), float(c)) for f, last in dem_log_runs(log) for a, b, c in
+           re.findall(r"^OUTFLOW step (\d+) parcels (\S+) liquid (\S+)", f.read_text(errors="replace"), re.M)
+           if last is None or int(a) <= last]
+    if not out:
+        raise RuntimeError(f"{log}: no OUTFLOW lines (did the run finish a chunk?)")
+    ends = {int(b["Step"][-1]): b for b in read_thermo_runs(log)}
+    missing = next((step for step, _, _ in out if step not in ends), None)
+    if missing is not None:
+        raise RuntimeError(f"{log}: no thermo row at step {missing} for its OUTFLOW line")
+    return [(ends[step], n, liquid) for step, n, liquid in out]
 
 
 def parcel_balance(log: Path) -> dict[str, Any]:
@@ -351,18 +365,12 @@ def parcel_balance(log: Path) -> dict[str, Any]:
         ``missing``: inserted - in the box - deleted per chunk end; ``max_missing`` its largest value and
         ``first_missing_time`` the first chunk end with parcels missing (None: none missing).
     """
-    ends = {int(b["Step"][-1]): b for b in read_thermo_runs(log)}
     deleted, missing, times = 0.0, [], []
-    for step, n, _ in _outflow_lines(log):
-        b = ends.get(step)
-        if b is None:
-            raise RuntimeError(f"{log}: no thermo row at step {step} for its OUTFLOW line")
+    for b, n, _ in _chunk_ends(log):
         inserted = float(b["insb[1]"][-1]) + float(b["insj[1]"][-1])
         missing.append(int(round(inserted - deleted - float(b["Atoms"][-1]))))  # the box holds those past the outlet
         times.append(float(b["Time"][-1]))
         deleted += n
-    if not missing:
-        raise RuntimeError(f"{log}: no OUTFLOW lines (did the run finish a chunk?)")
     first = next((t for t, m in zip(times, missing) if m), None)
     return {"time": times, "missing": missing, "max_missing": max(missing), "first_missing_time": first}
 
@@ -384,21 +392,14 @@ def liquid_balance(log: Path, *, liquid_per_jet_parcel: float) -> dict[str, Any]
         |injected - in domain - left| relative to the liquid injected, the
         parcels that left, and the final values.
     """
-    out = _outflow_lines(log)
-    ends = {int(b["Step"][-1]): b for b in read_thermo_runs(log)}
     rows = []
     left = parcels = 0.0
-    for step, n, liq_out in out:
-        b = ends.get(step)
-        if b is None:
-            raise RuntimeError(f"{log}: no thermo row at step {step} for its OUTFLOW line")
+    for b, n, liq_out in _chunk_ends(log):
         in_box = float(b["liq"][-1])  # before this chunk's deletion, past-outlet parcels included
         left += liq_out
         parcels += n
         rows.append((float(b["Time"][-1]), float(b["insj[1]"][-1]) * liquid_per_jet_parcel, in_box - liq_out, left,
                      parcels))
-    if not rows:
-        raise RuntimeError(f"{log}: no OUTFLOW lines (did the run finish a chunk?)")
     t, inj, dom, lft, npl = (np.array(c) for c in zip(*rows))
     scale = max(float(inj.max()), 1e-300)
     return {"time": t.tolist(), "injected": inj.tolist(), "in_domain": dom.tolist(), "left": lft.tolist(),

@@ -293,22 +293,31 @@ def write_run(case_dir: Path, run_dir: Path, case: Case, grid: Grid) -> None:
     (run_dir / "coupled.toml").write_text(toml)
 
 
-def gas_force_steadiness(cfd: Path, *, t_from: float, t_to: float = math.inf) -> dict[str, float]:
-    """The streamwise force of the parcels on the gas, one value per CFD step in (``t_from``, ``t_to``].
-
-    Returns its mean and standard deviation [N] and the lag-1 autocorrelation of its fluctuations: about 0
-    for parcel noise, close to -1 when the force alternates from step to step (as it does when the inflow
-    changes from one window to the next, e.g. with an insertion every second window).
-    """
+def gas_force_series(cfd: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Time and streamwise force of the parcels on the gas [N], one value per CFD step (``coupling.dat`` of
+    bgkParcelFoam, over the run and those it restarted from)."""
     rows = function_object_rows(cfd / "postProcessing" / "bgkParcelCoupling", "coupling.dat")
-    t = rows[:, 0]  # time nParcels nOutside nLimited solidVolume F_gas(3) ...
-    fx = rows[(t > t_from + 1e-12) & (t <= t_to + 1e-12), 5]
-    if fx.size < 3:
-        raise ValueError(f"{cfd}: {fx.size} CFD steps in ({t_from}, {t_to}] s in coupling.dat: expected at least 3")
-    d = fx - fx.mean()
+    return rows[:, 0], rows[:, 5]  # time nParcels nOutside nLimited solidVolume F_gas(3) ...
+
+
+def force_steadiness(t: np.ndarray, fx: np.ndarray, *, t_from: float, t_to: float = math.inf,
+                     source: str = "coupling.dat") -> dict[str, float]:
+    """Mean and standard deviation [N] of the force ``fx`` at the times ``t`` in (``t_from``, ``t_to``], and the
+    lag-1 autocorrelation of its fluctuations: about 0 for parcel noise, close to -1 when the force alternates
+    from step to step (as it does when the inflow changes from one window to the next, e.g. with an insertion
+    every second window)."""
+    f = fx[(t > t_from + 1e-12) & (t <= t_to + 1e-12)]
+    if f.size < 3:
+        raise ValueError(f"{source}: {f.size} CFD steps in ({t_from}, {t_to}] s: expected at least 3")
+    d = f - f.mean()
     var = float(np.dot(d, d))
-    return {"from": t_from, "steps": int(fx.size), "mean_x": float(fx.mean()), "std_x": float(fx.std()),
+    return {"from": t_from, "steps": int(f.size), "mean_x": float(f.mean()), "std_x": float(f.std()),
             "lag1_autocorrelation": float(np.dot(d[1:], d[:-1]) / var) if var > 0 else 0.0}
+
+
+def gas_force_steadiness(cfd: Path, *, t_from: float, t_to: float = math.inf) -> dict[str, float]:
+    """`force_steadiness` of a run's force on the gas (`gas_force_series`) in (``t_from``, ``t_to``]."""
+    return force_steadiness(*gas_force_series(cfd), t_from=t_from, t_to=t_to, source=str(cfd))
 
 
 def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
@@ -361,11 +370,11 @@ def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
     # the inlet's reflecting wall: momentum it gave the particles [kg m/s], all of it and in the averaging window
     # (None: a run of an input without the wall; with no parcel missing, the wall would not have acted)
     if all("inlet[1]" in b for b in th):
-        time = np.concatenate([b["Time"] for b in th])
+        t_thermo = np.concatenate([b["Time"] for b in th])
         inlet = np.concatenate([b["inlet[1]"] for b in th])
         res["inlet_wall"] = {"momentum_x": float(inlet[-1]),
-                             "mean_force_x_averaged": float((inlet[-1] - np.interp(grid.average_from, time, inlet))
-                                                            / (time[-1] - grid.average_from))}
+                             "mean_force_x_averaged": float((inlet[-1] - np.interp(grid.average_from, t_thermo, inlet))
+                                                            / (t_thermo[-1] - grid.average_from))}
     else:
         res["inlet_wall"] = None
     res["parcels_final"] = int(last["Atoms"][-1])
