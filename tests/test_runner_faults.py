@@ -1,6 +1,7 @@
 """The coupled runner under faults, on real LIGGGHTS + bgkParcelFoam runs of cases/settling:
 
 * SIGTERM and SIGHUP of ``bgkcfd run-coupled`` (and ``bgkcfd run-case``) stop both codes;
+* SIGTERM stops runs made side by side in threads (`run_in_parallel`), which signals do not reach;
 * SIGKILL of the runner: both codes stop by themselves (parent-death signal), the watcher removes the
   socket folder and the lock file;
 * the lock file refuses a second runner on a folder and is taken over from a dead one;
@@ -123,6 +124,46 @@ def test_signal_stops_run_case(tmp_path: Path, sock_tmp: Path) -> None:
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 128 + signal.SIGTERM and "SIGTERM received; both codes stopped" in err, err
     assert processes_in(case) == [] and list(sock_tmp.glob("bgkcfd-*")) == []
+
+
+PARALLEL_RUNS = """
+import sys
+from bgkcfd import run_coupled
+from bgkcfd._procs import RunnerSignal, run_in_parallel, stop_signals
+
+pass_stop, folders = sys.argv[1] == "stop", sys.argv[2:]
+try:
+    with stop_signals():
+        run_in_parallel({f: (lambda stop, f=f: run_coupled(f, progress=None, stop=stop if pass_stop else None))
+                         for f in folders})
+except RunnerSignal as e:
+    sys.exit(128 + e.signum)
+"""
+
+
+@pytest.mark.parametrize("stop", ["stop", "control"])
+def test_signal_stops_runs_made_in_parallel_threads(tmp_path: Path, sock_tmp: Path, stop: str) -> None:
+    """Two runs in threads of one runner; SIGTERM to it. The control does not hand the runs the stop event:
+    its codes run on after the signal (the runner waits for them), as they did before the event existed."""
+    run_dirs = [variant(tmp_path / name, end=200.0, height=1.0) for name in ("a", "b")]
+    proc = subprocess.Popen([sys.executable, "-c", PARALLEL_RUNS, stop, *map(str, run_dirs)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for run_dir in run_dirs:
+        wait_running(run_dir, proc)
+    proc.send_signal(signal.SIGTERM)
+    if stop == "stop":
+        _, err = proc.communicate(timeout=30)
+        assert proc.returncode == 128 + signal.SIGTERM, err
+        assert [processes_in(d) for d in run_dirs] == [[], []]
+        assert list(sock_tmp.glob("bgkcfd-*")) == [] and not any((d / LOCK_NAME).exists() for d in run_dirs)
+        return
+    time.sleep(5.0)
+    still = [processes_in(d) for d in run_dirs]
+    os.kill(proc.pid, signal.SIGKILL)  # the codes then get their parent-death signal
+    proc.communicate(timeout=10)
+    for run_dir in run_dirs:
+        wait_gone(run_dir, timeout=10)
+    assert proc.returncode == -signal.SIGKILL and all(len(s) >= 2 for s in still), still
 
 
 @pytest.mark.parametrize("ranks", [1, 2])

@@ -19,11 +19,12 @@ About 10 minutes on 2 cores.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
 import tempfile
-from concurrent.futures import ThreadPoolExecutor
+import threading
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -31,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from bgkcfd import CoupledRunError, provenance, run_coupled
+from bgkcfd._procs import run_in_parallel
 from bgkcfd.benchmarks._outputs import add_output_options, given_arguments, results_of
 from bgkcfd.cases import channel_injection as ch
 
@@ -67,13 +69,13 @@ def windows(t: np.ndarray, fx: np.ndarray, end: float) -> list[dict[str, float]]
             for a in np.arange(0.0, end - 1e-9, WINDOW)]
 
 
-def run_variant(name: str, work: Path, end: float) -> dict[str, Any]:
+def run_variant(name: str, work: Path, end: float, stop: threading.Event | None = None) -> dict[str, Any]:
     number, changes, packing = VARIANTS[name]
     grid, case = grid_of(changes, end), replace(ch.CASES[number], packing=packing)
     run_dir = work / f"v{list(VARIANTS).index(name)}"
     ch.write_run(CASE, run_dir, case, grid)
     try:
-        run_coupled(run_dir, progress=None)
+        run_coupled(run_dir, progress=None, stop=stop)
         failed = None
     except CoupledRunError as e:  # a run that blows up is a result: what stopped it, and when
         failed = " ".join(line.strip() for line in str(e).splitlines()[:3])
@@ -119,9 +121,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--end {args.end}: expected a multiple of 0.016 s and at least {2 * WINDOW} s")
     target = results_of(args, "dense_feed")
     command = target.command("dense_feed", given_arguments(argv))
-    with tempfile.TemporaryDirectory(prefix="dense-feed-") as tmp, ThreadPoolExecutor(max_workers=2) as pool:
-        futures = {name: pool.submit(run_variant, name, Path(tmp), args.end) for name in VARIANTS}
-        runs = {name: f.result() for name, f in futures.items()}
+    with tempfile.TemporaryDirectory(prefix="dense-feed-") as tmp:
+        done = run_in_parallel({name: functools.partial(run_variant, name, Path(tmp), args.end) for name in VARIANTS},
+                               workers=2)
+        runs = {name: done[name] for name in VARIANTS}
     results = {**provenance(command), "end": args.end, "analysis_window": WINDOW,
                "case": "cases/channel-injection, coarse grid, the feed alone (no jet)", "runs": runs}
     target.file(".json").write_text(json.dumps(results, indent=1))

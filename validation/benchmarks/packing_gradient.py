@@ -20,18 +20,20 @@ Runs take about 5 minutes on 2 cores.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import re
 import shutil
 import sys
 import tempfile
-from concurrent.futures import ThreadPoolExecutor
+import threading
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from bgkcfd import provenance, run_coupled
+from bgkcfd._procs import run_in_parallel
 from bgkcfd.benchmarks._outputs import add_output_options, given_arguments, results_of
 from bgkcfd.cases import fluidized_bed as fb
 from bgkcfd.cases.gas_fluidized_bed import read_probes
@@ -96,11 +98,15 @@ def run(fork: float, span: float, work: Path) -> dict[str, Any]:
         shutil.copytree(startup, forks[scheme], symlinks=True)
         set_packing_gradient(forks[scheme], scheme)
         set_end(forks[scheme], fork + span)
-    with ThreadPoolExecutor(max_workers=len(SCHEMES)) as pool:
-        for f in [pool.submit(run_coupled, forks[s], restart=True, progress=None) for s in SCHEMES]:
-            f.result()
+    run_in_parallel({s: functools.partial(run_fork, forks[s]) for s in SCHEMES})
     return {"startup_before_fork": windows(startup, fork - 1.0, fork),
             **{scheme: windows(forks[scheme], fork, fork + span) for scheme in SCHEMES}}
+
+
+
+def run_fork(folder: Path, stop: threading.Event) -> None:
+    """Continue a forked start-up to its end; ``stop`` set (the benchmark interrupted) stops it."""
+    run_coupled(folder, restart=True, progress=None, stop=stop)
 
 
 def plot(results: dict[str, Any], path: Path) -> None:

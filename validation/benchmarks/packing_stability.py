@@ -29,12 +29,13 @@ packing-stability of validation/fluidized-bed.md.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import re
 import shutil
 import sys
 import tempfile
-from concurrent.futures import ThreadPoolExecutor
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +43,7 @@ import numpy as np
 
 from bgkcfd import provenance, replace_block, run_coupled
 from bgkcfd._coupled import set_control
+from bgkcfd._procs import run_in_parallel
 from bgkcfd.benchmarks._outputs import add_output_options, given_arguments, results_of
 from bgkcfd.benchmarks.packing_gradient import set_end
 from bgkcfd.cases import fluidized_bed as fb
@@ -122,6 +124,16 @@ def windows(run_dir: Path, variant: dict[str, Any], t0: float, t1: float) -> lis
     return out
 
 
+def _run_fork(folder: Path, stop: threading.Event) -> str | None:
+    """Continue a fork to its end; what stopped its codes, if they stopped (a lost bed can end a run, and
+    that is a result too), else None."""
+    try:
+        run_coupled(folder, restart=True, progress=None, stop=stop)
+    except Exception as e:
+        return f"{type(e).__name__}: {e}"
+    return None
+
+
 def run(variant_name: str, fork: float, span: float, names: list[str], work: Path) -> dict[str, Any]:
     """The start-up to ``fork``, then each fork to ``fork + span``, two at a time."""
     variant = fb.VARIANTS[variant_name]
@@ -137,14 +149,8 @@ def run(variant_name: str, fork: float, span: float, names: list[str], work: Pat
         settings[name] = apply_fork(dirs[name], variant, FORKS[name])
         set_end(dirs[name], fork + span)
         set_control(dirs[name] / "cfd", {"writeInterval": repr(span)})
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        futures = {name: pool.submit(run_coupled, dirs[name], restart=True, progress=None) for name in names}
-        failed = {}
-        for name, f in futures.items():
-            try:
-                f.result()
-            except Exception as e:  # a fork whose codes stop (a lost bed can end a run) is a result too
-                failed[name] = f"{type(e).__name__}: {e}"
+    outcomes = run_in_parallel({name: functools.partial(_run_fork, dirs[name]) for name in names}, workers=2)
+    failed = {name: why for name, why in outcomes.items() if why is not None}
     return {"startup": windows(startup, variant, max(0.0, fork - 0.5), fork),
             "forks": {name: {**settings[name], "change": FORKS[name], "failed": failed.get(name),
                              "windows": windows(dirs[name], variant, fork, fork + span)} for name in names}}

@@ -90,6 +90,7 @@ import shlex
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import tomllib
 import warnings
@@ -673,7 +674,7 @@ def _kill(p: subprocess.Popen[bytes] | None, grace: float = 5.0) -> None:
 
 def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None, cfd_ranks: int | None = None,
                 restart: bool = False, progress: TextIO | None = sys.stderr, every_seconds: float = 5.0,
-                bind_all_interfaces: bool | None = None) -> CoupledCase:
+                bind_all_interfaces: bool | None = None, stop: threading.Event | None = None) -> CoupledCase:
     """Run a coupled case: prepare the CFD case, start both codes, watch them.
 
     Parameters
@@ -690,6 +691,9 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
         Where progress lines (simulated time, wall time, ETA) go; None = quiet.
     bind_all_interfaces
         Override ``coupling.bind_all_interfaces``: allow a tcp endpoint reachable from other machines.
+    stop
+        Set by another thread to stop the run as SIGTERM would (a run outside the main thread, where
+        signals do not reach it: `bgkcfd._procs.run_in_parallel`).
 
     Returns
     -------
@@ -704,7 +708,7 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
         with an error (the ERROR lines of both codes, else the tail of the failed one's log). The other
         code is stopped.
     KeyboardInterrupt, RunnerSignal
-        Ctrl-C, SIGTERM or SIGHUP: both codes are stopped first.
+        Ctrl-C, SIGTERM or SIGHUP (or ``stop`` set): both codes are stopped first.
 
     Warns
     -----
@@ -756,7 +760,7 @@ def run_coupled(folder: str | os.PathLike[str], *, dem_ranks: int | None = None,
                                        env={**mpi_environment(), **token}, stdout=screen, stderr=subprocess.STDOUT,
                                        start_new_session=True, preexec_fn=child_setup())
             watch.stop_group(dem)
-            _watch_codes(case, cfd, dem, meter)
+            _watch_codes(case, cfd, dem, meter, stop)
             if case.cfd_ranks > 1:  # cfd/<time> holds the run that happened
                 run_openfoam("reconstructPar -newTimes", case.cfd_case)
         except BaseException:
@@ -803,10 +807,10 @@ def dem_command(case: CoupledCase, ep: Endpoint) -> list[str]:
 
 
 def _watch_codes(case: CoupledCase, cfd: subprocess.Popen[bytes], dem: subprocess.Popen[bytes],
-                 meter: Progress | None) -> None:
+                 meter: Progress | None, stop: threading.Event | None = None) -> None:
     """Wait for both codes, with progress lines (the CFD log's time) if ``meter``; a code that fails gives the
     other a moment to end by itself (it may be printing why: an ABORT from its peer), then both are stopped and
-    `CoupledRunError` raised."""
+    `CoupledRunError` raised. ``stop`` set: `RunnerSignal` (SIGTERM), for the caller to stop both codes."""
     cfd_log = case.cfd_case / "log.bgkParcelFoam"
     if meter is not None:
         meter.start_value = case.start_time  # a restart's
@@ -814,6 +818,8 @@ def _watch_codes(case: CoupledCase, cfd: subprocess.Popen[bytes], dem: subproces
         rc_cfd, rc_dem = cfd.poll(), dem.poll()
         if rc_cfd is not None and rc_dem is not None:
             break
+        if stop is not None and stop.is_set():
+            raise RunnerSignal(signal.SIGTERM)
         failed = [(n, rc) for n, rc in (("OpenFOAM", rc_cfd), ("LIGGGHTS", rc_dem)) if rc not in (None, 0)]
         if failed:
             name, rc = failed[0]

@@ -3,6 +3,9 @@
 * `stop_signals`: inside it SIGTERM and SIGHUP raise `RunnerSignal` (and
   Ctrl-C `KeyboardInterrupt`) once; further signals are ignored while the
   runner stops its codes and cleans up.
+* `run_in_parallel`: runs in threads (stages of a case side by side); a
+  signal to the main thread stops every one of them, since signals reach
+  only the main thread.
 * `child_setup`: for ``subprocess.Popen(preexec_fn=...)``: on Linux the child
   gets SIGTERM when the runner dies (``prctl(PR_SET_PDEATHSIG)``), however it
   dies, SIGKILL included; no change in the codes is needed.
@@ -31,7 +34,9 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import IO
+from typing import IO, TypeVar
+
+T = TypeVar("T")
 
 LOCK_NAME = ".bgkcfd.lock"
 
@@ -87,6 +92,52 @@ def stop_signals() -> Iterator[SignalGuard]:
     finally:
         for sig, old in previous.items():
             signal.signal(sig, old if old is not None else signal.SIG_DFL)
+
+
+def run_in_parallel(tasks: dict[str, Callable[[threading.Event], T]], workers: int | None = None) -> dict[str, T]:
+    """Run the tasks in threads, at most ``workers`` at a time (default: all at once), and return their results
+    by name.
+
+    Each task gets one shared `threading.Event` and must stop soon after it is set (`run_coupled`'s
+    ``stop``). It is set when the main thread is interrupted while it waits (SIGTERM, SIGHUP or Ctrl-C
+    under `stop_signals`): then the running tasks are stopped, the waiting ones not started, and all
+    waited for before the interruption goes on. A task that fails does not stop the others (each keeps
+    the work it does); once all have ended, the first failure in the order of ``tasks`` is raised.
+    """
+    stop = threading.Event()
+    queue = list(tasks.items())
+    taken = threading.Lock()
+    results: dict[str, T] = {}
+    failures: dict[str, BaseException] = {}
+
+    def work() -> None:
+        while not stop.is_set():
+            with taken:
+                if not queue:
+                    return
+                name, task = queue.pop(0)
+            try:
+                results[name] = task(stop)
+            except BaseException as e:  # handed to the main thread
+                failures[name] = e
+
+    threads = [threading.Thread(target=work, name=f"task-{i}", daemon=True)
+               for i in range(min(len(tasks), workers or len(tasks)))]
+    for thread in threads:
+        thread.start()
+    try:
+        for thread in threads:
+            while thread.is_alive():
+                thread.join(0.2)
+    except BaseException:
+        stop.set()
+        for thread in threads:
+            thread.join()
+        raise
+    for name in tasks:
+        if name in failures:
+            raise failures[name]
+    return results
 
 
 def _pdeathsig_setter() -> Callable[[], None] | None:

@@ -32,14 +32,15 @@ and the top cell layer is rho_f (p_0 - p_top) - rho_f g (z_top - z_0)
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
 import shutil
 import sys
+import threading
 import time
 import tomllib
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +51,7 @@ from .._channel import read_thermo_runs
 from .._coupled import CoupledRunError, latest_checkpoint, load_case, run_coupled, set_control
 from .._liggghts import read_dump, read_thermo
 from .._machine import provenance
+from .._procs import run_in_parallel
 from ._common import (TEMPLATE_IGNORE, CaseInfo, CaseOptionError, RunOptions, cfd_clock_time, checkpoint_reached,
                       function_object_rows, load_scene, previous_results, require_run, results_dir)
 from .gas_fluidized_bed import _stats
@@ -807,11 +809,11 @@ def _stage_clock_time(stage_dir: Path, startup_dir: Path) -> float:
     return _clock_time(stage_dir) - _clock_time(startup_dir)
 
 
-def _run_stage(run_dir: Path, *, restart: bool, quiet: bool, dem_ranks: int | None = None,
-               cfd_ranks: int | None = None) -> float:
+def _run_stage(run_dir: Path, stop: threading.Event | None = None, *, restart: bool, quiet: bool,
+               dem_ranks: int | None = None, cfd_ranks: int | None = None) -> float:
     start = time.monotonic()
     run_coupled(run_dir, restart=restart, progress=None if quiet else sys.stderr, dem_ranks=dem_ranks,
-                cfd_ranks=cfd_ranks)
+                cfd_ranks=cfd_ranks, stop=stop)
     return time.monotonic() - start
 
 
@@ -938,13 +940,12 @@ def run(case_dir: Path, *, quick: bool = False, variants: list[str] | None = Non
                 _fork(startup_dir, stage_dirs[test], end=end, checkpoint=v["checkpoint"], jet=jets[test],
                       inlet=inlet, restart_time=restart_time)
             if tests:
-                with ThreadPoolExecutor(max_workers=len(tests)) as pool:
-                    futures = {test: pool.submit(_run_stage, stage_dirs[test], restart=True, quiet=quiet,
-                                                 dem_ranks=dem_ranks, cfd_ranks=cfd_ranks)
-                               for test in tests if not (checkpoint_reached(stage_dirs[test], inject_at[test] + v["inject"])
-                                                         or _stage_finished(stage_dirs[test],
-                                                                            inject_at[test] + v["inject"]))}
-                    wall_times.update({test: f.result() for test, f in futures.items()})
+                # side by side; a signal stops both stages (each continues from its checkpoints with --restart)
+                wall_times.update(run_in_parallel({
+                    test: functools.partial(_run_stage, stage_dirs[test], restart=True, quiet=quiet,
+                                            dem_ranks=dem_ranks, cfd_ranks=cfd_ranks)
+                    for test in tests if not (checkpoint_reached(stage_dirs[test], inject_at[test] + v["inject"])
+                                              or _stage_finished(stage_dirs[test], inject_at[test] + v["inject"]))}))
                 if continued:  # a continued stage: the clock times of all its parts
                     wall_times.update({test: _stage_clock_time(stage_dirs[test], startup_dir) for test in continued})
         res: dict[str, Any] = {"settings": dict(v), "layout": lay, "wall_time": wall_times,
