@@ -70,6 +70,14 @@ def tau_p(theta: np.ndarray, alphaPacked: float, pSolid: float, beta: float, eps
     return np.where(theta > ts, tau_s + slope * (theta - ts), tau_hc(theta, alphaPacked, pSolid, beta, eps))
 
 
+def dtau_p_dtheta(theta: np.ndarray, alphaPacked: float, pSolid: float, beta: float, eps: float) -> np.ndarray:
+    """Slope of `tau_p` [Pa]: Harris-Crighton's derivative up to the switch, the switch's slope beyond."""
+    ts, slope = dense_branch_start(alphaPacked, pSolid, beta, eps)
+    d = np.maximum(alphaPacked - np.minimum(theta, ts), 1e-300)
+    first = pSolid * (beta * theta ** (beta - 1) * d + theta**beta) / d**2
+    return np.where(theta > ts, slope, first)
+
+
 def packing_entry(model: str, **extra: str) -> str:
     """couplingProperties lines selecting a packing model (``extra``: more coefficients)."""
     if model == "none":
@@ -151,8 +159,29 @@ def test_stress_field_matches_formula_and_gas_is_untouched(tmp_path: Path) -> No
 
 def packing_rows(case: Path) -> np.ndarray:
     """postProcessing/bgkParcelCoupling/0/packing.dat: time maxTheta maxTau maxDTauDTheta sumF_xyz stableWindow
-    nCapped."""
+    nCapped diffusionNumber."""
     return np.loadtxt(case / "postProcessing" / "bgkParcelCoupling" / "0" / "packing.dat", ndmin=2)
+
+
+def test_diffusion_number_is_stress_slope_over_drag_per_step(tmp_path: Path) -> None:
+    """packing.dat's diffusion number, max over cells of theta (dtau/dtheta) / Ksl * deltaT / dx^2: the
+    explicit step's number of the diffusion by which the stress spreads theta (parcels at their drag-limited
+    slip), from the written theta and Ksl fields with this file's stress formula (2 mm cells, 5 ms step)."""
+    case = tmp_path / "packedBed"
+    hc = run_static(case, packing_entry("HarrisCrighton"))
+    assert hc.returncode == 0, hc.stdout[-2000:]
+    theta = read_internal_field(case / "0.01" / "thetaParcels")
+    ksl = read_internal_field(case / "0.01" / "Ksl")
+    bed = ksl > 0
+    assert bed.any() and (~bed).any()  # cells without parcels have no drag and no diffusivity
+    diffusivity = theta[bed] * dtau_p_dtheta(theta[bed], **HC) / ksl[bed]
+    expected = diffusivity.max() * 0.005 / 0.002**2
+    rows = packing_rows(case)
+    assert rows.shape[1] == 10
+    # theta and Ksl are written with 10 digits
+    assert rows[-1, 9] == pytest.approx(expected, rel=1e-7)
+    print(f"\ndiffusion number {rows[-1, 9]:.4g} (from the fields {expected:.4g}), diffusivity "
+          f"{diffusivity.max():.3g} m^2/s at theta {theta[bed][diffusivity.argmax()]:.3f}")
 
 
 def over_packed_bed(case: Path) -> None:

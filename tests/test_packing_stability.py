@@ -36,7 +36,7 @@ def test_each_fork_changes_its_setting_only(tmp_path: Path, name: str) -> None:
     interval = round(fb.interval_of(variant) * change.get("interval", 1))
     assert case.interval == interval and case.lag == int(change.get("lag", variant.get("lag", 0)))
     assert float(read_control(run_dir / "cfd")["deltaT"]) == pytest.approx(interval * fb.DEM_DT, rel=1e-15)
-    for key in ("eps", "maxAcceleration"):
+    for key in ("eps", "pSolid", "maxAcceleration"):
         assert _coefficient(run_dir, key) == change.get(key, fb.PACKING[key])
         assert settings["packing"][key] == change.get(key, fb.PACKING[key])
     assert settings["window"] == pytest.approx(interval * fb.DEM_DT, rel=1e-15) and settings["lag"] == case.lag
@@ -55,6 +55,7 @@ def test_short_run_records_each_fork(tmp_path: Path) -> None:
         assert fork["failed"] is None
         assert [w["from"] for w in fork["windows"]] == pytest.approx([0.2, 0.3])
         assert all(0.5 < w["dp_over_weight_mean"] < 1.5 for w in fork["windows"])
+        assert all(w["max_diffusion_number"] > 0 for w in fork["windows"])
     assert out.with_suffix(".png").stat().st_size > 10_000
     # rendered into a report's block: one row per fork, its window and eps from the results
     report = tmp_path / "report.md"

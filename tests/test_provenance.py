@@ -29,3 +29,25 @@ def test_results_and_reports_do_not_make_a_checkout_dirty_code_does(tmp_path: Pa
         assert dirty() == (f in ("cases/box/dem/in.dem", "validation/benchmarks/fix_cost.py",
                                  "validation/bgkcfd/cli.py")), f
         _git(tmp_path, "checkout", "-q", "--", f)
+
+
+def _results_files() -> list[Path]:
+    repo = Path(__file__).resolve().parents[1]
+    listed = _git(repo, "ls-files", "--", "validation/benchmarks/*.json", "cases/*/results/*.json",
+                  "cases/*/results/**/*.json").split()
+    return [repo / f for f in listed]
+
+
+def test_every_committed_results_file_names_its_commit_command_and_machine() -> None:
+    import json
+    import re
+
+    files = _results_files()
+    assert len(files) > 30
+    unnamed = []
+    for path in files:
+        data = json.loads(path.read_text())
+        if not (isinstance(data, dict) and re.fullmatch(r"[0-9a-f]{40}", str(data.get("commit", "")))
+                and data.get("command") and data.get("machine")):
+            unnamed.append(path.name)
+    assert unnamed == []

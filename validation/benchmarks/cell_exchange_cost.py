@@ -195,10 +195,11 @@ def main() -> None:
     memory = memory_per_parcel(a.memory_parcels)
     fix_cost = json.loads((COMMITTED / "fix_cost.json").read_text())
     big = max(fix_cost["runs"], key=lambda r: r["parcels"])
-    fix_ns = big["fix_ns"]["one species"]
+    fix_ns = big["fix_ns"]["one species"]["median"]  # fix_cost.json gives each set-up's median and spread
     measured = fit(rows)
     result["measured"] = {"bench": rows, "fit": measured, "memory": memory,
-                          "fix_ns_per_parcel_step": {"value": fix_ns, "from": "fix_cost.json",
+                          "fix_ns_per_parcel_step": {"value": fix_ns, "from": "fix_cost.json (median)",
+                                                     "fix_cost_commit": fix_cost["commit"],
                                                      "parcels": big["parcels"]}}
     result["model"] = model(measured, fix_ns, memory["bytes_per_parcel"])
     target.file(".json").write_text(json.dumps(result, indent=1))

@@ -13,12 +13,17 @@ per fork for ``--span`` seconds, two forks side by side, each changing one setti
 * ``lock-step,window/2``: both;
 * ``eps=0.1``: the HarrisCrighton ``eps`` 0.1 instead of 0.03 (its stiffest slope, about
   pSolid alphaPacked^beta / (eps (1 - alphaPacked))^2, 11 times smaller);
+* ``eps=0.1,pSolid=200``: both, pSolid doubled so that the stress at close pack (2650 Pa) again
+  exceeds the bed's weight per area (2281 Pa), as the scene's 2670 Pa does;
 * ``maxAcceleration=1e4``: the cap on the packing acceleration ten times higher.
 
 Per window of 0.1 s: the bed's pressure drop over its buoyant weight (mean and standard deviation of the
 probe samples), the largest cell solid fraction (packing.dat) and the number of cells above 0.6 in the
-solid-fraction probes (every cell centre; 1 - alphaMin = 0.7 is the most the gas equations see). A bed that
-keeps its weight has a pressure drop of one weight and no cell far past close pack.
+solid-fraction probes (every cell centre; 1 - alphaMin = 0.7 is the most the gas equations see), and the
+largest diffusion number of the explicit packing stress, D T / dx^2 with D = theta (dtau/dtheta) / Ksl and T
+the CFD step (openfoam-solver/lib/packingModels/packingModel.H), in the table for the first window after the
+fork and times (1 + lag), the delay of a lagged force. A bed that keeps its weight has a pressure drop of one
+weight and no cell far past close pack.
 
 Writes packing_stability.json and packing_stability.png into output/ next to this script (ignored by git),
 or PREFIX.json / PREFIX.png with --out; --write-results replaces the committed ones next to this script.
@@ -63,6 +68,7 @@ FORKS: dict[str, dict[str, float]] = {
     "window/2": {"interval": 0.5},
     "lock-step,window/2": {"lag": 0, "interval": 0.5},
     "eps=0.1": {"eps": 0.1},
+    "eps=0.1,pSolid=200": {"eps": 0.1, "pSolid": 200.0},
     "maxAcceleration=1e4": {"maxAcceleration": 1e4},
 }
 
@@ -87,7 +93,7 @@ def apply_fork(run_dir: Path, variant: dict[str, Any], change: dict[str, float])
     packing = dict(fb.PACKING)
     props = run_dir / "cfd" / "constant" / "couplingProperties"
     text = props.read_text()
-    for key in ("eps", "maxAcceleration"):
+    for key in ("eps", "pSolid", "maxAcceleration"):
         if key in change:
             text, n = re.subn(rf"(?m)^(\s*){key}\s+[^;]+;", rf"\g<1>{key} {change[key]!r};", text)
             if n != 1:
@@ -99,7 +105,8 @@ def apply_fork(run_dir: Path, variant: dict[str, Any], change: dict[str, float])
 
 def windows(run_dir: Path, variant: dict[str, Any], t0: float, t1: float) -> list[dict[str, float]]:
     """Per analysis window from t0 to t1: pressure drop over weight (mean, std), largest cell theta, cells above
-    DENSE in the solid-fraction probes (their largest count over the window's samples)."""
+    DENSE in the solid-fraction probes (their largest count over the window's samples), the largest diffusion
+number of the packing stress (packing.dat; None for runs made before it was written)."""
     nx, ny, nz = variant["cells"]
     lay = fb.layout(variant["cells"], variant["per_cell"])
     post = run_dir / "cfd" / "postProcessing"
@@ -120,6 +127,7 @@ def windows(run_dir: Path, variant: dict[str, Any], t0: float, t1: float) -> lis
             break
         out.append({"from": float(a), "to": float(a + WINDOW), "dp_over_weight_mean": float(dp[s].mean()),
                     "dp_over_weight_std": float(dp[s].std()), "max_cell_theta": float(pk[k, 1].max()),
+                    "max_diffusion_number": float(pk[k, 9].max()) if pk.shape[1] > 9 else None,
                     "cells_above_dense": int((theta[q] > DENSE).sum(axis=1).max()) if q.any() else None})
     return out
 
@@ -168,13 +176,14 @@ def lost_at(rows: list[dict[str, float]]) -> float | None:
 def render(results: dict[str, Any], report: Path = REPORT) -> None:
     """The table of ``results`` in the block ``packing-stability`` of ``report``."""
     runs = results["runs"]
-    rows = ["| fork | window, coupling | eps | maxAcceleration [m/s²] | ΔP / weight, 0.1 s means: lowest – highest | "
+    rows = ["| fork | window, coupling | eps | pSolid [Pa] | maxAcceleration [m/s²] | diffusion number D T / Δx², first window: "
+            "per CFD step / × (1 + lag) | ΔP / weight, 0.1 s means: lowest – highest | "
             "largest cell θ | most cells above θ = %g | the bed |" % results["dense"],
-            "|---|---|---|---|---|---|---|---|"]
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for name, f in runs["forks"].items():
         w = f["windows"]
         if not w:
-            rows.append(f"| `{name}` | | | | no window ran | | | {f['failed'] or ''} |")
+            rows.append(f"| `{name}` | | | | | | no window ran | | | {f['failed'] or ''} |")
             continue
         means = [r["dp_over_weight_mean"] for r in w]
         lost = lost_at(w)
@@ -183,8 +192,11 @@ def render(results: dict[str, Any], report: Path = REPORT) -> None:
         if f["failed"]:
             verdict += f"; the run stopped: {f['failed']}"
         dense = [r["cells_above_dense"] for r in w if r["cells_above_dense"] is not None]
+        number = w[0].get("max_diffusion_number")  # before the bed changes: the fork's own setting
+        diffusion = "–" if number is None else f"{number:.2f} / {number * (1 + f['lag']):.2f}"
         rows.append(f"| `{name}` | {f['window'] * 1e3:g} ms, {'lag %d' % f['lag'] if f['lag'] else 'lock step'} | "
-                    f"{f['packing']['eps']:g} | {f['packing']['maxAcceleration']:g} | {min(means):.2f} – "
+                    f"{f['packing']['eps']:g} | {f['packing']['pSolid']:g} | {f['packing']['maxAcceleration']:g} | "
+                    f"{diffusion} | {min(means):.2f} – "
                     f"{max(means):.2f} | {max(r['max_cell_theta'] for r in w):.2f} | "
                     f"{max(dense) if dense else '–'} | {verdict} |")
     start = runs["startup"]

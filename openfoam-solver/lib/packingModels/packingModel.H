@@ -65,7 +65,14 @@ Description
     largest at theta_s, about pSolid alphaPacked^beta / (eps (1 -
     alphaPacked))^2.  maxStiffness() returns that bound (with 'floor', the
     bound for theta <= alphaPacked only); parcelCoupling prints the stable
-    window from it.
+    window from it.  In a bed, where drag relaxes a parcel's slip within a
+    window, a parcel pushed by the stress gradient moves at its drag-limited
+    slip instead, and the stress spreads theta as a diffusion with
+    coefficient D = theta (dtau/dtheta)/Ksl; a force held over a window is
+    an explicit step of it, whose number D T/dx^2 has a bound that falls
+    with dx^2.  parcelCoupling writes the largest cell's number per step
+    (packing.dat, diffusionNumber, with T the CFD step; a lagged coupling
+    holds the force one window longer).
 
     Limits of the per-parcel force (parcelCoupling): the stress gradient at a
     parcel is the kernel-interpolated cell gradient plus a linear variation

@@ -55,26 +55,39 @@ void Foam::parcelCoupling::updatePackingStress
 (
     scalar& maxTheta,
     scalar& maxTau,
-    scalar& maxStiffness
+    scalar& maxStiffness,
+    scalar& maxDiffusivity
 )
 {
     volScalarField& tau = tauPacking_();
     const scalarField& theta = theta_.primitiveField();
+    const scalarField& Ksl = Ksl_.primitiveField();
     scalarField& tauI = tau.primitiveFieldRef();
     maxTheta = 0;
     maxTau = 0;
     maxStiffness = 0;
+    maxDiffusivity = 0;
     forAll(tauI, c)
     {
         tauI[c] = packing_->tau(theta[c]);
+        const scalar stiffness = packing_->dTauDTheta(theta[c]);
         maxTheta = max(maxTheta, theta[c]);
         maxTau = max(maxTau, tauI[c]);
-        maxStiffness = max(maxStiffness, packing_->dTauDTheta(theta[c]));
+        maxStiffness = max(maxStiffness, stiffness);
+        // Parcels pushed by a stress gradient move at their drag-limited
+        // slip, theta w = -grad(tau)/betaHat with Ksl = theta betaHat, so
+        // the stress spreads theta as a diffusion with coefficient
+        // theta (dtau/dtheta)/Ksl
+        if (Ksl[c] > 0)
+        {
+            maxDiffusivity = max(maxDiffusivity, theta[c]*stiffness/Ksl[c]);
+        }
     }
     tau.correctBoundaryConditions();
     reduce(maxTheta, maxOp<scalar>());
     reduce(maxTau, maxOp<scalar>());
     reduce(maxStiffness, maxOp<scalar>());
+    reduce(maxDiffusivity, maxOp<scalar>());
 
     gradTau_.reset(new volVectorField("gradTauPacking", fvc::grad(tau)));
     if (!packingCompact_)
@@ -149,6 +162,7 @@ void Foam::parcelCoupling::writePacking
     scalar maxTheta,
     scalar maxTau,
     scalar maxStiffness,
+    scalar maxDiffusivity,
     scalar rhoMin
 )
 {
@@ -157,6 +171,11 @@ void Foam::parcelCoupling::writePacking
     reduce(rhoMin, minOp<scalar>());
     const label nCapped = returnReduce(nPackingLimited_, sumOp<label>());
     const scalar dx = Foam::cbrt(gMin(mesh_.V()));
+    // The force held over a step is an explicit diffusion step of theta:
+    // its number D deltaT/dx^2, whose bound falls with dx^2 (the window's
+    // bound above falls with dx only)
+    const scalar diffusionNumber =
+        maxDiffusivity*mesh_.time().deltaTValue()/sqr(dx);
     // no parcels (rhoMin = GREAT): no stable-window bound; GREAT/VSMALL
     // would overflow (a floating-point trap under FOAM_SIGFPE)
     const scalar windowNow =
@@ -192,7 +211,7 @@ void Foam::parcelCoupling::writePacking
             << mesh_.time().timeName() << ' ' << maxTheta << ' ' << maxTau
             << ' ' << maxStiffness << ' ' << sumPacking.x() << ' '
             << sumPacking.y() << ' ' << sumPacking.z() << ' ' << windowNow
-            << ' ' << nCapped << endl;
+            << ' ' << nCapped << ' ' << diffusionNumber << endl;
     }
 }
 
@@ -365,6 +384,7 @@ Foam::parcelCoupling::parcelCoupling
             "packing.dat",
             "time maxTheta maxTauPacking[Pa] maxDTauDTheta[Pa]"
             " sumPackingForce_x _y _z[N] stableWindow[s] nAccelerationCapped"
+            " diffusionNumber"
         );
     }
 }
@@ -637,11 +657,12 @@ void Foam::parcelCoupling::evaluate
     scalar solidVolume = 0;
 
     // Particle stress (packingModel); none: nothing computed
-    scalar maxTheta = 0, maxTau = 0, maxStiffness = 0, rhoMin = GREAT;
+    scalar maxTheta = 0, maxTau = 0, maxStiffness = 0, maxDiffusivity = 0;
+    scalar rhoMin = GREAT;
     nPackingLimited_ = 0;
     if (packing_->active())
     {
-        updatePackingStress(maxTheta, maxTau, maxStiffness);
+        updatePackingStress(maxTheta, maxTau, maxStiffness, maxDiffusivity);
     }
 
     const labelUList& cell = parcels_.cell();
@@ -676,7 +697,10 @@ void Foam::parcelCoupling::evaluate
     if (gradTau_.valid())
     {
         reduce(sumPacking, sumOp<vector>());
-        writePacking(sumPacking, maxTheta, maxTau, maxStiffness, rhoMin);
+        writePacking
+        (
+            sumPacking, maxTheta, maxTau, maxStiffness, maxDiffusivity, rhoMin
+        );
         gradTau_.clear();
         gradGradTau_.clear();
     }

@@ -225,12 +225,14 @@ class parcelCoupling
 
         //- tauPacking from theta, its cell gradient and the gradient of
         //  that from the compact face gradients; sets the largest cell
-        //  theta, tau and dtau/dtheta of this step
+        //  theta, tau, dtau/dtheta and packing diffusivity of this step
+        //  (maxDiffusivity needs this step's Ksl: after computeKsl)
         void updatePackingStress
         (
             scalar& maxTheta,
             scalar& maxTau,
-            scalar& maxStiffness
+            scalar& maxStiffness,
+            scalar& maxDiffusivity
         );
 
         //- Packing force -N_p V_p grad(tau_p)/theta on located parcel i
@@ -244,6 +246,7 @@ class parcelCoupling
             scalar maxTheta,
             scalar maxTau,
             scalar maxStiffness,
+            scalar maxDiffusivity,
             scalar rhoMin
         );
 

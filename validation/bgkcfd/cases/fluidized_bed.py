@@ -347,6 +347,9 @@ def analyse(run_dir: Path, v: dict[str, Any], lay: dict[str, Any]) -> dict[str, 
                            "first_exceeding_alpha_packed": float(pk[pk[:, 1] > PACKING["alphaPacked"], 0].min())
                            if (pk[:, 1] > PACKING["alphaPacked"]).any() else None},
         "packing_stable_window_min": float(pk[:, 7].min()), "packing_capped_parcels_mean": float(pk[:, 8].mean()),
+        # the explicit stress's diffusion number per CFD step (packingModel.H; runs before it: None)
+        "packing_diffusion_number": ({"max": float(pk[:, 9].max()), "averaging_window_mean": float(pk[sel_k, 9].mean())}
+                                     if pk.shape[1] > 9 else None),
         "packing_force_z_over_weight": float(pk[sel_k, 6].mean() / (INVENTORY * G)),
         # the walls' output is the momentum they gave the particles: its slope is their mean force
         "wall_force_z_over_weight": float(np.polyfit(th["Time"][th["Time"] > t0], th["walls[3]"][th["Time"] > t0], 1)[0]
