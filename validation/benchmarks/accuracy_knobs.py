@@ -30,7 +30,8 @@ compared on the same bins. Cost: loop time of each run (LIGGGHTS' "Loop time"
 minus its output time) and ns per parcel-step. Writes accuracy_knobs.json and
 accuracy_knobs_<knob>.png into output/ next to this script (ignored by git),
 the committed ones next to it with --write-results, or PREFIX.json and
-PREFIX_<knob>.png with --out.
+PREFIX_<knob>.png with --out. --write-results also renders the numbers of
+accuracy_knobs.md (its knobs-* blocks) from the JSON (`render`).
 """
 
 from __future__ import annotations
@@ -51,7 +52,8 @@ import numpy as np
 
 from bgkcfd import (ParcelScene, cell_measures, dump_commands, provenance, read_cells, read_dump, read_thermo,
                     run_liggghts)
-from bgkcfd.benchmarks._outputs import add_output_options, results_of
+from bgkcfd._report import _e, _g, _pc, _pc_span, _sig, _table, results_line, write_blocks
+from bgkcfd.benchmarks._outputs import COMMITTED, add_output_options, results_of
 
 RADIUS = 1e-4  # particle radius [m]
 RHO_S = 2500.0  # solid density [kg/m^3]
@@ -122,6 +124,7 @@ STREAM_BOX = (0.02, 0.002, 0.002)
 STREAM_THETA = 0.3
 STREAM_U = 1.0  # speed of the wet stream along y [m/s]
 STREAM_FLUCT = 0.5  # velocity fluctuations, uniform in +-this [m/s]
+STREAM_HALF_WIDTH = 0.125  # half the wet stream's width along x, per box length
 
 
 def wet_stream(rng: np.random.Generator, n: int) -> ParcelScene:
@@ -132,7 +135,7 @@ def wet_stream(rng: np.random.Generator, n: int) -> ParcelScene:
     """
     particles = STREAM_THETA * float(np.prod(STREAM_BOX)) / (4.0 / 3.0 * math.pi * RADIUS**3)
     scene = _parcels(rng, n, STREAM_BOX, particles, None, np.zeros((n, 3)))
-    wet = np.abs(scene.positions[:, 0] / STREAM_BOX[0] - 0.5) < 0.125
+    wet = np.abs(scene.positions[:, 0] / STREAM_BOX[0] - 0.5) < STREAM_HALF_WIDTH
     scene.film_mass[wet, 0] = FILM * M_S
     scene.velocities = rng.uniform(-STREAM_FLUCT, STREAM_FLUCT, (n, 3))
     scene.velocities[wet, 1] += STREAM_U
@@ -717,10 +720,313 @@ def write_results(knobs: list[dict[str, Any]], out: Path, *, quick: bool, wall_s
     return result
 
 
+# ----------------------------------------------------------------------------- the report
+
+REPORT = Path(__file__).resolve().parent / "accuracy_knobs.md"
+#: how the report names each error measure of the results
+LABELS = {"sigma(t)": "σ̂", "k(t)": "k", "k_box(t)": "k_box", "u_eq": "u_eq", "u_rms": "u_rms",
+          "1/tau_coll": "1/τ_coll", "phi": "φ"}
+#: (scene, error) left out of the rules: the stream's Eq. 13 rate on slabs (see the report's limits)
+UNRULED = {("wet stream", "1/tau_coll")}
+
+
+def _knob(results: dict[str, Any], knob: str, scene: str) -> dict[str, Any]:
+    """The results of one knob on one scene."""
+    for entry in results["knobs"]:
+        if entry["knob"] == knob and entry["scene"] == scene:
+            return entry
+    raise ValueError(f"accuracy_knobs results: no knob {knob!r} on the {scene}")
+
+
+def _row(knob: dict[str, Any], value: float) -> dict[str, Any] | None:
+    """The row of ``knob`` at the knob value ``value`` (None if it was not run)."""
+    axis = KNOB_AXIS[knob["knob"]]
+    return next((r for r in knob["rows"] if math.isclose(r[axis], value, rel_tol=1e-6)), None)
+
+
+def _ruled(knob: dict[str, Any], row: dict[str, Any], skip: Sequence[str] = ()) -> dict[str, float]:
+    """The errors of ``row`` that the rules cover (`shown_errors`), without those named in ``skip``."""
+    return {n: v for n, v in shown_errors(knob, row).items() if (knob["scene"], n) not in UNRULED and n not in skip}
+
+
+def _errors(knob: dict[str, Any], names: Sequence[str]) -> list[str]:
+    """Per row of ``knob``, the errors ``names`` joined by " / "."""
+    return [" / ".join(_sig(shown_errors(knob, r)[n]) for n in names) for r in knob["rows"]]
+
+
+def _noise(reference: dict[str, Any]) -> str:
+    """The reference's own noise, one seed against the other / sqrt 2, per error measure."""
+    return ", ".join(f"{LABELS[n]} {_pc(v)}" for n, v in reference["noise_of_reference"].items())
+
+
+def _grid_text(grid: Sequence[int]) -> str:
+    return " × ".join(str(n) for n in grid)
+
+
+def block_run(results: dict[str, Any]) -> str:
+    """``knobs-run``: where the committed results come from and how long the command took."""
+    return results_line(results, f"{results['ranks']} rank, {results['wall_seconds']:.0f} s wall for the command")
+
+
+def block_every_setup(box: dict[str, Any], stream: dict[str, Any]) -> str:
+    """``knobs-every-setup``: the time step, tau_coll(0) and what the largest interval is in tau_u."""
+    first, last = box["rows"][0], box["rows"][-1]
+    tau = {name: k["initial_tau"] for name, k in (("box", box), ("stream", stream))}
+    return (f"Both scenes use a fixed dt = {_g(first['dt_coll_over_tau_coll'])} τ_coll(0), where τ_coll(0) is the "
+            f"parcel mean after the first step ({_e(tau['box']['tau_coll'])} s in the box, "
+            f"{_e(tau['stream']['tau_coll'])} s in the stream). N runs from {first['every']} to {last['every']} "
+            f"(Δt_coll/τ_coll(0) = {_g(first['dt_coll_over_tau_coll'])}…{_g(last['dt_coll_over_tau_coll'])}). The "
+            f"reference is `every {box['reference']['every']}` at dt/{box['dt'] / box['reference']['dt']:g}. Here "
+            f"τ_u ≈ {tau['box']['tau_u'] / tau['box']['tau_coll']:.0f} τ_coll (box) and "
+            f"{tau['stream']['tau_u'] / tau['stream']['tau_coll']:.0f} τ_coll (stream), so Δt_coll/τ_coll(0) = "
+            f"{_g(last['dt_coll_over_tau_coll'])} means Δt_coll/τ_u = {_sig(last['dt_coll_over_tau_u'])} (box) and "
+            f"{_sig(stream['rows'][-1]['dt_coll_over_tau_u'])} (stream).")
+
+
+def block_every_table(box: dict[str, Any], stream: dict[str, Any]) -> str:
+    """``knobs-every-table``: the errors and the cost of each collision interval in both scenes."""
+    ratios = [r["dt_coll_over_tau_coll"] for r in box["rows"]]
+    if not np.allclose(ratios, [r["dt_coll_over_tau_coll"] for r in stream["rows"]], rtol=1e-6):
+        raise ValueError("accuracy_knobs results: the two scenes' every-N runs have different intervals")
+    rows = [["box: k(t)", *_errors(box, ["k(t)"])], ["box: σ̂(t)", *_errors(box, ["sigma(t)"])],
+            ["box: k_box(t)", *_errors(box, ["k_box(t)"])],
+            ["box: u_eq / u_rms / 1/τ_coll", *_errors(box, ["u_eq", "u_rms", "1/tau_coll"])],
+            ["stream: k(t)", *_errors(stream, ["k(t)"])], ["stream: σ̂(t)", *_errors(stream, ["sigma(t)"])],
+            ["stream: u_eq / u_rms / φ", *_errors(stream, ["u_eq", "u_rms", "phi"])]]
+    for name, knob in (("box", box), ("stream", stream)):
+        rows += [[f"{name}: loop, ns/parcel-step", *(f"{r['ns_per_parcel_step']:.0f}" for r in knob["rows"])],
+                 [f"{name}: fix's share, ns/parcel-step", *(f"{r['fix_ns_per_parcel_step']:.1f}"
+                                                            for r in knob["rows"])]]
+    return "\n".join(_table(["Δt_coll/τ_coll(0)", *(_g(x) for x in ratios)], rows))
+
+
+def timing_noise(*knobs: dict[str, Any]) -> float:
+    """The timing noise of the every-N runs [ns per parcel-step]: the most negative share of the fix (a run
+    with the fix cannot cost less than the integrator alone), 0 if none is negative."""
+    return max(0.0, -min(r["fix_ns_per_parcel_step"] for k in knobs for r in k["rows"]))
+
+
+def block_every_cost(box: dict[str, Any], stream: dict[str, Any]) -> str:
+    """``knobs-every-cost``: the integrator alone, the timing noise and from which N on the fix's share of
+    the box's cost stays within it."""
+    text = (f"(nve/sphere alone: {box['integrator_ns_per_parcel_step']:.0f} ns per parcel-step in the box run and "
+            f"{stream['integrator_ns_per_parcel_step']:.0f} in the stream run; the fix's share is a run's loop cost "
+            "minus that.")
+    noise = timing_noise(box, stream)
+    if noise == 0:
+        return text + " No share is negative, so these runs do not show the timing noise.)"
+    text += f" A negative share can only be timing noise; the most negative is {-noise:.1f} ns."
+    rows = box["rows"]
+    first = next((i for i in range(len(rows)) if all(r["fix_ns_per_parcel_step"] <= noise for r in rows[i:])), None)
+    if first is None:
+        return text + f" The box's share is above ±{noise:.1f} ns at every N.)"
+    later = [r["fix_ns_per_parcel_step"] for r in stream["rows"] if r["every"] >= rows[first]["every"]]
+    return text + (f" From N = {rows[first]['every']} on (Δt_coll/τ_coll(0) ≥ "
+                   f"{_g(rows[first]['dt_coll_over_tau_coll'])}) the box's share stays within ±{noise:.1f} ns: the "
+                   f"fix's cost is gone there. The stream's shares from there on are {min(later):.1f} … "
+                   f"{max(later):.1f} ns.)")
+
+
+def block_every_errors(box: dict[str, Any], stream: dict[str, Any]) -> str:
+    """``knobs-every-errors``: the errors at the intervals the rule names (0.3, 1, 3, then 30 and 100) and the
+    box's cell fields at N = 1 against its k_box."""
+    lines = []
+    at = {ratio: (_row(box, ratio), _row(stream, ratio)) for ratio in (0.3, 1.0, 3.0, 30.0, 100.0)}
+    b, s = at[0.3]
+    if b and s:
+        lines.append(f"* At 0.3: k {_pc(b['errors']['k(t)'])} (box) and {_pc(s['errors']['k(t)'])} (stream), "
+                     f"σ̂ {_pc(b['errors']['sigma(t)'])} (box) and {_pc(s['errors']['sigma(t)'])} (stream), the "
+                     f"stream's u_eq / u_rms / φ {' / '.join(_pc(s['errors'][n]) for n in ('u_eq', 'u_rms', 'phi'))}; "
+                     f"the box's per-cell u_eq and rate {_pc(b['errors']['u_eq'])} and "
+                     f"{_pc(b['errors']['1/tau_coll'])}, mostly trajectory noise (below). Δt_coll = 0.3 τ_coll(0) is "
+                     f"{_sig(b['dt_coll_over_tau_u'])} τ_u (box, default K).")
+    b, s = at[1.0]
+    if b and s:
+        rest = {**_ruled(box, b, ["1/tau_coll"]), **{f"s{n}": v for n, v in _ruled(stream, s).items()}}
+        lines.append(f"* At 1: everything measured within {_pc(max(rest.values()))}, except the box's per-cell "
+                     f"rate ({_pc(b['errors']['1/tau_coll'])}).")
+    b, s = at[3.0]
+    if b and s:
+        every = [*_ruled(box, b).values(), *_ruled(stream, s).values()]
+        lines.append(f"* At 3: everything measured within {_pc(max(every))} (k within "
+                     f"{_pc(max(b['errors']['k(t)'], s['errors']['k(t)']))}, σ̂ within "
+                     f"{_pc(max(b['errors']['sigma(t)'], s['errors']['sigma(t)']))}).")
+    far = [f"at {ratio:g} the largest error is {_pc(max([*_ruled(box, b).values(), *_ruled(stream, s).values()]))} "
+           f"and k is off by {_pc(b['errors']['k(t)'])} (box) and {_pc(s['errors']['k(t)'])} (stream)"
+           for ratio in (30.0, 100.0) for b, s in [at[ratio]] if b and s]
+    if far:
+        lines.append("* Further out, " + "; ".join(far) + ".")
+    one = box["rows"][0]
+    lines.append(f"* At N = {one['every']} the box's cell fields already differ from the reference by "
+                 f"{_pc(one['errors']['u_eq'])} (u_eq) and {_pc(one['errors']['1/tau_coll'])} (rate), while k_box is "
+                 f"off by {_sig(one['errors']['k_box(t)'], 1)}. That is trajectory noise, not time error: a parcel "
+                 "that changes cell one step earlier changes its cell's u_eq.")
+    return "\n".join(lines)
+
+
+def block_ppc_setup(results: dict[str, Any], box: dict[str, Any], stream: dict[str, Any]) -> str:
+    """``knobs-ppc-setup``: grids, references and their noise, seeds, time steps."""
+    ref = {name: k["reference"] for name, k in (("box", box), ("stream", stream))}
+    seeds = max(r["seeds"] for k in (box, stream) for r in k["rows"])
+    return (f"The physical loading is fixed and is carried by more parcels of smaller N_p, on a fixed grid (box "
+            f"{_grid_text(box['grid'])}, stream {_grid_text(stream['grid'])} cells). The reference is "
+            f"{ref['box']['parcels'] / math.prod(box['grid']):g} parcels per cell (box) or "
+            f"{ref['stream']['parcels'] / math.prod(stream['grid']):g} (stream), {len(ref['box']['seeds'])} seeds "
+            f"averaged. The reference's own noise, one seed against the other /√2, is: box {_noise(ref['box'])}; "
+            f"stream {_noise(ref['stream'])}. Each value is the mean error of single runs over up to {seeds} seeds. "
+            f"The box runs at dt = {_g(box['dt'])} s for {_g(results['plans']['box_ppc']['t_end'])} s, the stream at "
+            f"dt = {_g(stream['dt'])} s for {_g(results['plans']['stream_ppc']['t_end'])} s.")
+
+
+def _ppc_table(knob: dict[str, Any], title: str, groups: Sequence[Sequence[str]]) -> list[str]:
+    rows = [["seeds", *(str(r["seeds"]) for r in knob["rows"])],
+            *([" / ".join(LABELS[n] for n in g), *_errors(knob, g)] for g in groups),
+            ["loop, ns/parcel-step", *(f"{r['ns_per_parcel_step']:.0f}" for r in knob["rows"])]]
+    return _table([f"parcels per cell, {title}", *(f"{r['parcels_per_cell']:g}" for r in knob["rows"])], rows)
+
+
+def block_ppc_table(box: dict[str, Any], stream: dict[str, Any]) -> str:
+    """``knobs-ppc-table``: one table per scene (their parcel counts differ), errors of one run."""
+    return "\n".join([*_ppc_table(box, "box", [["sigma(t)", "k(t)", "k_box(t)"], ["u_eq", "u_rms", "1/tau_coll"]]),
+                      "", *_ppc_table(stream, "stream", [["sigma(t)", "k(t)"], ["u_eq", "u_rms", "phi"]])])
+
+
+def block_ppc_errors(box: dict[str, Any], stream: dict[str, Any]) -> str:
+    """``knobs-ppc-errors``: the errors at the parcel counts the rule names, the worst at few parcels and
+    the cost per parcel-step."""
+    lines = []
+    box_points = [(p, row) for p in (16, 32, 125) if (row := _row(box, p))]
+    if box_points:
+        lines.append("* Box: " + "; ".join(
+            f"at {p} parcels per cell σ̂ and u_rms within "
+            f"{_pc(max(row['errors']['sigma(t)'], row['errors']['u_rms']))} (k {_pc(row['errors']['k(t)'])})"
+            for p, row in box_points) + ".")
+    s, b = _row(stream, 100), _row(box, 125)
+    if s:
+        shown = [s["errors"][n] for n in ("sigma(t)", "k(t)", "u_eq", "u_rms", "phi")]
+        lines.append(f"* Stream: at 100 parcels per cell σ̂, k, u_eq, u_rms and φ are off by "
+                     f"{_pc_span(min(shown), max(shown))}.")
+    if s and b:
+        lines.append(f"* Per-cell fields at 100–125 parcels per cell: u_eq {_pc(b['errors']['u_eq'])} and rate "
+                     f"{_pc(b['errors']['1/tau_coll'])} (box, 125), u_eq {_pc(s['errors']['u_eq'])} (stream, 100).")
+    few = [v for k in (box, stream) for r in k["rows"] if r["parcels_per_cell"] <= 10 for v in _ruled(k, r).values()]
+    if few:
+        lines.append(f"* At ≤ 10 parcels per cell every measured quantity is off by {_pc_span(min(few), max(few))}.")
+    costs = []
+    for name, knob in (("box", box), ("stream", stream)):
+        ns = [r["ns_per_parcel_step"] for r in knob["rows"]]
+        top = knob["rows"][int(np.argmax(ns))]["parcels_per_cell"]
+        costs.append(f"{min(ns):.0f}–{max(ns):.0f} ns ({name}, the most at {top:g} parcels per cell)")
+    lines.append("* Per parcel-step the loop costs " + " and ".join(costs) + ".")
+    return "\n".join(lines)
+
+
+def _across(nx: int) -> float:
+    """Cells across the wet stream for nx cells along the box."""
+    return nx * 2 * STREAM_HALF_WIDTH
+
+
+def block_grid_setup(grid: dict[str, Any]) -> str:
+    """``knobs-grid-setup``: the resolutions, the reference and its noise."""
+    nx = [r["cells_per_length"] for r in grid["rows"]]
+    ref = grid["reference"]
+    seeds = max(r["seeds"] for r in grid["rows"])
+    return (f"nx ranges from {min(nx)} to {max(nx)} at {grid['parcels_per_cell']:g} parcels per cell, so the parcels "
+            f"grow with nx. The reference is nx = {ref['grid'][0]}, {len(ref['seeds'])} seeds. Its noise is "
+            f"{_noise(ref)}. The table gives the error of the mean of up to {seeds} seeds (the question is the "
+            "resolution's bias; one run adds the noise of the table above).")
+
+
+def block_grid_table(grid: dict[str, Any]) -> str:
+    """``knobs-grid-table``: errors of the seeds' mean and the cost per resolution."""
+    width = 2 * STREAM_HALF_WIDTH * STREAM_BOX[0] * 1e3
+    rows = [["seeds", *(str(r["seeds"]) for r in grid["rows"])],
+            ["u_eq / u_rms / φ", *_errors(grid, ["u_eq", "u_rms", "phi"])],
+            [f"σ̂ / k (on {grid['analysis_bins']} slabs)", *_errors(grid, ["sigma(t)", "k(t)"])],
+            ["loop time of one run [s]", *(_sig(r["loop_seconds"]) for r in grid["rows"])],
+            ["loop, ns/parcel-step", *(f"{r['ns_per_parcel_step']:.0f}" for r in grid["rows"])]]
+    header = [f"nx (cells across the {width:g} mm stream)",
+              *(f"{r['cells_per_length']} ({_across(r['cells_per_length']):g})" for r in grid["rows"])]
+    return "\n".join(_table(header, rows))
+
+
+def block_grid_errors(grid: dict[str, Any]) -> str:
+    """``knobs-grid-errors``: the errors at the resolutions the rule names, in cells across the stream."""
+    by_across = {_across(r["cells_per_length"]): r["errors_of_seed_mean"] for r in grid["rows"]}
+    noise = grid["reference"]["noise_of_reference"]
+    fields = ("u_eq", "u_rms", "phi")
+    lines = []
+    if 6 in by_across:
+        lines.append(f"* 6 cells across: u_eq, u_rms and φ off by {_pc(max(by_across[6][n] for n in fields))} (the "
+                     f"reference's own noise in them: up to {_pc(max(noise[n] for n in fields))}).")
+    coarse = sorted(a for a in by_across if a < 6)
+    if coarse:
+        lines.append("* Coarser: u_eq off by " + ", ".join(
+            f"{_pc(by_across[a]['u_eq'])} at {a:g} cells across" for a in reversed(coarse)) + ".")
+    fine = [a for a in (12, 24) if a in by_across]
+    if fine:
+        lines.append("* σ̂ and k: " + ", ".join(
+            f"within {_pc(max(by_across[a]['sigma(t)'], by_across[a]['k(t)']))} at {a:g} cells across"
+            for a in fine) + ".")
+    return "\n".join(lines)
+
+
+def block_limits(results: dict[str, Any], box: dict[str, Any], stream: dict[str, Any],
+                 stream_ppc: dict[str, Any], grid: dict[str, Any]) -> str:
+    """``knobs-limits``: the stream's rate, the timings' load and noise, what is not measured."""
+    rate = "1/tau_coll"
+    load = results.get("load_average")
+    machine = results.get("machine", {})
+    return "\n".join([
+        f"* The stream's collision rate (Eq. 13 on slabs) is not used for rules. Its reference noise is "
+        f"{_pc(stream_ppc['reference']['noise_of_reference'][rate])} (parcels per cell) and "
+        f"{_pc(grid['reference']['noise_of_reference'][rate])} (grid). The damped wet parcels stay in place while "
+        "dry ones stream in, so the slab at the stream's centre compacts to θ_cp during the run, where the rate "
+        "diverges (τ = 0). The box's rate, from the fix's cells, is well behaved.",
+        f"* Timings: {results['ranks']} rank on {machine.get('cores', '?')} cores ({machine.get('cpu', '?')}), "
+        f"1-min load average {f'{load[0]:.2f}' if load else 'not recorded'} before the run; the load during the "
+        f"run is not recorded. The fix's share of the every-N runs is known to ±{timing_noise(box, stream):.1f} ns "
+        "per parcel-step (the most negative share), so its small values are indicative.",
+        "* The coupling interval is not measured here. The grid knob on the box is left out: the box has no "
+        "spatial structure, so at fixed parcels per cell the grid changes only the averaging."])
+
+
+def render(report: Path = REPORT, results: Path | None = None) -> None:
+    """The numbers of ``report`` from the results (default: the committed ``accuracy_knobs.json``): every
+    ``knobs-*`` block (provenance, tables, the values the rules and limits quote).
+
+    Parameters
+    ----------
+    report
+        The Markdown report holding the blocks.
+    results
+        The results file to render.
+    """
+    r = json.loads((results or COMMITTED / "accuracy_knobs.json").read_text())
+    box, stream = _knob(r, "every", "relaxation box"), _knob(r, "every", "wet stream")
+    box_ppc, stream_ppc = _knob(r, "parcels per cell", "relaxation box"), _knob(r, "parcels per cell", "wet stream")
+    grid = _knob(r, "grid", "wet stream")
+    write_blocks(report, {
+        "knobs-run": block_run(r),
+        "knobs-every-setup": block_every_setup(box, stream),
+        "knobs-every-table": block_every_table(box, stream),
+        "knobs-every-cost": block_every_cost(box, stream),
+        "knobs-every-errors": block_every_errors(box, stream),
+        "knobs-ppc-setup": block_ppc_setup(r, box_ppc, stream_ppc),
+        "knobs-ppc-table": block_ppc_table(box_ppc, stream_ppc),
+        "knobs-ppc-errors": block_ppc_errors(box_ppc, stream_ppc),
+        "knobs-grid-setup": block_grid_setup(grid),
+        "knobs-grid-table": block_grid_table(grid),
+        "knobs-grid-errors": block_grid_errors(grid),
+        "knobs-limits": block_limits(r, box, stream, stream_ppc, grid),
+    }, "knobs-")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="fewer knob values, smaller scenes (~2-3 min)")
-    add_output_options(p, "accuracy_knobs", out="prefix of the JSON and PNG files")
+    add_output_options(p, "accuracy_knobs", out="prefix of the JSON and PNG files",
+                       renders="the knobs-* blocks of validation/benchmarks/accuracy_knobs.md")
     a = p.parse_args(argv)
     target = results_of(a, "accuracy_knobs")
     start = time.monotonic()
@@ -728,6 +1034,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     write_results(knobs, target.prefix, quick=a.quick, wall_seconds=time.monotonic() - start,
                   command=target.command("accuracy_knobs", ["--quick"] if a.quick else []))
     _log(f"wrote {target.prefix}.json and {target.prefix}_*.png in {time.monotonic() - start:.0f} s")
+    if target.committed:
+        render()
     return 0
 
 

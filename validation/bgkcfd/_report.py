@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import re
 from collections.abc import Iterable, Sequence
@@ -60,6 +61,37 @@ def _pct(value: float | None, decimals: int = 0) -> str:
     return DASH if value is None else f"{100 * value:.{decimals}f} %"
 
 
+def _sig(value: float | None, digits: int = 2) -> str:
+    """``digits`` significant digits with their trailing zeros, whole numbers from 10**(digits - 1) on and
+    scientific notation below 1e-3.
+
+    Examples
+    --------
+    >>> [_sig(v) for v in (0.003, 6.78, 12.5, 0.000133, 0.000498, 9.96, None)]
+    ['0.0030', '6.8', '12', '1.3e-4', '5e-4', '10', '–']
+    """
+    if value is None or not math.isfinite(value):
+        return DASH
+    if value == 0:
+        return "0"
+    if abs(value) < 1e-3:
+        return re.sub(r"\.0+e", "e", _tidy(f"{value:.{digits - 1}e}"))
+    if abs(value) >= 10 ** (digits - 1):
+        return f"{value:.0f}"
+    return f"{value:#.{digits}g}".rstrip(".")
+
+
+def _pc(value: float | None, digits: int = 2) -> str:
+    """A fraction as a percentage with ``digits`` significant digits: 0.0486 -> 4.9 %, 0.127 -> 13 %."""
+    return DASH if value is None else f"{_sig(100 * value, digits)} %"
+
+
+def _pc_span(low: float, high: float, digits: int = 2) -> str:
+    """Two fractions as a range of percentages: 0.065, 0.109 -> 6.5–11 % (one value if they print alike)."""
+    a, b = _sig(100 * low, digits), _sig(100 * high, digits)
+    return f"{a} %" if a == b else f"{a}{DASH}{b} %"
+
+
 def _link(png: Path, report: Path) -> str:
     """Markdown path of a picture as seen from the report; ValueError if the picture is missing."""
     if not png.is_file():
@@ -116,6 +148,36 @@ def _analysed_by(record: dict[str, Any]) -> str:
 def _command(record: dict[str, Any]) -> str:
     command = record.get("command")
     return f"`{command}`" if command else NOT_RECORDED
+
+
+def results_line(record: dict[str, Any], *parts: str) -> str:
+    """Where a results file comes from, as one sentence: the commit (first 10 hex digits, "(tree modified)"
+    if the tree was), the command, the machine's node, CPU and cores, the load average before the run and
+    ``parts``.
+
+    Parameters
+    ----------
+    record
+        The results (``bgkcfd.provenance`` keys: ``commit``, ``dirty``, ``command``, ``machine``,
+        ``load_average``).
+    parts
+        Further clauses, e.g. the wall time of the run.
+
+    Examples
+    --------
+    >>> results_line({"commit": "2e30b85d987fb8e8", "dirty": True, "command": "python x.py",
+    ...               "machine": {"node": "vm", "cpu": "AMD EPYC", "cores": 2}, "load_average": [0.9, 1.0, 1.4]})
+    'Commit `2e30b85d98` (tree modified); `python x.py`; vm, AMD EPYC, 2 cores; load average (1, 5, 15 min) \
+before the run 0.90, 1.00, 1.40.'
+    """
+    machine = record.get("machine")
+    machine = machine if isinstance(machine, dict) else {}
+    where = ", ".join(str(p) for p in (machine.get("node"), machine.get("cpu"),
+                                        f"{machine['cores']} cores" if machine.get("cores") else None) if p)
+    words = [f"Commit {_commit(record)}" + (" (tree modified)" if record.get("dirty") else ""),
+             _command(record), where or f"machine {NOT_RECORDED}",
+             f"load average (1, 5, 15 min) before the run {_load(record)}", *parts]
+    return "; ".join(words) + "."
 
 
 def write_blocks(report: Path, blocks: dict[str, str], prefix: str) -> None:
