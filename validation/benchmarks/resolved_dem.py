@@ -28,7 +28,8 @@ time of the model run over the same physical time and the same particles
 and at the same time step. Writes
 resolved_dem.json, resolved_dem_curves.png and resolved_dem_constants.png
 into output/ next to this script (ignored by git), the committed ones next to
-it with --write-results, or at the --out prefix.
+it with --write-results, or at the --out prefix. --write-results also renders
+the numbers of resolved_dem.md (its resolved-* blocks) from the JSON (`render`).
 """
 
 from __future__ import annotations
@@ -49,7 +50,8 @@ from typing import Any
 import numpy as np
 
 from bgkcfd import ParcelScene, cell_measures, dump_commands, provenance, read_dump, read_thermo, run_liggghts
-from bgkcfd.benchmarks._outputs import add_output_options, results_of
+from bgkcfd._report import _e, _pc_span, _sig, _table, results_line, write_blocks
+from bgkcfd.benchmarks._outputs import COMMITTED, add_output_options, results_of
 
 DIAMETER = 1e-3  # particle diameter [m]
 RHO_S = 2500.0  # solid density [kg/m3]
@@ -84,6 +86,8 @@ DT_DEM = 5e-6  # resolved time step [s]: about 1/25 of a Hertz contact at 1 m/s
 SAMPLE_EVERY = 50  # resolved steps between samples (dumps)
 BGK_DT_FACTOR = 10  # model time step = this x DT_DEM
 TIMING_REPEATS = 3  # model timing runs per scene (median)
+DEFAULT_RATE = (0.01, 0.1, 4.0)  # the paper's `rate K_S K_L R`, run against the fit
+REPORT = Path(__file__).resolve().parent / "resolved_dem.md"
 
 
 @dataclass(frozen=True)
@@ -355,7 +359,7 @@ def run_scene(solid_fraction: float, restitution: float, mode: dict[str, Any]) -
     loops_same_dt = [run_bgk(scene, cells=1, rate=rate, t_end=t_end, dt=DT_DEM)[0].loop_seconds
                      for _ in range(TIMING_REPEATS)]
     bgk_loop, bgk_loop_same_dt = float(np.median(loops)), float(np.median(loops_same_dt))
-    default, _ = run_bgk(scene, cells=1, rate="0.01 0.1 4", t_end=t_end, dt=dt_bgk)
+    default, _ = run_bgk(scene, cells=1, rate=" ".join(f"{x:g}" for x in DEFAULT_RATE), t_end=t_end, dt=dt_bgk)
     on_grid, _ = run_bgk(scene, cells=grid, rate=rate, t_end=t_end, dt=dt_bgk)
     ok = fitted.k > 0
     steps = round(t_end / DT_DEM)
@@ -397,7 +401,8 @@ def run_scene(solid_fraction: float, restitution: float, mode: dict[str, Any]) -
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="1000 particles, 2 scenes (about 1 minute)")
-    add_output_options(p, "resolved_dem", out="prefix of the .json and .png files")
+    add_output_options(p, "resolved_dem", out="prefix of the .json and .png files",
+                       renders="the resolved-* blocks of validation/benchmarks/resolved_dem.md")
     a = p.parse_args(argv)
     target = results_of(a, "resolved_dem")
     mode = MODES["quick" if a.quick else "default"]
@@ -419,7 +424,226 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     plot_curves(result, target.file("_curves.png"))
     plot_constants(result, target.file("_constants.png"))
     print(f"done in {result['wall_seconds']:.0f} s: {json_file}", file=sys.stderr)
+    if target.committed:
+        render()
     return result
+
+
+# ------------------------------------------------------------------ the report
+
+
+def _span(values: list[float], fmt: str = "{:.0f}") -> str:
+    """Smallest–largest of ``values`` in ``fmt`` (one value if both print alike)."""
+    low, high = fmt.format(min(values)), fmt.format(max(values))
+    return low if low == high else f"{low}–{high}"
+
+
+def _by_fraction(scenes: list[dict[str, Any]]) -> dict[float, list[dict[str, Any]]]:
+    """The scenes grouped by solid fraction, in the order they ran."""
+    out: dict[float, list[dict[str, Any]]] = {}
+    for s in scenes:
+        out.setdefault(s["solid_fraction"], []).append(s)
+    return out
+
+
+def _median(values: list[float]) -> float:
+    return float(np.median(values))
+
+
+def block_run(results: dict[str, Any]) -> str:
+    """``resolved-run``: where the committed results come from, the wall time and the load during the run."""
+    loads = [s["load_average"] for s in results["scenes"]]
+    return results_line(results, f"{results['ranks']} rank, {results['wall_seconds']:.0f} s wall for the command",
+                        f"1-min load average after each scene's runs {_span(loads, '{:.2f}')}")
+
+
+def block_fit(results: dict[str, Any]) -> str:
+    """``resolved-fit``: the fitted constants per scene, their misfits and those of the paper's defaults."""
+    rate = " ".join(f"{x:g}" for x in DEFAULT_RATE)
+    rows = [[f"{s['solid_fraction']:g}", f"{s['restitution']:g}", f"{s['fit']['K_u_plus_K_t']:.3f}",
+             _sig(s["fit"]["K_t"], 3), f"{s['fit']['K_u']:.3f}", f"{s['fit']['R']:.1f}", f"{s['fit']['k_misfit']:.2f}",
+             _sig(s["fit"]["sigma_misfit"]), f"{s['default_misfit']['k']:.2f} / {s['default_misfit']['sigma_hat']:.2f}"]
+            for s in results["scenes"]]
+    return "\n".join(_table(["θ", "e", "K_u + K_t", "K_t", "K_u", "R", "misfit ln k", "misfit ln σ̂",
+                             f"misfit, paper's `rate {rate}` (k / σ̂)"], rows))
+
+
+def block_decay(results: dict[str, Any]) -> str:
+    """``resolved-decay``: k(0), how far sigma-hat and k fall, the misfits on the grid and the step ratio."""
+    cells = {s["grid"]["cells"] for s in results["scenes"]}
+    rows = [[f"{s['solid_fraction']:g}", f"{s['restitution']:g}", f"{s['dem']['k'][0]:.3f}",
+             f"{s['sigma_final_over_initial']['dem']:.3f} / {s['sigma_final_over_initial']['bgk']:.3f}",
+             f"{_e(s['k_final_over_initial']['dem'])} / {_e(s['k_final_over_initial']['bgk'])}",
+             f"{s['grid']['misfit']['k']:.2f} / {_sig(s['grid']['misfit']['sigma_hat'])}",
+             _sig(s["initial_dt_over_tau"])] for s in results["scenes"]]
+    return "\n".join(_table(["θ", "e", "k(0) [J/kg]", "σ̂(end)/σ̂(0) resolved / model",
+                             "k(end)/k(0) resolved / model",
+                             f"{'/'.join(str(c) for c in sorted(cells))}-cell misfit k / σ̂",
+                             "Δt/τ at t = 0 (model)"], rows))
+
+
+def block_speed(results: dict[str, Any]) -> str:
+    """``resolved-speed``: loop times (the model's: median of the repeats), speed-ups and the cost per
+    particle-step."""
+    s0 = results["scenes"][0]
+    factor = s0["dt_bgk"] / s0["dt_dem"]
+    rows = [[f"{s['solid_fraction']:g}", f"{s['restitution']:g}", f"{s['loop_seconds']['dem']:.1f}",
+             f"{_median(s['loop_seconds']['bgk']):.3f}", f"{_median(s['loop_seconds']['bgk_same_dt']):.2f}",
+             f"{s['speedup']:.0f}", f"{s['speedup_same_dt']:.1f}",
+             f"{s['ns_per_particle_step']['dem']:.0f} / {s['ns_per_particle_step']['bgk']:.0f}"]
+            for s in results["scenes"]]
+    return "\n".join(_table(["θ", "e", "resolved loop [s]", f"model loop, dt = {factor:g} dt_DEM [s]",
+                             "model loop, same dt [s]", "speed-up", "speed-up, same dt",
+                             "ns / particle-step resolved / model (same dt)"], rows))
+
+
+def block_checks(results: dict[str, Any]) -> str:
+    """``resolved-checks``: the liquid drift of both runs and the dump measure against the fix's values."""
+    scenes = results["scenes"]
+    dem = max(s["liquid_drift"]["dem"] for s in scenes)
+    bgk = max(s["liquid_drift"]["bgk"] for s in scenes)
+    sigma = max(s["dump_vs_fix_rel"]["sigma_hat"] for s in scenes)
+    k = max(s["dump_vs_fix_rel"]["k"] for s in scenes)
+    return (f"Liquid drift over the run is ≤ {_e(dem)} (resolved) and ≤ {_e(bgk)} (model) in every scene. For the "
+            f"fitted model run the values from the dump equal the fix's own thermo values to {_e(sigma)} (σ̂) and "
+            f"{_e(k)} (k), relative, in all {len(scenes)} scenes.")
+
+
+def _crossing(scene: dict[str, Any]) -> float | None:
+    """The last time at which the fitted model's sigma-hat (one cell) is above the resolved one, None if never."""
+    t = np.array(scene["dem"]["time"])
+    above = np.interp(t, scene["bgk_fitted"]["time"], scene["bgk_fitted"]["sigma_hat"]) > np.array(
+        scene["dem"]["sigma_hat"])
+    return float(t[np.flatnonzero(above)[-1]]) if above[1:].any() else None
+
+
+def block_findings(results: dict[str, Any]) -> str:
+    """``resolved-findings``: what the comparison shows, with the numbers of the results."""
+    scenes = results["scenes"]
+    groups = _by_fraction(scenes)
+    low, high = min(groups), max(groups)
+    fit = {(s["solid_fraction"], s["restitution"]): s["fit"] for s in scenes}
+    es = [s["restitution"] for s in groups[low]]
+    sc = results["scene"]
+    phi = sc["wet_share"] * sc["wet_content"] * sc["rho_l"] / sc["rho_s"]
+    k_s, k_l, r_default = DEFAULT_RATE
+    default = (k_s + phi * k_l) / (1 + phi)
+    k_sums = [f["K_u_plus_K_t"] for f in fit.values()]
+    decades = [-math.log10(s["k_final_over_initial"]["dem"]) for s in groups[low]]
+    misfit_high = [s["fit"]["k_misfit"] for s in groups[high]]
+    growth = [fit[(high, e)]["K_u_plus_K_t"] / fit[(low, e)]["K_u_plus_K_t"] for e in es if (high, e) in fit]
+    crossings = [c for s in scenes if (c := _crossing(s)) is not None]
+    sigma_misfits = [f["sigma_misfit"] for f in fit.values()]
+    ends = [1 - s["sigma_final_over_initial"]["bgk"] / s["sigma_final_over_initial"]["dem"] for s in scenes]
+    ending = (f"ends {_pc_span(min(ends), max(ends))} lower" if min(ends) > 0 else
+              f"ends within {_pc_span(min(ends), max(ends))} of it")
+    factor = scenes[0]["dt_bgk"] / scenes[0]["dt_dem"]
+    ns = {th: [s["ns_per_particle_step"] for s in g] for th, g in groups.items()}
+    dem_grows = min(x["dem"] for x in ns[high]) > max(x["dem"] for x in ns[low])
+    model_ns = [x["bgk"] for g in ns.values() for x in g]
+    model_flat = max(model_ns) < 1.2 * min(model_ns)
+    grid = groups[low][0]["grid"]["cells"]
+    per_cell = scenes[0]["particles"] / grid
+    lines = [
+        "* **k(t).**",
+        f"  * At θ = {low:g} one constant reproduces the resolved cooling over {_span(decades, '{:.1f}')} decades "
+        "(rms misfit of ln k " + ", ".join(f"{s['fit']['k_misfit']:.2f} for e = {s['restitution']:g}"
+                                           for s in groups[low]) + "). Eq. 13 makes the model's collision rate "
+        "proportional to u_rms, so it cools in the same Haff-like way as the granular gas.",
+        f"  * At θ = {high:g} the shapes differ and no single K matches: the rms misfit of ln k is "
+        f"{_span(misfit_high, '{:.2f}')}, a factor ≈ {_span([math.exp(m) for m in misfit_high], '{:.1f}')}. The "
+        "resolved k first falls faster than the model's, then drops again steeply when capillary bridges capture the "
+        "slow particles into clusters (`resolved_dem_curves.png`); below that it is a noisy floor. The fitted K is "
+        f"therefore poorly determined at θ = {high:g}: a first default run, made before the liquid-loss fix "
+        "described under Caveats (slightly different initial state; its results are not kept), gave a different K "
+        "for e = 0.5.",
+        "* **K_u + K_t is not set by the restitution.** It is " + " and ".join(
+            " vs ".join(f"{fit[(th, e)]['K_u_plus_K_t']:.2f}" for e in es if (th, e) in fit) + f" (θ = {th:g})"
+            for th in groups) + f" for e = {' vs '.join(f'{e:g}' for e in es)}. Most of the translational energy "
+        "goes into friction/rotation and into the liquid's viscous forces, not into the normal restitution. An "
+        "exploratory hand run (1000 particles, θ = 0.3, e = 0.9, same material; not kept) lost most of its "
+        f"kinetic energy within 5 ms, dry and wet alike. The constant grows {_span(growth, '{:.1f}')}× from "
+        f"θ = {low:g} to {high:g}, on top of the θ θ_cp/(θ_cp − θ) factor Eq. 13 already contains.",
+        "* **σ̂(t).**",
+        "  * The resolved spread falls fast at first and then stops (`resolved_dem_curves.png`): liquid moves only "
+        "when a bridge breaks, and once the particles are slow they stay bridged in clusters.",
+        "  * The model relaxes smoothly, so the least-squares K_t is a compromise: the model is too slow early, "
+        + (f"crosses the resolved curve for the last time at t ≈ {_span(crossings, '{:.3f}')} s and " if crossings
+           else "")
+        + f"{ending} (rms misfit {_pc_span(min(sigma_misfits), max(sigma_misfits))}).",
+        "  * **K_t depends on the restitution, hardly on the solid fraction**: " + " and ".join(
+            "/".join(_sig(fit[(th, e)]["K_t"]) for th in groups if (th, e) in fit) + f" at e = {e:g}" for e in es)
+        + f" for θ = {'/'.join(f'{th:g}' for th in groups)}.",
+        f"  * Hence R = (K_u + K_t)/K_t = {_span([f['R'] for f in fit.values()])}, far from the paper's "
+        f"R = {r_default:g}. The paper's default `rate {k_s:g} {k_l:g} {r_default:g}` gives K_u + K_t ≈ "
+        f"{default:.3f} at this φ ({phi:.3g}), {_span([k / default for k in k_sums], '{:.0f}')}× below the fitted "
+        "values, and relaxes both quantities far too slowly for this resolved scene (misfit of ln k "
+        f"{_span([s['default_misfit']['k'] for s in scenes], '{:.1f}')}).",
+        f"* **On a grid** ({grid} cells, {per_cell:g} parcels per cell), the same constants give a σ̂ misfit of "
+        + ", ".join(_sig(s["grid"]["misfit"]["sigma_hat"]) for s in groups[low]) + f" at θ = {low:g} ("
+        + ", ".join(_sig(s["fit"]["sigma_misfit"]) for s in groups[low]) + " on one cell). At "
+        f"θ = {high:g} they give " + " and ".join(_sig(s["grid"]["misfit"]["sigma_hat"]) for s in groups[high])
+        + ", and k is off by " + " and ".join(f"{s['grid']['misfit']['k']:.2f}" for s in groups[high])
+        + " (" + " and ".join(f"{s['fit']['k_misfit']:.2f}" for s in groups[high]) + " on one cell). There the "
+        "model's grid σ̂ keeps falling in steps while the resolved one has stopped.",
+        "  * The model has nothing that relaxes the cells' mean velocities against each other (no contacts, no gas), "
+        "so parcels keep streaming between cells and meet new partners.",
+        "  * In a diagnostic quick run (1000 parcels, 27 cells, θ = 0.4, K_t = 1e-4 K; not kept), σ̂ still fell "
+        "markedly within 0.03 s. No cell reached close pack (no parcel had τ_coll = 0), so this fall comes from "
+        "parcels changing cells, not from collisions. A likely contributor: the per-cell σ̂ scales as 1/√n and "
+        "occupancy becomes uneven. This explanation has not been checked separately.",
+        "* **Speed-up.**",
+        "  * At equal physical time the model is " + " and ".join(
+            f"{_span([s['speedup'] for s in g])}× faster at θ = {th:g}" for th, g in groups.items())
+        + f", running {factor:g} resolved steps per model step.",
+        f"  * At the same time step it is {_span([s['speedup_same_dt'] for s in scenes], '{:.1f}')}× faster per "
+        "step.",
+        "  * The resolved cost " + ("grows" if dem_grows else "does not grow clearly") + " with θ ("
+        + " → ".join(_span([x["dem"] for x in ns[th]]) for th in groups) + " ns per particle-step) and the model's "
+        + ("does not" if model_flat else "varies too") + f" ({_span(model_ns)} ns).",
+        "  * The model's step size is limited only by Δt/τ: " + " and ".join(
+            f"{_span([s['initial_dt_over_tau'] for s in g], '{:.2f}')} at θ = {th:g}" for th, g in groups.items())
+        + " at t = 0, falling as k decays. Because the scheme's error is first order in Δt/τ, the constants fitted "
+        f"at θ = {high:g} include a step-size effect, and they apply to dt = {_e(scenes[0]['dt_bgk'], 0)} s.",
+    ]
+    return "\n".join(lines)
+
+
+def block_caveats(results: dict[str, Any]) -> str:
+    """``resolved-caveats``: what the model's wet parcels carry more, and the timings."""
+    scenes = results["scenes"]
+    sc = results["scene"]
+    k0 = max(abs(s["bgk_fitted"]["k"][0] / s["dem"]["k"][0] - 1) for s in scenes)
+    s0 = max(abs(s["bgk_fitted"]["sigma_hat"][0] / s["dem"]["sigma_hat"][0] - 1) for s in scenes)
+    spread = [max(v) / min(v) for s in scenes for v in (s["loop_seconds"]["bgk"], s["loop_seconds"]["bgk_same_dt"])]
+    machine = results.get("machine", {})
+    return "\n".join([
+        "* The washino model adds no mass or volume to the particles; the model's wet parcels are "
+        f"{100 * sc['wet_content'] * sc['rho_l'] / sc['rho_s']:.1f} % heavier and {100 * sc['wet_content']:g} % "
+        f"larger in volume. k(0) differs by {_e(k0)} (relative, the largest over the scenes); σ̂(0) "
+        + ("is identical." if s0 < 1e-12 else f"by {_e(s0)}."),
+        f"* Timings: {results['ranks']} rank on {machine.get('cores', '?')} cores ({machine.get('cpu', '?')}); the "
+        "load averages are in the provenance line at the top. The speed-ups come from one benchmark run; the model's "
+        f"{len(scenes[0]['loop_seconds']['bgk'])} timing repeats varied by up to {max(spread):.2f}×.",
+    ])
+
+
+def render(report: Path = REPORT, results: Path | None = None) -> None:
+    """The numbers of ``report`` from the results (default: the committed ``resolved_dem.json``): every
+    ``resolved-*`` block (provenance, the tables, the findings and the caveats that quote numbers).
+
+    Parameters
+    ----------
+    report
+        The Markdown report holding the blocks.
+    results
+        The results file to render.
+    """
+    r = json.loads((results or COMMITTED / "resolved_dem.json").read_text())
+    write_blocks(report, {"resolved-run": block_run(r), "resolved-fit": block_fit(r),
+                          "resolved-decay": block_decay(r), "resolved-speed": block_speed(r),
+                          "resolved-checks": block_checks(r), "resolved-findings": block_findings(r),
+                          "resolved-caveats": block_caveats(r)}, "resolved-")
 
 
 # ------------------------------------------------------------------ pictures
