@@ -32,7 +32,8 @@ before and after the runs) into output/ next to this script (ignored by git),
 the committed one next to it with --write-results, or the --out file, and
 prints the ns per parcel-step of damping and of the whole step. Exits
 non-zero with a message when a run fails or diverges, or when the parcel
-count is not steady.
+count is not steady. --write-results also renders the numbers of
+mppic_damping.md (its mppic-* blocks) from the JSON (`render`).
 """
 
 from __future__ import annotations
@@ -53,10 +54,12 @@ from typing import Any
 import numpy as np
 
 from bgkcfd import CoupledRunError, provenance, run_openfoam
-from bgkcfd.benchmarks._outputs import add_output_options, given_arguments, results_of
+from bgkcfd._report import _table, results_line, write_blocks
+from bgkcfd.benchmarks._outputs import COMMITTED, add_output_options, given_arguments, results_of
 
 HERE = Path(__file__).resolve().parent
 TEMPLATE = HERE / "mppic-damping-case"
+REPORT = HERE / "mppic_damping.md"
 
 #: MPPIC sub-models of each variant (the cloud properties' packing, damping, isotropy)
 VARIANTS: dict[str, dict[str, str]] = {
@@ -283,7 +286,8 @@ def main() -> int:
     p.add_argument("--attribute", action="store_true", help="also isotropy-only and packing-only runs")
     p.add_argument("--timeout", type=float, default=180, help="wall-time limit of one solver run [s]")
     p.add_argument("--keep", action="store_true", help="keep the run folders (printed)")
-    add_output_options(p, "mppic_damping.json", out="the JSON file", metavar="FILE")
+    add_output_options(p, "mppic_damping.json", out="the JSON file", metavar="FILE",
+                       renders="the mppic-* blocks of validation/benchmarks/mppic_damping.md")
     a = p.parse_args()
     target = results_of(a, "mppic_damping.json")
     if a.steps % a.window or a.steps < 2 * a.window:
@@ -348,7 +352,110 @@ def main() -> int:
     print(f"wrote {json_file}" + (f"; run folders in {tmp}" if a.keep else ""))
     if not a.keep:
         shutil.rmtree(tmp, ignore_errors=True)
+    if target.committed:
+        render()
     return 0
+
+
+# ------------------------------------------------------------------ the report
+
+TICK = 0.01  # resolution of OpenFOAM's ExecutionTime [s]
+
+
+def _span(values: list[float], fmt: str = "{:.0f}", sep: str = "–") -> str:
+    """Smallest and largest of ``values`` in ``fmt`` (one value if both print alike)."""
+    low, high = fmt.format(min(values)), fmt.format(max(values))
+    return low if low == high else f"{low}{sep}{high}"
+
+
+def _what(variant: str) -> str:
+    """The sub-model a variant switches on, e.g. ``isotropy stochastic``."""
+    return " ".join(f"{key.lower()} {value}" for key, value in VARIANTS[variant].items() if value != "none")
+
+
+def block_tick(results: dict[str, Any]) -> str:
+    """``mppic-tick``: the counted steps and what one ExecutionTime tick is worth per parcel-step."""
+    steps = [r["steps_measured"] for r in results["runs"]]
+    parcels = results["case"]["parcels"]
+    return (f"Each run counts {_span(steps)} steps of {parcels:,} parcels, so one {TICK * 1e3:g} ms tick is worth "
+            f"{TICK * 1e9 / (min(steps) * parcels):.1f} ns per parcel-step in the mean.")
+
+
+def block_run(results: dict[str, Any]) -> str:
+    """``mppic-run``: provenance, the solver runs' wall time, the load and the CPU share during the runs."""
+    runs = results["runs"]
+    after = results.get("load_average_after")
+    parts = [f"{len(runs)} solver runs of {sum(r['run_wall_s'] for r in runs):.0f} s wall together (the whole "
+             "command's wall time is not recorded)",
+             f"1-min load average after each run {_span([r['loadavg_1min_after'] for r in runs], '{:.2f}')}, the "
+             f"solver's CPU share {_span([r['run_cpu_share'] for r in runs], '{:.2f}')}"]
+    if after:
+        parts.append("load average after the runs " + ", ".join(f"{x:.2f}" for x in after))
+    return results_line(results, *parts)
+
+
+def block_table(results: dict[str, Any]) -> str:
+    """``mppic-table``: what each sub-model adds and the whole step, per parcel-step (mean and range)."""
+    added, whole = results["added_ns_per_parcel_step"], results["whole_step_ns_per_parcel"]
+    pairs = sum(1 for name in results["order"] if name.endswith("-relaxation"))
+
+    def row(label: str, s: dict[str, float], bold: bool = False) -> list[str]:
+        mean = f"{s['mean']:.0f}"
+        return [f"**{label}**" if bold else label, f"**{mean}**" if bold else mean, _span([s["min"], s["max"]],
+                                                                                            sep=" … ")]
+
+    rows = [row("relaxation damping adds (ExecutionTime, CPU)", added["relaxation"]["step_cpu_ns"], bold=True),
+            row("relaxation damping adds (cloud::solve, wall)", added["relaxation"]["cloud_ns"]),
+            row("whole MPPICFoam step, damping none (CPU)", whole["none"]),
+            row("whole MPPICFoam step, damping relaxation (CPU)", whole["relaxation"])]
+    rows += [row(f"{_what(v)} alone adds (CPU)", added[v]["step_cpu_ns"]) for v in added if v != "relaxation"]
+    return "\n".join(_table([f"ns per parcel-step ({pairs} pairs)", "mean", "range"], rows))
+
+
+def block_summary(results: dict[str, Any]) -> str:
+    """``mppic-summary``: the damping's cost in µs and as a share of the whole step without it."""
+    damping = results["added_ns_per_parcel_step"]["relaxation"]["step_cpu_ns"]
+    none = results["whole_step_ns_per_parcel"]["none"]
+    return (f"So relaxation damping costs **{_span([damping['min'] / 1e3, damping['max'] / 1e3], '{:.2f}')} µs per "
+            f"parcel-step** here (mean {damping['mean'] / 1e3:.2f} µs), {100 * damping['mean'] / none['mean']:.0f} % "
+            f"of a whole MPPICFoam step without damping ({_span([none['min'] / 1e3, none['max'] / 1e3], '{:.2f}')} "
+            f"µs per parcel, {results['case']['cells']}-cell PIMPLE step included).")
+
+
+def block_load(results: dict[str, Any]) -> str:
+    """``mppic-load``: whether the wall-clock cloud::solve numbers can be trusted next to the CPU ones."""
+    share = [r["run_cpu_share"] for r in results["runs"]]
+    cloud_none = results["cloud_solve_ns_per_parcel"]["none"]["mean"]
+    step_none = results["whole_step_ns_per_parcel"]["none"]["mean"]
+    added = results["added_ns_per_parcel_step"]["relaxation"]
+    text = (f"* The solver got a CPU share of {_span(share, '{:.2f}')} of its wall time. The CPU-time numbers are "
+            "the headline ones: ")
+    if cloud_none < step_none:
+        text += (f"here the wall-clock cloud::solve numbers agree with them (damping adds "
+                 f"{added['cloud_ns']['mean']:.0f} ns by cloud::solve against {added['step_cpu_ns']['mean']:.0f} ns "
+                 f"by ExecutionTime), and cloud::solve without damping ({cloud_none:.0f} ns) stays below the whole "
+                 f"step's CPU time ({step_none:.0f} ns), as it should.")
+    else:
+        text += (f"the wall-clock cloud::solve numbers are inflated by the low CPU share: cloud::solve without "
+                 f"damping ({cloud_none:.0f} ns) even exceeds the whole step's CPU time ({step_none:.0f} ns).")
+    return text + (" On a shared machine the wall-clock numbers grow with the load, and CPU time can rise under "
+                   "contention too (shared caches).")
+
+
+def render(report: Path = REPORT, results: Path | None = None) -> None:
+    """The numbers of ``report`` from the results (default: the committed ``mppic_damping.json``): every
+    ``mppic-*`` block (provenance, the table, the summary and the caveat on the load).
+
+    Parameters
+    ----------
+    report
+        The Markdown report holding the blocks.
+    results
+        The results file to render.
+    """
+    r = json.loads((results or COMMITTED / "mppic_damping.json").read_text())
+    write_blocks(report, {"mppic-tick": block_tick(r), "mppic-run": block_run(r), "mppic-table": block_table(r),
+                          "mppic-summary": block_summary(r), "mppic-load": block_load(r)}, "mppic-")
 
 
 if __name__ == "__main__":
