@@ -30,27 +30,33 @@ time in exchanges (fix cfd/coupling's global vector element 8), OpenFOAM's
 ExecutionTime. Writes coupling_interval.json and coupling_interval.png into
 output/ next to this script (ignored by git), the committed ones next to it
 with --write-results, or PREFIX.json and PREFIX.png with --out.
+--write-results also renders the numbers of coupling_interval.md (its ci-*
+blocks) from the JSON (`render`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import shutil
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from bgkcfd import provenance, read_dump, read_thermo, run_coupled
-from bgkcfd.benchmarks._outputs import add_output_options, results_of
+from bgkcfd._report import DASH, _pc, _pc_span, _sig, _table, results_line, write_blocks
+from bgkcfd.benchmarks._outputs import COMMITTED, add_output_options, results_of
 from bgkcfd.cases import settling
 
 HERE = Path(__file__).resolve().parent
+REPORT = HERE / "coupling_interval.md"
 CASE = HERE.parents[1] / "cases" / "settling"
 DEM_DT = 1e-4  # DEM time step [s], fixed for all windows
 SAMPLE = 50  # thermo output every SAMPLE DEM steps (5 ms), the same for every window
@@ -278,7 +284,8 @@ def print_table(results: dict[str, Any]) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="cloud scene only, 4 + 2 windows (~1.5 min)")
-    add_output_options(p, "coupling_interval", out="prefix of the JSON and PNG files")
+    add_output_options(p, "coupling_interval", out="prefix of the JSON and PNG files",
+                       renders="the ci-* blocks of validation/benchmarks/coupling_interval.md")
     p.add_argument("--keep", action="store_true", help="keep the run folders (printed)")
     a = p.parse_args()
     windows = QUICK_WINDOWS if a.quick else WINDOWS
@@ -307,6 +314,242 @@ def main() -> None:
         print(f"run folders kept in {tmp}")
     else:
         shutil.rmtree(tmp, ignore_errors=True)
+    if target.committed:
+        render()
+
+
+# ------------------------------------------------------------------ the report
+
+FLOOR = 0.05  # windows of at least this many tau_p are at the start-up floor of the wall time (CFD dt = W)
+
+
+def _w(ratio: float) -> str:
+    """A window in tau_p as the report shows it: 0.000993 -> 0.001, 0.199 -> 0.2, 2.98 -> 3."""
+    return f"{ratio:.1g}"
+
+
+def _span(values: list[float], fmt: Callable[[float], str] = _sig) -> str:
+    """Smallest–largest of ``values`` (one value if both print alike)."""
+    low, high = fmt(min(values)), fmt(max(values))
+    return low if low == high else f"{low}{DASH}{high}"
+
+
+def _series(scene: dict[str, Any], *, lag: int = 0, fixed: bool = False) -> dict[str, Any] | None:
+    """The series of a scene: CFD dt = W (``fixed`` False) or held fixed, in lock step or with ``lag``."""
+    return next((e for e in scene["series"].values() if e["lag"] == lag and (e["cfd_dt"] != "W") == fixed), None)
+
+
+def _v_t(scene: dict[str, Any]) -> float:
+    """The reference's final settling speed [m/s]."""
+    return -scene["reference"]["vz"][-1]
+
+
+def _runs_table(tau: float, scene: dict[str, Any], entry: dict[str, Any], gas: bool) -> str:
+    """Errors and costs per window of one series, the reference's costs in the first column."""
+    ref, runs = scene["reference"], entry["runs"]
+    keys = [("v(t) rms", "v_rms"), ("v(t) max", "v_max"), ("v final", "v_terminal")]
+    if gas:
+        keys.append(("u_f(t) max", "u_gas_max"))
+    rows = [[label, DASH, *(_sig(r["errors"][key]) for r in runs)] for label, key in keys]
+    rows += [[label, _sig(ref[key]), *(_sig(r[key]) for r in runs)]
+             for label, key in (("wall [s]", "wall_s"), ("in exchanges [s]", "exchange_s"))]
+    header = ["W/τ_p", f"{_w(ref['window'] / tau)} (ref)", *(_w(r["window"] / tau) for r in runs)]
+    return "\n".join(_table(header, rows))
+
+
+def block_run(results: dict[str, Any]) -> str:
+    """``ci-run``: where the committed results come from and how long the command took."""
+    return results_line(results, f"{results['wall_total_s']:.0f} s wall for the command")
+
+
+def block_scenes(results: dict[str, Any]) -> str:
+    """``ci-scenes``: the speeds the references reach, tau_p and the run's length."""
+    tau, scenes = results["tau_p"], results["scenes"]
+    text = ""
+    if "cloud" in scenes:
+        cloud = scenes["cloud"]["reference"]
+        text = (f"In the reference runs the cloud's parcels end at {-cloud['vz'][-1]:.2f} m/s and the gas at them at "
+                f"{-cloud['ufz'][-1]:.2f} m/s"
+                + (f", against {_v_t(scenes['parcel']):.2f} m/s for the single parcel" if "parcel" in scenes else "")
+                + ", so the coupling is two-way. ")
+    return text + (f"τ_p = m/Ksl at the single parcel's terminal slip = {tau:.3f} s. The run lasts "
+                   f"{results['end']:g} s ≈ {results['end'] / tau:.0f} τ_p; DEM dt = {_sig(results['dem_dt'], 1)} s "
+                   "throughout.")
+
+
+def block_parcel(results: dict[str, Any]) -> str:
+    """``ci-parcel``: the single parcel with CFD dt = W, and how still its gas stays."""
+    scene = results["scenes"].get("parcel")
+    entry = scene and _series(scene)
+    if not scene or not entry:
+        return "The parcel scene was not run."
+    gas = max(abs(u) for u in scene["reference"]["ufz"]) / _v_t(scene)
+    return (f"One-way in effect: the gas at the parcel stays below {_sig(gas, 1)} v_t in the reference.\n\n"
+            + _runs_table(results["tau_p"], scene, entry, gas=False))
+
+
+def block_parcel_order(results: dict[str, Any]) -> str:
+    """``ci-parcel-order``: the order of the error in W and the overshoot of the longest windows."""
+    scene = results["scenes"].get("parcel")
+    entry = scene and _series(scene)
+    if not scene or not entry:
+        return "The parcel scene was not run."
+    tau, v_t = results["tau_p"], _v_t(scene)
+    short = [r for r in entry["runs"] if r["window"] / tau <= 0.5 * (1 + 1e-6)]
+    w = np.array([r["window"] / tau for r in short])
+    e = np.array([r["errors"]["v_rms"] for r in short])
+    slope = float(np.polyfit(np.log(w), np.log(e), 1)[0]) if len(short) > 1 else math.nan
+    order = "first order in W" if 0.8 < slope < 1.25 else f"of order {slope:.1f} in W"
+    long = [r for r in entry["runs"] if r["window"] / tau >= 1.5]
+    text = (f"The error is {order} up to W ≈ {_w(w.max())} τ_p: a log-log slope of {slope:.2f} from "
+            f"{_w(w.min())} to {_w(w.max())} τ_p, v(t) rms / (W/τ_p) = {_span(list(e / w))}.")
+    if long:
+        text += " The parcel overshoots to " + " and ".join(
+            f"{max(-v for v in r['vz']) / v_t:.2f} v_t at W = {_w(r['window'] / tau)} τ_p" for r in long) + "."
+    return text
+
+
+def block_cloud(results: dict[str, Any]) -> str:
+    """``ci-cloud``: the two-way cloud with CFD dt = W."""
+    scene = results["scenes"]["cloud"]
+    return _runs_table(results["tau_p"], scene, _series(scene), gas=True)
+
+
+def block_cloud_notes(results: dict[str, Any]) -> str:
+    """``ci-cloud-notes``: how the cloud's error behaves below and above its 1 % window, and u_f."""
+    tau, entry = results["tau_p"], _series(results["scenes"]["cloud"])
+    limit = entry["rule_v_rms_0.01"]
+    runs = entry["runs"]
+    within = [r["errors"]["v_rms"] for r in runs if limit is not None and r["window"] / tau <= limit * (1 + 1e-6)]
+    beyond = [r for r in runs if limit is None or r["window"] / tau > limit * (1 + 1e-6)]
+    text = (f"Every window up to {_w(limit)} τ_p keeps v(t) within {_pc_span(min(within), max(within))} rms. "
+            if within else "No window keeps v(t) within 1 % rms. ")
+    if beyond:
+        text += "Beyond, the error grows with W: " + ", ".join(
+            f"{_pc(r['errors']['v_rms'])} at {_w(r['window'] / tau)} τ_p" for r in beyond) + ". "
+    gas = [r["errors"]["u_gas_max"] for r in runs]
+    return text + f"u_f(t) max is off by {_pc_span(min(gas), max(gas))} at the windows tried."
+
+
+def block_cloud_fixed(results: dict[str, Any]) -> str:
+    """``ci-cloud-fixed``: the cloud with the CFD dt held fixed."""
+    scene = results["scenes"]["cloud"]
+    entry = _series(scene, fixed=True)
+    return "The fixed-CFD-dt series was not run." if entry is None else _runs_table(
+        results["tau_p"], scene, entry, gas=True)
+
+
+def block_cloud_fixed_notes(results: dict[str, Any]) -> str:
+    """``ci-cloud-fixed-notes``: what the fixed CFD dt costs and its error next to CFD dt = W."""
+    tau, scene = results["tau_p"], results["scenes"]["cloud"]
+    fixed, free = _series(scene, fixed=True), _series(scene)
+    if fixed is None:
+        return "The fixed-CFD-dt series was not run."
+    walls = [r["wall_s"] for r in fixed["runs"]]
+    text = (f"With the CFD at {results['end'] / fixed['cfd_dt']:.0f} steps the wall time is "
+            f"{_span(walls, lambda x: f'{x:.1f}')} s at every window, against {scene['reference']['wall_s']:.1f} s "
+            "for the reference with an exchange every DEM step.")
+    by_window = {round(r["window"], 12): r for r in free["runs"]}
+    pairs = [(r, by_window[round(r["window"], 12)]) for r in fixed["runs"] if round(r["window"], 12) in by_window]
+    if pairs:
+        larger = [a["errors"]["v_rms"] > b["errors"]["v_rms"] for a, b in pairs]
+        upto = next((i for i, x in enumerate(larger) if not x), len(larger))
+        where = ("at every window" if upto == len(pairs) else "at no window" if upto == 0 else
+                 f"up to W = {_w(pairs[upto - 1][0]['window'] / tau)} τ_p")
+        text += (f" Its v(t) rms error is larger than with CFD dt = W {where}: " + ", ".join(
+                     f"{_pc(a['errors']['v_rms'])} against {_pc(b['errors']['v_rms'])} at {_w(a['window'] / tau)} τ_p"
+                     for a, b in pairs) + ".")
+    return text
+
+
+def block_lag(results: dict[str, Any]) -> str:
+    """``ci-lag``: lag 1 against lock step at the same windows (CFD dt = W), per scene, and their 1 % rules."""
+    tau = results["tau_p"]
+    parts = []
+    for name, scene in results["scenes"].items():
+        lag, lock = _series(scene, lag=1), _series(scene)
+        if lag is None:
+            continue
+        by_window = {round(r["window"], 12): r for r in lock["runs"]}
+        runs = [(r, by_window.get(round(r["window"], 12))) for r in lag["runs"]]
+        rows = []
+        for label, key in (("v(t) rms", "v_rms"), ("v(t) max", "v_max")):
+            rows.append([f"{label}, lag 1", *(_sig(a["errors"][key]) for a, _ in runs)])
+            rows.append([f"{label}, lock step", *(_sig(b["errors"][key]) if b else DASH for _, b in runs)])
+        rows.append(["wall [s], lag 1", *(_sig(a["wall_s"]) for a, _ in runs)])
+        rows.append(["wall [s], lock step", *(_sig(b["wall_s"]) if b else DASH for _, b in runs)])
+        parts += [f"*{name}*:", "", *_table(["W/τ_p", *(_w(a["window"] / tau) for a, _ in runs)], rows), "",
+                  f"≤ 1 % rms of v(t) up to W = {_w(lag['rule_v_rms_0.01']) if lag['rule_v_rms_0.01'] else DASH} "
+                  f"τ_p with lag 1, against {_w(lock['rule_v_rms_0.01']) if lock['rule_v_rms_0.01'] else DASH} τ_p "
+                  "in lock step.", ""]
+    return "\n".join(parts) if parts else "The lag 1 series was not run."
+
+
+def block_rule(results: dict[str, Any]) -> str:
+    """``ci-rule``: the largest windows within 1 % and 5 % (the results' ``rule_*`` keys), the cost of CFD dt = W."""
+    tau, scenes = results["tau_p"], results["scenes"]
+    free = {name: _series(s) for name, s in scenes.items()}
+
+    def rule(key: str) -> float | None:
+        values = [e[key] for e in free.values()]
+        return None if None in values else min(values)
+
+    def at(name: str, ratio: float | None, key: str) -> str:
+        run = next((r for r in free[name]["runs"] if ratio is not None and math.isclose(r["window"] / tau, ratio)),
+                   None)
+        return _pc(run["errors"][key]) if run else DASH
+
+    rms, top, rms5 = rule("rule_v_rms_0.01"), rule("rule_v_max_0.01"), rule("rule_v_rms_0.05")
+    both = "both scenes" if len(scenes) == 2 else "the " + " and ".join(scenes) + " scene"
+    lines = [f"* **W ≤ {_w(rms)} τ_p for ≤ 1 % rms error in v(t)** in {both} ("
+             + ", ".join(f"{at(n, rms, 'v_rms')} {n}" for n in scenes) + f"); W ≤ {_w(top)} τ_p for ≤ 1 % max."
+             if rms and top else "* No window tried keeps v(t) within 1 % in every scene."]
+    if rms5:
+        long = [r["errors"]["v_max"] for e in free.values() for r in e["runs"] if r["window"] / tau >= 1.5]
+        lines.append(f"* W ≤ {_w(rms5)} τ_p for ≤ 5 % rms (" + ", ".join(
+            f"{n} up to {_w(e['rule_v_rms_0.05'])} τ_p" for n, e in free.items()) + ")"
+                     + (f"; from 2 τ_p on expect {_pc_span(min(long), max(long))} max and an overshoot of the "
+                        "terminal speed." if long else "."))
+    if "cloud" in scenes and (fixed := _series(scenes["cloud"], fixed=True)):
+        limit, free_limit = fixed["rule_v_rms_0.01"], free["cloud"]["rule_v_rms_0.01"]
+        lines.append(f"* Holding the CFD dt at {_sig(fixed['cfd_dt'], 1)} s while the window grows "
+                     + ("is worse" if (limit or 0) < (free_limit or 0) else "is not better")
+                     + ": ≤ 1 % rms of the cloud's v(t) only up to "
+                     + (f"{_w(limit)} τ_p." if limit else "no window tried."))
+    if "parcel" in scenes:
+        terminal = [r["errors"]["v_terminal"] for r in free["parcel"]["runs"] if r["window"] / tau <= 1 + 1e-6]
+        lines.append(f"* The terminal velocity of a single parcel moves by ≤ {_pc(max(terminal))} up to W = 1 τ_p, "
+                     "because a parcel at terminal slip has a Ksl that no longer changes.")
+    if "cloud" in scenes:
+        gas = free["cloud"]["rule_u_gas_max_0.01"]
+        lines.append("* The cloud's u_f(t) is " + (f"within 1 % up to {_w(gas)} τ_p." if gas else
+                                                   "off by more than 1 % at every window (above: a poor measure "
+                                                   "here)."))
+    floors = [r["wall_s"] for e in free.values() for r in e["runs"] if r["window"] / tau >= FLOOR * (1 - 1e-6)]
+    refs = ", ".join(f"{s['reference']['wall_s']:.1f} s ({n})" for n, s in scenes.items())
+    lines.append(f"* CFD dt = W is also the cheap choice: the wall time falls from {refs} at "
+                 f"{_w(next(iter(scenes.values()))['reference']['window'] / tau)} τ_p to "
+                 f"{_span(floors, lambda x: f'{x:.1f}')} s from {FLOOR:g} τ_p up, the start-up floor.")
+    return "\n".join(lines)
+
+
+def render(report: Path = REPORT, results: Path | None = None) -> None:
+    """The numbers of ``report`` from the results (default: the committed ``coupling_interval.json``): every
+    ``ci-*`` block (provenance, the speeds of the references, the tables, the notes and the rule).
+
+    Parameters
+    ----------
+    report
+        The Markdown report holding the blocks.
+    results
+        The results file to render.
+    """
+    r = json.loads((results or COMMITTED / "coupling_interval.json").read_text())
+    write_blocks(report, {
+        "ci-run": block_run(r), "ci-scenes": block_scenes(r), "ci-parcel": block_parcel(r),
+        "ci-parcel-order": block_parcel_order(r), "ci-cloud": block_cloud(r), "ci-cloud-notes": block_cloud_notes(r),
+        "ci-cloud-fixed": block_cloud_fixed(r), "ci-cloud-fixed-notes": block_cloud_fixed_notes(r),
+        "ci-lag": block_lag(r), "ci-rule": block_rule(r)}, "ci-")
 
 
 if __name__ == "__main__":
