@@ -165,6 +165,7 @@ def test_quick_bed_and_jets(tmp_path: Path) -> None:
         assert j["finite"] and j["outside_mesh_max"] == 0
         assert j["jet_parcels"] == round(rv["settings"]["inject"] / window) + 1     # both ends included
         assert j["parcels_end"] == rv["layout"]["parcels"] + j["jet_parcels"]
+        assert j["parcels_missing_max"] == 0  # at every thermo row, not only at the end
         assert j["liquid_injected"] / j["jet_parcels"] == pytest.approx(fb.TESTS[test]["flow"] * window, rel=1e-12)
         assert j["liquid_balance_max_error"] < 1e-12
         assert 0 < pen["mean"] <= fb.WIDTH - fb.NOZZLE[0]

@@ -728,6 +728,10 @@ def analyse_jet(run_dir: Path, v: dict[str, Any], jet: dict[str, Any], t_inject:
         "liquid_balance_error": float((th["liq"][-1] - injected[-1]) / injected[-1]),
         "liquid_balance_max_error": float(np.max(np.abs(th["liq"] - injected)) / injected[-1]),
         "jet_parcels": int(th["injected"][-1]), "parcels_end": int(th["Atoms"][-1]),
+        # nothing leaves the column, so the parcels less those inserted stay those of the stage's first row: a
+        # parcel lost through a wall would go unseen otherwise (the insertion fix recounts the atoms, so
+        # `thermo_modify lost error` does not see it)
+        "parcels_missing_max": int(np.max((th["Atoms"][0] - th["injected"][0]) - (th["Atoms"] - th["injected"]))),
         "outside_mesh_max": int(np.max(th["cfd[10]"])),
         "finite": bool(all(np.all(np.isfinite(col)) for col in th.values())),
         "penetration": {**pen, "definition": f"per snapshot, the distance from the nozzle exit within which "
