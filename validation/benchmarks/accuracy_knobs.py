@@ -31,7 +31,8 @@ minus its output time) and ns per parcel-step. Writes accuracy_knobs.json and
 accuracy_knobs_<knob>.png into output/ next to this script (ignored by git),
 the committed ones next to it with --write-results, or PREFIX.json and
 PREFIX_<knob>.png with --out. --write-results also renders the numbers of
-accuracy_knobs.md (its knobs-* blocks) from the JSON (`render`).
+accuracy_knobs.md (its knobs-* blocks) and of validation/speed-accuracy.md (its
+speed-knobs-* blocks and the summary table) from the JSON (`render`).
 """
 
 from __future__ import annotations
@@ -52,8 +53,9 @@ import numpy as np
 
 from bgkcfd import (ParcelScene, cell_measures, dump_commands, provenance, read_cells, read_dump, read_thermo,
                     run_liggghts)
-from bgkcfd._report import _e, _g, _pc, _pc_span, _sig, _table, results_line, write_blocks
+from bgkcfd._report import DASH, _e, _g, _pc, _pc_span, _sig, _table, results_line, write_blocks
 from bgkcfd.benchmarks._outputs import COMMITTED, add_output_options, results_of
+from bgkcfd.benchmarks._speed_accuracy import SPEED_ACCURACY, from_note, render_summary
 
 RADIUS = 1e-4  # particle radius [m]
 RHO_S = 2500.0  # solid density [kg/m^3]
@@ -806,6 +808,14 @@ def timing_noise(*knobs: dict[str, Any]) -> float:
     return max(0.0, -min(r["fix_ns_per_parcel_step"] for k in knobs for r in k["rows"]))
 
 
+def _gone_from(box: dict[str, Any], noise: float) -> dict[str, Any] | None:
+    """The box's first every-N row from which on the fix's share stays within the timing ``noise`` (None if
+    the last one is above it)."""
+    rows = box["rows"]
+    return next((rows[i] for i in range(len(rows)) if all(r["fix_ns_per_parcel_step"] <= noise for r in rows[i:])),
+                None)
+
+
 def block_every_cost(box: dict[str, Any], stream: dict[str, Any]) -> str:
     """``knobs-every-cost``: the integrator alone, the timing noise and from which N on the fix's share of
     the box's cost stays within it."""
@@ -816,13 +826,12 @@ def block_every_cost(box: dict[str, Any], stream: dict[str, Any]) -> str:
     if noise == 0:
         return text + " No share is negative, so these runs do not show the timing noise.)"
     text += f" A negative share can only be timing noise; the most negative is {-noise:.1f} ns."
-    rows = box["rows"]
-    first = next((i for i in range(len(rows)) if all(r["fix_ns_per_parcel_step"] <= noise for r in rows[i:])), None)
+    first = _gone_from(box, noise)
     if first is None:
         return text + f" The box's share is above ±{noise:.1f} ns at every N.)"
-    later = [r["fix_ns_per_parcel_step"] for r in stream["rows"] if r["every"] >= rows[first]["every"]]
-    return text + (f" From N = {rows[first]['every']} on (Δt_coll/τ_coll(0) ≥ "
-                   f"{_g(rows[first]['dt_coll_over_tau_coll'])}) the box's share stays within ±{noise:.1f} ns: the "
+    later = [r["fix_ns_per_parcel_step"] for r in stream["rows"] if r["every"] >= first["every"]]
+    return text + (f" From N = {first['every']} on (Δt_coll/τ_coll(0) ≥ "
+                   f"{_g(first['dt_coll_over_tau_coll'])}) the box's share stays within ±{noise:.1f} ns: the "
                    f"fix's cost is gone there. The stream's shares from there on are {min(later):.1f} … "
                    f"{max(later):.1f} ns.)")
 
@@ -891,21 +900,37 @@ def block_ppc_table(box: dict[str, Any], stream: dict[str, Any]) -> str:
                       "", *_ppc_table(stream, "stream", [["sigma(t)", "k(t)"], ["u_eq", "u_rms", "phi"]])])
 
 
+PPC_RULED = (16, 32, 125)  # the box's parcel counts the rule names
+PPC_FRONT = 100  # the stream's parcel count the rule names
+PPC_FRONT_SHOWN = ("sigma(t)", "k(t)", "u_eq", "u_rms", "phi")
+
+
+def _ppc_box_points(box: dict[str, Any]) -> list[tuple[int, float, float]]:
+    """At the counts of `PPC_RULED` that ran: (parcels per cell, the larger error of σ̂ and u_rms, k's)."""
+    return [(p, max(row["errors"]["sigma(t)"], row["errors"]["u_rms"]), row["errors"]["k(t)"])
+            for p in PPC_RULED if (row := _row(box, p))]
+
+
+def _ppc_front(stream: dict[str, Any]) -> tuple[float, float] | None:
+    """The smallest and largest of the stream's errors `PPC_FRONT_SHOWN` at `PPC_FRONT` parcels per cell."""
+    row = _row(stream, PPC_FRONT)
+    return None if row is None else (min(row["errors"][n] for n in PPC_FRONT_SHOWN),
+                                     max(row["errors"][n] for n in PPC_FRONT_SHOWN))
+
+
 def block_ppc_errors(box: dict[str, Any], stream: dict[str, Any]) -> str:
     """``knobs-ppc-errors``: the errors at the parcel counts the rule names, the worst at few parcels and
     the cost per parcel-step."""
     lines = []
-    box_points = [(p, row) for p in (16, 32, 125) if (row := _row(box, p))]
+    box_points = _ppc_box_points(box)
     if box_points:
         lines.append("* Box: " + "; ".join(
-            f"at {p} parcels per cell σ̂ and u_rms within "
-            f"{_pc(max(row['errors']['sigma(t)'], row['errors']['u_rms']))} (k {_pc(row['errors']['k(t)'])})"
-            for p, row in box_points) + ".")
-    s, b = _row(stream, 100), _row(box, 125)
-    if s:
-        shown = [s["errors"][n] for n in ("sigma(t)", "k(t)", "u_eq", "u_rms", "phi")]
-        lines.append(f"* Stream: at 100 parcels per cell σ̂, k, u_eq, u_rms and φ are off by "
-                     f"{_pc_span(min(shown), max(shown))}.")
+            f"at {p} parcels per cell σ̂ and u_rms within {_pc(worst)} (k {_pc(k)})" for p, worst, k in box_points)
+            + ".")
+    front, s, b = _ppc_front(stream), _row(stream, PPC_FRONT), _row(box, 125)
+    if front:
+        lines.append(f"* Stream: at {PPC_FRONT} parcels per cell σ̂, k, u_eq, u_rms and φ are off by "
+                     f"{_pc_span(*front)}.")
     if s and b:
         lines.append(f"* Per-cell fields at 100–125 parcels per cell: u_eq {_pc(b['errors']['u_eq'])} and rate "
                      f"{_pc(b['errors']['1/tau_coll'])} (box, 125), u_eq {_pc(s['errors']['u_eq'])} (stream, 100).")
@@ -950,24 +975,47 @@ def block_grid_table(grid: dict[str, Any]) -> str:
     return "\n".join(_table(header, rows))
 
 
+GRID_FIELDS = ("u_eq", "u_rms", "phi")
+GRID_RULED = 6  # cells across the stream the rule names for u_eq, u_rms and phi
+GRID_FINE = (12, 24)  # cells across the stream the rule names for sigma-hat and k
+
+
+def _grid_errors(grid: dict[str, Any]) -> dict[float, dict[str, float]]:
+    """The errors of the seeds' mean per resolution, by cells across the stream."""
+    return {_across(r["cells_per_length"]): r["errors_of_seed_mean"] for r in grid["rows"]}
+
+
+def _grid_fields(grid: dict[str, Any]) -> tuple[float, float] | None:
+    """At `GRID_RULED` cells across: the largest error of `GRID_FIELDS` and the reference's own noise in them."""
+    by_across = _grid_errors(grid)
+    if GRID_RULED not in by_across:
+        return None
+    noise = grid["reference"]["noise_of_reference"]
+    return max(by_across[GRID_RULED][n] for n in GRID_FIELDS), max(noise[n] for n in GRID_FIELDS)
+
+
+def _grid_fine(grid: dict[str, Any]) -> list[tuple[float, float]]:
+    """At the resolutions of `GRID_FINE` that ran: (cells across, the larger error of σ̂ and k)."""
+    by_across = _grid_errors(grid)
+    return [(a, max(by_across[a]["sigma(t)"], by_across[a]["k(t)"])) for a in GRID_FINE if a in by_across]
+
+
 def block_grid_errors(grid: dict[str, Any]) -> str:
     """``knobs-grid-errors``: the errors at the resolutions the rule names, in cells across the stream."""
-    by_across = {_across(r["cells_per_length"]): r["errors_of_seed_mean"] for r in grid["rows"]}
-    noise = grid["reference"]["noise_of_reference"]
-    fields = ("u_eq", "u_rms", "phi")
+    by_across = _grid_errors(grid)
     lines = []
-    if 6 in by_across:
-        lines.append(f"* 6 cells across: u_eq, u_rms and φ off by {_pc(max(by_across[6][n] for n in fields))} (the "
-                     f"reference's own noise in them: up to {_pc(max(noise[n] for n in fields))}).")
-    coarse = sorted(a for a in by_across if a < 6)
+    fields = _grid_fields(grid)
+    if fields:
+        lines.append(f"* {GRID_RULED} cells across: u_eq, u_rms and φ off by {_pc(fields[0])} (the reference's own "
+                     f"noise in them: up to {_pc(fields[1])}).")
+    coarse = sorted(a for a in by_across if a < GRID_RULED)
     if coarse:
         lines.append("* Coarser: u_eq off by " + ", ".join(
             f"{_pc(by_across[a]['u_eq'])} at {a:g} cells across" for a in reversed(coarse)) + ".")
-    fine = [a for a in (12, 24) if a in by_across]
+    fine = _grid_fine(grid)
     if fine:
-        lines.append("* σ̂ and k: " + ", ".join(
-            f"within {_pc(max(by_across[a]['sigma(t)'], by_across[a]['k(t)']))} at {a:g} cells across"
-            for a in fine) + ".")
+        lines.append("* σ̂ and k: " + ", ".join(f"within {_pc(worst)} at {a:g} cells across" for a, worst in fine)
+                     + ".")
     return "\n".join(lines)
 
 
@@ -991,22 +1039,78 @@ def block_limits(results: dict[str, Any], box: dict[str, Any], stream: dict[str,
         "spatial structure, so at fixed parcels per cell the grid changes only the averaging."])
 
 
-def render(report: Path = REPORT, results: Path | None = None) -> None:
-    """The numbers of ``report`` from the results (default: the committed ``accuracy_knobs.json``): every
-    ``knobs-*`` block (provenance, tables, the values the rules and limits quote).
+def summary_rows(results: dict[str, Any]) -> list[list[str]]:
+    """The rows of the three knobs in the summary table of speed-accuracy.md: what each buys and its rule.
+
+    `every N`: from which N on the fix's cost is within the timing noise (as ``knobs-every-cost``) and the
+    largest intervals keeping k within 1, 5 and 10 % in both scenes (the results' ``rules``); parcels per
+    cell and grid: the errors at the counts and resolutions their rules name (as ``knobs-ppc-errors`` and
+    ``knobs-grid-errors``).
+
+    Parameters
+    ----------
+    results
+        The accuracy_knobs results.
+    """
+    box, stream = _knob(results, "every", "relaxation box"), _knob(results, "every", "wet stream")
+    box_ppc, stream_ppc = _knob(results, "parcels per cell", "relaxation box"), _knob(results, "parcels per cell",
+                                                                                      "wet stream")
+    grid = _knob(results, "grid", "wet stream")
+    noise = timing_noise(box, stream)
+    first = _gone_from(box, noise) if noise > 0 else None
+    every_buys = "up to the whole fix cost" + (f": its share is within the timing noise (±{noise:.1f} ns per "
+                                              f"parcel-step) from N = {first['every']} on" if first else "")
+    limits = [(min(lim), t) for t in THRESHOLDS
+              if None not in (lim := [k["rules"]["k(t)"][f"{t:g}"]["tested"] for k in (box, stream)])]
+    every_rule = ("Δt_coll/τ_coll(0) " + "; ".join(f"≤ {_g(lim)} → ≤ {100 * t:g} %" for lim, t in limits)
+                  + " in k (both scenes)" if limits else "no interval tried keeps k within 10 %")
+    ppc = _ppc_box_points(box_ppc)
+    front = _ppc_front(stream_ppc)
+    ppc_rule = "; ".join(
+        (["σ̂, u_rms within " + ", ".join(f"{_pc(worst)} at {p}" for p, worst, _ in ppc) + " (uniform box)"]
+         if ppc else [])
+        + ([f"a sharp wet/dry front needs ≈ {PPC_FRONT} (there the stream is off by {_pc_span(*front)})"]
+           if front else []))
+    fields, fine = _grid_fields(grid), _grid_fine(grid)
+    grid_rule = "; ".join(
+        ([f"{GRID_RULED} cells across a front: u_eq, u_rms, φ within {_pc(fields[0])} (the reference's noise: "
+          f"{_pc(fields[1])})"] if fields else [])
+        + (["σ̂, k within " + ", ".join(f"{_pc(worst)} at {a:g}" for a, worst in fine)] if fine else []))
+    return [["`every N`", every_buys, every_rule],
+            ["parcels per cell", "cost ∝ parcels", ppc_rule or DASH],
+            ["grid", "fewer cells do not save fix time (it is per parcel); they save CFD time", grid_rule or DASH]]
+
+
+#: the blocks of speed-accuracy.md's every-N, parcels-per-cell and grid parts: the note's blocks they show
+OVERVIEW = {"speed-knobs-run": ["knobs-run"],
+            "speed-knobs-every": ["knobs-every-setup", "knobs-every-table", "knobs-every-cost"],
+            "speed-knobs-every-errors": ["knobs-every-errors"],
+            "speed-knobs-ppc": ["knobs-ppc-setup", "knobs-ppc-table"],
+            "speed-knobs-ppc-errors": ["knobs-ppc-errors"],
+            "speed-knobs-grid": ["knobs-grid-setup", "knobs-grid-table"],
+            "speed-knobs-grid-errors": ["knobs-grid-errors"]}
+
+
+def render(report: Path = REPORT, results: Path | None = None, overview: Path = SPEED_ACCURACY) -> None:
+    """The numbers of ``report`` and of its part of ``overview`` from the results (default: the committed
+    ``accuracy_knobs.json``): every ``knobs-*`` block of the note (provenance, tables, the values the rules
+    and limits quote), the ``speed-knobs-*`` blocks of the overview (`OVERVIEW`: made of the note's) and the
+    overview's summary table (`render_summary`).
 
     Parameters
     ----------
     report
-        The Markdown report holding the blocks.
+        The Markdown note holding the ``knobs-*`` blocks.
     results
         The results file to render.
+    overview
+        The Markdown report holding the ``speed-knobs-*`` blocks and the summary (speed-accuracy.md).
     """
     r = json.loads((results or COMMITTED / "accuracy_knobs.json").read_text())
     box, stream = _knob(r, "every", "relaxation box"), _knob(r, "every", "wet stream")
     box_ppc, stream_ppc = _knob(r, "parcels per cell", "relaxation box"), _knob(r, "parcels per cell", "wet stream")
     grid = _knob(r, "grid", "wet stream")
-    write_blocks(report, {
+    note = {
         "knobs-run": block_run(r),
         "knobs-every-setup": block_every_setup(box, stream),
         "knobs-every-table": block_every_table(box, stream),
@@ -1019,14 +1123,18 @@ def render(report: Path = REPORT, results: Path | None = None) -> None:
         "knobs-grid-table": block_grid_table(grid),
         "knobs-grid-errors": block_grid_errors(grid),
         "knobs-limits": block_limits(r, box, stream, stream_ppc, grid),
-    }, "knobs-")
+    }
+    write_blocks(report, note, "knobs-")
+    write_blocks(overview, from_note(note, OVERVIEW), "speed-knobs-")
+    render_summary(overview, {"accuracy_knobs": results})
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="fewer knob values, smaller scenes (~2-3 min)")
     add_output_options(p, "accuracy_knobs", out="prefix of the JSON and PNG files",
-                       renders="the knobs-* blocks of validation/benchmarks/accuracy_knobs.md")
+                       renders="the knobs-* blocks of validation/benchmarks/accuracy_knobs.md, the speed-knobs-* "
+                               "blocks and the summary of validation/speed-accuracy.md")
     a = p.parse_args(argv)
     target = results_of(a, "accuracy_knobs")
     start = time.monotonic()

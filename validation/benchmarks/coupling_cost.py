@@ -24,7 +24,7 @@ coupling_cost[_divided|_boxOverlap].json (with the command, commit, machine and 
 average) into output/ next to this script (ignored by git), or PREFIX.json
 with --out; with --write-results it replaces the committed one next to this
 script and renders the committed results into the block coupling-cost of
-validation/speed-accuracy.md.
+validation/speed-accuracy.md and the cost of an exchange into its summary table.
 """
 
 from __future__ import annotations
@@ -41,17 +41,19 @@ from typing import Any, Callable
 
 from bgkcfd import provenance, read_thermo, replace_block, run_coupled, run_liggghts
 from bgkcfd.benchmarks._outputs import COMMITTED, add_output_options, results_of
+from bgkcfd.benchmarks._speed_accuracy import render_summary
 from bgkcfd.cases import settling
 
 HERE = Path(__file__).resolve().parent
 CASE = HERE.parents[1] / "cases" / "settling"
 REPORT = HERE.parent / "speed-accuracy.md"
 # results rendered into REPORT: label, file (the before files: made by this script at earlier commits)
-RENDERED = [("before (lock step, centre)", "coupling_cost_before.json"),
-            ("before (messages copied, centre)", "coupling_cost_copied.json"),
-            ("before (messages copied, divided)", "coupling_cost_copied_divided.json"),
-            ("centre", "coupling_cost.json"), ("divided", "coupling_cost_divided.json"),
-            ("boxOverlap", "coupling_cost_boxOverlap.json")]
+BEFORE = [("before (lock step, centre)", "coupling_cost_before.json"),
+          ("before (messages copied, centre)", "coupling_cost_copied.json"),
+          ("before (messages copied, divided)", "coupling_cost_copied_divided.json")]
+CURRENT = [("centre", "coupling_cost.json"), ("divided", "coupling_cost_divided.json"),
+           ("boxOverlap", "coupling_cost_boxOverlap.json")]
+RENDERED = BEFORE + CURRENT
 SPACING = 2e-4  # lattice spacing of the parcels [m]
 
 
@@ -106,13 +108,22 @@ def cpu_name(r: dict[str, Any]) -> str:
     return re.sub(r"\s+", " ", re.sub(r"\((R|TM)\)|\bProcessor\b|\b\d+-Core\b", "", name)).strip()
 
 
-def render(report: Path = REPORT) -> None:
-    """The table of the committed results in the block ``coupling-cost`` of ``report``."""
+def render(report: Path = REPORT, folder: Path = COMMITTED) -> None:
+    """The table of the results in the block ``coupling-cost`` of ``report`` and, with the exchange's cost in
+    DEM steps (`exchange_in_dem_steps`), its summary table (`render_summary`).
+
+    Parameters
+    ----------
+    report
+        The Markdown report (speed-accuracy.md).
+    folder
+        The folder of the results files of `RENDERED` (default: the committed ones).
+    """
     rows = ["| build, kernel | exchange, wall [ns/parcel] | DEM step, wall [ns/parcel] | ratio (wall) "
             "| exchange, CPU [ns/parcel] | DEM step, CPU [ns/parcel] | ratio (CPU) | load average before/after "
             "| processor | commit |", "|---|---|---|---|---|---|---|---|---|---|"]
     for label, name in RENDERED:
-        f = COMMITTED / name
+        f = folder / name
         if not f.exists():
             continue
         r = json.loads(f.read_text())
@@ -122,6 +133,30 @@ def render(report: Path = REPORT) -> None:
                     f"| {r.get('dem_step_cpu_ns_per_parcel', float('nan')):.1f} | {r.get('cpu_ratio', float('nan')):.1f} "
                     f"| {load} | {cpu_name(r)} | {str(r.get('commit', '?'))[:10]} |")
     replace_block(report, "coupling-cost", "\n".join(rows))
+    render_summary(report, {"coupling_cost": folder})
+
+
+def exchange_in_dem_steps(folder: Path = COMMITTED) -> str:
+    """What fewer exchanges buy, for the summary table of speed-accuracy.md: one exchange of the current
+    builds (`CURRENT`) in contact-free DEM steps, by wall and by CPU time (the ratios of the table above).
+
+    Parameters
+    ----------
+    folder
+        The folder of the results files (default: the committed ones).
+    """
+    found = [(label, json.loads((folder / name).read_text())) for label, name in CURRENT if (folder / name).exists()]
+    if not found:
+        return "fewer exchanges (the cost of one is not measured)"
+
+    def span(values: list[float]) -> str:
+        low, high = f"{min(values):.0f}", f"{max(values):.0f}"
+        return low if low == high else f"{low}–{high}"
+
+    cpu = [r["cpu_ratio"] for _, r in found if "cpu_ratio" in r]
+    return (f"fewer exchanges: one costs {span([r['ratio'] for _, r in found])} contact-free DEM steps (wall"
+            + (f"; {span(cpu)} by CPU time" if cpu else "") + f"; {' and '.join(label for label, _ in found)} "
+            f"kernel{'s' if len(found) > 1 else ''}, §1)")
 
 
 def main() -> None:
@@ -130,7 +165,7 @@ def main() -> None:
     p.add_argument("--windows", type=int, default=100, help="exchanges of the longer coupled run (the shorter: half)")
     p.add_argument("--void-fraction", choices=("centre", "divided", "boxOverlap"), default="centre")
     add_output_options(p, "coupling_cost[_divided|_boxOverlap]", out="prefix of the JSON file",
-                       renders="the block coupling-cost of validation/speed-accuracy.md")
+                       renders="the block coupling-cost and the summary of validation/speed-accuracy.md")
     a = p.parse_args()
     if a.parcels < 1 or a.windows < 4:
         sys.exit("coupling_cost.py: --parcels must be >= 1 and --windows >= 4")

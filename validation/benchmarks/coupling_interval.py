@@ -31,7 +31,8 @@ ExecutionTime. Writes coupling_interval.json and coupling_interval.png into
 output/ next to this script (ignored by git), the committed ones next to it
 with --write-results, or PREFIX.json and PREFIX.png with --out.
 --write-results also renders the numbers of coupling_interval.md (its ci-*
-blocks) from the JSON (`render`).
+blocks) and of validation/speed-accuracy.md (its speed-coupling-* blocks and
+the summary table) from the JSON (`render`).
 """
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ import numpy as np
 from bgkcfd import provenance, read_dump, read_thermo, run_coupled
 from bgkcfd._report import DASH, _pc, _pc_span, _sig, _table, results_line, write_blocks
 from bgkcfd.benchmarks._outputs import COMMITTED, add_output_options, results_of
+from bgkcfd.benchmarks._speed_accuracy import SPEED_ACCURACY, from_note, render_summary
 from bgkcfd.cases import settling
 
 HERE = Path(__file__).resolve().parent
@@ -285,7 +287,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="cloud scene only, 4 + 2 windows (~1.5 min)")
     add_output_options(p, "coupling_interval", out="prefix of the JSON and PNG files",
-                       renders="the ci-* blocks of validation/benchmarks/coupling_interval.md")
+                       renders="the ci-* blocks of validation/benchmarks/coupling_interval.md, the speed-coupling-* "
+                               "blocks and the summary of validation/speed-accuracy.md")
     p.add_argument("--keep", action="store_true", help="keep the run folders (printed)")
     a = p.parse_args()
     windows = QUICK_WINDOWS if a.quick else WINDOWS
@@ -485,21 +488,34 @@ def block_lag(results: dict[str, Any]) -> str:
     return "\n".join(parts) if parts else "The lag 1 series was not run."
 
 
+def _limit(results: dict[str, Any], key: str) -> float | None:
+    """The largest window [τ_p] within a rule of the CFD dt = W series in every scene (the results' ``rule_*``
+    key ``key``; None if a scene has none)."""
+    values = [_series(s)[key] for s in results["scenes"].values()]
+    return None if None in values else min(values)
+
+
+def _fixed_is_worse(results: dict[str, Any]) -> bool | None:
+    """Whether the cloud with the CFD dt held fixed keeps 1 % rms of v(t) up to a shorter window than with
+    CFD dt = W (None if that series did not run)."""
+    cloud = results["scenes"].get("cloud")
+    fixed = cloud and _series(cloud, fixed=True)
+    if not fixed:
+        return None
+    return (fixed["rule_v_rms_0.01"] or 0) < (_series(cloud)["rule_v_rms_0.01"] or 0)
+
+
 def block_rule(results: dict[str, Any]) -> str:
     """``ci-rule``: the largest windows within 1 % and 5 % (the results' ``rule_*`` keys), the cost of CFD dt = W."""
     tau, scenes = results["tau_p"], results["scenes"]
     free = {name: _series(s) for name, s in scenes.items()}
-
-    def rule(key: str) -> float | None:
-        values = [e[key] for e in free.values()]
-        return None if None in values else min(values)
 
     def at(name: str, ratio: float | None, key: str) -> str:
         run = next((r for r in free[name]["runs"] if ratio is not None and math.isclose(r["window"] / tau, ratio)),
                    None)
         return _pc(run["errors"][key]) if run else DASH
 
-    rms, top, rms5 = rule("rule_v_rms_0.01"), rule("rule_v_max_0.01"), rule("rule_v_rms_0.05")
+    rms, top, rms5 = (_limit(results, key) for key in ("rule_v_rms_0.01", "rule_v_max_0.01", "rule_v_rms_0.05"))
     both = "both scenes" if len(scenes) == 2 else "the " + " and ".join(scenes) + " scene"
     lines = [f"* **W ≤ {_w(rms)} τ_p for ≤ 1 % rms error in v(t)** in {both} ("
              + ", ".join(f"{at(n, rms, 'v_rms')} {n}" for n in scenes) + f"); W ≤ {_w(top)} τ_p for ≤ 1 % max."
@@ -511,9 +527,9 @@ def block_rule(results: dict[str, Any]) -> str:
                      + (f"; from 2 τ_p on expect {_pc_span(min(long), max(long))} max and an overshoot of the "
                         "terminal speed." if long else "."))
     if "cloud" in scenes and (fixed := _series(scenes["cloud"], fixed=True)):
-        limit, free_limit = fixed["rule_v_rms_0.01"], free["cloud"]["rule_v_rms_0.01"]
+        limit = fixed["rule_v_rms_0.01"]
         lines.append(f"* Holding the CFD dt at {_sig(fixed['cfd_dt'], 1)} s while the window grows "
-                     + ("is worse" if (limit or 0) < (free_limit or 0) else "is not better")
+                     + ("is worse" if _fixed_is_worse(results) else "is not better")
                      + ": ≤ 1 % rms of the cloud's v(t) only up to "
                      + (f"{_w(limit)} τ_p." if limit else "no window tried."))
     if "parcel" in scenes:
@@ -533,23 +549,56 @@ def block_rule(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def render(report: Path = REPORT, results: Path | None = None) -> None:
-    """The numbers of ``report`` from the results (default: the committed ``coupling_interval.json``): every
-    ``ci-*`` block (provenance, the speeds of the references, the tables, the notes and the rule).
+def summary_row(results: dict[str, Any], exchange: str) -> list[str]:
+    """The coupling interval's row of the summary table of speed-accuracy.md: what fewer exchanges buy
+    (``exchange``, from coupling_cost) and the windows within 1 % rms and max of v(t) in every scene (the
+    results' ``rule_*`` keys, as ``ci-rule``).
+
+    Parameters
+    ----------
+    results
+        The coupling_interval results.
+    exchange
+        What an exchange costs (`coupling_cost.exchange_in_dem_steps`).
+    """
+    rms, top = _limit(results, "rule_v_rms_0.01"), _limit(results, "rule_v_max_0.01")
+    rule = (f"window ≤ {_w(rms)} τ_p → ≤ 1 % rms in v(t)" + (f" (≤ {_w(top)} τ_p for 1 % max)" if top else "")
+            if rms else "no window tried keeps v(t) within 1 % rms in every scene")
+    if _fixed_is_worse(results):
+        rule += "; CFD step = window"
+    return ["coupling interval", exchange, rule]
+
+
+#: the blocks of speed-accuracy.md's coupling-interval part: the note's blocks they show
+OVERVIEW = {"speed-coupling-run": ["ci-run", "ci-scenes"], "speed-coupling-parcel": ["ci-parcel"],
+            "speed-coupling-cloud": ["ci-cloud"], "speed-coupling-fixed": ["ci-cloud-fixed"],
+            "speed-coupling-rule": ["ci-rule"], "speed-coupling-lag": ["ci-lag"]}
+
+
+def render(report: Path = REPORT, results: Path | None = None, overview: Path = SPEED_ACCURACY) -> None:
+    """The numbers of ``report`` and of its part of ``overview`` from the results (default: the committed
+    ``coupling_interval.json``): every ``ci-*`` block of the note (provenance, the speeds of the references,
+    the tables, the notes and the rule), the ``speed-coupling-*`` blocks of the overview (`OVERVIEW`: made of
+    the note's) and the overview's summary table (`render_summary`).
 
     Parameters
     ----------
     report
-        The Markdown report holding the blocks.
+        The Markdown note holding the ``ci-*`` blocks.
     results
         The results file to render.
+    overview
+        The Markdown report holding the ``speed-coupling-*`` blocks and the summary (speed-accuracy.md).
     """
     r = json.loads((results or COMMITTED / "coupling_interval.json").read_text())
-    write_blocks(report, {
+    note = {
         "ci-run": block_run(r), "ci-scenes": block_scenes(r), "ci-parcel": block_parcel(r),
         "ci-parcel-order": block_parcel_order(r), "ci-cloud": block_cloud(r), "ci-cloud-notes": block_cloud_notes(r),
         "ci-cloud-fixed": block_cloud_fixed(r), "ci-cloud-fixed-notes": block_cloud_fixed_notes(r),
-        "ci-lag": block_lag(r), "ci-rule": block_rule(r)}, "ci-")
+        "ci-lag": block_lag(r), "ci-rule": block_rule(r)}
+    write_blocks(report, note, "ci-")
+    write_blocks(overview, from_note(note, OVERVIEW), "speed-coupling-")
+    render_summary(overview, {"coupling_interval": results})
 
 
 if __name__ == "__main__":

@@ -29,7 +29,9 @@ and at the same time step. Writes
 resolved_dem.json, resolved_dem_curves.png and resolved_dem_constants.png
 into output/ next to this script (ignored by git), the committed ones next to
 it with --write-results, or at the --out prefix. --write-results also renders
-the numbers of resolved_dem.md (its resolved-* blocks) from the JSON (`render`).
+the numbers of resolved_dem.md (its resolved-* blocks) and of
+validation/speed-accuracy.md (its speed-resolved* blocks and the summary table)
+from the JSON (`render`).
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ import numpy as np
 from bgkcfd import ParcelScene, cell_measures, dump_commands, provenance, read_dump, read_thermo, run_liggghts
 from bgkcfd._report import _e, _pc_span, _sig, _table, results_line, write_blocks
 from bgkcfd.benchmarks._outputs import COMMITTED, add_output_options, results_of
+from bgkcfd.benchmarks._speed_accuracy import SPEED_ACCURACY, from_note, render_summary
 
 DIAMETER = 1e-3  # particle diameter [m]
 RHO_S = 2500.0  # solid density [kg/m3]
@@ -402,7 +405,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="1000 particles, 2 scenes (about 1 minute)")
     add_output_options(p, "resolved_dem", out="prefix of the .json and .png files",
-                       renders="the resolved-* blocks of validation/benchmarks/resolved_dem.md")
+                       renders="the resolved-* blocks of validation/benchmarks/resolved_dem.md, the speed-resolved* "
+                               "blocks and the summary of validation/speed-accuracy.md")
     a = p.parse_args(argv)
     target = results_of(a, "resolved_dem")
     mode = MODES["quick" if a.quick else "default"]
@@ -628,22 +632,51 @@ def block_caveats(results: dict[str, Any]) -> str:
     ])
 
 
-def render(report: Path = REPORT, results: Path | None = None) -> None:
-    """The numbers of ``report`` from the results (default: the committed ``resolved_dem.json``): every
-    ``resolved-*`` block (provenance, the tables, the findings and the caveats that quote numbers).
+def summary_row(results: dict[str, Any]) -> list[str]:
+    """The row of BGK against resolved contacts in the summary table of speed-accuracy.md: the speed-ups (as
+    ``resolved-findings``) and how far k stays off after the fit, per solid fraction.
+
+    Parameters
+    ----------
+    results
+        The resolved_dem results.
+    """
+    scenes = results["scenes"]
+    off = " and ".join(f"≈ {_span([math.exp(s['fit']['k_misfit']) for s in g], '{:.1f}')} at θ = {th:g}"
+                       for th, g in _by_fraction(scenes).items())
+    return ["BGK instead of resolved contacts",
+            f"{_span([s['speedup'] for s in scenes])}× at equal physical time "
+            f"({_span([s['speedup_same_dt'] for s in scenes], '{:.1f}')}× at the same time step)",
+            f"calibrate K_u, K_t on a resolved run; after the fit k is off by a factor {off} (rms of ln k)"]
+
+
+#: the blocks of speed-accuracy.md's §3: the note's blocks they show
+OVERVIEW = {"speed-resolved-run": ["resolved-run"], "speed-resolved": ["resolved-fit", "resolved-speed"],
+            "speed-resolved-findings": ["resolved-findings"]}
+
+
+def render(report: Path = REPORT, results: Path | None = None, overview: Path = SPEED_ACCURACY) -> None:
+    """The numbers of ``report`` and of its part of ``overview`` from the results (default: the committed
+    ``resolved_dem.json``): every ``resolved-*`` block of the note (provenance, the tables, the findings and
+    the caveats that quote numbers), the ``speed-resolved*`` blocks of the overview (`OVERVIEW`: made of the
+    note's) and the overview's summary table (`render_summary`).
 
     Parameters
     ----------
     report
-        The Markdown report holding the blocks.
+        The Markdown note holding the ``resolved-*`` blocks.
     results
         The results file to render.
+    overview
+        The Markdown report holding the ``speed-resolved*`` blocks and the summary (speed-accuracy.md).
     """
     r = json.loads((results or COMMITTED / "resolved_dem.json").read_text())
-    write_blocks(report, {"resolved-run": block_run(r), "resolved-fit": block_fit(r),
-                          "resolved-decay": block_decay(r), "resolved-speed": block_speed(r),
-                          "resolved-checks": block_checks(r), "resolved-findings": block_findings(r),
-                          "resolved-caveats": block_caveats(r)}, "resolved-")
+    note = {"resolved-run": block_run(r), "resolved-fit": block_fit(r), "resolved-decay": block_decay(r),
+            "resolved-speed": block_speed(r), "resolved-checks": block_checks(r),
+            "resolved-findings": block_findings(r), "resolved-caveats": block_caveats(r)}
+    write_blocks(report, note, "resolved-")
+    write_blocks(overview, from_note(note, OVERVIEW), "speed-resolved")
+    render_summary(overview, {"resolved_dem": results})
 
 
 # ------------------------------------------------------------------ pictures
