@@ -22,8 +22,8 @@ probe samples), the largest cell solid fraction (packing.dat) and the number of 
 solid-fraction probes (every cell centre; 1 - alphaMin = 0.7 is the most the gas equations see), and the
 largest diffusion number of the explicit packing stress, D T / dx^2 with D = theta (dtau/dtheta) / Ksl and T
 the CFD step (openfoam-solver/lib/packingModels/packingModel.H), in the table for the first window after the
-fork and times (1 + lag), the delay of a lagged force. A bed that keeps its weight has a pressure drop of one
-weight and no cell far past close pack.
+fork and over the whole fork, times (1 + lag), the delay of a lagged force. A bed that keeps its weight has a
+pressure drop of one weight and no cell far past close pack.
 
 Writes packing_stability.json and packing_stability.png into output/ next to this script (ignored by git),
 or PREFIX.json / PREFIX.png with --out; --write-results replaces the committed ones next to this script.
@@ -176,8 +176,8 @@ def lost_at(rows: list[dict[str, float]]) -> float | None:
 def render(results: dict[str, Any], report: Path = REPORT) -> None:
     """The table of ``results`` in the block ``packing-stability`` of ``report``."""
     runs = results["runs"]
-    rows = ["| fork | window, coupling | eps | pSolid [Pa] | maxAcceleration [m/s²] | diffusion number D T / Δx², first window: "
-            "per CFD step / × (1 + lag) | ΔP / weight, 0.1 s means: lowest – highest | "
+    rows = ["| fork | window, coupling | eps | pSolid [Pa] | maxAcceleration [m/s²] | diffusion number D T / Δx² × (1 + lag): "
+            "first window / largest | ΔP / weight, 0.1 s means: lowest – highest | "
             "largest cell θ | most cells above θ = %g | the bed |" % results["dense"],
             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, f in runs["forks"].items():
@@ -192,8 +192,10 @@ def render(results: dict[str, Any], report: Path = REPORT) -> None:
         if f["failed"]:
             verdict += f"; the run stopped: {f['failed']}"
         dense = [r["cells_above_dense"] for r in w if r["cells_above_dense"] is not None]
-        number = w[0].get("max_diffusion_number")  # before the bed changes: the fork's own setting
-        diffusion = "–" if number is None else f"{number:.2f} / {number * (1 + f['lag']):.2f}"
+        numbers = [r.get("max_diffusion_number") for r in w]
+        delay = 1 + f["lag"]  # a lagged force is one window older
+        diffusion = ("–" if None in numbers
+                     else f"{numbers[0] * delay:.2f} / {max(numbers) * delay:.2f}")
         rows.append(f"| `{name}` | {f['window'] * 1e3:g} ms, {'lag %d' % f['lag'] if f['lag'] else 'lock step'} | "
                     f"{f['packing']['eps']:g} | {f['packing']['pSolid']:g} | {f['packing']['maxAcceleration']:g} | "
                     f"{diffusion} | {min(means):.2f} – "
