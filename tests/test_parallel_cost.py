@@ -28,11 +28,13 @@ def test_rounds_give_medians_and_the_table_is_rendered_from_them(tmp_path: Path)
     assert sorted((r["grid"], r["ranks"]) for r in runs) == [(7, 1), (7, 2), (16, 1), (16, 2)]
     for r in runs:
         assert r["rounds"] == 4 and r["parcels"] == 8000  # 2 processes of 2 fix runs each
-        for key in ("integrator_ns", "fix_ns"):
+        for key in ("integrator_ns", "fix_ns"):  # a fix cost is a difference of loop times: any sign on a busy machine
             s = r[key]
-            assert 0 < s["min"] <= s["q25"] <= s["median"] <= s["q75"] <= s["max"]
+            assert s["min"] <= s["q25"] <= s["median"] <= s["q75"] <= s["max"]
+        assert r["integrator_ns"]["min"] > 0
         if r["ranks"] == 1:
-            assert r["exchange_cells_per_step"] == 0 and r["exchange_share_of_fix"]["median"] == 0
+            assert r["exchange_cells_per_step"] == 0
+            assert r["exchange_share_of_fix"] is None or r["exchange_share_of_fix"]["max"] == 0
         else:
             one = next(x for x in runs if x["ranks"] == 1 and x["grid"] == r["grid"])
             assert r["fix_parallel_efficiency"] == pytest.approx(one["fix_ns"]["median"] / (2 * r["fix_ns"]["median"]))

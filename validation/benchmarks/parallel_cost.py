@@ -63,7 +63,7 @@ run {steps}
 """ + fix_run * rounds
 
 
-def measure(n: int, steps: int, grid: int, rounds: int, ranks: int) -> list[dict[str, float]]:
+def measure(n: int, steps: int, grid: int, rounds: int, ranks: int) -> list[dict[str, Any]]:
     """One LIGGGHTS process: per fix run, integrator and fix ns per parcel-step and the exchange's figures."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "in.bench"
@@ -84,7 +84,8 @@ def measure(n: int, steps: int, grid: int, rounds: int, ranks: int) -> list[dict
         fix_s = fix_run - base
         th = thermo[k]
         rows.append({"parcels": natoms, "integrator_ns": base * per_step, "fix_ns": fix_s * per_step,
-                     "exchange_share_of_fix": float(th["bgk[12]"][-1]) / fix_s if fix_s > 0 else float("nan"),
+                     # a fix run within the timing noise of the integrator's has no share to give
+                     "exchange_share_of_fix": float(th["bgk[12]"][-1]) / fix_s if fix_s > 0 else None,
                      "exchange_doubles_per_step": float(th["bgk[10]"][-1]),
                      "exchange_cells_per_step": float(th["bgk[11]"][-1])})
     return rows
@@ -96,12 +97,19 @@ def _stats(values: list[float]) -> dict[str, float]:
             "min": float(v.min()), "max": float(v.max())}
 
 
-def summarise(grid: int, ranks: int, rows: list[dict[str, float]], steps: int) -> dict[str, Any]:
+def summarise(grid: int, ranks: int, rows: list[dict[str, Any]], steps: int) -> dict[str, Any]:
     return {"ranks": ranks, "grid": grid, "cells": grid**3, "parcels": int(rows[0]["parcels"]), "steps": steps,
             "rounds": len(rows),
-            **{key: _stats([r[key] for r in rows]) for key in ("integrator_ns", "fix_ns", "exchange_share_of_fix")},
+            **{key: _stats([r[key] for r in rows]) for key in ("integrator_ns", "fix_ns")},
+            "exchange_share_of_fix": _stats(shares) if (shares := [r["exchange_share_of_fix"] for r in rows
+                                                                   if r["exchange_share_of_fix"] is not None]) else None,
             "exchange_doubles_per_step": rows[-1]["exchange_doubles_per_step"],
             "exchange_cells_per_step": rows[-1]["exchange_cells_per_step"]}
+
+
+def _share(run: dict[str, Any]) -> str:
+    share = run["exchange_share_of_fix"]
+    return "–" if share is None else f"{100 * share['median']:.1f} %"
 
 
 def render(report: Path = REPORT, results: Path | None = None) -> None:
@@ -117,7 +125,7 @@ def render(report: Path = REPORT, results: Path | None = None) -> None:
             f"{one['integrator_ns']['median']:.1f} → {two['integrator_ns']['median']:.1f} | "
             f"{one['fix_ns']['median']:.1f} → {two['fix_ns']['median']:.1f} ({two['fix_ns']['q25']:.1f}–"
             f"{two['fix_ns']['q75']:.1f}) | {two['fix_parallel_efficiency']:.2f} "
-            f"({two['integrator_parallel_efficiency']:.2f}) | {100 * two['exchange_share_of_fix']['median']:.1f} % | "
+            f"({two['integrator_parallel_efficiency']:.2f}) | {_share(two)} | "
             f"{two['exchange_cells_per_step']:.0f} / {two['exchange_doubles_per_step'] / 1000:.0f} k |")
     m = r["machine"]
     rows += ["", f"Commit `{r['commit'][:10]}`{' (tree modified)' if r.get('dirty') else ''}; `{r['command']}`; "
@@ -143,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     command = target.command("parallel_cost", given_arguments(argv))
     result: dict[str, Any] = {**provenance(command), "runs": []}
     grids = (round((a.parcels / 20) ** (1 / 3)), round((a.parcels / 2) ** (1 / 3)))
-    rows: dict[tuple[int, int], list[dict[str, float]]] = {(g, n): [] for g in grids for n in RANKS}
+    rows: dict[tuple[int, int], list[dict[str, Any]]] = {(g, n): [] for g in grids for n in RANKS}
     for rep in range(a.repeat):
         for grid in grids:
             for ranks in RANKS:
