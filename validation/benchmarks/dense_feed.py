@@ -121,11 +121,13 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--end {args.end}: expected a multiple of 0.016 s and at least {2 * WINDOW} s")
     target = results_of(args, "dense_feed")
     command = target.command("dense_feed", given_arguments(argv))
+    info = provenance(command)  # the commit and load the runs start from
     with tempfile.TemporaryDirectory(prefix="dense-feed-") as tmp:
         done = run_in_parallel({name: functools.partial(run_variant, name, Path(tmp), args.end) for name in VARIANTS},
                                workers=2)
         runs = {name: done[name] for name in VARIANTS}
-    results = {**provenance(command), "end": args.end, "analysis_window": WINDOW,
+    results = {**info, "load_average_after": provenance(command)["load_average"],
+               "end": args.end, "analysis_window": WINDOW,
                "case": "cases/channel-injection, coarse grid, the feed alone (no jet)", "runs": runs}
     target.file(".json").write_text(json.dumps(results, indent=1))
     plot(results, target.file(".png"))

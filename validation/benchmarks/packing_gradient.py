@@ -148,9 +148,11 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--fork {args.fork} / --span {args.span}: expected fork >= 1 s and span >= {2 * WINDOW} s")
     target = results_of(args, "packing_gradient")
     command = target.command("packing_gradient", given_arguments(argv))
+    info = provenance(command)  # the commit and load the runs start from
     with tempfile.TemporaryDirectory(prefix="packing-gradient-") as tmp:
         runs = run(args.fork, args.span, Path(tmp))
-    results = {**provenance(command), "fork": args.fork, "span": args.span, "window": WINDOW,
+    results = {**info, "load_average_after": provenance(command)["load_average"],
+               "fork": args.fork, "span": args.span, "window": WINDOW,
                "case": "cases/fluidized-bed, variant full (10 x 10 x 32 cells, 20 400 parcels)",
                "packing": dict(fb.PACKING), "runs": runs}
     target.file(".json").write_text(json.dumps(results, indent=1))

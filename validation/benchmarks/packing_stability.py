@@ -176,8 +176,9 @@ def lost_at(rows: list[dict[str, float]]) -> float | None:
 def render(results: dict[str, Any], report: Path = REPORT) -> None:
     """The table of ``results`` in the block ``packing-stability`` of ``report``."""
     runs = results["runs"]
-    rows = ["| fork | window, coupling | eps | pSolid [Pa] | maxAcceleration [m/s²] | diffusion number D T / Δx² × (1 + lag): "
-            "first window / largest | ΔP / weight, 0.1 s means: lowest – highest | "
+    rows = ["| fork | window, coupling | eps | pSolid [Pa] | maxAcceleration [m/s²] | "
+            "diffusion number D T / Δx² × (1 + lag): first window / largest | "
+            "ΔP / weight, 0.1 s means: lowest – highest | "
             "largest cell θ | most cells above θ = %g | the bed |" % results["dense"],
             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, f in runs["forks"].items():
@@ -207,7 +208,9 @@ def render(results: dict[str, Any], report: Path = REPORT) -> None:
              f"{min(r['dp_over_weight_mean'] for r in start):.2f} – {max(r['dp_over_weight_mean'] for r in start):.2f} "
              f"and its largest cell θ {max(r['max_cell_theta'] for r in start):.2f}. Commit {results['commit'][:10]}"
              f"{' (modified tree)' if results.get('dirty') else ''}; `{results['command']}`; load average before "
-             f"{results['load_average']}. Picture: `validation/benchmarks/packing_stability.png`."]
+             f"{results['load_average'] or 'not recorded'}, after "
+             f"{results.get('load_average_after') or 'not recorded'}. "
+             "Picture: `validation/benchmarks/packing_stability.png`."]
     replace_block(report, "packing-stability", "\n".join(rows))
 
 
@@ -255,10 +258,12 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--fork {args.fork} / --span {args.span}: expected fork > 0 and span >= {2 * WINDOW:g} s")
     target = results_of(args, "packing_stability")
     command = target.command("packing_stability", given_arguments(argv))
+    info = provenance(command)  # the commit and load the runs start from
     with tempfile.TemporaryDirectory(prefix="packing-stability-") as tmp:
         runs = run(args.variant, args.fork, args.span, args.forks, Path(tmp))
     v = fb.VARIANTS[args.variant]
-    results = {**provenance(command), "variant": args.variant, "cells": list(v["cells"]), "fork": args.fork,
+    results = {**info, "load_average_after": provenance(command)["load_average"],
+               "variant": args.variant, "cells": list(v["cells"]), "fork": args.fork,
                "span": args.span, "window": WINDOW, "dense": DENSE, "packing": dict(fb.PACKING), "runs": runs}
     target.file(".json").write_text(json.dumps(results, indent=1))
     plot(results, target.file(".png"))
