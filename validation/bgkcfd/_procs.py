@@ -110,29 +110,34 @@ def run_in_parallel(tasks: dict[str, Callable[[threading.Event], T]], workers: i
     results: dict[str, T] = {}
     failures: dict[str, BaseException] = {}
 
-    def work() -> None:
-        while not stop.is_set():
-            with taken:
-                if not queue:
-                    return
-                name, task = queue.pop(0)
-            try:
-                results[name] = task(stop)
-            except BaseException as e:  # handed to the main thread
-                failures[name] = e
+    def work(done: threading.Event) -> None:
+        try:
+            while not stop.is_set():
+                with taken:
+                    if not queue:
+                        return
+                    name, task = queue.pop(0)
+                try:
+                    results[name] = task(stop)
+                except BaseException as e:  # handed to the main thread
+                    failures[name] = e
+        finally:
+            done.set()
 
-    threads = [threading.Thread(target=work, name=f"task-{i}", daemon=True)
-               for i in range(min(len(tasks), workers or len(tasks)))]
-    for thread in threads:
-        thread.start()
+    # each thread's end is waited for through an event of its own: a Thread.join interrupted by the signal's
+    # exception can report the thread as ended while it still cleans up
+    ended = [threading.Event() for _ in range(min(len(tasks), workers or len(tasks)))]
+    for k, done in enumerate(ended):
+        threading.Thread(target=work, args=(done,), name=f"task-{k}", daemon=True).start()
     try:
-        for thread in threads:
-            while thread.is_alive():
-                thread.join(0.2)
+        for done in ended:
+            while not done.wait(0.2):
+                pass
     except BaseException:
         stop.set()
-        for thread in threads:
-            thread.join()
+        for done in ended:
+            while not done.wait(0.2):
+                pass
         raise
     for name in tasks:
         if name in failures:
