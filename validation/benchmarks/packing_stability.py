@@ -50,7 +50,7 @@ from bgkcfd import provenance, replace_block, run_coupled
 from bgkcfd._coupled import set_control
 from bgkcfd._procs import run_in_parallel
 from bgkcfd.benchmarks._outputs import add_output_options, given_arguments, results_of
-from bgkcfd.benchmarks.packing_gradient import set_end
+from bgkcfd.benchmarks.packing_gradient import run_fork, set_end
 from bgkcfd.cases import fluidized_bed as fb
 from bgkcfd.cases._common import function_object_rows
 
@@ -136,7 +136,7 @@ def _run_fork(folder: Path, stop: threading.Event) -> str | None:
     """Continue a fork to its end; what stopped its codes, if they stopped (a lost bed can end a run, and
     that is a result too), else None."""
     try:
-        run_coupled(folder, restart=True, progress=None, stop=stop)
+        run_fork(folder, stop)
     except Exception as e:
         return f"{type(e).__name__}: {e}"
     return None

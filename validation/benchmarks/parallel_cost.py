@@ -37,7 +37,7 @@ import numpy as np
 
 from bgkcfd import provenance, read_thermo, replace_block, run_liggghts
 from bgkcfd.benchmarks._outputs import COMMITTED, add_output_options, given_arguments, results_of
-from bgkcfd.benchmarks.fix_cost import parcel_lattice  # the shared parcel scene
+from bgkcfd.benchmarks.fix_cost import parcel_lattice, spread  # the shared parcel scene and statistics
 
 REPORT = Path(__file__).resolve().parent.parent / "speed-accuracy.md"
 RANKS = (1, 2)
@@ -91,17 +91,11 @@ def measure(n: int, steps: int, grid: int, rounds: int, ranks: int) -> list[dict
     return rows
 
 
-def _stats(values: list[float]) -> dict[str, float]:
-    v = np.asarray(values, dtype=float)
-    return {"median": float(np.median(v)), "q25": float(np.percentile(v, 25)), "q75": float(np.percentile(v, 75)),
-            "min": float(v.min()), "max": float(v.max())}
-
-
 def summarise(grid: int, ranks: int, rows: list[dict[str, Any]], steps: int) -> dict[str, Any]:
     return {"ranks": ranks, "grid": grid, "cells": grid**3, "parcels": int(rows[0]["parcels"]), "steps": steps,
             "rounds": len(rows),
-            **{key: _stats([r[key] for r in rows]) for key in ("integrator_ns", "fix_ns")},
-            "exchange_share_of_fix": _stats(shares) if (shares := [r["exchange_share_of_fix"] for r in rows
+            **{key: spread(np.array([r[key] for r in rows])) for key in ("integrator_ns", "fix_ns")},
+            "exchange_share_of_fix": spread(np.array(shares)) if (shares := [r["exchange_share_of_fix"] for r in rows
                                                                    if r["exchange_share_of_fix"] is not None]) else None,
             "exchange_doubles_per_step": rows[-1]["exchange_doubles_per_step"],
             "exchange_cells_per_step": rows[-1]["exchange_cells_per_step"]}

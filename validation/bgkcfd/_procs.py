@@ -129,15 +129,16 @@ def run_in_parallel(tasks: dict[str, Callable[[threading.Event], T]], workers: i
     ended = [threading.Event() for _ in range(min(len(tasks), workers or len(tasks)))]
     for k, done in enumerate(ended):
         threading.Thread(target=work, args=(done,), name=f"task-{k}", daemon=True).start()
-    try:
+    def wait_all() -> None:
         for done in ended:
-            while not done.wait(0.2):
+            while not done.wait(0.2):  # short waits: the main thread takes its signals between them
                 pass
+
+    try:
+        wait_all()
     except BaseException:
         stop.set()
-        for done in ended:
-            while not done.wait(0.2):
-                pass
+        wait_all()
         raise
     for name in tasks:
         if name in failures:
