@@ -209,3 +209,27 @@ def test_grid_study_renders_each_grid_that_ran(copied: tuple[Path, Path]) -> Non
         text = block_grid(results)
         assert f"| `{name}` | {20 / cells:.2f} cm | {cells} × {cells} × 48 |" in text
     assert "Not run yet" not in text and "Observed order of convergence" in text
+
+
+def test_farthest_reach_at_the_opposite_wall_is_reported(copied: tuple[Path, Path]) -> None:
+    """The committed coarse runs' farthest droplets sit at the opposite wall in every snapshot, which the
+    report says; a copy with both tests' series 2 cm short of the wall from 5 s on (5 of the 9 s of statistics)
+    reports 4 in 9 of the snapshots at the wall and no longer calls the measure bounded by the column."""
+    results, report = copied
+    bounded = "That measure is bounded by the column: in 100 % (L1) and 100 % (L3) of the snapshots"
+    assert bounded in REPORT.read_text()
+
+    def pull_back(d: dict[str, Any]) -> None:
+        for test in ("L1", "L3"):
+            run = d["variants"]["coarse"][test]
+            series, start = run["series"], run["injection_start"]
+            for k, t in enumerate(series["t"]):
+                if t - start > 5.0 + 1e-9:
+                    series["farthest_0.1"][k] = 0.14
+    edit(results, "results.json", pull_back)
+    render_bed_report(results, report)
+    text = report.read_text()
+    assert "That measure is bounded by the column" not in text
+    row = next(line for line in text.splitlines() if line.startswith("| snapshots whose farthest droplet"))
+    shares = [int(cell.rstrip(" %")) for cell in row.strip("|").split("|")[1:]]
+    assert all(40 <= s < 50 for s in shares), row  # 4 of 9 s at the wall, give or take a snapshot

@@ -47,7 +47,11 @@ GRID_SPAN = 4.0             # s of injection the grids are compared over (the fi
 GRID_MEASURES = (("moving", "liquid on the droplets moving with the jet (95 % quantile)"),
                  ("farthest_0.1", "farthest droplet still carrying liquid (film > 0.1)"),
                  ("quantile_0.1", "99 % quantile of those droplets' reach"))
+GRID_WALL_SERIES = "farthest_0.1"   # the measure the column's wall bounds
 PENETRATION_WINDOWS = 3     # equal spans of the injection after its first tenth, for the trend in time
+# a snapshot's farthest droplet counts as at the opposite wall within this distance of it [m]: a quarter of
+# the coarse grid's 2 cm cell (walls reflect the parcel centre, so no droplet passes the wall)
+WALL_TOLERANCE = 5e-3
 TESTS = ("L1", "L3")
 CONTROLS = ("L3jet-L1gas", "L1jet-L3gas")   # each jet at the other test's gas velocity
 NOT_MEASURED = "not measured in this results file"
@@ -419,6 +423,29 @@ def _windows(r: Results, test: str, series: str = "moving") -> list[tuple[float,
     return out
 
 
+def _at_wall_share(r: Results, test: str, series: str, span: float | None = None) -> float | None:
+    """Share of the snapshots whose ``series`` (a farthest-reach series of the test) is within WALL_TOLERANCE
+    of the column wall opposite the nozzle, where the measure is bounded by the column rather than by the jet:
+    over the injection after its first tenth, or over ``span`` seconds as `_span_values` takes them; None if
+    the file lacks the series."""
+    if span is None:
+        inject = r.variant_number("settings", "inject")
+        reach = _span_values(r, test, series, inject)
+    else:
+        reach = _span_values(r, test, series, span)
+    if reach is None:
+        return None
+    if not reach:
+        raise ValueError(f"{r.path}: no snapshot of {test}'s {series} after the first tenth of the injection")
+    wall = _wall_distance(r)
+    return sum(p >= wall - WALL_TOLERANCE for p in reach) / len(reach)
+
+
+def _wall_distance(r: Results) -> float:
+    """Distance from the nozzle tip to the column wall it points at [m]."""
+    return r.number_at("column", "width") - r.number_at("nozzle", "x")
+
+
 def _profile_at(r: Results, test: str, distance: float) -> float | None:
     """Droplet velocity over the jet speed in the bin whose centre is nearest ``distance`` [m]."""
     pr = r.variant_value(test, "droplet_velocity_profile")
@@ -600,6 +627,9 @@ def _farthest_rows(r: Results, tests: list[str], far: dict[str, Any], inject: fl
         + each(lambda t: " / ".join(_cm(stats(t, "quantile", k)["mean"]) for k in [main, *others]) + " cm"),
         ["farthest reach over " + " / ".join(f"{lo:g}–{hi:g} s" for lo, hi, _ in win[measured[0]])]
         + each(lambda t: " / ".join(_cm(m) for _, _, m in win[t]) + " cm"),
+        [f"snapshots whose farthest droplet (film above {main}) is within {_cm(WALL_TOLERANCE)} cm of the opposite "
+         f"wall ({_cm(_wall_distance(r))} cm from the nozzle)"]
+        + each(lambda t: _pct(_at_wall_share(r, t, f"farthest_{main}"), 0)),
         [f"droplets carrying liquid per snapshot (film above {main}" + "".join(f" / {k}" for k in others) + ")"]
         + each(lambda t: " / ".join(f"{float(far[t]['droplets_mean'][k]):.0f}" for k in [main, *others])),
     ]
@@ -621,10 +651,12 @@ def block_jet_findings(files: dict[str, Results]) -> str:
         f"* **The two jets penetrate {'about equally far' if alike else 'to different depths'}**, "
         f"{_cm(pen['L1']['mean'])} cm (L1) and {_cm(pen['L3']['mean'])} cm (L3), {abs(diff) / combined:.1f} combined "
         f"standard errors apart, although L3 is {speed:.1f} times as fast and carries {flow:.1f} times the liquid. "
-        "Scaled by the jet speed, the droplets' velocity falls along similar curves in both tests (top right; "
-        "table). This is what the model predicts for a jet that dominates the fluctuations of its cells: the "
-        "collision time (Eqs. 11–13) scales as 1/u_rms, and in the jet's cells u_rms scales with the jet speed, "
-        "so the stopping distance u_jet τ is independent of it."
+        + ("Scaled by the jet speed, the droplets' velocity falls along similar curves in both tests (top right; "
+           "table). This is what the model predicts for a jet that dominates the fluctuations of its cells: the "
+           "collision time (Eqs. 11–13) scales as 1/u_rms, and in the jet's cells u_rms scales with the jet speed, "
+           "so the stopping distance u_jet τ is independent of it." if alike else
+           f"L3's jet reaches {pen['L3']['mean'] / pen['L1']['mean']:.2f} times as far as L1's; the paper and the "
+           "experiment find about twice.")
         + _farthest_finding(r)
         + " docs/cases.md gives no measured lengths, so the runs are not compared with the experiment here."]
     win = {t: _windows(r, t) for t in TESTS}
@@ -670,9 +702,14 @@ def _farthest_finding(r: Results) -> str:
     diff = pen["L3"]["mean"] - pen["L1"]["mean"]
     combined = math.sqrt(pen["L1"]["sem"] ** 2 + pen["L3"]["sem"] ** 2)
     apart = f"{abs(diff) / combined:.1f} combined standard errors apart" if combined > 0 else "without spread"
+    walls = {t: _at_wall_share(r, t, f"farthest_{main[t]}") for t in TESTS}
+    bounded = "" if max(walls.values()) < 0.5 else (
+        f" That measure is bounded by the column: in {_pct(walls['L1'], 0)} (L1) and {_pct(walls['L3'], 0)} (L3) of "
+        f"the snapshots a droplet still carrying liquid is within {_cm(WALL_TOLERANCE)} cm of the opposite wall, "
+        f"{_cm(_wall_distance(r))} cm from the nozzle, so on this grid it cannot tell the jets apart.")
     return (f" By the farthest reach of the droplets still carrying liquid (film above {main['L1']} × the injected "
             f"film), the experiment's measure, they reach {_cm(pen['L1']['mean'])} cm (L1) and "
-            f"{_cm(pen['L3']['mean'])} cm (L3), {apart}.")
+            f"{_cm(pen['L3']['mean'])} cm (L3), {apart}." + bounded)
 
 
 def block_open(files: dict[str, Results]) -> str:
@@ -713,15 +750,21 @@ def load_grids(results_dir: Path) -> dict[str, Results]:
     return {v: Results(results_dir / name, v) for v, name in GRID_FILES.items() if (results_dir / name).is_file()}
 
 
-def _span_mean(r: Results, test: str, key: str) -> float | None:
-    """Mean of a penetration series over GRID_SPAN from the start of injection, after its first tenth (the
-    finer grids' statistics window, applied to every grid alike); None if the file lacks the series."""
+def _span_values(r: Results, test: str, key: str, span: float) -> list[float] | None:
+    """A penetration series of the test over ``span`` seconds from the start of injection, after the span's
+    first tenth; None if the file lacks the series."""
     series = r.variant_value(test, "series")
     if key not in series:
         return None
     t0 = r.variant_number(test, "injection_start")
     t = [float(x) for x in series["t"]]
-    vals = [float(y) for x, y in zip(t, series[key]) if t0 + 0.1 * GRID_SPAN - 1e-9 <= x <= t0 + GRID_SPAN + 1e-9]
+    return [float(y) for x, y in zip(t, series[key]) if t0 + 0.1 * span - 1e-9 <= x <= t0 + span + 1e-9]
+
+
+def _span_mean(r: Results, test: str, key: str) -> float | None:
+    """Mean of a penetration series over GRID_SPAN from the start of injection, after its first tenth (the
+    finer grids' statistics window, applied to every grid alike); None if the file lacks the series."""
+    vals = _span_values(r, test, key, GRID_SPAN)
     return sum(vals) / len(vals) if vals else None
 
 
@@ -754,12 +797,16 @@ def block_grid(results_dir: Path) -> str:
             values.setdefault((key, "L3"), []).append(pen["L3"])
             values.setdefault((key, "L3/L1"), []).append(ratio)
             row.append(f"{_cm(pen['L1'])} / {_cm(pen['L3'])} / **{_f(ratio)}**")
+        at_wall = {t: _at_wall_share(r, t, GRID_WALL_SERIES, GRID_SPAN) for t in TESTS}
+        row.append(" / ".join(NOT_MEASURED if at_wall[t] is None else _pct(at_wall[t], 0) for t in TESTS))
         walls = r.variant_value("wall_time")
         row.append("; ".join(f"{'start-up' if k == 'startup' else k} {_wall(walls[k])}" for k in walls))
         rows.append(row)
     lines += _table(["grid", "cell", "cells", "bed parcels", "jet parcels", "window, coupling",
                      "start-up: ΔP / weight, walls / weight, parcels with a capped packing acceleration per exchange",
-                     *[f"{name}: L1 / L3 [cm] / L3/L1" for _, name in GRID_MEASURES], "wall time"], rows)
+                     *[f"{name}: L1 / L3 [cm] / L3/L1" for _, name in GRID_MEASURES],
+                     f"snapshots with that farthest droplet within {_cm(WALL_TOLERANCE)} cm of the opposite wall: "
+                     "L1 / L3", "wall time"], rows)
     unsettled = [v for v, r in ran.items() if abs(r.startup_number("dp_bed_over_weight") - 1) > 0.1]
     if unsettled:
         lines += ["", "**Not a converged bed:** " + ", ".join(f"`{v}`" for v in unsettled) + ": its start-up's ΔP "
