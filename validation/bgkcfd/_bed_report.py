@@ -208,6 +208,12 @@ def _stats(stats: dict[str, Any]) -> tuple[float, float, float]:
 # ----------------------------------------------------------------------------------------------- blocks
 
 
+def _packing(r: Results) -> str:
+    """The particle stress a results file was made with: pSolid and eps of HarrisCrighton."""
+    pk = r.get("packing")
+    return f"{pk['model']}, pSolid {float(pk['pSolid']):g} Pa, eps {float(pk['eps']):g}"
+
+
 def block_runs(files: dict[str, Results]) -> str:
     """``bed-runs``: per results file its variant, stages and wall times, then its provenance."""
     rows = []
@@ -223,8 +229,8 @@ def block_runs(files: dict[str, Results]) -> str:
         else:
             wall = f"start-up {_wall(walls)}"
         rows.append([f"`{r.path.name}`", f"`{variant}`", _cells(r), str(int(r.variant_number("layout", "parcels"))),
-                     "; ".join(stages), wall])
-    lines = _table(["results file", "variant", "cells", "bed parcels", "stages", "wall time"], rows)
+                     _packing(r), "; ".join(stages), wall])
+    lines = _table(["results file", "variant", "cells", "bed parcels", "packing stress", "stages", "wall time"], rows)
     lines += ["", "Provenance of each results file (`commit`: the checkout that ran; older files did not record "
               "it):", ""]
     prov = [[f"`{r.path.name}`", _commit(p), _tree(p), _command(p), _machine(p), _load(p), _analysed_by(p)]
@@ -788,6 +794,7 @@ def block_grid(results_dir: Path) -> str:
         row = [f"`{v}`", f"{cell_size(r) * 100:.2f} cm", _cells(r), str(int(lay["parcels"])),
                f"{float(st['jet_rate']):g} / s",
                f"{window * 1e3:g} ms, " + (f"lag {int(st['lag'])}" if st.get("lag") else "lock step"),
+               _packing(r),
                f"{_f(r.startup_number('dp_bed_over_weight'))} / {_f(r.startup_number('wall_force_z_over_weight'))} / "
                f"{_g(r.startup_number('packing_capped_parcels_mean'), 3)}"]
         for key, _ in GRID_MEASURES:
@@ -802,7 +809,7 @@ def block_grid(results_dir: Path) -> str:
         walls = r.variant_value("wall_time")
         row.append("; ".join(f"{'start-up' if k == 'startup' else k} {_wall(walls[k])}" for k in walls))
         rows.append(row)
-    lines += _table(["grid", "cell", "cells", "bed parcels", "jet parcels", "window, coupling",
+    lines += _table(["grid", "cell", "cells", "bed parcels", "jet parcels", "window, coupling", "packing stress",
                      "start-up: ΔP / weight, walls / weight, parcels with a capped packing acceleration per exchange",
                      *[f"{name}: L1 / L3 [cm] / L3/L1" for _, name in GRID_MEASURES],
                      f"snapshots with that farthest droplet within {_cm(WALL_TOLERANCE)} cm of the opposite wall: "
@@ -852,6 +859,7 @@ def block_kernel(files: dict[str, Results], results_dir: Path) -> str:
         return f"{_f(c['theta_mean'], 3)}, {_f(c['theta_std'], 3)}, {_pct(c['fraction_below_0.2'], 2)}"
 
     rows = [row("volume-fraction kernel", lambda r: f"`{r.variant_value().get('void_fraction_model', 'divided')}`"),
+            row("packing stress", _packing),
             row("averaged over", lambda r: f"{r.variant_number('settings', 'average_from'):g}–{r.startup_end:g} s"),
             row("bed ΔP / weight, time mean", lambda r: _f(r.startup_number("dp_bed_over_weight"), 3)),
             row("bed ΔP, standard deviation of the samples", dp_std),
