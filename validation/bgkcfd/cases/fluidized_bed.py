@@ -1071,7 +1071,7 @@ def plot_jet(results: dict[str, Any], path: Path) -> None:
               title=f"{name} {test}: liquid fraction, y = {r['slice']['y'] * 100:.0f} ± "
                     f"{r['slice']['thickness'] * 50:.0f} cm,\n{r['slice']['time'] - r['injection_start']:.2f} s "
                     "after injection start")
-        fig.colorbar(im, ax=a, shrink=0.8)
+        fig.colorbar(im, ax=a, shrink=0.8, label="liquid volume fraction")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
