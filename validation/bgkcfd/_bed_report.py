@@ -718,9 +718,10 @@ def _farthest_finding(r: Results) -> str:
             f"{_cm(pen['L3']['mean'])} cm (L3), {apart}." + bounded)
 
 
-def block_open(files: dict[str, Results]) -> str:
+def block_open(files: dict[str, Results], results_dir: Path) -> str:
     """``bed-open``: what the coarse variant leaves open, with its numbers."""
     coarse, full = files["coarse"], files["full"]
+    grids = [v for v, r in load_grids(results_dir).items() if all(t in r.variant_value() for t in TESTS)]
     before, end, _ = _height_rise(coarse)
     cell_size = coarse.number_at("column", "width") / coarse.variant_value("settings", "cells")[0]
     r = coarse
@@ -740,10 +741,14 @@ def block_open(files: dict[str, Results]) -> str:
         "film thresholds of one test.")
     return "\n".join([
         f"* The start-up is {coarse.startup_end:g} s (paper: {full.startup_end:g} s); the bed surface still moved "
-        f"{_cm(before)} → {_cm(end)} cm over its last second. The paper's start-up (`full`) ran and does not hold "
-        "a bubbling bed (above).",
-        f"* {_g(cell_size * 100, 2)} cm cells resolve the nozzle as a point and the bed hardly bubbles on them; the "
-        "results hold one grid.",
+        f"{_cm(before)} → {_cm(end)} cm over its last second. The paper's start-up (`full`) ran on the same grid: "
+        f"its bed cells' θ has a standard deviation of {_f(full.startup_value('bed_cells')['theta_std'], 3)} "
+        f"(coarse {_f(coarse.startup_value('bed_cells')['theta_std'], 3)}) and falls below 0.2 in "
+        f"{_pct(full.startup_value('bed_cells')['fraction_below_0.2'], 2)} of the cell samples "
+        f"(coarse {_pct(coarse.startup_value('bed_cells')['fraction_below_0.2'], 2)}).",
+        f"* {_g(cell_size * 100, 2)} cm cells resolve the nozzle as a point and the bed hardly bubbles on them; "
+        + ("only this grid has both tests" if len(grids) < 2 else
+           "the grid study (below) has both tests on " + ", ".join(f"`{v}`" for v in grids)) + ".",
         f"* The penetration depends on its definition: by up to {_cm(threshold)} cm across the speed thresholds of "
         f"one test, and by up to {_cm(droplets)} cm when the liquid on all droplets counts (table); its change "
         f"during the injection, up to {_cm(trend)} cm, is {'larger' if trend > threshold else 'not larger'} than "
@@ -921,7 +926,7 @@ def render_blocks(results_dir: Path, report: Path) -> dict[str, str]:
         "bed-jets": block_jets(files, report, results_dir),
         "bed-full-jets": block_full_jets(files, report, results_dir),
         "bed-jet-findings": block_jet_findings(files),
-        "bed-open": block_open(files),
+        "bed-open": block_open(files, results_dir),
         "bed-grid": block_grid(results_dir),
         "bed-collision-cells": block_collision_cells(results_dir),
         "bed-kernel": block_kernel(files, results_dir),
