@@ -999,9 +999,10 @@ def _nearest(x: Sequence[float], at: float) -> int:
 
 
 def _scaling(series: list[tuple[str, dict[str, Any]]], x: Sequence[float], stations: list[int], far: list[int],
-             label: str) -> list[str]:
+             label: str, jet: bool = False) -> list[str]:
     """The log-log slope of u_rms against parcels per cell per station, and the far-field change of tau_coll
-    between the two largest counts of a series."""
+    between the two largest counts of a series; for a series with its jet (``jet``) also that of what the
+    collisions set (FAR_FIELD_QUANTITIES)."""
     def prof(r: dict[str, Any], q: str) -> list[float | None]:
         return r["profiles"][q]["mean"]
 
@@ -1025,7 +1026,40 @@ def _scaling(series: list[tuple[str, dict[str, Any]]], x: Sequence[float], stati
         out += ["", f"Far field (x ≥ {_cm(NOISE_FAR)} cm){label}: τ_coll at {r1['parcels_per_cell']:g} parcels per cell "
                 f"differs from that at {r2['parcels_per_cell']:g} by {_pct(float(np.mean(changes)))} on average and "
                 f"{_pct(max(changes))} at most (cells: {len(changes)})."]
+    rows = []
+    for q, name in FAR_FIELD_QUANTITIES if jet else ():
+        if not all(q in r["profiles"] for r in (r1, r2)):
+            continue   # a run analysed before the profile was kept
+        change = far_field_change(prof(r1, q), prof(r2, q), far)
+        if change is not None:
+            rows.append([name, _pct(change[0], 1), _pct(change[1], 1), str(change[2])])
+    if rows:
+        out += ["", f"What the collisions set, in the same far field: the change from {r1['parcels_per_cell']:g} to "
+                f"{r2['parcels_per_cell']:g} parcels per cell, relative to the latter:", ""]
+        out += _table(["quantity on the axis", "mean change", "largest change", "cells"], rows)
     return out
+
+
+# the jet's far-field quantities whose convergence with parcels per cell is set beside tau_coll's
+FAR_FIELD_QUANTITIES = (("tau_coll", "τ_coll"), ("u_rms", "u_rms"),
+                        ("jet_liquid_fraction", "the droplets' share of the liquid"), ("sigma_hat", "σ̂"),
+                        ("film_mass", "liquid in the cell"), ("u_jet", "droplet velocity u_jet"),
+                        ("u_eq", "u_eq"))
+
+
+def far_field_change(coarse: Sequence[float | None], fine: Sequence[float | None],
+                     cells: Sequence[int]) -> tuple[float, float, int] | None:
+    """|coarse / fine - 1| over the given cells where both are finite and the finer is not 0: mean, largest and
+    the number of cells; None if there is no such cell.
+
+    >>> far_field_change([1.1, 2.0, None], [1.0, 2.0, 3.0], [0, 1, 2])
+    (0.050000000000000044, 0.10000000000000009, 2)
+    """
+    changes = [abs(a / b - 1.0) for a, b in ((coarse[i], fine[i]) for i in cells)
+               if a is not None and b and math.isfinite(a) and math.isfinite(b)]
+    if not changes:
+        return None
+    return float(np.mean(changes)), float(max(changes)), len(changes)
 
 
 def block_noise_floor(results_dir: Path, report: Path) -> str:
@@ -1083,7 +1117,7 @@ def block_noise_floor(results_dir: Path, report: Path) -> str:
                         *(f"{_e(prof(r, 'u_rms')[i])} / {_e(prof(r, 'tau_coll')[i])}" for i in stations),
                         f"{r['wall_time']:.0f} s" if isinstance(r.get("wall_time"), (int, float)) else NOT_RECORDED,
                         f"{_commit(r)}, load {_load(r)}"] for n, r in jet])
-        out += _scaling(jet, x, stations, far, " (Case 1 with its jet, boxOverlap)")
+        out += _scaling(jet, x, stations, far, " (Case 1 with its jet, boxOverlap)", jet=True)
     # what makes the spread: parcels' and gas-seen x-variance, their growth along the duct
     base = series[0][1]
     i0, i1 = stations[0], stations[-1]

@@ -427,6 +427,13 @@ def run_one(case_dir: Path, res_dir: Path, case: Case, grid: Grid, *, quiet: boo
     return res
 
 
+# centreline profiles a noise run keeps: the collision statistics, and what the collisions set in the jet's
+# runs (the droplets' liquid share, sigma-hat, the film mass, the jet's velocity), whose far-field convergence
+# with parcels per cell the report sets beside tau_coll's
+NOISE_PROFILES = ("u_rms", "tau_coll", "u_eq", "theta_p", "parcels", "u_jet", "jet_liquid_fraction", "sigma_hat",
+                  "film_mass")
+
+
 def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_only: bool = False,
               restart: bool = False, dem_ranks: int | None = None, cfd_ranks: int | None = None,
               command: str, names: list[str] | None = None) -> dict[str, Any]:
@@ -485,7 +492,7 @@ def run_noise(case_dir: Path, res_dir: Path, *, quiet: bool = False, analyse_onl
         runs[name] = {
             "parcels_per_cell": grid.parcels_per_cell, "grid": grid_record(grid),
             "setup": parcel_setup(case, grid), "wall_time": wall,
-            "profiles": {q: prof[q] for q in ("u_rms", "tau_coll", "u_eq", "theta_p", "parcels")},
+            "profiles": {q: prof[q] for q in NOISE_PROFILES},
             "x": prof["x"], "snapshots": len(prof["times"]),
             "spread": noise_profiles(run_dir / "dem", column, dt=grid.dem_dt, t_from=grid.average_from,
                                      snapshots=snaps),
