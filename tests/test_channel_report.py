@@ -200,3 +200,28 @@ def test_slice_captions_follow_the_panels_each_run_records(copied: tuple[Path, P
     edit_run(results, "paper-case1", lambda d: d.update(slice_panels=["density"]))
     with pytest.raises(ValueError, match=r"paper-case1.json: slice_panels \['density'\]"):
         render_channel_report(results, report)
+
+
+def test_far_field_change_of_what_the_collisions_set_is_rendered_for_the_jet_series(tmp_path: Path) -> None:
+    """The jet's series gets the table of far-field changes between its two largest parcel counts: a copy
+    with the larger count's liquid share raised by 10 % in every far-field cell renders a 9.1 % change
+    (0.1 / 1.1) in that row; the feed's series gets no such table."""
+    from bgkcfd._channel_report import NOISE_FILE, _box_runs, block_noise_floor, far_field_change
+
+    assert far_field_change([1.1, 2.0, None], [1.0, 2.0, 3.0], [0, 1, 2]) == pytest.approx((0.05, 0.1, 2))
+    assert far_field_change([None, 1.0], [1.0, 0.0], [0, 1]) is None
+    data = json.loads((RESULTS / NOISE_FILE).read_text())
+    largest = _box_runs(data, "jet")[-1][1]
+    assert "jet_liquid_fraction" in largest["profiles"]
+    share = largest["profiles"]["jet_liquid_fraction"]["mean"]
+    prev = _box_runs(data, "jet")[-2][1]["profiles"]["jet_liquid_fraction"]["mean"]
+    largest["profiles"]["jet_liquid_fraction"]["mean"] = [None if a is None or b is None else 1.1 * a
+                                                          for a, b in zip(prev, share)]
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / NOISE_FILE).write_text(json.dumps(data))
+    shutil.copy(RESULTS / "noise-floor.png", results / "noise-floor.png")
+    floor = block_noise_floor(results, tmp_path / "channel.md")
+    assert floor.count("What the collisions set") == 1   # the jet's series only
+    row = next(line for line in floor.splitlines() if line.startswith("| the droplets' share of the liquid |"))
+    assert row.split(" | ")[1:3] == ["9.1 %", "9.1 %"]
