@@ -61,6 +61,18 @@ class Column:
     def cell_volume(self) -> float:
         return float(np.prod(np.array(self.length) / np.array(self.cells)))
 
+    @property
+    def cell_length(self) -> float:
+        """Length of a cell along the flow [m]."""
+        return self.length[0] / self.cells[0]
+
+    @property
+    def cross_section(self) -> tuple[float, float, float, float]:
+        """Bounds of the column's cells across the flow [m]: (y_low, y_high, z_low, z_high)."""
+        _, ny, nz = self.cells
+        dy, dz = self.length[1] / ny, self.length[2] / nz
+        return (ny // 2) * dy, (ny // 2 + 1) * dy, (nz // 2) * dz, (nz // 2 + 1) * dz
+
 
 def cell_snapshot(snap: dict[str, np.ndarray], column: Column, rho_s: float, rho_l: float) -> dict[str, np.ndarray]:
     """Cell quantities of one snapshot, per centreline cell (NaN where undefined).

@@ -17,7 +17,10 @@ Measured, after the flow is established (snapshots from ``average_from``):
 time-averaged profiles along the jet centreline of the mean liquid velocity,
 u_eq, u_rms, tau_coll and sigma-hat (Eq. 62); the liquid bookkeeping
 (injected = in the domain + left through the outlet); a slice of the particle
-field through the jet axis (two panels: speed, and the x-velocity about the feed's).
+field through the jet axis (two panels: speed, and the x-velocity about the feed's);
+on the axis, the fix's theta_p beside the CFD's kernel-smoothed thetaParcels and
+the cell-to-cell (odd-even) pattern of their time means, with what makes it
+(``axis_pattern``, ``bgkcfd._channel_pattern``).
 
 Command line (other grids than the default; results in ``output/results``, or
 ``results/`` with ``--write-results``)::
@@ -43,6 +46,7 @@ import numpy as np
 from .._channel import (Column, centreline_profiles, column_snapshots, decreasing, equilibrium_distance,
                         liquid_balance, monotone_toward, noise_profiles, parcel_balance, read_thermo_runs,
                         render_slice, subcell_profiles)
+from .._channel_pattern import axis_pattern
 from .._channel_report import REPORT as CHANNEL_REPORT, RESULTS as CHANNEL_RESULTS, SPEED_ACCURACY
 from .._channel_report import block_parcels_noise, render_channel_report
 from .._coupled import run_coupled
@@ -64,6 +68,7 @@ CORE_RADIUS_RATIO = SCENE["scene"]["core_radius_ratio"]  # droplet core radius /
 OUTLET_MARGIN = SCENE["scene"]["outlet_margin"]   # DEM box beyond the outlet: parcels there are deleted [m]
 INLET_MARGIN = SCENE["scene"]["inlet_margin"]     # DEM box behind the inlet [m]
 WALL_RANGE = SCENE["scene"]["wall_range"]         # range of the harmonic side walls [m]
+AXIS_FAR_FIELD = 0.30  # the far field of the axis pattern (axis_pattern): the centreline cells from here on [m]
 
 
 @dataclass(frozen=True)
@@ -385,6 +390,9 @@ def analyse(run_dir: Path, case: Case, grid: Grid) -> dict[str, Any]:
     res["gas_force"] = gas_force_steadiness(run_dir / "cfd", t_from=grid.average_from)
     res["history"] = {"time": [float(b["Time"][-1]) for b in th], "parcels": [float(b["Atoms"][-1]) for b in th],
                       "liquid": [float(b["liq"][-1]) for b in th]}
+    # the two solid fractions on the axis (the fix's and the CFD's) and the time mean's cell-to-cell pattern
+    res["axis_pattern"] = axis_pattern(snaps, column, cfd_dir=run_dir / "cfd", from_x=AXIS_FAR_FIELD,
+                                       closepack=CLOSEPACK, rho_s=RHO_S, rho_l=RHO_L)
     return res
 
 
