@@ -66,8 +66,10 @@ def test_committed_report_is_what_the_committed_results_render(tmp_path: Path) -
                                     d["profiles"]["u_rms"]["mean"].__setitem__(0, 0.6401)), "1.61, 0.64"),
         ("fine-case1", lambda d: d["decay"]["gap_cells"].update({"lambda": 0.04321, "lambda_sem": 0.002}),
          "| 4.32 ± 0.2 |"),
+        ("paper-case5", lambda d: d["axis_pattern"]["odd_even"]["theta_p"].update(amplitude=0.0789, noise=0.0123),
+         "| Case 5 | 0.004 (0.007) | 0.079 (0.012) |"),
     ],
-    ids=["wall-time", "profile-mean", "round-off", "first-cell-u_eq", "decay-length"],
+    ids=["wall-time", "profile-mean", "round-off", "first-cell-u_eq", "decay-length", "axis-odd-even"],
 )
 def test_changed_number_in_the_results_changes_the_report(copied: tuple[Path, Path], run: str,
                                                           change: Callable[[dict[str, Any]], None],

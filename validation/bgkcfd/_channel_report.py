@@ -32,7 +32,7 @@ import numpy as np
 
 from ._profile_fits import observed_order
 from ._report import (DASH, NOT_RECORDED, ROUND_OFF, _analysed_by, _command, _commit, _e, _f, _g, _link, _load,
-                      _machine, _pct, _table, _tree, write_blocks)
+                      _machine, _pc, _pct, _table, _tree, write_blocks)
 
 REPORT = Path(__file__).resolve().parents[1] / "channel.md"
 RESULTS = Path(__file__).resolve().parents[2] / "cases" / "channel-injection" / "results"
@@ -939,6 +939,148 @@ def block_grid_findings(runs: dict[str, Run]) -> str:
     return "\n".join(out)
 
 
+def _axis(r: Run, *keys: str) -> Any:
+    """A value of the run's ``axis_pattern``."""
+    return r.get("axis_pattern", *keys)
+
+
+def _axis_number(r: Run, *keys: str) -> float | None:
+    """A number of the run's ``axis_pattern``, None where it records none."""
+    value = _axis(r, *keys)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{r.path}: 'axis_pattern.{'.'.join(keys)}' is {value!r}: expected a number or null")
+    return float(value)
+
+
+def _mm(length: float | None) -> str:
+    return DASH if length is None else f"{length * 1e3:.1f}"
+
+
+def _fraction_rows(members: Sequence[Run]) -> list[list[str]]:
+    """The two solid fractions in the far field of the axis, one row per run."""
+    rows = []
+    for r in members:
+        p, c = ("far_field", "theta_p"), ("far_field", "theta_cfd")
+        tau = _axis(r, "tau_packing")
+        far = r.beyond(float(_axis_number(r, "from_x") or 0.0))
+        tau_far = ([v for i in far if (v := tau["mean"][i]) is not None] if tau is not None else [])
+        rows.append([f"`{r.grid_name}`", f"Case {r.number}", _f(_axis_number(r, *p, "far_mean")),
+                     f"{_f(_axis_number(r, *p, 'largest', 'value'))} at {_cm(_axis_number(r, *p, 'largest', 'x'))} cm",
+                     _f(_axis_number(r, *p, "largest_sample")), _pc(_axis_number(r, *p, "above_closepack")),
+                     _f(_axis_number(r, *c, "far_mean")),
+                     f"{_f(_axis_number(r, *c, 'largest', 'value'))} at {_cm(_axis_number(r, *c, 'largest', 'x'))} cm",
+                     _f(_axis_number(r, *c, "largest_sample")), str(len(_axis(r, "theta_cfd", "times"))),
+                     _range(tau_far, lambda v: _g(v, 3)) if tau_far else DASH])
+    return rows
+
+
+def _odd_even_cell(r: Run, what: str) -> str:
+    amplitude, noise = _axis_number(r, "odd_even", what, "amplitude"), _axis_number(r, "odd_even", what, "noise")
+    return f"{_f(amplitude, 3)} ({_f(noise, 3)})"
+
+
+def block_axis_pattern(runs: dict[str, Run]) -> str:
+    """``channel-axis-pattern``: the fix's theta_p and the CFD's thetaParcels on the axis, the odd-even amplitude
+    of their time means per grid and case, and what makes it (``axis_pattern`` of each run)."""
+    grids = grid_runs(runs)
+    order = list(grids)
+    numbers = sorted({r.number for r in runs.values()})
+    by = {(r.grid_name, r.number): r for r in runs.values()}
+    first = next(iter(runs.values()))
+    from_x = float(_axis_number(first, "from_x") or 0.0)
+    closepack = float(_axis_number(first, "closepack") or CLOSE_PACK)
+    dense = [by[(g, n)] for n in (3, 4) for g in order if (g, n) in by]
+    out = [f"Far field of the axis (centreline cells from {_cm(from_x)} cm to the outlet), time means from "
+           f"{first.get('profiles', 'times')[0]:g} s: θ_p of the fix's snapshots against the CFD's θ (`thetaParcels`, "
+           "at its writes), with the largest time mean (and its cell), the largest single value, the share of the "
+           f"fix's cell samples above close pack ({closepack:g}) and the CFD's particle stress on the axis:", ""]
+    out += _table(["grid", "case", "θ_p mean", "largest θ_p (time mean)", "largest θ_p (one snapshot)",
+                   f"θ_p > {closepack:g}", "θ_CFD mean", "largest θ_CFD (time mean)", "largest θ_CFD (one write)",
+                   "CFD writes", "τ_packing on the axis [Pa]"], _fraction_rows(dense))
+    out += ["", f"Odd-even amplitude of the time-mean θ_p on the axis from {_cm(from_x)} cm "
+            "(`axis_pattern.odd_even`: the mean of |θ_k − (θ_k−1 + θ_k+1)/2|; in brackets what the noise of the "
+            "time mean alone would give):", ""]
+    out += _table(["case", *[f"`{g}`" for g in order]],
+                  [[f"Case {n}", *[_odd_even_cell(by[(g, n)], "theta_p") if (g, n) in by else DASH for g in order]]
+                   for n in numbers])
+    out += ["", "What makes it, per run: the odd-even amplitudes relative to their far-field means of θ_p and of "
+            "u_eq (a pattern that stands still needs both alike), the CFD's θ, how far the axis structure moved "
+            "from one snapshot to the next (speed, with the correlation at that shift and unshifted) against the "
+            "parcels' speed u, and what the time mean keeps of the parcel positions at the wavelength u T "
+            "(T: the snapshot interval) and at 2 dx (mean amplitude, in brackets its noise), and the range of the "
+            "volume shares of the tenths of a cell (1: even):", ""]
+    rows = []
+    for g in order:
+        for n in numbers:
+            if (g, n) not in by:
+                continue
+            r = by[(g, n)]
+            lt = ("layer_train",)
+            rows.append([f"`{g}`", f"Case {n}", _pc(_axis_number(r, "odd_even", "theta_p", "relative")),
+                         _pc(_axis_number(r, "odd_even", "u_eq", "relative")), _odd_even_cell(r, "theta_cfd"),
+                         f"{_f(_axis_number(r, 'carried', 'speed'), 3)} ({_f(_axis_number(r, 'carried', 'correlation'))}; "
+                         f"{_f(_axis_number(r, 'carried', 'correlation_unshifted'))})",
+                         _f(_axis_number(r, "carried", "parcel_speed"), 3),
+                         f"{_mm(_axis_number(r, *lt, 'carried', 'wavelength'))} / {_mm(_axis_number(r, *lt, 'two_cells', 'wavelength'))}",
+                         f"{_f(_axis_number(r, *lt, 'carried', 'mean_amplitude'), 3)} ({_f(_axis_number(r, *lt, 'carried', 'noise'), 3)})",
+                         f"{_f(_axis_number(r, *lt, 'two_cells', 'mean_amplitude'), 3)} ({_f(_axis_number(r, *lt, 'two_cells', 'noise'), 3)})",
+                         _range([float(v) for v in _axis(r, "within_cell", "volume_share_range")], _f)])
+    out += _table(["grid", "case", "θ_p odd-even / mean", "u_eq odd-even / mean", "θ_CFD odd-even",
+                   "structure speed [m/s] (correlation; unshifted)", "u [m/s]", "u T / 2 dx [mm]",
+                   "kept at u T", "kept at 2 dx", "volume share in a cell"], rows)
+    # findings
+    fine = [r for r in grids[order[-1]]]
+    top = max(fine, key=lambda r: _axis_number(r, "odd_even", "theta_p", "amplitude") or 0.0)
+    speeds = [(_axis_number(r, "carried", "speed") or 0.0) / (_axis_number(r, "carried", "parcel_speed") or 1.0)
+              for r in runs.values()]
+    corr = [_axis_number(r, "carried", "correlation") or 0.0 for r in runs.values()]
+    still = [abs(_axis_number(r, "carried", "correlation_unshifted") or 0.0) for r in runs.values()]
+    kept = [_axis_number(r, "layer_train", "carried", "mean_amplitude") or 0.0 for r in runs.values()]
+    share = [_axis_number(r, "within_cell", "behind_share") for r in fine]
+    cfd_top = max(_axis_number(r, "far_field", "theta_cfd", "largest_sample") or 0.0 for r in runs.values())
+    p_top = max(_axis_number(r, "far_field", "theta_p", "largest_sample") or 0.0 for r in runs.values())
+    shares = [v for r in runs.values() for v in _axis(r, "within_cell", "volume_share_range")]
+    coarser = [(_axis_number(r, "layer_train", "carried", "wavelength") or 0.0) / r.cell_length
+               for g in order[:-1] for r in grids[g]]
+    out += ["", "What this shows:", ""]
+    carried = all(0.8 < v < 1.2 for v in speeds) and all(c > u for c, u in zip(corr, still))
+    out.append(
+        f"* **The pattern {'does not stand still' if carried else 'does not move with the parcels in every run'}.** "
+        f"The largest odd-even amplitude, {_f(_axis_number(top, 'odd_even', 'theta_p', 'amplitude'), 3)} "
+        f"(`{top.grid_name}` Case {top.number}), is {_pc(_axis_number(top, 'odd_even', 'theta_p', 'relative'))} of "
+        f"its θ_p while u_eq alternates by {_pc(_axis_number(top, 'odd_even', 'u_eq', 'relative'))}: with the parcels "
+        "moving alike from cell to cell, an alternation of θ_p that stood still would need a flux across the flow "
+        "that alternates as much. The structure on the axis moved between two snapshots at "
+        f"{_pct_range(speeds)} of the parcels' speed in every run (correlation {_range(corr, _f)} at that shift, "
+        f"at most {_f(max(still))} unshifted)" + (": it is carried with the parcels." if carried else "."))
+    out.append(
+        "* **The time mean of the snapshots keeps what moves a whole wavelength between two of them.** Of the "
+        f"parcel positions it keeps {_range(kept, lambda v: _f(v, 3))} at the wavelength u T on the "
+        f"{len(order)} grids. On the `{order[-1]}` grid, whose 2 dx is "
+        f"{_mm(_axis_number(top, 'layer_train', 'two_cells', 'wavelength'))} mm, that component is a cell-to-cell "
+        "alternation of the time mean where u T is near 2 dx: odd-even "
+        + "; ".join(f"{_f(_axis_number(r, 'odd_even', 'theta_p', 'amplitude'), 3)} in Case {r.number} "
+                    f"(u T = {_mm(_axis_number(r, 'layer_train', 'carried', 'wavelength'))} mm)"
+                    for r in sorted(fine, key=lambda r: abs((_axis_number(r, 'layer_train', 'carried', 'wavelength')
+                                                              or 0.0) - (_axis_number(r, 'layer_train', 'two_cells',
+                                                                                      'wavelength') or 0.0))))
+        + f". On the coarser grids u T is {_range(coarser, _f)} cells, and the cell averages it out. The growth "
+        "with refinement is this match, not a structure the grid makes.")
+    out.append(
+        f"* **No pile-up at the faces.** The tenths of a cell hold {_range(shares, _f)} of an even share of the "
+        f"parcel volume. On the `{order[-1]}` grid (lagged coupling) the fix counts "
+        f"{_pct_range([v for v in share if v is not None])} of the axis volume in the cell behind the parcel's "
+        "position (the cell of an older exchange), which shifts its cells but makes no alternation.")
+    out.append(
+        f"* **The CFD's θ {'never reaches' if cfd_top < closepack else 'reaches'} close pack ({closepack:g}) on the "
+        f"axis:** its largest value in any write is {_f(cfd_top)}, "
+        f"while single snapshots of the fix's θ_p reach {_f(p_top)}. The fix counts the few parcels of a cell by "
+        "their centres, the kernel spreads each over its neighbours; the particle stress sees the CFD's θ.")
+    return "\n".join(out)
+
+
 def block_open_points(runs: dict[str, Run]) -> str:
     """``channel-open-points``: the points with numbers (parcels per cell, the u_rms floor)."""
     grids = grid_runs(runs)
@@ -1185,6 +1327,7 @@ def render_blocks(results_dir: Path, report: Path) -> dict[str, str]:
         "channel-slices": block_slices(runs, report, results_dir),
         "channel-grid-study": block_grid_study(runs, report, results_dir),
         "channel-grid-findings": block_grid_findings(runs),
+        "channel-axis-pattern": block_axis_pattern(runs),
         "channel-open-points": block_open_points(runs),
         "channel-noise-floor": block_noise_floor(results_dir, report),
     }
