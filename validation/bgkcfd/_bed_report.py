@@ -779,6 +779,16 @@ def _span_mean(r: Results, test: str, key: str) -> float | None:
     return sum(vals) / len(vals) if vals else None
 
 
+def _diffusion_number(r: Results) -> str:
+    """The start-up's largest packing diffusion number D T / Δx² (``packing.dat``) times (1 + lag), as the
+    packing-stability table gives it, or "not recorded" for a file made before the solver wrote it."""
+    start = r.startup_value()
+    if "packing_diffusion_number" not in start:
+        return NOT_RECORDED
+    lag = int(r.variant_value("settings").get("lag") or 0)
+    return _g(float(start["packing_diffusion_number"]["max"]) * (1 + lag), 2)
+
+
 def cell_size(r: Results) -> float:
     """The horizontal cell size of a variant [m]."""
     return float(r.number_at("column", "width")) / float(r.variant_value("settings", "cells")[0])
@@ -801,7 +811,8 @@ def block_grid(results_dir: Path) -> str:
                f"{window * 1e3:g} ms, " + (f"lag {int(st['lag'])}" if st.get("lag") else "lock step"),
                _packing(r),
                f"{_f(r.startup_number('dp_bed_over_weight'))} / {_f(r.startup_number('wall_force_z_over_weight'))} / "
-               f"{_g(r.startup_number('packing_capped_parcels_mean'), 3)}"]
+               f"{_g(r.startup_number('packing_capped_parcels_mean'), 3)} / "
+               f"{_f(r.startup_number('max_cell_theta', 'whole_run'), 2)} / " + _diffusion_number(r)]
         for key, _ in GRID_MEASURES:
             pen = {t: _span_mean(r, t, key) for t in TESTS}
             ratio = pen["L3"] / pen["L1"] if pen["L1"] and pen["L3"] is not None else None
@@ -815,7 +826,8 @@ def block_grid(results_dir: Path) -> str:
         row.append("; ".join(f"{'start-up' if k == 'startup' else k} {_wall(walls[k])}" for k in walls))
         rows.append(row)
     lines += _table(["grid", "cell", "cells", "bed parcels", "jet parcels", "window, coupling", "packing stress",
-                     "start-up: ΔP / weight, walls / weight, parcels with a capped packing acceleration per exchange",
+                     "start-up: ΔP / weight, walls / weight, parcels with a capped packing acceleration per exchange, "
+                     "largest cell θ, largest packing diffusion number D T / Δx² × (1 + lag)",
                      *[f"{name}: L1 / L3 [cm] / L3/L1" for _, name in GRID_MEASURES],
                      f"snapshots with that farthest droplet within {_cm(WALL_TOLERANCE)} cm of the opposite wall: "
                      "L1 / L3", "wall time"], rows)
