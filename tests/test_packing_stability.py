@@ -45,12 +45,12 @@ def test_each_fork_changes_its_setting_only(tmp_path: Path, name: str) -> None:
 def test_short_run_records_each_fork(tmp_path: Path) -> None:
     out = tmp_path / "ps"
     subprocess.run([sys.executable, "validation/benchmarks/packing_stability.py", "--variant", "quick", "--fork",
-                    "0.2", "--span", "0.2", "--forks", "variant", "eps=0.1", "--out", str(out)],
+                    "0.2", "--span", "0.2", "--forks", "variant", "eps=0.03", "--out", str(out)],
                    cwd=ROOT, check=True, capture_output=True, text=True, timeout=900)
     results = json.loads(out.with_suffix(".json").read_text())
     assert results["command"].startswith("python validation/benchmarks/packing_stability.py --variant quick")
     forks = results["runs"]["forks"]
-    assert list(forks) == ["variant", "eps=0.1"] and forks["eps=0.1"]["packing"]["eps"] == 0.1
+    assert list(forks) == ["variant", "eps=0.03"] and forks["eps=0.03"]["packing"]["eps"] == 0.03
     for fork in forks.values():
         assert fork["failed"] is None
         assert [w["from"] for w in fork["windows"]] == pytest.approx([0.2, 0.3])
@@ -62,7 +62,8 @@ def test_short_run_records_each_fork(tmp_path: Path) -> None:
     report.write_text("before\n<!-- begin packing-stability -->\n<!-- end packing-stability -->\nafter\n")
     ps.render(results, report)
     text = report.read_text()
-    assert "| `variant` | 1 ms, lock step | 0.03 |" in text and "| `eps=0.1` | 1 ms, lock step | 0.1 |" in text
+    assert (f"| `variant` | 1 ms, lock step | {fb.PACKING['eps']:g} |" in text
+            and "| `eps=0.03` | 1 ms, lock step | 0.03 |" in text)
     assert text.startswith("before\n") and text.endswith("after\n")
     assert "carries its weight to 0.4 s" in text
 

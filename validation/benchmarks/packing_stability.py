@@ -11,10 +11,11 @@ per fork for ``--span`` seconds, two forks side by side, each changing one setti
 * ``lock-step``: lag 0;
 * ``window/2``: half the window (DEM steps per window halved), the lag as the variant's;
 * ``lock-step,window/2``: both;
-* ``eps=0.1``: the HarrisCrighton ``eps`` 0.1 instead of 0.03 (its stiffest slope, about
-  pSolid alphaPacked^beta / (eps (1 - alphaPacked))^2, 11 times smaller);
-* ``eps=0.1,pSolid=200``: both, pSolid doubled so that the stress at close pack (2650 Pa) again
-  exceeds the bed's weight per area (2281 Pa), as the scene's 2670 Pa does;
+* ``eps=0.03``: the HarrisCrighton ``eps`` of the solver's default, 0.03 (the scene's before the grid
+  study; its stiffest slope 13 times the 0.1's);
+* ``eps=0.1``: ``eps`` 0.1, the scene's since the grid study (the fork made the choice when the scene
+  held 0.03);
+* ``eps=0.1,pSolid=200``: ``eps`` 0.1 with pSolid doubled;
 * ``maxAcceleration=1e4``: the cap on the packing acceleration ten times higher.
 
 Per window of 0.1 s: the bed's pressure drop over its buoyant weight (mean and standard deviation of the
@@ -67,6 +68,7 @@ FORKS: dict[str, dict[str, float]] = {
     "lock-step": {"lag": 0},
     "window/2": {"interval": 0.5},
     "lock-step,window/2": {"lag": 0, "interval": 0.5},
+    "eps=0.03": {"eps": 0.03},
     "eps=0.1": {"eps": 0.1},
     "eps=0.1,pSolid=200": {"eps": 0.1, "pSolid": 200.0},
     "maxAcceleration=1e4": {"maxAcceleration": 1e4},
