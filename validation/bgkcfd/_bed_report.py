@@ -434,11 +434,7 @@ def _at_wall_share(r: Results, test: str, series: str, span: float | None = None
     of the column wall opposite the nozzle, where the measure is bounded by the column rather than by the jet:
     over the injection after its first tenth, or over ``span`` seconds as `_span_values` takes them; None if
     the file lacks the series."""
-    if span is None:
-        inject = r.variant_number("settings", "inject")
-        reach = _span_values(r, test, series, inject)
-    else:
-        reach = _span_values(r, test, series, span)
+    reach = _span_values(r, test, series, r.variant_number("settings", "inject") if span is None else span)
     if reach is None:
         return None
     if not reach:
@@ -722,6 +718,7 @@ def block_open(files: dict[str, Results], results_dir: Path) -> str:
     """``bed-open``: what the coarse variant leaves open, with its numbers."""
     coarse, full = files["coarse"], files["full"]
     grids = [v for v, r in load_grids(results_dir).items() if all(t in r.variant_value() for t in TESTS)]
+    full_cells, coarse_cells = full.startup_value("bed_cells"), coarse.startup_value("bed_cells")
     before, end, _ = _height_rise(coarse)
     cell_size = coarse.number_at("column", "width") / coarse.variant_value("settings", "cells")[0]
     r = coarse
@@ -742,10 +739,10 @@ def block_open(files: dict[str, Results], results_dir: Path) -> str:
     return "\n".join([
         f"* The start-up is {coarse.startup_end:g} s (paper: {full.startup_end:g} s); the bed surface still moved "
         f"{_cm(before)} → {_cm(end)} cm over its last second. The paper's start-up (`full`) ran on the same grid: "
-        f"its bed cells' θ has a standard deviation of {_f(full.startup_value('bed_cells')['theta_std'], 3)} "
-        f"(coarse {_f(coarse.startup_value('bed_cells')['theta_std'], 3)}) and falls below 0.2 in "
-        f"{_pct(full.startup_value('bed_cells')['fraction_below_0.2'], 2)} of the cell samples "
-        f"(coarse {_pct(coarse.startup_value('bed_cells')['fraction_below_0.2'], 2)}).",
+        f"its bed cells' θ has a standard deviation of {_f(full_cells['theta_std'], 3)} "
+        f"(coarse {_f(coarse_cells['theta_std'], 3)}) and falls below 0.2 in "
+        f"{_pct(full_cells['fraction_below_0.2'], 2)} of the cell samples "
+        f"(coarse {_pct(coarse_cells['fraction_below_0.2'], 2)}).",
         f"* {_g(cell_size * 100, 2)} cm cells resolve the nozzle as a point and the bed hardly bubbles on them; "
         + ("only this grid has both tests" if len(grids) < 2 else
            "the grid study (below) has both tests on " + ", ".join(f"`{v}`" for v in grids)) + ".",

@@ -1162,12 +1162,11 @@ def _scaling(series: list[tuple[str, dict[str, Any]]], x: Sequence[float], stati
             + " (a = −0.5: a spread made by the sampling noise of N parcels)."]
     (n1, r1), (n2, r2) = series[-2], series[-1]
     # relative to the larger count, as the parcels-per-cell table of speed-accuracy.md gives it
-    changes = [abs(a / b - 1.0) for a, b in ((prof(r1, "tau_coll")[i], prof(r2, "tau_coll")[i]) for i in far)
-               if a and b]
-    if changes:
+    tau = far_field_change(prof(r1, "tau_coll"), prof(r2, "tau_coll"), far)
+    if tau is not None:
         out += ["", f"Far field (x ≥ {_cm(NOISE_FAR)} cm){label}: τ_coll at {r1['parcels_per_cell']:g} parcels per cell "
-                f"differs from that at {r2['parcels_per_cell']:g} by {_pct(float(np.mean(changes)))} on average and "
-                f"{_pct(max(changes))} at most (cells: {len(changes)})."]
+                f"differs from that at {r2['parcels_per_cell']:g} by {_pct(tau[0])} on average and "
+                f"{_pct(tau[1])} at most (cells: {tau[2]})."]
     rows = []
     for q, name in FAR_FIELD_QUANTITIES if jet else ():
         if not all(q in r["profiles"] for r in (r1, r2)):
